@@ -1,0 +1,5 @@
+import sys
+
+from dronecine.cli import main
+
+sys.exit(main())

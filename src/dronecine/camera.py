@@ -1,0 +1,88 @@
+"""Pinhole camera (evaluation spec, section 2): intrinsics, pose from yaw and pitch, projection.
+
+Conventions. World: right-handed, Z up. A camera with yaw ``psi`` (about +Z, 0 = looking
+along +X) and pitch ``theta`` (positive up) looks along
+``f = (cos theta cos psi, cos theta sin psi, sin theta)``; its image x axis points right,
+``r = (sin psi, -cos psi, 0)``, its image y axis points down, ``d = -(up)`` with
+``up = (-sin theta cos psi, -sin theta sin psi, cos theta)``. Pixel ``(u, v)`` has its origin
+at the top-left corner; the principal point is the image centre. No distortion.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    """Pinhole intrinsics. Defaults: 1280 x 720, 66 deg horizontal field of view (spec section 2;
+    a DJI Mavic Pro's 78.8 deg diagonal is about 66 deg horizontal at 16:9)."""
+
+    width: int = 1280
+    height: int = 720
+    hfov_deg: float = 66.0
+
+    @property
+    def focal_px(self) -> float:
+        """Focal length in pixels (square pixels): ``(W / 2) / tan(hfov / 2)``."""
+        return (self.width / 2.0) / math.tan(math.radians(self.hfov_deg) / 2.0)
+
+    @property
+    def center(self) -> tuple[float, float]:
+        return (self.width / 2.0, self.height / 2.0)
+
+    @property
+    def vfov_deg(self) -> float:
+        return math.degrees(2.0 * math.atan((self.height / 2.0) / self.focal_px))
+
+
+def camera_axes(yaw: np.ndarray | float, pitch: np.ndarray | float) -> np.ndarray:
+    """World-to-camera rotation rows ``[right, down, forward]``, shape ``(..., 3, 3)``."""
+    yaw = np.asarray(yaw, dtype=float)
+    pitch = np.asarray(pitch, dtype=float)
+    cy, sy = np.cos(yaw), np.sin(yaw)
+    cp, sp = np.cos(pitch), np.sin(pitch)
+    zero = np.zeros_like(cy * cp)
+    right = np.stack([sy + zero, -cy + zero, zero], axis=-1)
+    down = np.stack([sp * cy, sp * sy, -cp + zero], axis=-1)
+    forward = np.stack([cp * cy, cp * sy, sp + zero], axis=-1)
+    return np.stack([right, down, forward], axis=-2)
+
+
+def look_at_angles(position: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Yaw and pitch (radians) of a camera at ``position`` looking at ``target`` (``(..., 3)``)."""
+    d = np.asarray(target, dtype=float) - np.asarray(position, dtype=float)
+    yaw = np.arctan2(d[..., 1], d[..., 0])
+    pitch = np.arctan2(d[..., 2], np.hypot(d[..., 0], d[..., 1]))
+    return yaw, pitch
+
+
+def to_camera(points: np.ndarray, position: np.ndarray, axes: np.ndarray) -> np.ndarray:
+    """World points ``(..., N, 3)`` into camera coordinates (x right, y down, z forward).
+
+    ``position`` is ``(..., 3)`` and ``axes`` ``(..., 3, 3)`` from :func:`camera_axes`.
+    """
+    rel = np.asarray(points) - np.asarray(position)[..., None, :]
+    return np.einsum("...ij,...nj->...ni", axes, rel)
+
+
+def normalized_coords(cam: np.ndarray) -> np.ndarray:
+    """Camera coordinates ``(..., 3)`` to normalized image coordinates ``(x/z, y/z)``.
+
+    Points at or behind the camera plane give NaN.
+    """
+    z = cam[..., 2:3]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(z > 1e-9, cam[..., :2] / np.where(z > 1e-9, z, 1.0), np.nan)
+
+
+def project(points: np.ndarray, position: np.ndarray, yaw: np.ndarray | float,
+            pitch: np.ndarray | float, intr: Intrinsics) -> np.ndarray:
+    """Pixel coordinates ``(..., N, 2)`` of world points; NaN where behind the camera."""
+    cam = to_camera(points, position, camera_axes(yaw, pitch))
+    xy = normalized_coords(cam)
+    cx, cy = intr.center
+    return xy * intr.focal_px + np.array([cx, cy])

@@ -1,0 +1,183 @@
+"""Command-line interface: argument parsing and error reporting only.
+
+Every command is a thin layer over the Python API; every :class:`DronecineError` (bad input, bad
+option) becomes one line on stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+
+from dronecine import __version__
+from dronecine.errors import DronecineError, OptionError
+
+EXIT_USAGE = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise OptionError(f"{self.prog}: {message}")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {v}") from None
+    return v
+
+
+def _seed(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must not be negative, got {v}") from None
+    return v
+
+
+def _time(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
+    if not math.isfinite(v) or v < 0:
+        raise argparse.ArgumentTypeError(f"must be a time >= 0, got {text!r}") from None
+    return v
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from dronecine.motion import FORMATS
+    from dronecine.planners import METHODS
+    from dronecine.vehicles import VEHICLES
+
+    p = _Parser(prog="dronecine", description="A drone that films people (mocap -> viewpoint -> plan -> fly -> frame).")
+    p.add_argument("--version", action="version", version=f"dronecine {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    def motion_options(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--skeleton", metavar="FILE",
+                        help="ASF skeleton of an AMC file (default: <subject>.asf beside it)")
+        sp.add_argument("--format", choices=FORMATS, help="motion format (default: from the extension)")
+
+    def sim_options(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--seed", type=_seed, default=0, help="random seed of wind and estimate error (default 0)")
+        sp.add_argument("--vehicle", choices=VEHICLES, default="quadrotor", help="vehicle model (default quadrotor)")
+
+    c = sub.add_parser("convert", help="write a motion as the normalized 13-joint CSV or NPZ")
+    c.add_argument("motion", metavar="MOTION")
+    c.add_argument("out", metavar="OUT", help="OUT.csv or OUT.npz")
+    motion_options(c)
+
+    e = sub.add_parser("evaluate", help="clips x methods -> Table I (screen and viewpoint errors)")
+    e.add_argument("paths", nargs="+", metavar="PATH", help="motion files or folders of them")
+    e.add_argument("--method", action="append", choices=METHODS, help="repeatable (default: all four)")
+    e.add_argument("--json", metavar="FILE", help="write the full result as JSON")
+    e.add_argument("--workers", type=_positive_int, default=1, help="parallel worker processes (default 1)")
+    motion_options(e)
+    sim_options(e)
+
+    f = sub.add_parser("film", help="fly one episode and write metrics, trajectory and figures")
+    f.add_argument("motion", nargs="?", metavar="MOTION", help="default: the embedded CMU 05_02 clip")
+    f.add_argument("--method", choices=METHODS, default="paper", help="default paper")
+    f.add_argument("--out", metavar="DIR", default="out/film", help="output folder (default out/film)")
+    f.add_argument("--instant", type=_time, help="time (s) of the Fig. 5 quality curves (default: mid-clip)")
+    motion_options(f)
+    sim_options(f)
+
+    b = sub.add_parser("bench", help="measure planning-cycle time and simulation speed per vehicle")
+    b.add_argument("motion", nargs="?", metavar="MOTION", help="default: the embedded clip")
+    b.add_argument("--json", metavar="FILE", help="write the measurements as JSON")
+    motion_options(b)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        return {"convert": _convert, "evaluate": _evaluate, "film": _film, "bench": _bench}[args.command](args)
+    except DronecineError as exc:
+        print(f"dronecine: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("dronecine: interrupted", file=sys.stderr)
+        return 130
+
+
+def _load(path: str | None, args: argparse.Namespace):
+    from dronecine.motion import default_motion_path, load_motion
+
+    return load_motion(path or default_motion_path(), fmt=args.format, skeleton=args.skeleton)
+
+
+def _convert(args: argparse.Namespace) -> int:
+    from dronecine.motion.normalized import write_motion
+
+    if Path(args.out).suffix.lower() not in (".csv", ".npz"):
+        raise OptionError(f"OUT must end in .csv or .npz, got {args.out!r}")
+    motion = _load(args.motion, args)
+    write_motion(motion, args.out)
+    print(f"wrote {args.out}: {motion.n_frames} frames, {motion.duration:.2f} s at {motion.fps:g} Hz, 13 joints")
+    return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from dronecine.episode import EpisodeConfig
+    from dronecine.evaluate import evaluate
+    from dronecine.motion import find_motion_files
+    from dronecine.output import write_json
+    from dronecine.planners import METHODS
+    from dronecine.report import print_table, progress_bar
+
+    methods = list(dict.fromkeys(args.method or METHODS))
+    files = find_motion_files(args.paths)
+    if args.format or args.skeleton:
+        files = [f for f in files if not f.name.lower().endswith(".asf")]
+    base = EpisodeConfig(seed=args.seed, vehicle=args.vehicle)
+    with progress_bar(len(files) * len(methods), "episodes") as advance:
+        result = evaluate(files, methods, base, workers=args.workers, skeleton=args.skeleton,
+                          on_done=lambda r: advance(f"{r['clip']} {r['method']}"))
+    print_table(result)
+    if args.json:
+        write_json(result, args.json)
+        print(f"wrote {args.json}")
+    return 0
+
+
+def _film(args: argparse.Namespace) -> int:
+    from dronecine.episode import EpisodeConfig
+    from dronecine.film import film
+
+    motion = _load(args.motion, args)
+    cfg = replace(EpisodeConfig(), method=args.method, seed=args.seed, vehicle=args.vehicle)
+    summary = film(motion, cfg, args.out, instant=args.instant)
+    from dronecine.report import print_summary
+
+    print_summary(summary, args.out)
+    return 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from dronecine.bench import run_benchmark
+    from dronecine.output import write_json
+
+    motion = _load(args.motion, args)
+    result = run_benchmark(motion)
+    if args.json:
+        write_json(result, args.json)
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,34 @@
+"""One filmed episode and everything it writes (``dronecine film``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from dronecine.episode import EpisodeConfig, run_episode
+from dronecine.metrics import frame_metrics, summarize
+from dronecine.output import write_json, write_trajectory_csv
+from dronecine.render import figures
+from dronecine.skeleton import Motion
+
+FILES = ("metrics.json", "trajectory.csv", "topview.png", "quality_curves.png", "quality_map.png",
+         "error_distributions.png")
+
+
+def film(motion: Motion, cfg: EpisodeConfig, out_dir: str | Path, instant: float | None = None) -> dict:
+    """Fly, measure and write ``FILES`` into ``out_dir``; returns the summary."""
+    rec = run_episode(motion, cfg)
+    fm = frame_metrics(rec, motion, cfg.circle, cfg.intrinsics, cfg.quality)
+    summary = {"clip": motion.name, "method": cfg.method, **summarize(rec, fm)}
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    k = int(np.argmin(np.abs(rec.t - (rec.t[-1] / 2 if instant is None else instant))))
+    figures.top_view(rec, fm, motion, out / "topview.png", radius=cfg.circle.radius)
+    figures.quality_curves(fm, k, out / "quality_curves.png")
+    figures.quality_map(rec, fm, out / "quality_map.png")
+    figures.error_distributions(fm, out / "error_distributions.png", label=f"{motion.name} — {cfg.method}")
+    write_trajectory_csv(rec, fm, motion, out / "trajectory.csv")
+    write_json({"summary": summary, "config": cfg.to_dict(), "source": motion.source,
+                "plans": rec.plans}, out / "metrics.json")
+    return summary

@@ -1,0 +1,131 @@
+"""Shot-quality metrics of evaluation spec section 4, from a recording and its motion.
+
+All metrics use the true drone and camera pose. Per frame: viewpoint error ``e_t`` (deg),
+screen-space error ratio ``r_t`` (1 and *lost* when the centroid is behind the camera or off
+the image), viewpoint quality ratio ``Q_t(theta_true)``. Per episode: their means, the lost
+fraction, mean squared jerk, peak horizontal speed and acceleration, minimum horizontal
+distance to the subject and mean absolute yaw rate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dronecine.camera import Intrinsics, project
+from dronecine.episode import Recording
+from dronecine.skeleton import Motion, centroid
+from dronecine.viewpoint import (
+    QualityConfig,
+    QualityMaps,
+    ViewingCircle,
+    quality_maps,
+    read_map,
+    viewpoint_error,
+)
+
+# the keys of a summary, in table order
+SUMMARY_KEYS: tuple[str, ...] = (
+    "screen_error_ratio", "viewpoint_error_deg", "quality_ratio", "lost_fraction", "jerk_sq",
+    "peak_speed_xy", "peak_accel_xy", "min_distance_m", "mean_abs_yaw_rate_deg",
+    "viewpoint_error_still_deg", "viewpoint_error_moving_deg", "moving_fraction",
+)
+
+
+@dataclass(frozen=True)
+class FrameMetrics:
+    t: np.ndarray
+    theta_deg: np.ndarray  # true azimuth of the camera around the subject
+    viewpoint_error_deg: np.ndarray
+    screen_error_ratio: np.ndarray
+    lost: np.ndarray
+    quality_ratio: np.ndarray
+    screen_uv: np.ndarray  # (N, 2) mean projected joint, NaN when lost
+    distance_xy: np.ndarray
+    maps: QualityMaps
+
+
+def screen_error(joints: np.ndarray, position: np.ndarray, yaw: np.ndarray, pitch: np.ndarray,
+                 intr: Intrinsics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(r_t, lost_t, m_t)`` for frames ``joints (N, 13, 3)`` seen from the true poses."""
+    c_px = project(centroid(joints)[:, None], position, yaw, pitch, intr)[:, 0]
+    uv = project(joints, position, yaw, pitch, intr).mean(axis=1)
+    cx, cy = intr.center
+    inside = (np.isfinite(c_px).all(axis=1) & np.isfinite(uv).all(axis=1)
+              & (uv[:, 0] >= 0) & (uv[:, 0] <= intr.width) & (uv[:, 1] >= 0) & (uv[:, 1] <= intr.height))
+    r = np.where(inside, np.hypot(uv[:, 0] - cx, uv[:, 1] - cy) / intr.width, 1.0)
+    uv = np.where(inside[:, None], uv, np.nan)
+    return r, ~inside, uv
+
+
+def frame_metrics(rec: Recording, motion: Motion, circle: ViewingCircle = ViewingCircle(),
+                  intr: Intrinsics = Intrinsics(), quality: QualityConfig = QualityConfig()) -> FrameMetrics:
+    joints = motion.joints[rec.frame_index]
+    c = centroid(joints)
+    rel = rec.position[:, :2] - c[:, :2]
+    theta = np.degrees(np.arctan2(rel[:, 1], rel[:, 0])) % 360.0
+    maps = quality_maps(rec.t, motion.t, motion.joints, circle, quality)
+    err = viewpoint_error(theta, maps.optimal_mask(), maps.azimuths_deg)
+    q = read_map(maps.active, theta, maps.azimuths_deg)
+    r, lost, uv = screen_error(joints, rec.position, rec.yaw, rec.pitch, intr)
+    return FrameMetrics(rec.t, theta, err, r, lost, q, uv, np.hypot(rel[:, 0], rel[:, 1]), maps)
+
+
+def motion_derivatives(t: np.ndarray, velocity: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Acceleration and jerk by finite differences of the true velocity at the camera rate."""
+    dt = np.diff(t)
+    acc = np.diff(velocity, axis=0) / dt[:, None]
+    jerk = np.diff(acc, axis=0) / dt[1:, None]
+    return acc, jerk
+
+
+def summarize(rec: Recording, fm: FrameMetrics) -> dict:
+    """Episode means and extremes (plus the frame count, for frame-weighted pooling)."""
+    acc, jerk = motion_derivatives(rec.t, rec.velocity)
+    yaw_rate = np.diff(np.unwrap(rec.yaw)) / np.diff(rec.t)
+    moving = fm.maps.moving
+    return {
+        "frames": int(len(rec.t)),
+        "screen_error_ratio": float(fm.screen_error_ratio.mean()),
+        "viewpoint_error_deg": float(fm.viewpoint_error_deg.mean()),
+        "quality_ratio": float(fm.quality_ratio.mean()),
+        "lost_fraction": float(fm.lost.mean()),
+        "jerk_sq": float((jerk**2).sum(axis=1).mean()),
+        "peak_speed_xy": float(np.hypot(rec.velocity[:, 0], rec.velocity[:, 1]).max()),
+        "peak_accel_xy": float(np.hypot(acc[:, 0], acc[:, 1]).max()),
+        "min_distance_m": float(fm.distance_xy.min()),
+        "mean_abs_yaw_rate_deg": float(np.degrees(np.abs(yaw_rate)).mean()),
+        "viewpoint_error_still_deg": _mean_or_none(fm.viewpoint_error_deg[~moving]),
+        "viewpoint_error_moving_deg": _mean_or_none(fm.viewpoint_error_deg[moving]),
+        "moving_fraction": float(moving.mean()),
+        "detected_fraction": float(rec.detected.mean()),
+        "setpoint_distance_min_m": float(rec.setpoint_distance_min),
+    }
+
+
+def _mean_or_none(x: np.ndarray) -> float | None:
+    return float(x.mean()) if x.size else None
+
+
+def pool(summaries: list[dict]) -> dict:
+    """Pool episode summaries so that every evaluated frame weighs the same.
+
+    Means are frame-weighted; extremes take the extreme; the still/moving errors are weighted
+    by their own frame counts.
+    """
+    n = np.array([s["frames"] for s in summaries], dtype=float)
+    out: dict = {"frames": int(n.sum()), "clips": len(summaries)}
+    for key in ("screen_error_ratio", "viewpoint_error_deg", "quality_ratio", "lost_fraction", "jerk_sq",
+                "mean_abs_yaw_rate_deg", "moving_fraction", "detected_fraction"):
+        out[key] = float(np.sum([s[key] for s in summaries] * n) / n.sum())
+    out["peak_speed_xy"] = max(s["peak_speed_xy"] for s in summaries)
+    out["peak_accel_xy"] = max(s["peak_accel_xy"] for s in summaries)
+    out["min_distance_m"] = min(s["min_distance_m"] for s in summaries)
+    out["setpoint_distance_min_m"] = min(s["setpoint_distance_min_m"] for s in summaries)
+    for key, frac in (("viewpoint_error_still_deg", lambda s: 1 - s["moving_fraction"]),
+                      ("viewpoint_error_moving_deg", lambda s: s["moving_fraction"])):
+        w = np.array([frac(s) * s["frames"] if s[key] is not None else 0.0 for s in summaries])
+        vals = np.array([s[key] if s[key] is not None else 0.0 for s in summaries])
+        out[key] = float((w * vals).sum() / w.sum()) if w.sum() > 0 else None
+    return out

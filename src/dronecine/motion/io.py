@@ -1,0 +1,84 @@
+"""File helpers shared by the readers and writers: transparent gzip, atomic output."""
+
+from __future__ import annotations
+
+import contextlib
+import gzip
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+from dronecine.errors import InputError
+
+GZIP_MAGIC = b"\x1f\x8b"
+
+
+def check_readable(path: str | Path) -> Path:
+    p = Path(path)
+    if not p.exists():
+        raise InputError(p, "no such file")
+    if p.is_dir():
+        raise InputError(p, "is a directory, expected a file")
+    return p
+
+
+def read_bytes(path: str | Path) -> bytes:
+    """The file's bytes, gunzipped when the file is gzip-compressed (by content, not name)."""
+    p = check_readable(path)
+    data = p.read_bytes()
+    if data[:2] == GZIP_MAGIC:
+        try:
+            data = gzip.decompress(data)
+        except (OSError, EOFError) as exc:
+            raise InputError(p, f"corrupt gzip data ({exc})") from None
+    return data
+
+
+def open_text(path: str | Path) -> str:
+    """The file as text (UTF-8, or Latin-1 for old exports); an empty file is an error."""
+    data = read_bytes(path)
+    if not data.strip():
+        raise InputError(path, "file is empty")
+    if b"\x00" in data[:4096]:
+        raise InputError(path, "binary data where a text file was expected")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        return data.decode("latin-1")
+
+
+@contextlib.contextmanager
+def atomic_output(path: str | Path, mode: str = "w") -> Iterator:
+    """Write to a temporary file beside ``path`` and move it into place only on success.
+
+    A failure half-way leaves no partial file behind.
+    """
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix="." + target.name + ".", suffix=".part", dir=target.parent)
+    os.close(fd)
+    try:
+        with open(tmp, mode, **({} if "b" in mode else {"newline": "", "encoding": "utf-8"})) as fh:
+            yield fh
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | Path) -> Iterator[Path]:
+    """Like :func:`atomic_output`, for writers that want a path (savefig, np.savez)."""
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix="." + target.stem + ".", suffix=target.suffix, dir=target.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise

@@ -1,0 +1,43 @@
+"""Results as files: metrics JSON and the per-frame trajectory CSV of ``dronecine film``."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+from dronecine.episode import Recording
+from dronecine.metrics import FrameMetrics
+from dronecine.motion.io import atomic_output
+from dronecine.skeleton import Motion, centroid
+
+TRAJECTORY_COLUMNS: tuple[str, ...] = (
+    "t", "x", "y", "z", "x_est", "y_est", "z_est", "yaw_deg", "yaw_cmd_deg", "gimbal_pitch_deg",
+    "centroid_x", "centroid_y", "centroid_z", "azimuth_deg", "moving", "optimal_viewpoints_deg",
+    "viewpoint_error_deg", "screen_error_ratio", "lost", "quality_ratio",
+)
+
+
+def write_trajectory_csv(rec: Recording, fm: FrameMetrics, motion: Motion, path: str | Path) -> None:
+    c = centroid(motion.joints[rec.frame_index])
+    opt = fm.maps.optimal_mask()
+    with atomic_output(path) as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(TRAJECTORY_COLUMNS)
+        for i in range(len(rec.t)):
+            optimal = " ".join(f"{a:g}" for a in fm.maps.azimuths_deg[opt[i]])
+            w.writerow([
+                f"{rec.t[i]:.4f}", *(f"{v:.4f}" for v in rec.position[i]), *(f"{v:.4f}" for v in rec.position_est[i]),
+                f"{np.degrees(rec.yaw[i]):.3f}", f"{np.degrees(rec.yaw_cmd[i]):.3f}",
+                f"{np.degrees(rec.pitch[i]):.3f}", *(f"{v:.4f}" for v in c[i]), f"{fm.theta_deg[i]:.3f}",
+                int(fm.maps.moving[i]), optimal, f"{fm.viewpoint_error_deg[i]:.3f}",
+                f"{fm.screen_error_ratio[i]:.5f}", int(fm.lost[i]), f"{fm.quality_ratio[i]:.4f}",
+            ])
+
+
+def write_json(data: dict, path: str | Path) -> None:
+    with atomic_output(path) as fh:
+        json.dump(data, fh, indent=2)
+        fh.write("\n")

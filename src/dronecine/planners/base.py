@@ -1,0 +1,135 @@
+"""The planner seam: observe the subject and the drone's own estimated state, emit a waypoint.
+
+A planner sees only what a real drone would see: the subject's joints as observed at the
+current time (no future frames) and the vehicle's *estimated* state. It may keep state (history,
+filters) between calls. The episode calls :meth:`Planner.plan` every :attr:`Planner.period`
+seconds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from dronecine.skeleton import centroid
+from dronecine.vehicles.base import VehicleState
+
+
+@dataclass(frozen=True)
+class Observation:
+    t: float
+    joints: np.ndarray  # (13, 3) world metres, as observed now
+    own: VehicleState  # the drone's estimated state
+
+    @property
+    def centroid(self) -> np.ndarray:
+        return centroid(self.joints)
+
+
+class Waypoint(Protocol):
+    """Where the drone should be, evaluated every simulation step against the latest observed
+    subject: ``goal(t, c_xy, c_vel_xy) -> (position, velocity)`` in the estimated frame.
+
+    ``info`` carries the planner's reasoning for the recording (azimuths, region, ...).
+    """
+
+    t0: float
+    info: dict
+
+    def goal(self, t: float, c_xy: np.ndarray, c_vel_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+@dataclass
+class WorldWaypoint:
+    """A world-frame point moving with ``velocity`` from ``t0`` on."""
+
+    t0: float
+    position: np.ndarray
+    velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    info: dict = field(default_factory=dict)
+
+    def goal(self, t: float, c_xy: np.ndarray, c_vel_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.position + self.velocity * (t - self.t0), self.velocity
+
+
+@dataclass
+class OffsetWaypoint:
+    """A fixed world-frame offset from the subject (Follow-Me): ``c_hat + offset`` at ``height``."""
+
+    t0: float
+    offset: np.ndarray  # (2,)
+    height: float
+    info: dict = field(default_factory=dict)
+
+    def goal(self, t: float, c_xy: np.ndarray, c_vel_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return (np.array([c_xy[0] + self.offset[0], c_xy[1] + self.offset[1], self.height]),
+                np.array([c_vel_xy[0], c_vel_xy[1], 0.0]))
+
+
+@dataclass
+class OrbitWaypoint:
+    """A point on the circle of ``radius`` around the subject whose azimuth moves from
+    ``start_deg`` to ``end_deg`` (unwrapped) over ``duration`` seconds from ``t0``, then holds:
+    the drone flies around the subject, not across the circle."""
+
+    t0: float
+    start_deg: float
+    end_deg: float
+    duration: float
+    radius: float
+    height: float
+    info: dict = field(default_factory=dict)
+
+    def azimuth_deg(self, t: float) -> float:
+        f = min(max((t - self.t0) / self.duration, 0.0), 1.0) if self.duration > 0 else 1.0
+        return self.start_deg + f * (self.end_deg - self.start_deg)
+
+    def goal(self, t: float, c_xy: np.ndarray, c_vel_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        a = math.radians(self.azimuth_deg(t))
+        moving = self.duration > 0 and self.t0 <= t < self.t0 + self.duration
+        omega = math.radians(self.end_deg - self.start_deg) / self.duration if moving else 0.0
+        radial = np.array([math.cos(a), math.sin(a)])
+        tangent = np.array([-radial[1], radial[0]])
+        pos = np.array([*(c_xy + self.radius * radial), self.height])
+        vel = np.array([*(c_vel_xy + self.radius * omega * tangent), 0.0])
+        return pos, vel
+
+
+class Planner(Protocol):
+    name: str
+    period: float
+
+    def reset(self, obs: Observation) -> None:
+        """Start of the episode (the drone hovers on the circle, camera on the subject)."""
+
+    def observe(self, obs: Observation) -> None:
+        """A new subject observation (called at the camera rate, between plans)."""
+
+    def plan(self, obs: Observation) -> Waypoint:
+        """The next waypoint (called every ``period`` seconds)."""
+
+
+class CentroidHistory:
+    """Causal buffer of observed horizontal centroids, for displacements over a window."""
+
+    def __init__(self) -> None:
+        self.t: list[float] = []
+        self.c: list[np.ndarray] = []
+
+    def add(self, t: float, c_xy: np.ndarray) -> None:
+        if self.t and t <= self.t[-1]:
+            return
+        self.t.append(t)
+        self.c.append(np.asarray(c_xy, dtype=float)[:2].copy())
+
+    def at(self, t: float) -> np.ndarray:
+        """Latest stored centroid at or before ``t`` (the first one before the buffer starts)."""
+        k = int(np.searchsorted(self.t, t + 1e-9, side="right")) - 1
+        return self.c[max(k, 0)]
+
+    def displacement(self, window: float) -> np.ndarray:
+        now = self.t[-1]
+        return self.c[-1] - self.at(max(now - window, self.t[0]))

@@ -1,0 +1,162 @@
+"""The paper's planner (Sec. III-A and III-B of "Can We Enable the Drone to be a Filmmaker?").
+
+Every command cycle ``T``:
+
+1. **Viewpoint estimation.** Score the azimuths of the viewing circle around the observed
+   subject with the projection-area descriptor (subject still) or the velocity-perpendicular
+   descriptor (subject moving: horizontal centroid speed over ``window`` at least
+   ``speed_threshold``).
+2. **Action region (Eq. 1).** ``0 <= s_dec <= s_acc <= v_max T``; by default
+   ``s_dec = s_acc = v_max T / 2``. From the drone's current azimuth ``theta_0`` the reachable
+   arc is ``s_acc`` ahead (in the direction it is already orbiting) and ``s_dec`` behind, i.e.
+   azimuths ``theta_0 - s_dec / R .. theta_0 + s_acc / R``.
+3. **Local optimum.** ``D_t`` = the best azimuth inside the region, by an exact search of the
+   region's azimuths (default) or by discrete gradient ascent from ``theta_0``.
+4. **Smoothing (Eq. 2).** ``P_t = (1 - alpha) P_{t-1} + alpha D_t``, applied to the azimuth
+   (the shortest way round), so that the waypoint stays on the circle: the drone moves around
+   the subject, not across it.
+5. The waypoint is ``c_hat + R (cos P, sin P)`` at height ``H`` (never nearer than the safe
+   distance), with ``P`` moving from ``P_{t-1}`` to ``P_t`` at the arc speed Eq. 1 assumes
+   (``s_acc / T``, so it arrives within the cycle) and ``c_hat`` the latest observed centroid:
+   the drone flies around the subject and keeps its distance.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from dronecine.planners.base import CentroidHistory, Observation, OrbitWaypoint
+from dronecine.vehicles.base import Envelope
+from dronecine.viewpoint import ViewingCircle, projection_area, velocity_perpendicular, wrap180
+
+SUBJECT_VELOCITY_WINDOW_S = 0.25  # s, for the direction the drone already orbits in
+MIN_RAMP_S = 0.05  # s
+
+
+@dataclass(frozen=True)
+class PaperPlannerConfig:
+    """Defaults (one setting for every clip; reasons in docs/method.md)."""
+
+    period: float = 0.5  # s, command cycle T
+    alpha: float = 0.6  # Eq. 2 smoothness factor
+    s_dec: float | None = None  # m; None -> v_max T / 2 (the paper's simplification)
+    s_acc: float | None = None  # m; None -> v_max T / 2
+    search: str = "exhaustive"  # "exhaustive" over the region's azimuths, or "gradient"
+    window_s: float = 0.5  # s, displacement window of the still/moving rule
+    speed_threshold: float = 0.3  # m/s, the planner's own still/moving threshold
+
+
+def action_region(theta0_deg: float, orbit_sign: float, s_dec: float, s_acc: float,
+                  radius: float) -> tuple[float, float]:
+    """Azimuth interval ``(lo, hi)`` in degrees (``lo <= theta0 <= hi``, unwrapped) of Eq. 1.
+
+    ``orbit_sign`` is the sign of the current angular velocity (+1 counter-clockwise); ``s_acc``
+    lies ahead, ``s_dec`` behind. With ``orbit_sign == 0`` the larger arc is used both ways.
+    """
+    if not (0.0 <= s_dec <= s_acc):
+        raise ValueError(f"Eq. 1 needs 0 <= s_dec <= s_acc, got s_dec={s_dec}, s_acc={s_acc}")
+    ahead, behind = math.degrees(s_acc / radius), math.degrees(s_dec / radius)
+    if orbit_sign > 0:
+        return theta0_deg - behind, theta0_deg + ahead
+    if orbit_sign < 0:
+        return theta0_deg - ahead, theta0_deg + behind
+    return theta0_deg - ahead, theta0_deg + ahead
+
+
+def local_optimum(quality: np.ndarray, azimuths_deg: np.ndarray, lo: float, hi: float,
+                  theta0_deg: float, search: str = "exhaustive") -> float:
+    """The best azimuth (degrees, unwrapped near ``theta0``) of ``quality`` inside ``[lo, hi]``.
+
+    ``exhaustive``: the maximum over the grid azimuths in the region (ties: nearest ``theta0``).
+    ``gradient``: steepest ascent on the grid from the azimuth nearest ``theta0``, stopping at a
+    local maximum or at the region's edge.
+    """
+    step = 360.0 / len(azimuths_deg)
+    cand = np.arange(math.ceil(lo / step), math.floor(hi / step) + 1) * step
+    if cand.size == 0:
+        cand = np.array([round(theta0_deg / step) * step])
+    idx = np.round((cand % 360.0) / step).astype(int) % len(azimuths_deg)
+    q = quality[idx]
+    if search == "exhaustive":
+        best = np.flatnonzero(q >= q.max() - 1e-12)
+        return float(cand[best[np.argmin(np.abs(cand[best] - theta0_deg))]])
+    if search == "gradient":
+        k = int(np.argmin(np.abs(cand - theta0_deg)))
+        while True:
+            left = q[k - 1] if k > 0 else -np.inf
+            right = q[k + 1] if k + 1 < len(q) else -np.inf
+            if max(left, right) <= q[k]:
+                return float(cand[k])
+            k = k - 1 if left > right else k + 1
+    raise ValueError(f"unknown search {search!r}: use 'exhaustive' or 'gradient'")
+
+
+def smooth_azimuth(previous_deg: float, target_deg: float, alpha: float) -> float:
+    """Eq. 2 on the circle: ``P = P_prev + alpha * wrap(D - P_prev)`` (degrees)."""
+    return previous_deg + alpha * float(wrap180(target_deg - previous_deg))
+
+
+class PaperPlanner:
+    name = "paper"
+
+    def __init__(self, cfg: PaperPlannerConfig = PaperPlannerConfig(), envelope: Envelope = Envelope(),
+                 circle: ViewingCircle = ViewingCircle()) -> None:
+        if not 0.0 < cfg.alpha <= 1.0:
+            raise ValueError(f"alpha must be in (0, 1], got {cfg.alpha}")
+        self.cfg = cfg
+        self.env = envelope
+        self.circle = circle
+        self.period = cfg.period
+        half = envelope.max_speed_xy * cfg.period / 2.0
+        self.s_dec = half if cfg.s_dec is None else cfg.s_dec
+        self.s_acc = half if cfg.s_acc is None else cfg.s_acc
+        if not (0 <= self.s_dec <= self.s_acc <= envelope.max_speed_xy * cfg.period + 1e-9):
+            raise ValueError("Eq. 1 needs 0 <= s_dec <= s_acc <= v_max T")
+        self.history = CentroidHistory()
+        self.previous_deg = 0.0
+
+    def reset(self, obs: Observation) -> None:
+        self.history = CentroidHistory()
+        self.history.add(obs.t, obs.centroid)
+        self.previous_deg = self._azimuth_deg(obs)
+
+    def observe(self, obs: Observation) -> None:
+        self.history.add(obs.t, obs.centroid)
+
+    def _azimuth_deg(self, obs: Observation) -> float:
+        d = obs.own.position[:2] - obs.centroid[:2]
+        return math.degrees(math.atan2(d[1], d[0]))
+
+    def quality(self, obs: Observation) -> tuple[np.ndarray, bool, np.ndarray]:
+        """The planner's active quality map over the circle, whether moving, the displacement."""
+        d = self.history.displacement(self.cfg.window_s)
+        moving = float(np.hypot(*d)) / self.cfg.window_s >= self.cfg.speed_threshold
+        q = velocity_perpendicular(d, self.circle) if moving else projection_area(obs.joints, self.circle)
+        return q, moving, d
+
+    def plan(self, obs: Observation) -> OrbitWaypoint:
+        self.history.add(obs.t, obs.centroid)
+        q, moving, _ = self.quality(obs)
+        theta0 = self._azimuth_deg(obs)
+        subject_v = self.history.displacement(SUBJECT_VELOCITY_WINDOW_S) / SUBJECT_VELOCITY_WINDOW_S
+        rel_v = obs.own.velocity[:2] - subject_v
+        tangent = np.array([-math.sin(math.radians(theta0)), math.cos(math.radians(theta0))])
+        orbit = float(rel_v @ tangent)
+        orbit_sign = 0.0 if abs(orbit) < 0.1 else math.copysign(1.0, orbit)
+        lo, hi = action_region(theta0, orbit_sign, self.s_dec, self.s_acc, self.circle.radius)
+        best = local_optimum(q, self.circle.azimuths_deg, lo, hi, theta0, self.cfg.search)
+        prev = theta0 + float(wrap180(self.previous_deg - theta0))
+        chosen = smooth_azimuth(prev, best, self.cfg.alpha)
+        self.previous_deg = chosen
+        radius = max(self.circle.radius, self.env.safe_distance)
+        # fly the arc at the pace Eq. 1 assumes (s_acc per cycle), arriving within the cycle
+        arc = abs(math.radians(chosen - prev)) * radius
+        pace = self.s_acc / self.period
+        duration = min(self.period, max(arc / pace, MIN_RAMP_S)) if pace > 0 else self.period
+        return OrbitWaypoint(obs.t, prev, chosen, duration, radius, self.circle.height, info={
+            "theta0_deg": theta0, "region_lo_deg": lo, "region_hi_deg": hi,
+            "local_opt_deg": best, "waypoint_deg": chosen, "moving": moving,
+        })

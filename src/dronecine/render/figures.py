@@ -1,0 +1,115 @@
+"""Matplotlib figures in the style of the paper (Agg backend, PNG files).
+
+* :func:`top_view` — Fig. 10a: subject path, camera path, camera headings, optimal viewpoints.
+* :func:`quality_curves` — Fig. 5: normalized q_p and q_v over the azimuth at one instant.
+* :func:`quality_map` — Fig. 7: the active quality map over time and azimuth with the action
+  regions and the chosen waypoints.
+* :func:`error_distributions` — Figs. 11-12: histograms of screen-space and viewpoint errors.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from dronecine.episode import Recording  # noqa: E402
+from dronecine.metrics import FrameMetrics  # noqa: E402
+from dronecine.motion.io import atomic_path  # noqa: E402
+from dronecine.skeleton import Motion, centroid  # noqa: E402
+
+
+def _save(fig, path: str | Path) -> None:
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+
+
+def top_view(rec: Recording, fm: FrameMetrics, motion: Motion, path: str | Path, every: float = 0.5,
+             radius: float = 2.5) -> None:
+    c = centroid(motion.joints[rec.frame_index])
+    fig, ax = plt.subplots(figsize=(7, 7))
+    ax.plot(c[:, 0], c[:, 1], color="tab:green", lw=2, label="subject centroid")
+    ax.plot(rec.position[:, 0], rec.position[:, 1], color="black", lw=1.2, label="camera path (true)")
+    ax.plot(rec.position_est[:, 0], rec.position_est[:, 1], color="gray", lw=0.8, ls=":",
+            label="camera path (estimated)")
+    step = max(1, int(round(every / np.median(np.diff(rec.t)))))
+    idx = np.arange(0, len(rec.t), step)
+    ax.quiver(rec.position[idx, 0], rec.position[idx, 1], np.cos(rec.yaw[idx]), np.sin(rec.yaw[idx]),
+              angles="xy", scale=14, width=0.004, color="tab:blue", label="camera heading")
+    opt = fm.maps.optimal_mask()
+    for i in idx:
+        az = np.radians(fm.maps.azimuths_deg[opt[i]])
+        ax.scatter(c[i, 0] + radius * np.cos(az), c[i, 1] + radius * np.sin(az), s=14, facecolors="none",
+                   edgecolors="tab:red", lw=0.8)
+    ax.scatter([], [], s=14, facecolors="none", edgecolors="tab:red", label="optimal viewpoints")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(f"Top view — {rec.clip}, method {rec.method}")
+    ax.legend(loc="best", fontsize=8)
+    ax.grid(alpha=0.3)
+    _save(fig, path)
+
+
+def quality_curves(fm: FrameMetrics, index: int, path: str | Path) -> None:
+    maps = fm.maps
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    ax.plot(maps.azimuths_deg, maps.q_p[index], label="projection area $q_p$")
+    ax.plot(maps.azimuths_deg, maps.q_v[index], label="velocity perpendicular $q_v$")
+    ax.axvline(fm.theta_deg[index], color="black", ls="--", lw=1, label="camera azimuth")
+    state = "moving" if maps.moving[index] else "still"
+    ax.set_title(f"Viewpoint quality at t = {maps.times[index]:.2f} s "
+                 f"(speed {maps.speed[index]:.2f} m/s, {state})")
+    ax.set_xlabel("camera azimuth θ (deg)")
+    ax.set_ylabel("normalized quality")
+    ax.set_xlim(0, 360)
+    ax.set_ylim(-0.02, 1.05)
+    ax.legend(fontsize=8, loc="lower right")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def quality_map(rec: Recording, fm: FrameMetrics, path: str | Path) -> None:
+    maps = fm.maps
+    fig, ax = plt.subplots(figsize=(9, 4))
+    ax.imshow(maps.active.T, origin="lower", aspect="auto", cmap="viridis",
+              extent=(maps.times[0], maps.times[-1], 0, 360))
+    ax.plot(rec.t, fm.theta_deg, ".", ms=1.5, color="white", label="camera azimuth (true)")
+    plans = [p for p in rec.plans if "region_lo_deg" in p]
+    if plans:
+        t = np.array([p["t"] for p in plans])
+        lo = np.array([p["region_lo_deg"] for p in plans]) % 360
+        hi = lo + np.array([p["region_hi_deg"] - p["region_lo_deg"] for p in plans])
+        ax.vlines(t, lo, np.minimum(hi, 360), color="orange", lw=2, alpha=0.8, label="action region")
+        ax.scatter(t, np.array([p["waypoint_deg"] for p in plans]) % 360, s=10, color="red", zorder=3,
+                   label="waypoint")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("azimuth (deg)")
+    ax.set_ylim(0, 360)
+    ax.set_title("Active viewpoint quality over time (yellow = high)")
+    ax.legend(fontsize=8, loc="upper right")
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def error_distributions(fm: FrameMetrics, path: str | Path, label: str = "") -> None:
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    axes[0].hist(fm.screen_error_ratio, bins=np.linspace(0, 0.5, 26), color="tab:blue")
+    axes[0].set_xlabel("screen-space error ratio")
+    axes[0].set_ylabel("frames")
+    axes[0].set_title(f"Visual composition (mean {fm.screen_error_ratio.mean():.3f})")
+    axes[1].hist(fm.viewpoint_error_deg, bins=np.arange(0, 91, 5), color="tab:orange")
+    axes[1].set_xlabel("viewpoint error (deg)")
+    axes[1].set_title(f"Viewpoint quality (mean {fm.viewpoint_error_deg.mean():.1f}°)")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    if label:
+        fig.suptitle(label)
+    fig.tight_layout()
+    _save(fig, path)

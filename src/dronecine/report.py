@@ -1,0 +1,63 @@
+"""What the CLI prints: progress bars and tables (rich, on the terminal)."""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+from collections.abc import Callable, Iterator
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+console = Console()
+err_console = Console(stderr=True)
+
+
+@contextlib.contextmanager
+def progress_bar(total: int, what: str) -> Iterator[Callable[[str], None]]:
+    """A progress bar on stderr; yields ``advance(description)``."""
+    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TimeElapsedColumn(), console=err_console, transient=not sys.stderr.isatty()) as prog:
+        task = prog.add_task(what, total=total)
+
+        def advance(desc: str) -> None:
+            prog.update(task, advance=1, description=f"{what}: {desc}")
+
+        yield advance
+
+
+def _fmt(v, spec: str) -> str:
+    return "—" if v is None else format(v, spec)
+
+
+def print_table(result: dict) -> None:
+    """Table I: one row per method, the paper's two rows beside it for reference."""
+    cfg = result["config"]
+    t = Table(title=f"Table I — {len(result['clips']) // max(len(result['methods']), 1)} clips, "
+                    f"{cfg['vehicle']} vehicle, seed {cfg['seed']}")
+    for col in ("method", "screen error ratio", "viewpoint error", "still / moving", "quality ratio",
+                "lost %", "jerk² (m²/s⁶)", "min dist (m)"):
+        t.add_column(col, justify="right" if col != "method" else "left")
+    for name, s in result["methods"].items():
+        t.add_row(name, f"{s['screen_error_ratio']:.3f}", f"{s['viewpoint_error_deg']:.1f}°",
+                  f"{_fmt(s['viewpoint_error_still_deg'], '.1f')}° / {_fmt(s['viewpoint_error_moving_deg'], '.1f')}°",
+                  f"{s['quality_ratio']:.3f}", f"{100 * s['lost_fraction']:.1f}", f"{s['jerk_sq']:.0f}",
+                  f"{s['min_distance_m']:.2f}")
+    for name, s in result["paper_table_i"].items():
+        t.add_row(f"[dim]{name}[/dim]", f"[dim]{s['screen_error_ratio']:.3f}[/dim]",
+                  f"[dim]{s['viewpoint_error_deg']:.1f}°[/dim]", "", "", "", "", "")
+    console.print(t)
+
+
+def print_summary(summary: dict, out: str) -> None:
+    t = Table(title=f"{summary['clip']} — method {summary['method']}")
+    t.add_column("metric")
+    t.add_column("value", justify="right")
+    for k, v in summary.items():
+        if k in ("clip", "method"):
+            continue
+        t.add_row(k, "—" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v)))
+    console.print(t)
+    console.print(f"wrote {out}/: metrics.json, trajectory.csv, topview.png, quality_curves.png, "
+                  "quality_map.png, error_distributions.png")

@@ -1,0 +1,123 @@
+"""The normalized 13-joint skeleton every motion source becomes (evaluation spec, section 1).
+
+A :class:`Motion` is ``joints (T, 13, 3)`` in world metres (right-handed, Z up, ground z = 0)
+with frame times ``t (T,)`` in seconds from the first frame. Nothing here knows about drones.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+JOINT_NAMES: tuple[str, ...] = (
+    "head",
+    "spine_shoulder",
+    "spine_base",
+    "shoulder_left",
+    "shoulder_right",
+    "elbow_left",
+    "elbow_right",
+    "hand_left",
+    "hand_right",
+    "knee_left",
+    "knee_right",
+    "foot_left",
+    "foot_right",
+)
+JOINT_INDEX: dict[str, int] = {name: i for i, name in enumerate(JOINT_NAMES)}
+
+# Limb segments (pairs of joint indices) used for drawing and for plausibility checks.
+SEGMENTS: tuple[tuple[str, str], ...] = (
+    ("head", "spine_shoulder"),
+    ("spine_shoulder", "spine_base"),
+    ("spine_shoulder", "shoulder_left"),
+    ("spine_shoulder", "shoulder_right"),
+    ("shoulder_left", "elbow_left"),
+    ("shoulder_right", "elbow_right"),
+    ("elbow_left", "hand_left"),
+    ("elbow_right", "hand_right"),
+    ("spine_base", "knee_left"),
+    ("spine_base", "knee_right"),
+    ("knee_left", "foot_left"),
+    ("knee_right", "foot_right"),
+)
+SEGMENT_INDEX = np.array([(JOINT_INDEX[a], JOINT_INDEX[b]) for a, b in SEGMENTS])
+
+
+@dataclass(frozen=True)
+class Motion:
+    """A clip of one subject, normalized to the 13 joints of :data:`JOINT_NAMES`.
+
+    Attributes:
+        t: frame times in seconds, shape ``(T,)``, strictly increasing, ``t[0] == 0``.
+        joints: joint positions in world metres, shape ``(T, 13, 3)``, finite.
+        fps: nominal frame rate in Hz.
+        name: a short label (usually the file stem), used in tables.
+        source: where the motion came from (a path, or a description).
+        notes: what the reader had to repair (filled gaps, inferred joints, …).
+    """
+
+    t: np.ndarray
+    joints: np.ndarray
+    fps: float
+    name: str = "motion"
+    source: str = ""
+    notes: tuple[str, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        t = np.asarray(self.t, dtype=float)
+        j = np.asarray(self.joints, dtype=float)
+        if j.ndim != 3 or j.shape[1:] != (len(JOINT_NAMES), 3):
+            raise ValueError(f"joints must have shape (T, 13, 3), got {j.shape}")
+        if t.shape != (j.shape[0],):
+            raise ValueError(f"t must have shape ({j.shape[0]},), got {t.shape}")
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "joints", j)
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.joints.shape[0])
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1] - self.t[0]) if self.n_frames else 0.0
+
+    def joint(self, name: str) -> np.ndarray:
+        """Trajectory ``(T, 3)`` of one joint by name."""
+        return self.joints[:, JOINT_INDEX[name]]
+
+    def frame_at(self, time: float) -> int:
+        """Index of the latest frame at or before ``time`` (zero-order hold, causal)."""
+        return frame_index_at(self.t, time)
+
+
+def frame_index_at(t: np.ndarray, time: float | np.ndarray) -> np.ndarray | int:
+    """Index of the latest frame with ``t[k] <= time`` (clamped to the clip)."""
+    k = np.searchsorted(t, np.asarray(time) + 1e-9, side="right") - 1
+    k = np.clip(k, 0, len(t) - 1)
+    return int(k) if np.ndim(k) == 0 else k
+
+
+def centroid(joints: np.ndarray) -> np.ndarray:
+    """Subject centroid ``c_t``: the mean of the 13 joints, ``(..., 13, 3) -> (..., 3)``."""
+    return np.asarray(joints).mean(axis=-2)
+
+
+def facing(joints: np.ndarray) -> np.ndarray:
+    """Horizontal facing direction, ``(shoulder_left - shoulder_right) x z``, normalized.
+
+    Shape ``(..., 13, 3) -> (..., 2)``. For a person facing +x, the left shoulder is at +y, and
+    ``(0, 1, 0) x (0, 0, 1) = (1, 0, 0)``.
+    """
+    j = np.asarray(joints)
+    across = j[..., JOINT_INDEX["shoulder_left"], :] - j[..., JOINT_INDEX["shoulder_right"], :]
+    f = np.stack([across[..., 1], -across[..., 0]], axis=-1)
+    n = np.linalg.norm(f, axis=-1, keepdims=True)
+    return f / np.where(n > 1e-12, n, 1.0)
+
+
+def segment_lengths(joints: np.ndarray) -> np.ndarray:
+    """Length of every segment of :data:`SEGMENTS` per frame, ``(T, 13, 3) -> (T, 12)``."""
+    j = np.asarray(joints)
+    return np.linalg.norm(j[:, SEGMENT_INDEX[:, 0]] - j[:, SEGMENT_INDEX[:, 1]], axis=-1)

@@ -1,0 +1,157 @@
+"""Viewpoint quality (evaluation spec section 3; paper Sec. III-A), as pure array functions.
+
+For every frame and every azimuth ``theta`` on a grid (360 azimuths, 1 deg apart) the camera
+sits on the viewing circle ``c_hat + R (cos theta, sin theta)`` at height ``H``, looking at the
+centroid. Two descriptors score it:
+
+* projection area ``q_p``: ``var(u) + var(v)`` of the 13 joints in normalized image
+  coordinates, min-max normalized over ``theta``;
+* velocity perpendicular ``q_v = 1 - delta180(theta, phi + 90 deg) / 90 deg`` with ``phi`` the
+  direction of the horizontal centroid displacement over a window ``w``.
+
+The active map is ``q_v`` when the subject moves (``speed >= v_th``) and ``q_p`` otherwise; the
+optimal set is where it reaches its maximum.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dronecine.camera import camera_axes, look_at_angles, normalized_coords, to_camera
+from dronecine.skeleton import centroid, frame_index_at
+
+
+@dataclass(frozen=True)
+class ViewingCircle:
+    """Where viewpoints are scored (paper Sec. III-A: fixed distance 2.5 m, height 2.2 m)."""
+
+    radius: float = 2.5
+    height: float = 2.2
+    n_azimuths: int = 360
+
+    @property
+    def azimuths_deg(self) -> np.ndarray:
+        return np.arange(self.n_azimuths) * (360.0 / self.n_azimuths)
+
+
+@dataclass(frozen=True)
+class QualityConfig:
+    """The still/moving rule. Defaults from the spec: window 0.5 s, threshold 0.3 m/s."""
+
+    window_s: float = 0.5
+    speed_threshold: float = 0.3
+
+
+def wrap180(a: np.ndarray | float) -> np.ndarray:
+    """Wrap degrees into ``[-180, 180)``."""
+    return (np.asarray(a, dtype=float) + 180.0) % 360.0 - 180.0
+
+
+def delta180(a: np.ndarray | float, b: np.ndarray | float) -> np.ndarray:
+    """Angular distance in degrees folded modulo 180, in ``[0, 90]``."""
+    d = np.abs((np.asarray(a, dtype=float) - np.asarray(b, dtype=float)) % 180.0)
+    return np.minimum(d, 180.0 - d)
+
+
+def minmax(q: np.ndarray, axis: int = -1) -> np.ndarray:
+    """Min-max normalize to ``[0, 1]`` along ``axis``; a flat row becomes all ones."""
+    lo = q.min(axis=axis, keepdims=True)
+    span = q.max(axis=axis, keepdims=True) - lo
+    return np.where(span > 1e-15, (q - lo) / np.where(span > 1e-15, span, 1.0), 1.0)
+
+
+def projection_area(joints: np.ndarray, circle: ViewingCircle = ViewingCircle(),
+                    normalize: bool = True) -> np.ndarray:
+    """Projection area descriptor ``q_p`` for frames ``(T, 13, 3)`` -> ``(T, n_azimuths)``.
+
+    Accepts a single frame ``(13, 3)`` too (returns ``(n_azimuths,)``).
+    """
+    j = np.asarray(joints, dtype=float)
+    single = j.ndim == 2
+    if single:
+        j = j[None]
+    c = centroid(j)  # (T, 3)
+    th = np.radians(circle.azimuths_deg)
+    ring = np.stack([np.cos(th), np.sin(th)], axis=-1) * circle.radius  # (A, 2)
+    pos = np.empty((j.shape[0], th.size, 3))
+    pos[..., :2] = c[:, None, :2] + ring[None]
+    pos[..., 2] = circle.height
+    yaw, pitch = look_at_angles(pos, c[:, None, :])
+    axes = camera_axes(yaw, pitch)  # (T, A, 3, 3)
+    cam = to_camera(np.broadcast_to(j[:, None], (j.shape[0], th.size) + j.shape[1:]), pos, axes)
+    xy = normalized_coords(cam)  # (T, A, 13, 2)
+    q = np.nanvar(xy[..., 0], axis=-1) + np.nanvar(xy[..., 1], axis=-1)
+    q = np.nan_to_num(q, nan=0.0)
+    if normalize:
+        q = minmax(q)
+    return q[0] if single else q
+
+
+def displacement(times: np.ndarray, t: np.ndarray, joints: np.ndarray, window_s: float) -> np.ndarray:
+    """Horizontal centroid displacement ``c_hat(t) - c_hat(t - w)`` at the given ``times``.
+
+    The motion ``(t, joints)`` is sampled causally (latest frame at or before a time); the
+    window is clamped to the start of the clip.
+    """
+    c = centroid(joints)[:, :2]
+    now = frame_index_at(t, times)
+    before = frame_index_at(t, np.maximum(np.asarray(times) - window_s, t[0]))
+    return c[now] - c[before]
+
+
+def velocity_perpendicular(d: np.ndarray, circle: ViewingCircle = ViewingCircle()) -> np.ndarray:
+    """Velocity perpendicular descriptor ``q_v`` from displacements ``(..., 2)`` -> ``(..., A)``."""
+    d = np.asarray(d, dtype=float)
+    phi = np.degrees(np.arctan2(d[..., 1], d[..., 0]))
+    return 1.0 - delta180(circle.azimuths_deg, phi[..., None] + 90.0) / 90.0
+
+
+@dataclass(frozen=True)
+class QualityMaps:
+    """Everything section 3 defines, per sampled frame."""
+
+    times: np.ndarray  # (N,)
+    q_p: np.ndarray  # (N, A) normalized projection area
+    q_v: np.ndarray  # (N, A) velocity perpendicular
+    speed: np.ndarray  # (N,) m/s
+    moving: np.ndarray  # (N,) bool
+    active: np.ndarray  # (N, A) the map of the decision rule
+    azimuths_deg: np.ndarray  # (A,)
+
+    def optimal_mask(self, atol: float = 1e-9) -> np.ndarray:
+        """``(N, A)`` True where the active map reaches its maximum (the optimal set ``O_t``)."""
+        return self.active >= self.active.max(axis=-1, keepdims=True) - atol
+
+
+def quality_maps(times: np.ndarray, t: np.ndarray, joints: np.ndarray,
+                 circle: ViewingCircle = ViewingCircle(),
+                 cfg: QualityConfig = QualityConfig()) -> QualityMaps:
+    """Quality maps at ``times`` for the motion ``(t, joints)`` (sampled causally)."""
+    times = np.asarray(times, dtype=float)
+    idx = frame_index_at(t, times)
+    q_p = projection_area(joints[idx], circle)
+    d = displacement(times, t, joints, cfg.window_s)
+    q_v = velocity_perpendicular(d, circle)
+    speed = np.linalg.norm(d, axis=-1) / cfg.window_s
+    moving = speed >= cfg.speed_threshold
+    active = np.where(moving[:, None], q_v, q_p)
+    return QualityMaps(times, q_p, q_v, speed, moving, active, circle.azimuths_deg)
+
+
+def viewpoint_error(theta_deg: np.ndarray, optimal: np.ndarray, azimuths_deg: np.ndarray) -> np.ndarray:
+    """``e_t = min over o in O_t of delta180(theta_t, o)`` in degrees, ``(N,)``."""
+    d = delta180(np.asarray(theta_deg)[:, None], azimuths_deg[None, :])
+    return np.where(optimal, d, np.inf).min(axis=-1)
+
+
+def read_map(active: np.ndarray, theta_deg: np.ndarray, azimuths_deg: np.ndarray) -> np.ndarray:
+    """The active map read at the azimuths ``theta_deg`` (linear interpolation, periodic)."""
+    step = 360.0 / active.shape[-1]
+    x = (np.asarray(theta_deg) % 360.0) / step
+    i0 = np.floor(x).astype(int) % active.shape[-1]
+    i1 = (i0 + 1) % active.shape[-1]
+    f = x - np.floor(x)
+    rows = np.arange(active.shape[0])
+    return (1 - f) * active[rows, i0] + f * active[rows, i1]
