@@ -17,7 +17,14 @@ import numpy as np
 from dronecine.camera import Intrinsics
 from dronecine.disturbances import DisturbanceConfig
 from dronecine.errors import InputError
-from dronecine.framing import CameraAim, CameraView, Detector, FramingConfig, GeometricDetector, Gimbal
+from dronecine.framing import (
+    CameraAim,
+    CameraView,
+    Detector,
+    FramingConfig,
+    GeometricDetector,
+    Gimbal,
+)
 from dronecine.planners import make_planner
 from dronecine.planners.base import CentroidHistory, Observation, Waypoint, WorldWaypoint
 from dronecine.skeleton import Motion, centroid, facing
@@ -114,8 +121,7 @@ def run_episode(motion: Motion, cfg: EpisodeConfig = EpisodeConfig(), detector: 
     aim.pid.preset(np.array([ff_yaw - yaw0, ff_pitch - pitch0]))
     gimbal = Gimbal(env, pitch0)
     shaper = ReferenceShaper(env, est.position, est.yaw)
-    obs0 = Observation(0.0, motion.joints[0], est)
-    planner.reset(obs0)
+    planner.reset(Observation(0.0, motion.joints[0], est))
     waypoint: Waypoint = WorldWaypoint(0.0, est.position.copy())
     subject = CentroidHistory()  # the guidance's own causal estimate of the subject's velocity
     next_plan = 0.0
@@ -133,7 +139,6 @@ def run_episode(motion: Motion, cfg: EpisodeConfig = EpisodeConfig(), detector: 
         joints = motion.joints[k]
         c = centroid(joints)
         est = vehicle.estimate()
-        obs = Observation(t, joints, est)
         subject.add(t, c)
         c_vel = subject.displacement(SUBJECT_VELOCITY_WINDOW_S) / SUBJECT_VELOCITY_WINDOW_S
 
@@ -142,7 +147,10 @@ def run_episode(motion: Motion, cfg: EpisodeConfig = EpisodeConfig(), detector: 
             view = CameraView(t, true.position, true.yaw, gimbal.pitch, cfg.intrinsics, joints)
             uv = detector.locate(view)
             aim.measure(uv, cam_every * dt)
+            obs = Observation(t, joints, est)
             planner.observe(obs)
+        else:
+            obs = Observation(t, joints, est)
             for key, val in (("t", t), ("position", true.position), ("position_est", est.position),
                              ("velocity", true.velocity), ("yaw", true.yaw), ("pitch", gimbal.pitch),
                              ("frame_index", k), ("detected", uv is not None)):

@@ -30,7 +30,7 @@ import numpy as np
 
 from dronecine.planners.base import CentroidHistory, Observation, OrbitWaypoint
 from dronecine.vehicles.base import Envelope
-from dronecine.viewpoint import ViewingCircle, projection_area, velocity_perpendicular, wrap180
+from dronecine.viewpoint import ViewingCircle, minmax, projection_area, velocity_perpendicular, wrap180
 
 SUBJECT_VELOCITY_WINDOW_S = 0.25  # s, for the direction the drone already orbits in
 MIN_RAMP_S = 0.05  # s
@@ -47,6 +47,8 @@ class PaperPlannerConfig:
     search: str = "exhaustive"  # "exhaustive" over the region's azimuths, or "gradient"
     window_s: float = 0.5  # s, displacement window of the still/moving rule
     speed_threshold: float = 0.3  # m/s, the planner's own still/moving threshold
+    release_threshold: float | None = None  # m/s, once moving, still again only below this (hysteresis)
+    pose_window_s: float = 0.0  # s, average q_p over the poses observed in this window (0: current pose)
 
 
 def action_region(theta0_deg: float, orbit_sign: float, s_dec: float, s_acc: float,
@@ -116,25 +118,40 @@ class PaperPlanner:
         if not (0 <= self.s_dec <= self.s_acc <= envelope.max_speed_xy * cfg.period + 1e-9):
             raise ValueError("Eq. 1 needs 0 <= s_dec <= s_acc <= v_max T")
         self.history = CentroidHistory()
-        self.previous_deg = 0.0
+        self.previous_deg: float | None = None
+        self.moving = False
+        self.poses: list[tuple[float, np.ndarray]] = []
 
     def reset(self, obs: Observation) -> None:
         self.history = CentroidHistory()
         self.history.add(obs.t, obs.centroid)
-        self.previous_deg = self._azimuth_deg(obs)
+        self.previous_deg = None  # P_{t-1}: none before the first plan
+        self.moving = False
 
     def observe(self, obs: Observation) -> None:
         self.history.add(obs.t, obs.centroid)
+        self.poses.append((obs.t, obs.joints))
+        while self.poses and self.poses[0][0] < obs.t - self.cfg.pose_window_s - 1e-9:
+            self.poses.pop(0)
 
     def _azimuth_deg(self, obs: Observation) -> float:
+        """The drone's azimuth around the subject, by its own estimate."""
         d = obs.own.position[:2] - obs.centroid[:2]
         return math.degrees(math.atan2(d[1], d[0]))
 
     def quality(self, obs: Observation) -> tuple[np.ndarray, bool, np.ndarray]:
         """The planner's active quality map over the circle, whether moving, the displacement."""
         d = self.history.displacement(self.cfg.window_s)
-        moving = float(np.hypot(*d)) / self.cfg.window_s >= self.cfg.speed_threshold
-        q = velocity_perpendicular(d, self.circle) if moving else projection_area(obs.joints, self.circle)
+        speed = float(np.hypot(*d)) / self.cfg.window_s
+        release = self.cfg.speed_threshold if self.cfg.release_threshold is None else self.cfg.release_threshold
+        moving = speed >= (release if self.moving else self.cfg.speed_threshold)
+        self.moving = moving
+        if moving:
+            q = velocity_perpendicular(d, self.circle)
+        elif self.cfg.pose_window_s > 0 and self.poses:
+            q = minmax(projection_area(np.stack([p for _, p in self.poses]), self.circle).mean(axis=0))
+        else:
+            q = projection_area(obs.joints, self.circle)
         return q, moving, d
 
     def plan(self, obs: Observation) -> OrbitWaypoint:
@@ -148,6 +165,8 @@ class PaperPlanner:
         orbit_sign = 0.0 if abs(orbit) < 0.1 else math.copysign(1.0, orbit)
         lo, hi = action_region(theta0, orbit_sign, self.s_dec, self.s_acc, self.circle.radius)
         best = local_optimum(q, self.circle.azimuths_deg, lo, hi, theta0, self.cfg.search)
+        if self.previous_deg is None:
+            self.previous_deg = theta0
         prev = theta0 + float(wrap180(self.previous_deg - theta0))
         chosen = smooth_azimuth(prev, best, self.cfg.alpha)
         self.previous_deg = chosen

@@ -1,0 +1,148 @@
+"""The paper's planner (Eq. 1, Eq. 2, the circle, the safe distance) and the baselines."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from dronecine.planners import make_planner
+from dronecine.planners.base import Observation
+from dronecine.planners.paper import PaperPlanner, PaperPlannerConfig, action_region, local_optimum, smooth_azimuth
+from dronecine.planners.px4_follow import AlphaBetaGammaFilter, abg_gains, update_course
+from dronecine.vehicles.base import Envelope, VehicleState
+from dronecine.viewpoint import ViewingCircle, wrap180
+
+from .conftest import t_pose
+
+
+def test_action_region_of_eq1():
+    # default s = v_max T / 2 = 4 * 0.5 / 2 = 1 m on a 2.5 m circle: +-22.9 deg
+    lo, hi = action_region(10.0, 0.0, 1.0, 1.0, 2.5)
+    assert hi - 10.0 == pytest.approx(math.degrees(0.4))
+    assert 10.0 - lo == pytest.approx(math.degrees(0.4))
+    lo, hi = action_region(0.0, +1.0, 0.5, 1.0, 2.5)  # orbiting counter-clockwise: s_acc ahead
+    assert hi == pytest.approx(math.degrees(0.4)) and lo == pytest.approx(-math.degrees(0.2))
+    lo, hi = action_region(0.0, -1.0, 0.5, 1.0, 2.5)
+    assert lo == pytest.approx(-math.degrees(0.4)) and hi == pytest.approx(math.degrees(0.2))
+    with pytest.raises(ValueError):
+        action_region(0.0, 0.0, 1.5, 1.0, 2.5)  # violates s_dec <= s_acc
+
+
+def test_local_optimum_stays_in_region():
+    az = np.arange(360.0)
+    q = np.cos(np.radians(az - 200.0))  # global optimum at 200
+    assert local_optimum(q, az, -20, 20, 0.0) == -20.0  # the reachable edge nearer 200 (via 340)
+    assert local_optimum(q, az, 180, 220, 195.0) == 200.0
+    assert local_optimum(q, az, 180, 220, 195.0, "gradient") == 200.0
+    bumpy = np.where(np.abs(az - 10) < 3, 0.5, 0.0) + np.where(np.abs(az - 40) < 3, 1.0, 0.0)
+    assert local_optimum(bumpy, az, 0, 45, 10.0, "exhaustive") == pytest.approx(40, abs=2)
+    assert local_optimum(bumpy, az, 0, 45, 10.0, "gradient") == pytest.approx(10, abs=2)
+
+
+def test_smoothing_is_eq2_on_the_circle():
+    assert smooth_azimuth(10.0, 30.0, 0.25) == pytest.approx(15.0)
+    assert smooth_azimuth(350.0, 10.0, 0.5) == pytest.approx(360.0)  # the short way round
+    assert smooth_azimuth(10.0, 30.0, 1.0) == pytest.approx(30.0)
+
+
+def _obs(t, joints, pos, vel=(0.0, 0.0, 0.0)):
+    return Observation(t, joints, VehicleState(t, np.asarray(pos, float), np.asarray(vel, float), 0.0))
+
+
+@settings(max_examples=60, deadline=None)
+@given(start=st.floats(-180, 180), facing=st.floats(-180, 180), alpha=st.floats(0.05, 1.0),
+       walk=st.floats(-180, 180), speed=st.floats(0.0, 1.5))
+def test_paper_waypoints_inside_region_on_circle_and_smoothed(start, facing, alpha, walk, speed):
+    cfg = PaperPlannerConfig(alpha=alpha)
+    planner = PaperPlanner(cfg)
+    circle = ViewingCircle()
+    joints = t_pose(facing_deg=facing)
+    c = joints.mean(axis=0)
+    a = math.radians(start)
+    pos = np.array([c[0] + 2.5 * math.cos(a), c[1] + 2.5 * math.sin(a), 2.2])
+    planner.reset(_obs(0.0, joints, pos))
+    prev = None  # P_{t-1} of the first cycle is where the drone is then
+    step = np.array([math.cos(math.radians(walk)), math.sin(math.radians(walk)), 0.0]) * speed
+    for k in range(1, 5):
+        t = 0.5 * k
+        moved = joints + step * t
+        for sub in np.linspace(t - 0.5, t, 6)[1:]:
+            planner.observe(_obs(sub, joints + step * sub, pos))
+        wp = planner.plan(_obs(t, moved, pos))
+        info = wp.info
+        lo, hi = info["region_lo_deg"], info["region_hi_deg"]
+        assert lo - 1e-9 <= info["local_opt_deg"] <= hi + 1e-9
+        assert hi - lo == pytest.approx(math.degrees(2 * 1.0 / 2.5))
+        # Eq. 2: P_t = P_{t-1} + alpha * wrap(D_t - P_{t-1})
+        prev = info["theta0_deg"] if prev is None else prev
+        expected = prev + alpha * float(wrap180(info["local_opt_deg"] - prev))
+        assert float(wrap180(info["waypoint_deg"] - expected)) == pytest.approx(0.0, abs=1e-9)
+        prev = info["waypoint_deg"]
+        cm = moved.mean(axis=0)
+        for tau in (t, t + 0.25, t + 0.5):
+            goal, _ = wp.goal(tau, cm[:2], step[:2])
+            assert math.hypot(*(goal[:2] - cm[:2])) == pytest.approx(circle.radius)
+            assert goal[2] == pytest.approx(circle.height)
+        end, _ = wp.goal(t + 0.5, cm[:2], step[:2])
+        assert math.degrees(math.atan2(end[1] - cm[1], end[0] - cm[0])) == pytest.approx(
+            float(wrap180(info["waypoint_deg"])), abs=1e-6)
+
+
+def test_paper_planner_keeps_safe_distance_even_with_a_small_circle():
+    planner = make_planner("paper", Envelope(safe_distance=1.5), ViewingCircle(radius=1.0))
+    joints = t_pose()
+    c = joints.mean(axis=0)
+    pos = np.array([c[0] + 1.0, c[1], 2.2])
+    planner.reset(_obs(0.0, joints, pos))
+    wp = planner.plan(_obs(0.5, joints, pos))
+    goal, _ = wp.goal(0.75, c[:2], np.zeros(2))
+    assert math.hypot(*(goal[:2] - c[:2])) >= 1.5 - 1e-12
+
+
+def test_px4_gains_and_deadband():
+    g, h, k = abg_gains(0.1)
+    b = 0.1 ** (1 / 3)
+    assert (g, h, k) == pytest.approx((1 - b**3, 1.5 * (1 - b) ** 2 * (1 + b), 0.5 * (1 - b) ** 3))
+    assert abg_gains(0.0) == abg_gains(0.1)  # PX4 clamps RS to [0.1, 1]
+    assert update_course(0.3, np.array([0.0, 0.99]), 1.0) == 0.3  # inside the dead-band: held
+    assert update_course(0.3, np.array([0.0, 1.0]), 1.0) == pytest.approx(math.pi / 2)
+
+
+def test_px4_filter_tracks_a_constant_velocity_target():
+    f = AlphaBetaGammaFilter(0.1)
+    dt = 0.02
+    for k in range(500):
+        f.update(np.array([1.5 * k * dt, 0.0]), dt)
+    assert f.v == pytest.approx([1.5, 0.0], abs=1e-3)
+
+
+def test_px4_orbits_behind_a_walking_target_within_rate_limit():
+    env = Envelope()
+    planner = make_planner("px4-follow", env)
+    joints = t_pose()
+    pos = np.array([2.5, 0.0, 2.2])  # in front of a target that will walk along +y
+    planner.reset(_obs(0.0, joints, pos))
+    orbit = []
+    for k in range(1, 400):
+        t = 0.02 * k
+        wp = planner.plan(_obs(t, joints + np.array([0.0, 1.5 * t, 0.0]), pos))
+        orbit.append(math.radians(wp.info["orbit_deg"]))
+    rate = np.abs(np.diff(np.unwrap(orbit))) / 0.02
+    assert rate.max() <= min(5.0, env.max_speed_xy) / 2.5 + 1e-9
+    assert math.degrees(orbit[-1]) == pytest.approx(-90.0, abs=1.0)  # behind: opposite the +y course
+
+
+def test_follow_me_keeps_initial_offset():
+    planner = make_planner("follow-me")
+    joints = t_pose()
+    c = joints.mean(axis=0)
+    pos = np.array([c[0] + 1.0, c[1] - 2.0, 2.2])
+    planner.reset(_obs(0.0, joints, pos))
+    wp = planner.plan(_obs(1.0, joints + np.array([3.0, 1.0, 0.0]), pos))
+    goal, vel = wp.goal(1.0, c[:2] + np.array([3.0, 1.0]), np.array([0.5, 0.0]))
+    np.testing.assert_allclose(goal, [c[0] + 4.0, c[1] - 1.0, 2.2])
+    np.testing.assert_allclose(vel, [0.5, 0.0, 0.0])
