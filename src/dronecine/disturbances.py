@@ -79,7 +79,8 @@ def dryden_series(n: int, dt: float, cfg: WindConfig, rng: np.random.Generator) 
                                                   cfg.length_vertical, cfg.sigma_horizontal,
                                                   cfg.sigma_vertical)):
         b, a, _ = signal.cont2discrete((num, den), dt, method="bilinear")
-        white = rng.standard_normal(n + warm) / math.sqrt(dt)  # unit-intensity white noise
+        # white noise of two-sided PSD pi: with the sqrt(2L/(pi V)) gains the output variance is sigma^2
+        white = rng.standard_normal(n + warm) * math.sqrt(math.pi / dt)
         out[:, k] = signal.lfilter(np.ravel(b), np.ravel(a), white)[warm:]
     return out
 

@@ -1,6 +1,6 @@
 """The closed loop: subject -> planner -> reference -> vehicle -> camera, at fixed rates.
 
-Clocks: the simulation steps every ``sim_dt`` (100 Hz); the camera (detector, PID, recording)
+Clocks: the simulation steps every ``sim_dt`` (120 Hz); the camera (detector, PID, recording)
 ticks at ``camera_rate`` (30 Hz); the planner every ``planner.period``. The subject is consumed
 frame by frame (the latest frame at or before the current time), never ahead.
 """
@@ -16,7 +16,7 @@ import numpy as np
 
 from dronecine.camera import Intrinsics
 from dronecine.disturbances import DisturbanceConfig
-from dronecine.errors import InputError
+from dronecine.errors import InputError, OptionError
 from dronecine.framing import (
     CameraAim,
     CameraView,
@@ -26,15 +26,14 @@ from dronecine.framing import (
     Gimbal,
 )
 from dronecine.planners import make_planner
-from dronecine.planners.base import CentroidHistory, Observation, Waypoint, WorldWaypoint
+from dronecine.planners.base import Observation, Waypoint, WorldWaypoint
 from dronecine.skeleton import Motion, centroid, facing
 from dronecine.vehicles import make_vehicle
 from dronecine.vehicles.base import Envelope
-from dronecine.vehicles.guidance import ReferenceShaper, keep_out
+from dronecine.vehicles.guidance import ReferenceShaper, SubjectFilter, keep_out
 from dronecine.viewpoint import QualityConfig, ViewingCircle
 
 MIN_DURATION_S = 1.0
-SUBJECT_VELOCITY_WINDOW_S = 0.25  # s, finite-difference window of the subject's velocity feed-forward
 
 
 @dataclass(frozen=True)
@@ -44,7 +43,7 @@ class EpisodeConfig:
     method: str = "paper"
     vehicle: str = "quadrotor"
     seed: int = 0
-    sim_dt: float = 0.01  # s
+    sim_dt: float = 1.0 / 120.0  # s: the mocap rate, and 4 steps per 30 Hz camera frame
     camera_rate: float = 30.0  # Hz
     envelope: Envelope = field(default_factory=Envelope)
     circle: ViewingCircle = field(default_factory=ViewingCircle)
@@ -53,6 +52,7 @@ class EpisodeConfig:
     disturbances: DisturbanceConfig = field(default_factory=DisturbanceConfig)
     framing: FramingConfig = field(default_factory=FramingConfig)
     planner_options: dict = field(default_factory=dict)
+X
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -107,7 +107,10 @@ def run_episode(motion: Motion, cfg: EpisodeConfig = EpisodeConfig(), detector: 
     dt = cfg.sim_dt
     duration = motion.duration
     n_steps = int(math.floor(duration / dt + 1e-9)) + 1
-    cam_every = max(1, int(round(1.0 / (cfg.camera_rate * dt))))
+    cam_every = int(round(1.0 / (cfg.camera_rate * dt)))
+    if cam_every < 1 or abs(cam_every * dt * cfg.camera_rate - 1.0) > 1e-6:
+        raise OptionError(f"the camera period 1/{cfg.camera_rate:g} s must be a whole number of "
+                          f"simulation steps of {dt:g} s")
     vehicle = make_vehicle(cfg.vehicle, cfg.disturbances, duration, dt, episode_seed(cfg.seed, motion.name))
     planner = make_planner(cfg.method, cfg.envelope, cfg.circle, cfg.planner_options)
     env = cfg.envelope
@@ -123,7 +126,7 @@ def run_episode(motion: Motion, cfg: EpisodeConfig = EpisodeConfig(), detector: 
     shaper = ReferenceShaper(env, est.position, est.yaw)
     planner.reset(Observation(0.0, motion.joints[0], est))
     waypoint: Waypoint = WorldWaypoint(0.0, est.position.copy())
-    subject = CentroidHistory()  # the guidance's own causal estimate of the subject's velocity
+    subject = SubjectFilter(cfg.subject_filter_hz * 2 * math.pi, centroid(motion.joints[0]))
     next_plan = 0.0
 
     rows: dict[str, list] = {k: [] for k in ("t", "position", "position_est", "velocity", "yaw", "pitch",
@@ -139,18 +142,16 @@ def run_episode(motion: Motion, cfg: EpisodeConfig = EpisodeConfig(), detector: 
         joints = motion.joints[k]
         c = centroid(joints)
         est = vehicle.estimate()
-        subject.add(t, c)
-        c_vel = subject.displacement(SUBJECT_VELOCITY_WINDOW_S) / SUBJECT_VELOCITY_WINDOW_S
+        c_xy, c_vel = subject.update(c, dt)
 
-        if i % cam_every == 0:
+        obs = Observation(t, joints, est)
+        camera_tick = i % cam_every == 0
+        if camera_tick:
             true = vehicle.truth()
             view = CameraView(t, true.position, true.yaw, gimbal.pitch, cfg.intrinsics, joints)
             uv = detector.locate(view)
             aim.measure(uv, cam_every * dt)
-            obs = Observation(t, joints, est)
             planner.observe(obs)
-        else:
-            obs = Observation(t, joints, est)
             for key, val in (("t", t), ("position", true.position), ("position_est", est.position),
                              ("velocity", true.velocity), ("yaw", true.yaw), ("pitch", gimbal.pitch),
                              ("frame_index", k), ("detected", uv is not None)):
@@ -158,15 +159,15 @@ def run_episode(motion: Motion, cfg: EpisodeConfig = EpisodeConfig(), detector: 
 
         if t >= next_plan - 1e-9:
             waypoint = planner.plan(obs)
-            target, _ = waypoint.goal(t + planner.period, c[:2], c_vel)
+            target, _ = waypoint.goal(t + planner.period, c_xy, c_vel)
             plans.append({"t": t, "target": keep_out(target, c[:2], env.safe_distance).tolist(),
                           **waypoint.info})
             next_plan += planner.period
 
-        goal, goal_vel = waypoint.goal(t, c[:2], c_vel)
+        goal, goal_vel = waypoint.goal(t, c_xy, c_vel)
         goal = keep_out(goal, c[:2], env.safe_distance)
         yaw_cmd, pitch_cmd = aim.command(est.position, c)
-        if i % cam_every == 0:
+        if camera_tick:
             rows["yaw_cmd"].append(yaw_cmd)
         sp = shaper.step(goal, goal_vel, yaw_cmd, dt, keep_out_center=c[:2])
         sp_min = min(sp_min, float(np.hypot(*(sp.position[:2] - c[:2]))))

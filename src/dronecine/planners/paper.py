@@ -49,6 +49,7 @@ class PaperPlannerConfig:
     speed_threshold: float = 0.3  # m/s, the planner's own still/moving threshold
     release_threshold: float | None = None  # m/s, once moving, still again only below this (hysteresis)
     pose_window_s: float = 0.0  # s, average q_p over the poses observed in this window (0: current pose)
+    region_center: str = "drone"  # Eq. 1's arc starts at the drone's azimuth ("drone") or at P_{t-1} ("waypoint")
 
 
 def action_region(theta0_deg: float, orbit_sign: float, s_dec: float, s_acc: float,
@@ -163,11 +164,12 @@ class PaperPlanner:
         tangent = np.array([-math.sin(math.radians(theta0)), math.cos(math.radians(theta0))])
         orbit = float(rel_v @ tangent)
         orbit_sign = 0.0 if abs(orbit) < 0.1 else math.copysign(1.0, orbit)
-        lo, hi = action_region(theta0, orbit_sign, self.s_dec, self.s_acc, self.circle.radius)
-        best = local_optimum(q, self.circle.azimuths_deg, lo, hi, theta0, self.cfg.search)
         if self.previous_deg is None:
             self.previous_deg = theta0
         prev = theta0 + float(wrap180(self.previous_deg - theta0))
+        center = prev if self.cfg.region_center == "waypoint" else theta0
+        lo, hi = action_region(center, orbit_sign, self.s_dec, self.s_acc, self.circle.radius)
+        best = local_optimum(q, self.circle.azimuths_deg, lo, hi, center, self.cfg.search)
         chosen = smooth_azimuth(prev, best, self.cfg.alpha)
         self.previous_deg = chosen
         radius = max(self.circle.radius, self.env.safe_distance)

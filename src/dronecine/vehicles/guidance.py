@@ -31,6 +31,33 @@ def keep_out(point: np.ndarray, center_xy: np.ndarray, radius: float) -> np.ndar
     return p
 
 
+class SubjectFilter:
+    """Critically damped second-order filter of the subject's horizontal centroid.
+
+    ``x'' = w^2 (z - x) - 2 w x'``: a kinematically smooth version of where the subject is and
+    how fast it moves, so the drone follows the subject's travel, not every sway of the hips
+    (like PX4's target pose filter). ``natural_frequency`` in rad/s; ``inf`` passes the raw
+    centroid through with a finite-difference velocity.
+    """
+
+    def __init__(self, natural_frequency: float, position: np.ndarray) -> None:
+        self.w = natural_frequency
+        self.p = np.array(position, dtype=float)[:2]
+        self.v = np.zeros(2)
+
+    def update(self, z: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        z = np.asarray(z, dtype=float)[:2]
+        if not math.isfinite(self.w):
+            self.v = (z - self.p) / dt
+            self.p = z.copy()
+            return self.p, self.v
+        # exact discretisation is overkill at 120 Hz; semi-implicit Euler is stable for w dt < 1
+        a = self.w * self.w * (z - self.p) - 2.0 * self.w * self.v
+        self.v = self.v + a * dt
+        self.p = self.p + self.v * dt
+        return self.p.copy(), self.v.copy()
+
+
 def _limit(v: np.ndarray, m: float) -> np.ndarray:
     n = float(np.linalg.norm(v))
     return v if n <= m or n == 0.0 else v * (m / n)

@@ -1,0 +1,131 @@
+"""End-to-end episodes: invariants of the closed loop, determinism, all methods and vehicles."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from dronecine.episode import EpisodeConfig, run_episode, start_pose
+from dronecine.errors import InputError
+from dronecine.metrics import frame_metrics, summarize
+from dronecine.planners import METHODS
+from dronecine.skeleton import Motion, centroid, facing
+from dronecine.vehicles.base import Envelope
+from dronecine.vehicles.guidance import ReferenceShaper, keep_out
+
+from .conftest import walking_motion
+
+
+@pytest.fixture(scope="module")
+def clip(motion_05_02):
+    """The first 4 s of the real 05_02 clip."""
+    n = int(4.0 * motion_05_02.fps)
+    return Motion(t=motion_05_02.t[:n], joints=motion_05_02.joints[:n], fps=motion_05_02.fps, name="05_02",
+                  source=motion_05_02.source)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_every_method_flies_the_point_mass(clip, method):
+    rec = run_episode(clip, EpisodeConfig(method=method, vehicle="point-mass"))
+    fm = frame_metrics(rec, clip)
+    s = summarize(rec, fm)
+    assert len(rec.t) == 120  # 30 Hz over the 4 s (the last frame at 3.967 s)
+    assert s["lost_fraction"] < 0.05
+    assert 0 <= s["viewpoint_error_deg"] <= 90
+    assert s["setpoint_distance_min_m"] >= Envelope().safe_distance - 1e-9
+
+
+def test_quadrotor_episode_respects_the_envelope_and_is_reproducible(clip):
+    cfg = EpisodeConfig(method="paper", vehicle="quadrotor", seed=3)
+    a = run_episode(clip, cfg)
+    b = run_episode(clip, cfg)
+    np.testing.assert_array_equal(a.position, b.position)
+    env = cfg.envelope
+    peaks = a.reference_peaks
+    assert peaks["speed_xy"] <= env.max_speed_xy + 1e-9
+    assert peaks["accel_xy"] <= env.max_accel_xy + 1e-9
+    assert peaks["speed_z"] <= env.max_speed_z + 1e-9
+    assert peaks["yaw_rate_deg"] <= env.max_yaw_rate_deg + 1e-9
+    assert a.setpoint_distance_min >= env.safe_distance - 1e-9
+    assert np.all(np.degrees(a.pitch) >= env.gimbal_pitch_min_deg - 1e-9)
+    assert np.all(np.degrees(a.pitch) <= env.gimbal_pitch_max_deg + 1e-9)
+    # the true vehicle stays near its reference envelope (wind gusts can push it a little beyond)
+    assert np.hypot(a.velocity[:, 0], a.velocity[:, 1]).max() < env.max_speed_xy * 1.25
+    s = summarize(a, frame_metrics(a, clip))
+    assert s["lost_fraction"] == 0.0 and s["screen_error_ratio"] < 0.2
+
+
+def test_start_state_is_in_front_on_the_circle(clip):
+    pos, yaw, pitch = start_pose(clip, EpisodeConfig().circle)
+    c = centroid(clip.joints[0])
+    f = facing(clip.joints[0])
+    assert math.hypot(*(pos[:2] - c[:2])) == pytest.approx(2.5)
+    assert pos[2] == 2.2
+    assert np.dot((pos[:2] - c[:2]) / 2.5, f) == pytest.approx(1.0)
+    assert math.cos(yaw - math.atan2(c[1] - pos[1], c[0] - pos[0])) == pytest.approx(1.0)
+
+
+def test_a_subject_walking_into_the_drone_never_brings_a_command_inside_the_safe_distance():
+    # walks straight at the drone, which starts in front of it
+    m = walking_motion(duration=6.0, speed=1.4)
+    for method in ("paper", "follow-me", "fixed"):
+        rec = run_episode(m, EpisodeConfig(method=method, vehicle="point-mass"))
+        assert rec.setpoint_distance_min >= 1.5 - 1e-9
+
+
+def test_paper_goes_side_on_to_a_walking_subject_without_disturbances():
+    from dronecine.disturbances import DisturbanceConfig, EstimateErrorConfig, WindConfig
+
+    calm = DisturbanceConfig(WindConfig(enabled=False), EstimateErrorConfig(enabled=False))
+    m = walking_motion(duration=8.0, speed=0.8, heading_deg=0.0)
+    errs = {}
+    for method in ("paper", "follow-me"):
+        rec = run_episode(m, EpisodeConfig(method=method, vehicle="point-mass", disturbances=calm))
+        fm = frame_metrics(rec, m)
+        errs[method] = fm.viewpoint_error_deg[-60:].mean()  # the last 2 s
+    assert errs["paper"] < 10.0  # side-on: perpendicular to the walk
+    assert errs["follow-me"] > 80.0  # stays in front: along the walk
+
+
+def test_too_short_a_clip_is_refused():
+    m = walking_motion(duration=0.5)
+    with pytest.raises(InputError, match="at least 1 s"):
+        run_episode(m, EpisodeConfig())
+
+
+@settings(max_examples=40, deadline=None)
+@given(goals=st.lists(st.tuples(st.floats(-20, 20), st.floats(-20, 20), st.floats(0.5, 6)), min_size=1, max_size=6),
+       yaw_goal=st.floats(-10, 10))
+def test_reference_never_exceeds_the_envelope(goals, yaw_goal):
+    env = Envelope()
+    shaper = ReferenceShaper(env, np.array([0.0, 0.0, 2.2]), 0.0)
+    dt = 0.01
+    prev_v = np.zeros(3)
+    for g in goals:
+        for _ in range(150):
+            sp = shaper.step(np.array(g), np.zeros(3), yaw_goal, dt)
+            assert math.hypot(sp.velocity[0], sp.velocity[1]) <= env.max_speed_xy + 1e-9
+            assert abs(sp.velocity[2]) <= env.max_speed_z + 1e-9
+            a = (sp.velocity - prev_v) / dt
+            assert math.hypot(a[0], a[1]) <= env.max_accel_xy + 1e-6
+            assert abs(math.degrees(sp.yaw_rate)) <= env.max_yaw_rate_deg + 1e-9
+            prev_v = sp.velocity.copy()
+
+
+def test_keep_out():
+    p = keep_out(np.array([0.5, 0.0, 2.0]), np.zeros(2), 1.5)
+    np.testing.assert_allclose(p, [1.5, 0.0, 2.0])
+    p = keep_out(np.array([3.0, 0.0, 2.0]), np.zeros(2), 1.5)
+    np.testing.assert_allclose(p, [3.0, 0.0, 2.0])
+
+
+def test_config_serialises(clip):
+    d = EpisodeConfig().to_dict()
+    assert d["envelope"]["max_speed_xy"] == 4.0
+    assert d["disturbances"]["estimate"]["sigma_horizontal"] == 0.7
+    assert dataclasses.is_dataclass(EpisodeConfig())
