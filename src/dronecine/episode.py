@@ -52,7 +52,7 @@ class EpisodeConfig:
     disturbances: DisturbanceConfig = field(default_factory=DisturbanceConfig)
     framing: FramingConfig = field(default_factory=FramingConfig)
     planner_options: dict = field(default_factory=dict)
-X
+    subject_filter_hz: float = 1.0  # Hz, natural frequency of the guidance's subject filter (inf: raw)
 
     def to_dict(self) -> dict:
         return asdict(self)
