@@ -32,12 +32,12 @@ def keep_out(point: np.ndarray, center_xy: np.ndarray, radius: float) -> np.ndar
 
 
 class SubjectFilter:
-    """Critically damped second-order filter of the subject's horizontal centroid.
+    """Second-order (alpha-beta) filter of the subject's horizontal centroid.
 
-    ``x'' = w^2 (z - x) - 2 w x'``: a kinematically smooth version of where the subject is and
-    how fast it moves, so the drone follows the subject's travel, not every sway of the hips
-    (like PX4's target pose filter). ``natural_frequency`` in rad/s; ``inf`` passes the raw
-    centroid through with a finite-difference velocity.
+    ``x' = v + 2 w (z - x)``, ``v' = w^2 (z - x)``: critically damped, and of type 2, so it
+    follows a subject walking at constant velocity without lag while ignoring the quick sway of
+    the hips that the drone could not follow anyway (like PX4's target filter).
+    ``natural_frequency`` in rad/s; ``inf`` passes the raw centroid through.
     """
 
     def __init__(self, natural_frequency: float, position: np.ndarray) -> None:
@@ -50,11 +50,10 @@ class SubjectFilter:
         if not math.isfinite(self.w):
             self.v = (z - self.p) / dt
             self.p = z.copy()
-            return self.p, self.v
-        # exact discretisation is overkill at 120 Hz; semi-implicit Euler is stable for w dt < 1
-        a = self.w * self.w * (z - self.p) - 2.0 * self.w * self.v
-        self.v = self.v + a * dt
-        self.p = self.p + self.v * dt
+        else:
+            r = z - self.p
+            self.v = self.v + self.w * self.w * r * dt
+            self.p = self.p + (self.v + 2.0 * self.w * r) * dt
         return self.p.copy(), self.v.copy()
 
 
