@@ -48,6 +48,12 @@ def open_text(path: str | Path) -> str:
         return data.decode("latin-1")
 
 
+def _umask_mode() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 @contextlib.contextmanager
 def atomic_output(path: str | Path, mode: str = "w") -> Iterator:
     """Write to a temporary file beside ``path`` and move it into place only on success.
@@ -58,6 +64,7 @@ def atomic_output(path: str | Path, mode: str = "w") -> Iterator:
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix="." + target.name + ".", suffix=".part", dir=target.parent)
     os.close(fd)
+    os.chmod(tmp, _umask_mode())
     try:
         with open(tmp, mode, **({} if "b" in mode else {"newline": "", "encoding": "utf-8"})) as fh:
             yield fh
@@ -75,6 +82,7 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix="." + target.stem + ".", suffix=target.suffix, dir=target.parent)
     os.close(fd)
+    os.chmod(tmp, _umask_mode())
     try:
         yield Path(tmp)
         os.replace(tmp, target)

@@ -49,6 +49,7 @@ class PaperPlannerConfig:
     speed_threshold: float = 0.3  # m/s, the planner's own still/moving threshold
     release_threshold: float | None = None  # m/s, once moving, still again only below this (hysteresis)
     pose_window_s: float = 0.0  # s, average q_p over the poses observed in this window (0: current pose)
+    fold_180: bool = True  # score an azimuth by the better of itself and its opposite (paper: maps are 180-symmetric)
     region_center: str = "drone"  # Eq. 1's arc starts at the drone's azimuth ("drone") or at P_{t-1} ("waypoint")
 
 
@@ -95,6 +96,17 @@ def local_optimum(quality: np.ndarray, azimuths_deg: np.ndarray, lo: float, hi: 
                 return float(cand[k])
             k = k - 1 if left > right else k + 1
     raise ValueError(f"unknown search {search!r}: use 'exhaustive' or 'gradient'")
+
+
+def fold_180(q: np.ndarray) -> np.ndarray:
+    """``max(q(theta), q(theta + 180))`` on a full-circle grid.
+
+    The paper notes that both descriptors are symmetric under 180 deg, and the viewpoint error
+    is measured modulo 180 deg; under perspective the projection area is only roughly so, and
+    folding it keeps the planner from flying half way round for the twin of a view it has.
+    """
+    half = len(q) // 2
+    return np.maximum(q, np.roll(q, half))
 
 
 def smooth_azimuth(previous_deg: float, target_deg: float, alpha: float) -> float:
@@ -153,6 +165,8 @@ class PaperPlanner:
             q = minmax(projection_area(np.stack([p for _, p in self.poses]), self.circle).mean(axis=0))
         else:
             q = projection_area(obs.joints, self.circle)
+        if self.cfg.fold_180:
+            q = fold_180(q)
         return q, moving, d
 
     def plan(self, obs: Observation) -> OrbitWaypoint:
