@@ -1,0 +1,29 @@
+# Two commands for a newcomer: `make demo` and `make test`. Both create (or reuse) .venv.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: demo test lint evaluate bench clean
+
+$(STAMP): pyproject.toml
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e ".[dev]"
+	@touch $(STAMP)
+
+demo: $(STAMP)  ## film the embedded CMU clip with the paper's method -> out/demo/
+	$(BIN)/dronecine film --out out/demo
+
+test: $(STAMP)  ## lint and run the test suite
+	$(BIN)/ruff check src tests
+	$(BIN)/python -m pytest -n 2
+
+evaluate: $(STAMP)  ## Table I on ../shared/data/cmu (all four methods, quadrotor, seed 0)
+	$(BIN)/dronecine evaluate ../shared/data/cmu --workers 2 --json out/table1.json
+
+bench: $(STAMP)  ## planning-cycle time and simulation speed per vehicle
+	$(BIN)/dronecine bench --json out/bench.json
+
+clean:
+	rm -rf out .pytest_cache .ruff_cache

@@ -1,0 +1,150 @@
+"""The command line: outputs, and bad input as one line with exit status 2 and nothing written."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from dronecine.cli import main
+from dronecine.motion import load_motion
+
+from .conftest import CMU, need
+
+
+def run(args, capsys):
+    code = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def assert_one_line_error(code, err, *fragments):
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("dronecine: ")
+    assert "Traceback" not in err
+    for f in fragments:
+        assert f in lines[0], (f, lines[0])
+
+
+def test_convert_csv_and_npz(tmp_path, capsys):
+    for suffix in (".csv", ".npz"):
+        out = tmp_path / ("m" + suffix)
+        code, stdout, _ = run(["convert", need(CMU / "05_02.amc"), out], capsys)
+        assert code == 0 and "1123 frames" in stdout
+        np.testing.assert_array_equal(load_motion(out).joints, load_motion(CMU / "05_02.amc").joints)
+
+
+@pytest.fixture
+def clip_dir(tmp_path):
+    d = tmp_path / "clips"
+    d.mkdir()
+    shutil.copy(need(CMU / "05.asf"), d / "05.asf")
+    shutil.copy(CMU / "05_03.amc", d / "05_03.amc")
+    return d
+
+
+def _bad_amc(d, name, edit):
+    lines = (CMU / "05_03.amc").read_text().splitlines()
+    lines = edit(lines)
+    p = d / name
+    p.write_text("\n".join(lines) + "\n")
+    return p
+
+
+BAD_AMC = {
+    "truncated": (lambda ls: ls[:100], "incomplete"),
+    "non-numeric": (lambda ls: ls[:5] + ["lowerback 1 x 3"] + ls[6:], "non-numeric value for bone 'lowerback'"),
+    "unknown bone": (lambda ls: ls[:5] + ["wing 1 2 3"] + ls[6:], "unknown bone 'wing'"),
+    "nan": (lambda ls: ls[:5] + ["lowerback 1 nan 3"] + ls[6:], "non-finite value"),
+    "empty": (lambda ls: [""], "empty"),
+}
+
+
+@pytest.mark.parametrize("kind", BAD_AMC)
+@pytest.mark.parametrize("command", ["convert", "evaluate", "film"])
+def test_bad_amc_is_one_line_exit_2_nothing_written(tmp_path, clip_dir, capsys, kind, command):
+    edit, message = BAD_AMC[kind]
+    bad = _bad_amc(clip_dir, "05_01.amc", edit)
+    out = tmp_path / "out"
+    args = {
+        "convert": ["convert", bad, out / "m.csv"],
+        "evaluate": ["evaluate", clip_dir, "--method", "fixed", "--vehicle", "point-mass", "--json", out / "r.json"],
+        "film": ["film", bad, "--out", out / "film"],
+    }[command]
+    code, _, err = run(args, capsys)
+    assert_one_line_error(code, err, "05_01.amc", message)
+    assert not out.exists() or not any(out.rglob("*"))
+
+
+def test_missing_file_missing_skeleton_unknown_format(tmp_path, capsys):
+    code, _, err = run(["convert", tmp_path / "nope.amc", tmp_path / "o.csv"], capsys)
+    assert_one_line_error(code, err, "nope.amc", "no such file")
+    lone = tmp_path / "09_01.amc"
+    shutil.copy(need(CMU / "05_03.amc"), lone)
+    code, _, err = run(["convert", lone, tmp_path / "o.csv"], capsys)
+    assert_one_line_error(code, err, "09_01.amc", "no skeleton file 09.asf", "--skeleton")
+    code, _, _ = run(["convert", lone, tmp_path / "o.csv", "--skeleton", CMU / "05.asf"], capsys)
+    assert code == 0
+    odd = tmp_path / "motion.xyz"
+    odd.write_text("1 2 3\n")
+    code, _, err = run(["convert", odd, tmp_path / "o2.csv"], capsys)
+    assert_one_line_error(code, err, "motion.xyz", "unknown motion format")
+    code, _, err = run(["convert", tmp_path, tmp_path / "o3.csv"], capsys)
+    assert_one_line_error(code, err, "is a directory")
+    assert not (tmp_path / "o2.csv").exists() and not (tmp_path / "o3.csv").exists()
+
+
+@pytest.mark.parametrize("args,fragment", [
+    (["evaluate", "X", "--method", "teleport"], "invalid choice: 'teleport'"),
+    (["evaluate", "X", "--seed", "-1"], "must not be negative"),
+    (["evaluate", "X", "--workers", "0"], "must be at least 1"),
+    (["evaluate", "X", "--seed", "abc"], "expected a whole number"),
+    (["film", "--instant", "nan"], "must be a time"),
+    (["convert", "a.amc", "b.txt"], "OUT must end in .csv or .npz"),
+    (["fly"], "invalid choice: 'fly'"),
+])
+def test_bad_options(capsys, args, fragment):
+    code, _, err = run(args, capsys)
+    assert_one_line_error(code, err, fragment)
+
+
+def test_evaluate_json_and_determinism(tmp_path, clip_dir, capsys):
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    base = ["evaluate", clip_dir, "--method", "paper", "--method", "follow-me", "--vehicle", "point-mass"]
+    assert run(base + ["--json", a], capsys)[0] == 0
+    assert run(base + ["--json", b, "--workers", "2"], capsys)[0] == 0
+    assert a.read_bytes() == b.read_bytes()  # same seed -> identical JSON, serial or parallel
+    r = json.loads(a.read_text())
+    assert set(r["methods"]) == {"paper", "follow-me"}
+    for key in ("screen_error_ratio", "viewpoint_error_deg", "quality_ratio", "lost_fraction", "jerk_sq",
+                "min_distance_m"):
+        assert key in r["methods"]["paper"] and key in r["clips"][0]
+    assert r["config"]["envelope"]["max_speed_xy"] == 4.0 and r["config"]["seed"] == 0
+    assert r["config"]["disturbances"]["wind"]["mean_speed"] == 2.0
+    assert {c["clip"] for c in r["clips"]} == {"05_03"}
+
+
+def test_film_writes_everything(tmp_path, capsys):
+    out = tmp_path / "film"
+    code, stdout, _ = run(["film", need(CMU / "05_03.amc"), "--out", out, "--vehicle", "point-mass"], capsys)
+    assert code == 0
+    for name in ("metrics.json", "trajectory.csv", "topview.png", "quality_curves.png", "quality_map.png",
+                 "error_distributions.png"):
+        assert (out / name).stat().st_size > 0
+    header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
+    assert header[:4] == ["t", "x", "y", "z"] and "optimal_viewpoints_deg" in header
+    rows = (out / "trajectory.csv").read_text().splitlines()[1:]
+    assert len(rows) == json.loads((out / "metrics.json").read_text())["summary"]["frames"]
+    assert (out / "topview.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_module_entry_point():
+    r = subprocess.run([sys.executable, "-m", "dronecine", "evaluate"], capture_output=True, text=True)
+    assert r.returncode == 2
+    assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
