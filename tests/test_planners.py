@@ -88,8 +88,8 @@ def test_paper_waypoints_inside_region_on_circle_and_smoothed(start, facing, alp
             assert math.hypot(*(goal[:2] - cm[:2])) == pytest.approx(circle.radius)
             assert goal[2] == pytest.approx(circle.height)
         end, _ = wp.goal(t + 0.5, cm[:2], step[:2])
-        assert math.degrees(math.atan2(end[1] - cm[1], end[0] - cm[0])) == pytest.approx(
-            float(wrap180(info["waypoint_deg"])), abs=1e-6)
+        reached = math.degrees(math.atan2(end[1] - cm[1], end[0] - cm[0]))
+        assert float(wrap180(reached - info["waypoint_deg"])) == pytest.approx(0.0, abs=1e-6)
 
 
 def test_paper_planner_keeps_safe_distance_even_with_a_small_circle():
