@@ -68,7 +68,9 @@ def build_parser() -> argparse.ArgumentParser:
     def motion_options(sp: argparse.ArgumentParser) -> None:
         sp.add_argument("--skeleton", metavar="FILE",
                         help="ASF skeleton of an AMC file (default: <subject>.asf beside it)")
-        sp.add_argument("--format", choices=FORMATS, help="motion format (default: from the extension)")
+        sp.add_argument("--format", choices=FORMATS, help="motion format (default: from the file)")
+        sp.add_argument("--bvh-map", metavar="NAME|FILE.json", default="cmu",
+                        help="BVH joint names: cmu (default), mixamo, or a JSON file {joint: bvh name}")
 
     def sim_options(sp: argparse.ArgumentParser) -> None:
         sp.add_argument("--seed", type=_seed, default=0, help="random seed of wind and estimate error (default 0)")
@@ -114,10 +116,29 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
+def _load_options(args: argparse.Namespace) -> dict:
+    from dronecine.motion.bvh import NAME_MAPS
+
+    bvh_map = args.bvh_map
+    if bvh_map not in NAME_MAPS:
+        import json
+
+        try:
+            bvh_map = json.loads(Path(bvh_map).read_text())
+        except (OSError, ValueError) as exc:
+            raise OptionError(f"--bvh-map: {args.bvh_map!r} is neither a known map ({', '.join(NAME_MAPS)}) "
+                              f"nor a readable JSON file ({type(exc).__name__})") from None
+        from dronecine.skeleton import JOINT_NAMES
+
+        if not isinstance(bvh_map, dict) or set(bvh_map) != set(JOINT_NAMES):
+            raise OptionError(f"--bvh-map: {args.bvh_map} must map exactly the 13 joints {', '.join(JOINT_NAMES)}")
+    return {"fmt": args.format, "skeleton": args.skeleton, "bvh_map": bvh_map}
+
+
 def _load(path: str | None, args: argparse.Namespace):
     from dronecine.motion import default_motion_path, load_motion
 
-    return load_motion(path or default_motion_path(), fmt=args.format, skeleton=args.skeleton)
+    return load_motion(path or default_motion_path(), **_load_options(args))
 
 
 def _convert(args: argparse.Namespace) -> int:
@@ -141,11 +162,10 @@ def _evaluate(args: argparse.Namespace) -> int:
 
     methods = list(dict.fromkeys(args.method or METHODS))
     files = find_motion_files(args.paths)
-    if args.format or args.skeleton:
-        files = [f for f in files if not f.name.lower().endswith(".asf")]
     base = EpisodeConfig(seed=args.seed, vehicle=args.vehicle)
+    options = _load_options(args)
     with progress_bar(len(files) * len(methods), "episodes") as advance:
-        result = evaluate(files, methods, base, workers=args.workers, skeleton=args.skeleton,
+        result = evaluate(files, methods, base, workers=args.workers, load_options=options,
                           on_done=lambda r: advance(f"{r['clip']} {r['method']}"))
     print_table(result)
     if args.json:

@@ -29,23 +29,26 @@ def evaluate_motion(motion: Motion, cfg: EpisodeConfig, detector=None) -> dict:
     return {"clip": motion.name, "method": cfg.method, **summarize(rec, fm)}
 
 
-def _job(args: tuple[str, str | None, EpisodeConfig]) -> dict:
-    path, skeleton, cfg = args
-    motion = load_motion(path, skeleton=skeleton)
+def _job(args: tuple[str, dict, EpisodeConfig]) -> dict:
+    path, load_options, cfg = args
+    motion = load_motion(path, **load_options)
     return evaluate_motion(motion, cfg)
 
 
 def evaluate(paths: Sequence[str | Path], methods: Sequence[str], base: EpisodeConfig = EpisodeConfig(),
-             workers: int = 1, skeleton: str | None = None,
+             workers: int = 1, load_options: dict | None = None,
              on_done: Callable[[dict], None] | None = None) -> dict:
     """Evaluate every clip with every method; returns the JSON-ready result.
 
-    Every clip is loaded once up front so that bad input fails before any work starts.
+    ``load_options`` go to :func:`~dronecine.motion.load_motion` (``fmt``, ``skeleton``,
+    ``bvh_map``). Every clip is loaded once up front so that bad input fails before any work
+    starts.
     """
     clips = [str(p) for p in paths]
+    load_options = load_options or {}
     for p in clips:
-        load_motion(p, skeleton=skeleton)
-    jobs = [(p, skeleton, replace(base, method=m)) for p in clips for m in methods]
+        load_motion(p, **load_options)
+    jobs = [(p, load_options, replace(base, method=m)) for p in clips for m in methods]
     results: list[dict] = []
     if workers <= 1:
         for job in jobs:

@@ -10,7 +10,8 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-console = Console()
+# tables stay readable when piped into a file or CI log (rich would fold them to 80 columns)
+console = Console(width=None if sys.stdout.isatty() else 140)
 err_console = Console(stderr=True)
 
 
@@ -27,8 +28,8 @@ def progress_bar(total: int, what: str) -> Iterator[Callable[[str], None]]:
         yield advance
 
 
-def _fmt(v, spec: str) -> str:
-    return "—" if v is None else format(v, spec)
+def _deg(v: float | None) -> str:
+    return "—" if v is None else f"{v:.1f}°"
 
 
 def print_table(result: dict) -> None:
@@ -41,7 +42,7 @@ def print_table(result: dict) -> None:
         t.add_column(col, justify="right" if col != "method" else "left")
     for name, s in result["methods"].items():
         t.add_row(name, f"{s['screen_error_ratio']:.3f}", f"{s['viewpoint_error_deg']:.1f}°",
-                  f"{_fmt(s['viewpoint_error_still_deg'], '.1f')}° / {_fmt(s['viewpoint_error_moving_deg'], '.1f')}°",
+                  f"{_deg(s['viewpoint_error_still_deg'])} / {_deg(s['viewpoint_error_moving_deg'])}",
                   f"{s['quality_ratio']:.3f}", f"{100 * s['lost_fraction']:.1f}", f"{s['jerk_sq']:.0f}",
                   f"{s['min_distance_m']:.2f}")
     for name, s in result["paper_table_i"].items():

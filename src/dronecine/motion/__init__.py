@@ -10,40 +10,67 @@ from pathlib import Path
 
 from dronecine.errors import InputError
 from dronecine.motion.checks import validate_motion
-from dronecine.motion.io import check_readable
+from dronecine.motion.io import check_readable, read_bytes
 from dronecine.skeleton import Motion
 
-FORMATS: tuple[str, ...] = ("amc", "csv", "npz")
-_SUFFIX_FORMAT = {".amc": "amc", ".csv": "csv", ".npz": "npz"}
+FORMATS: tuple[str, ...] = ("amc", "bvh", "c3d", "kinect", "jsonl", "csv", "npz")
+_SUFFIX_FORMAT = {".amc": "amc", ".bvh": "bvh", ".c3d": "c3d", ".jsonl": "jsonl", ".csv": "csv", ".npz": "npz"}
 
 
 def detect_format(path: str | Path) -> str:
+    """The format by extension; a ``.csv`` is a normalized file if its header says so, else Kinect."""
     name = Path(path).name.lower()
     if name.endswith(".gz"):
         name = name[:-3]
     fmt = _SUFFIX_FORMAT.get(Path(name).suffix)
     if fmt is None:
-        raise InputError(path, f"unknown motion format {Path(name).suffix or '(no extension)'!r}; "
-                               f"known: {', '.join('.' + f for f in FORMATS)} (or give --format)")
+        raise InputError(path, f"unknown motion format {Path(name).suffix or '(no extension)'!r}; known: "
+                               f"{', '.join(sorted(set(_SUFFIX_FORMAT)))} (or give --format)")
+    if fmt == "csv":
+        head = read_bytes(path)[:64].lstrip()
+        if head and not head.startswith(b"t,"):
+            return "kinect"
     return fmt
 
 
-def load_motion(path: str | Path, fmt: str | None = None, skeleton: str | Path | None = None) -> Motion:
+def load_motion(path: str | Path, fmt: str | None = None, skeleton: str | Path | None = None,
+                bvh_map: str | dict[str, str] = "cmu") -> Motion:
     """Read any supported motion file into the normalized 13-joint motion.
 
     Args:
-        path: the motion file (``.amc``, ``.csv``, ``.npz``; any of them may be gzip-compressed).
-        fmt: force a format instead of guessing from the extension.
+        path: the motion file: CMU ``.amc`` (+ ASF), ``.bvh``, ``.c3d`` markers, Kinect v2 ``.csv``
+            or ``.jsonl``, or the normalized ``.csv`` / ``.npz`` of ``convert``; any of them may be
+            gzip-compressed.
+        fmt: force a format (one of :data:`FORMATS`) instead of guessing from the file.
         skeleton: the ASF of an AMC file, when it is not ``<subject>.asf`` beside it.
+        bvh_map: the BVH joint-name map (``"cmu"``, ``"mixamo"`` or a dict).
     """
     check_readable(path)
     fmt = fmt or detect_format(path)
     if fmt not in FORMATS:
         raise InputError(path, f"unknown format {fmt!r}; known: {', '.join(FORMATS)}")
+    if skeleton is not None and fmt != "amc":
+        raise InputError(path, f"--skeleton applies to AMC files, not {fmt}")
     if fmt == "amc":
         from dronecine.motion.acclaim import load_acclaim
 
         motion = load_acclaim(path, skeleton)
+    elif fmt == "bvh":
+        from dronecine.motion.bvh import load_bvh
+
+        motion = load_bvh(path, name_map=bvh_map)
+    elif fmt == "c3d":
+        from dronecine.motion.c3d import load_c3d
+
+        motion = load_c3d(path)
+    elif fmt == "kinect":
+        from dronecine.motion.kinect import load_kinect_csv
+
+        motion = load_kinect_csv(path)
+    elif fmt == "jsonl":
+        from dronecine.motion.kinect import load_kinect_jsonl
+
+        motion = load_kinect_jsonl(path)
     elif fmt == "csv":
         from dronecine.motion.normalized import read_csv
 
@@ -67,7 +94,7 @@ def find_motion_files(paths: list[str | Path]) -> list[Path]:
         if p.is_dir():
             found = sorted(f for f in p.rglob("*") if f.is_file() and _is_motion(f))
             if not found:
-                raise InputError(p, "folder holds no motion files (.amc, .csv, .npz)")
+                raise InputError(p, f"folder holds no motion files ({', '.join(sorted(_SUFFIX_FORMAT))})")
             out.extend(found)
         else:
             check_readable(p)

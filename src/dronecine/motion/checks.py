@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from dronecine.errors import InputError
-from dronecine.skeleton import JOINT_INDEX, Motion
+from dronecine.skeleton import JOINT_INDEX, JOINT_NAMES, Motion
 
 MIN_FPS, MAX_FPS = 1.0, 2000.0
 MIN_HEIGHT_M, MAX_HEIGHT_M = 0.5, 2.6
+MAX_JOINT_SPEED = 40.0  # m/s: faster than any human limb (a pitcher's hand peaks near 40 m/s)
+MAX_EXTENT_M = 200.0  # m from the origin: a capture volume, not a corrupted sample
 
 
 def validate_motion(motion: Motion) -> Motion:
@@ -29,7 +33,19 @@ def validate_motion(motion: Motion) -> Motion:
     if not (MIN_HEIGHT_M <= height <= MAX_HEIGHT_M):
         raise InputError(src, f"subject is {height:.2f} m from feet to head, implausible for a person "
                               "(wrong units or axes?)")
+    far = np.abs(motion.joints).max(axis=(1, 2))
+    if far.max() > MAX_EXTENT_M:
+        k = int(np.argmax(far > MAX_EXTENT_M))
+        raise InputError(src, f"frame {k} has a joint {far[k]:.3g} m from the origin (corrupt sample or wrong units)")
     spread = np.ptp(motion.joints, axis=0).max()
     if spread < 1e-6:
         raise InputError(src, "joints never move (a frozen or constant clip)")
+    speed = np.linalg.norm(np.diff(motion.joints, axis=0), axis=2) / np.diff(motion.t)[:, None]
+    jumps = int((speed > MAX_JOINT_SPEED).sum())
+    if jumps:
+        # real captures have the odd glitch (CMU 05_06 has a 47 m/s knee flip): report, do not refuse
+        k, j = np.unravel_index(int(np.argmax(speed)), speed.shape)
+        note = (f"{jumps} joint jump(s) faster than {MAX_JOINT_SPEED:g} m/s, the largest "
+                f"{JOINT_NAMES[j]} at t = {motion.t[k]:.3f} s ({speed[k, j]:.0f} m/s)")
+        motion = replace(motion, notes=motion.notes + (note,))
     return motion

@@ -1,0 +1,141 @@
+"""Kinect v2 body recordings: the Labanotation-Suite CSV layout and a JSON-lines form.
+
+CSV: no header; per row a timestamp in 100 ns ticks, then the 25 joints of the SDK's JointType
+order, each ``x, y, z, state`` (metres, camera space: x to the sensor's left, y up, z away;
+state 0 not tracked, 1 inferred, 2 tracked). JSON lines: one frame per line,
+``{"t": seconds, "joints": {"Head": [x, y, z], ...}}`` with the SDK's joint names (a live
+stream will reuse it).
+
+Both become the 13-joint motion (spec section 1): world = ``(-x, z, y)``; not-tracked joints
+are gaps (filled when at most 0.25 s long, reported otherwise); inferred joints are kept and
+counted; the uneven frame times are resampled to a uniform rate; the floor is set so that the
+lowest foot sample of the clip is at z = 0.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from dronecine.errors import InputError
+from dronecine.motion.gaps import fill_gaps
+from dronecine.motion.io import open_text
+from dronecine.skeleton import JOINT_INDEX, JOINT_NAMES, Motion
+
+KINECT_JOINTS: tuple[str, ...] = (
+    "SpineBase", "SpineMid", "Neck", "Head", "ShoulderLeft", "ElbowLeft", "WristLeft", "HandLeft",
+    "ShoulderRight", "ElbowRight", "WristRight", "HandRight", "HipLeft", "KneeLeft", "AnkleLeft", "FootLeft",
+    "HipRight", "KneeRight", "AnkleRight", "FootRight", "SpineShoulder", "HandTipLeft", "ThumbLeft",
+    "HandTipRight", "ThumbRight",
+)
+# spec section 1: our joint -> Kinect v2 JointType
+KINECT_MAP: dict[str, str] = {
+    "head": "Head", "spine_shoulder": "SpineShoulder", "spine_base": "SpineBase",
+    "shoulder_left": "ShoulderLeft", "shoulder_right": "ShoulderRight",
+    "elbow_left": "ElbowLeft", "elbow_right": "ElbowRight", "hand_left": "HandLeft", "hand_right": "HandRight",
+    "knee_left": "KneeLeft", "knee_right": "KneeRight", "foot_left": "FootLeft", "foot_right": "FootRight",
+}
+TICKS_PER_S = 1e7
+MAX_GAP_S = 0.25
+
+
+def _to_motion(path: Path, t: np.ndarray, cam: np.ndarray, state: np.ndarray, fps: float | None) -> Motion:
+    """``cam (T, 13, 3)`` in camera space with ``state (T, 13)`` -> resampled world motion."""
+    src = str(path)
+    if len(t) < 2:
+        raise InputError(src, f"{len(t)} frame(s); at least 2 are needed")
+    order = np.argsort(t, kind="stable")
+    t, cam, state = t[order], cam[order], state[order]
+    keep = np.concatenate([[True], np.diff(t) > 0])  # drop repeated timestamps
+    t, cam, state = t[keep] - t[keep][0], cam[keep], state[keep]
+    if len(t) < 2:
+        raise InputError(src, "all frames share one timestamp")
+    cam = np.where((state == 0)[..., None], np.nan, cam)
+    notes = []
+    inferred = int((state == 1).sum())
+    if inferred:
+        notes.append(f"{inferred} inferred joint samples kept")
+    world = np.stack([-cam[..., 0], cam[..., 2], cam[..., 1]], axis=-1)
+    world, filled = fill_gaps(t, world, MAX_GAP_S, src, JOINT_NAMES)
+    notes += filled
+    step = float(np.median(np.diff(t))) if fps is None else 1.0 / fps
+    if not np.isfinite(step) or step <= 0:
+        raise InputError(src, "cannot find a frame rate from the timestamps")
+    grid = np.arange(0.0, t[-1] + 1e-9, step)
+    uniform = np.empty((len(grid), len(JOINT_NAMES), 3))
+    for j in range(len(JOINT_NAMES)):
+        for a in range(3):
+            uniform[:, j, a] = np.interp(grid, t, world[:, j, a])
+    feet = uniform[:, [JOINT_INDEX["foot_left"], JOINT_INDEX["foot_right"]], 2]
+    uniform[..., 2] -= feet.min()
+    return Motion(t=grid, joints=uniform, fps=1.0 / step, name=path.name.split(".")[0], source=src,
+                  notes=tuple(notes))
+
+
+def load_kinect_csv(path: str | Path, fps: float | None = None) -> Motion:
+    p = Path(path)
+    text = open_text(p)
+    idx = [KINECT_JOINTS.index(KINECT_MAP[n]) for n in JOINT_NAMES]
+    rows_t, rows_xyz, rows_state = [], [], []
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        if not line.strip():
+            continue
+        cells = line.rstrip().rstrip(",").split(",")
+        if len(cells) != 1 + 4 * len(KINECT_JOINTS):
+            raise InputError(p, f"{len(cells)} columns, expected {1 + 4 * len(KINECT_JOINTS)} "
+                                "(timestamp + 25 joints x (x, y, z, state))", line=lineno)
+        try:
+            vals = np.array([float(c) for c in cells])
+        except ValueError:
+            raise InputError(p, "non-numeric value", line=lineno) from None
+        if not np.all(np.isfinite(vals)):
+            raise InputError(p, "non-finite value (NaN or infinity)", line=lineno)
+        joints = vals[1:].reshape(len(KINECT_JOINTS), 4)
+        st = joints[idx, 3]
+        if not np.all(np.isin(st, (0, 1, 2))):
+            raise InputError(p, "tracking state must be 0, 1 or 2", line=lineno)
+        rows_t.append(vals[0] / TICKS_PER_S)
+        rows_xyz.append(joints[idx, :3])
+        rows_state.append(st)
+    if not rows_t:
+        raise InputError(p, "no frames")
+    return _to_motion(p, np.array(rows_t), np.array(rows_xyz), np.array(rows_state), fps)
+
+
+def load_kinect_jsonl(path: str | Path, fps: float | None = None) -> Motion:
+    p = Path(path)
+    text = open_text(p)
+    rows_t, rows_xyz, rows_state = [], [], []
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        if not line.strip():
+            continue
+        try:
+            frame = json.loads(line)
+            t = float(frame["t"])
+            joints = frame["joints"]
+            if not isinstance(joints, dict):
+                raise TypeError("'joints' is not an object")
+        except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
+            raise InputError(p, f"not a frame object {{\"t\": …, \"joints\": {{…}}}} ({exc})", line=lineno) from None
+        xyz = np.full((len(JOINT_NAMES), 3), np.nan)
+        state = np.zeros(len(JOINT_NAMES))
+        for j, name in enumerate(JOINT_NAMES):
+            v = joints.get(KINECT_MAP[name])
+            if v is None:
+                continue
+            try:
+                arr = np.asarray(v, dtype=float)
+            except (TypeError, ValueError):
+                raise InputError(p, f"joint {KINECT_MAP[name]} is not [x, y, z]", line=lineno) from None
+            if arr.shape != (3,) or not np.all(np.isfinite(arr)) or not np.isfinite(t):
+                raise InputError(p, f"joint {KINECT_MAP[name]} is not three finite numbers", line=lineno)
+            xyz[j] = arr
+            state[j] = 2
+        rows_t.append(t)
+        rows_xyz.append(xyz)
+        rows_state.append(state)
+    if not rows_t:
+        raise InputError(p, "no frames")
+    return _to_motion(p, np.array(rows_t), np.array(rows_xyz), np.array(rows_state), fps)
