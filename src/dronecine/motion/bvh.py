@@ -42,11 +42,68 @@ NAME_MAPS: dict[str, dict[str, str]] = {
 }
 
 
+def check_structure(path: Path, data: bytes) -> None:
+    """Refuse what bvhio cannot cope with before handing it over (a hierarchy cut short makes
+    its parser loop forever): balanced braces, a MOTION section with its frame count and time,
+    and that many rows of exactly one finite number per channel."""
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise InputError(path, "not a BVH file (not text)") from None
+    lines = text.splitlines()
+    if not lines or lines[0].strip() != "HIERARCHY":
+        raise InputError(path, "not a BVH file (it must start with HIERARCHY)", line=1)
+    try:
+        motion_at = next(i for i, line in enumerate(lines) if line.strip() == "MOTION")
+    except StopIteration:
+        raise InputError(path, "no MOTION section (truncated in the hierarchy?)") from None
+    depth, channels = 0, 0
+    for i, line in enumerate(lines[1:motion_at], start=2):
+        words = line.split()
+        depth += line.count("{") - line.count("}")
+        if depth < 0:
+            raise InputError(path, "unbalanced '}' in the hierarchy", line=i)
+        if words and words[0] == "CHANNELS":
+            try:
+                n = int(words[1])
+            except (IndexError, ValueError):
+                raise InputError(path, "CHANNELS needs a count", line=i) from None
+            if n != len(words) - 2:
+                raise InputError(path, f"CHANNELS says {n} but lists {len(words) - 2}", line=i)
+            channels += n
+    if depth != 0:
+        raise InputError(path, "unbalanced braces in the hierarchy", line=motion_at + 1)
+    if channels == 0:
+        raise InputError(path, "the hierarchy has no channels")
+    header = lines[motion_at + 1: motion_at + 3]
+    try:
+        frames = int(header[0].split(":")[1]) if header[0].strip().lower().startswith("frames:") else -1
+        frame_time = float(header[1].split(":")[1]) if header[1].strip().lower().startswith("frame time:") else -1
+    except (IndexError, ValueError):
+        frames, frame_time = -1, -1.0
+    if frames < 1 or not (0 < frame_time < 10):
+        raise InputError(path, "MOTION needs 'Frames: N' (N >= 1) and 'Frame Time: seconds'", line=motion_at + 2)
+    rows = [r for r in lines[motion_at + 3:] if r.strip()]
+    if len(rows) < frames:
+        raise InputError(path, f"header says {frames} frames, the file has {len(rows)} (truncated?)")
+    for k, row in enumerate(rows[:frames]):
+        lineno = motion_at + 4 + k
+        words = row.split()
+        if len(words) != channels:
+            raise InputError(path, f"frame {k} has {len(words)} values, the hierarchy has {channels} channels",
+                             line=lineno)
+        try:
+            vals = [float(w) for w in words]
+        except ValueError:
+            raise InputError(path, f"frame {k} has a non-numeric value", line=lineno) from None
+        if not all(math.isfinite(v) for v in vals):
+            raise InputError(path, f"frame {k} has a non-finite value", line=lineno)
+
+
 def _bvh_source(path: Path) -> tuple[str, bool]:
     """A path bvhio can open (gunzipped into a temporary file if needed) and whether it is temporary."""
     data = read_bytes(path)
-    if not data.lstrip().startswith(b"HIERARCHY"):
-        raise InputError(path, "not a BVH file (it must start with HIERARCHY)")
+    check_structure(path, data)
     if data == path.read_bytes():
         return str(path), False
     tmp = tempfile.NamedTemporaryFile(suffix=".bvh", delete=False)

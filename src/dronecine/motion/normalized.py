@@ -50,7 +50,10 @@ def write_motion(motion: Motion, path: str | Path) -> None:
 
 def read_csv(path: str | Path) -> Motion:
     text = open_text(path)
-    rows = list(csv.reader(io.StringIO(text)))
+    try:
+        rows = list(csv.reader(io.StringIO(text)))
+    except csv.Error as exc:
+        raise InputError(path, f"malformed CSV ({exc})") from None
     if not rows or tuple(c.strip() for c in rows[0]) != CSV_HEADER:
         raise InputError(path, "not a normalized dronecine CSV (header must be t,head_x,…,foot_right_z)",
                          line=1)
