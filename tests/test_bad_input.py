@@ -74,8 +74,8 @@ def _variants(base: Path, rng: np.random.Generator, n: int) -> list[tuple[str, b
     """``(kind, content, suffix)``: truncations, byte flips, garbage lines, NaN/inf, empty."""
     data = base.read_bytes()
     suffix = "".join(base.suffixes)
-    out: list[tuple[str, bytes, str]] = [("empty", b"", suffix), ("gzip-of-truncated",
-                                                                  gzip.compress(data[: len(data) // 2]), suffix + ".gz")]
+    half = gzip.compress(data[: len(data) // 2])
+    out: list[tuple[str, bytes, str]] = [("empty", b"", suffix), ("gzip-of-truncated", half, suffix + ".gz")]
     text = base.suffix not in (".c3d", ".npz")
     kinds = ["truncate", "flip", "garbage", "nonfinite"] if text else ["truncate", "flip", "garbage"]
     while len(out) < n:
