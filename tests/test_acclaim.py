@@ -69,15 +69,25 @@ def _amc_frame(path, index: int) -> dict[str, list[float]]:
     return out
 
 
+_SPINE = ["lowerback", "upperback", "thorax"]
 CHAINS = {
+    "head": _SPINE + ["lowerneck", "upperneck", "head"],
+    "spine_shoulder": _SPINE,
+    "spine_base": [],
+    "shoulder_left": _SPINE + ["lclavicle"],
+    "shoulder_right": _SPINE + ["rclavicle"],
+    "elbow_left": _SPINE + ["lclavicle", "lhumerus"],
+    "elbow_right": _SPINE + ["rclavicle", "rhumerus"],
+    "hand_left": _SPINE + ["lclavicle", "lhumerus", "lradius", "lwrist", "lhand"],
+    "hand_right": _SPINE + ["rclavicle", "rhumerus", "rradius", "rwrist", "rhand"],
     "knee_left": ["lhipjoint", "lfemur"],
+    "knee_right": ["rhipjoint", "rfemur"],
+    "foot_left": ["lhipjoint", "lfemur", "ltibia", "lfoot"],
     "foot_right": ["rhipjoint", "rfemur", "rtibia", "rfoot"],
-    "hand_left": ["lowerback", "upperback", "thorax", "lclavicle", "lhumerus", "lradius", "lwrist", "lhand"],
-    "head": ["lowerback", "upperback", "thorax", "lowerneck", "upperneck", "head"],
 }
 
 
-@pytest.mark.parametrize("frame", [0, 400, 1122])
+@pytest.mark.parametrize("frame", [0, 1, 400, 777, 1122])
 @pytest.mark.parametrize("joint", CHAINS)
 def test_forward_kinematics_matches_an_independent_chain(motion_05_02, frame, joint):
     asf_text = need(CMU / "05.asf").read_text()
