@@ -56,6 +56,16 @@ def _time(text: str) -> float:
     return v
 
 
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, got {text!r}") from None
+    if w < 16 or h < 16 or w % 2 or h % 2 or w > 7680 or h > 4320:
+        raise argparse.ArgumentTypeError(f"width and height must be even, 16 to 7680 x 4320, got {text!r}")
+    return w, h
+
+
 def build_parser() -> argparse.ArgumentParser:
     from dronecine.motion import FORMATS
     from dronecine.planners import METHODS
@@ -94,6 +104,9 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--method", choices=METHODS, default="paper", help="default paper")
     f.add_argument("--out", metavar="DIR", default="out/film", help="output folder (default out/film)")
     f.add_argument("--instant", type=_time, help="time (s) of the Fig. 5 quality curves (default: mid-clip)")
+    f.add_argument("--no-video", action="store_true", help="skip footage.mp4 and overview.mp4")
+    f.add_argument("--video-size", type=_size, default=(640, 360), metavar="WxH",
+                   help="size of the rendered camera view (default 640x360)")
     motion_options(f)
     sim_options(f)
 
@@ -180,7 +193,8 @@ def _film(args: argparse.Namespace) -> int:
 
     motion = _load(args.motion, args)
     cfg = replace(EpisodeConfig(), method=args.method, seed=args.seed, vehicle=args.vehicle)
-    summary = film(motion, cfg, args.out, instant=args.instant)
+    summary = film(motion, cfg, args.out, instant=args.instant, video=not args.no_video,
+                   video_size=args.video_size)
     from dronecine.report import print_summary
 
     print_summary(summary, args.out)

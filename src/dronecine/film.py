@@ -16,8 +16,10 @@ FILES = ("metrics.json", "trajectory.csv", "topview.png", "quality_curves.png", 
          "error_distributions.png")
 
 
-def film(motion: Motion, cfg: EpisodeConfig, out_dir: str | Path, instant: float | None = None) -> dict:
-    """Fly, measure and write ``FILES`` into ``out_dir``; returns the summary."""
+def film(motion: Motion, cfg: EpisodeConfig, out_dir: str | Path, instant: float | None = None,
+         video: bool = True, video_size: tuple[int, int] = (640, 360)) -> dict:
+    """Fly, measure and write ``FILES`` (and the two films unless ``video`` is False) into
+    ``out_dir``; returns the summary."""
     rec = run_episode(motion, cfg)
     fm = frame_metrics(rec, motion, cfg.circle, cfg.intrinsics, cfg.quality)
     summary = {"clip": motion.name, "method": cfg.method, **summarize(rec, fm)}
@@ -29,6 +31,10 @@ def film(motion: Motion, cfg: EpisodeConfig, out_dir: str | Path, instant: float
     figures.quality_map(rec, fm, out / "quality_map.png")
     figures.error_distributions(fm, out / "error_distributions.png", label=f"{motion.name} — {cfg.method}")
     write_trajectory_csv(rec, fm, motion, out / "trajectory.csv")
+    if video:
+        from dronecine.render.footage import write_films
+
+        write_films(rec, fm, motion, out, video_size, cfg.intrinsics.hfov_deg, cfg.circle.radius)
     write_json({"summary": summary, "config": cfg.to_dict(), "source": motion.source,
-                "plans": rec.plans}, out / "metrics.json")
+                "motion_notes": list(motion.notes), "plans": rec.plans}, out / "metrics.json")
     return summary

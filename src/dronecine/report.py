@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import sys
+from pathlib import Path
 from collections.abc import Callable, Iterator
 
 from rich.console import Console
@@ -60,5 +61,5 @@ def print_summary(summary: dict, out: str) -> None:
             continue
         t.add_row(k, "—" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v)))
     console.print(t)
-    console.print(f"wrote {out}/: metrics.json, trajectory.csv, topview.png, quality_curves.png, "
-                  "quality_map.png, error_distributions.png")
+    names = sorted(p.name for p in Path(out).iterdir() if p.suffix in (".json", ".csv", ".png", ".mp4"))
+    console.print(f"wrote {out}/: {', '.join(names)}")

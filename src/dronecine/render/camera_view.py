@@ -1,0 +1,156 @@
+"""What the drone's camera sees, drawn with OpenCV from the true camera pose (spec section 2).
+
+* Ground (z = 0): a seeded, feature-rich texture (tiles, blobs and fine noise), mapped by
+  casting each pixel's ray onto the plane (``cv2.remap``); rays that do not hit the ground in
+  front of the camera see the sky, so the horizon falls where the pinhole model puts it.
+* Subject: limbs as shaded, anti-aliased capsules and the head as a disc, drawn far to near so
+  that nearer parts occlude farther ones; the same drawing into a mask gives the ground-truth
+  silhouette.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from dronecine.camera import Intrinsics, camera_axes
+from dronecine.skeleton import JOINT_INDEX, SEGMENT_INDEX
+
+TEXTURE_PX = 2048
+TEXTURE_M = 40.0  # the texture covers 40 m x 40 m and repeats beyond
+LIMB_RADIUS_M = np.array([0.06, 0.13, 0.08, 0.08, 0.05, 0.05, 0.045, 0.045, 0.09, 0.09, 0.065, 0.065])
+HEAD_RADIUS_M = 0.11
+SKIN = np.array([70, 110, 220], float)  # BGR: a red-orange suit, easy to tell from the ground
+
+
+def ground_texture(seed: int = 7) -> np.ndarray:
+    """A grey-green ground with paving tiles, blotches and fine grain (uint8 BGR)."""
+    rng = np.random.default_rng(seed)
+    n = TEXTURE_PX
+    base = np.empty((n, n, 3), np.float32)
+    base[:] = (95, 120, 105)
+    tile = n // 40  # one tile per metre
+    yy, xx = np.mgrid[0:n, 0:n]
+    checker = (((yy // tile) + (xx // tile)) % 2).astype(np.float32)
+    base += checker[..., None] * np.float32(18)
+    blobs = cv2.GaussianBlur(rng.normal(0, 1, (n // 8, n // 8)).astype(np.float32), (0, 0), 2)
+    blobs = cv2.resize(blobs, (n, n), interpolation=cv2.INTER_CUBIC)
+    base += blobs[..., None] * np.float32(40)
+    grain = rng.normal(0, 14, (n, n)).astype(np.float32)
+    base += grain[..., None]
+    lines = (xx % tile < 2) | (yy % tile < 2)
+    base[lines] *= 0.6
+    return np.clip(base, 0, 255).astype(np.uint8)
+
+
+@dataclass
+class CameraPose:
+    position: np.ndarray
+    yaw: float
+    pitch: float
+
+
+class CameraRenderer:
+    """Renders frames of ``intr`` size; reuse one instance for a whole clip."""
+
+    def __init__(self, intr: Intrinsics, seed: int = 7) -> None:
+        self.intr = intr
+        self.texture = ground_texture(seed)
+        h, w = intr.height, intr.width
+        v, u = np.mgrid[0:h, 0:w].astype(np.float32)
+        cx, cy = intr.center
+        self.rays_cam = np.stack([(u - cx) / intr.focal_px, (v - cy) / intr.focal_px, np.ones_like(u)], axis=-1)
+        sky_v = np.linspace(0, 1, h, dtype=np.float32)[:, None, None]
+        self.sky = (np.array([235, 200, 150], np.float32) * (1 - sky_v) + np.array([250, 235, 215], np.float32) * sky_v)
+        self.sky = np.broadcast_to(self.sky, (h, w, 3)).astype(np.uint8)
+
+    def ground(self, pose: CameraPose) -> np.ndarray:
+        axes = camera_axes(pose.yaw, pose.pitch)  # rows: right, down, forward
+        rays = self.rays_cam @ axes.astype(np.float32)  # world directions, (h, w, 3)
+        cz = float(pose.position[2])
+        dz = rays[..., 2]
+        hit = dz < -1e-6
+        s = np.where(hit, -cz / np.where(hit, dz, -1.0), 0.0)
+        gx = pose.position[0] + s * rays[..., 0]
+        gy = pose.position[1] + s * rays[..., 1]
+        scale = TEXTURE_PX / TEXTURE_M
+        mx = ((gx * scale) % TEXTURE_PX).astype(np.float32)
+        my = ((gy * scale) % TEXTURE_PX).astype(np.float32)
+        img = cv2.remap(self.texture, mx, my, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
+        far = s > 80.0  # fade the far ground into haze
+        hit = hit & ~far
+        out = np.where(hit[..., None], img, self.sky)
+        return out
+
+    def project(self, points: np.ndarray, pose: CameraPose) -> tuple[np.ndarray, np.ndarray]:
+        """Pixels ``(N, 2)`` and depths ``(N,)`` of world points."""
+        axes = camera_axes(pose.yaw, pose.pitch)
+        cam = (np.asarray(points) - pose.position) @ axes.T
+        z = cam[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            uv = cam[:, :2] / z[:, None] * self.intr.focal_px + np.array(self.intr.center)
+        return uv, z
+
+    def render(self, joints: np.ndarray, pose: CameraPose) -> tuple[np.ndarray, np.ndarray]:
+        """``(image BGR uint8, silhouette mask uint8 0/255)``."""
+        img = np.ascontiguousarray(self.ground(pose))
+        mask = np.zeros(img.shape[:2], np.uint8)
+        self.draw_subject(img, mask, joints, pose)
+        return img, mask
+
+    def draw_subject(self, img: np.ndarray, mask: np.ndarray, joints: np.ndarray, pose: CameraPose) -> None:
+        uv, z = self.project(joints, pose)
+        f = self.intr.focal_px
+        items = []
+        for k, (a, b) in enumerate(SEGMENT_INDEX):
+            if z[a] > 0.05 and z[b] > 0.05:
+                items.append(((z[a] + z[b]) / 2, "limb", k, a, b))
+        head = JOINT_INDEX["head"]
+        if z[head] > 0.05:
+            items.append((z[head], "head", -1, head, head))
+        shift = 4  # sub-pixel precision for anti-aliased drawing
+        scale = 1 << shift
+        for depth, kind, k, a, b in sorted(items, key=lambda x: -x[0]):
+            shade = float(np.clip(1.25 - 0.12 * depth, 0.55, 1.1))
+            color = tuple(float(c) for c in np.clip(SKIN * shade, 0, 255))
+            if kind == "limb":
+                r = max(1, int(round(LIMB_RADIUS_M[k] * f / depth)))
+                p0 = tuple(int(round(c * scale)) for c in uv[a])
+                p1 = tuple(int(round(c * scale)) for c in uv[b])
+                if not _drawable(uv[a]) or not _drawable(uv[b]):
+                    continue
+                cv2.line(img, p0, p1, color, 2 * r, cv2.LINE_AA, shift)
+                cv2.line(mask, p0, p1, 255, 2 * r, cv2.LINE_8, shift)
+                # a darker rim line gives the capsules some shape
+                cv2.line(img, p0, p1, tuple(0.8 * c for c in color), max(1, r // 2), cv2.LINE_AA, shift)
+            else:
+                r = max(2, int(round(HEAD_RADIUS_M * f / depth)))
+                if not _drawable(uv[a]):
+                    continue
+                c = tuple(int(round(v * scale)) for v in uv[a])
+                cv2.circle(img, c, r * scale, color, -1, cv2.LINE_AA, shift)
+                cv2.circle(mask, c, r * scale, 255, -1, cv2.LINE_8, shift)
+
+
+def _drawable(p: np.ndarray) -> bool:
+    return bool(np.all(np.isfinite(p)) and np.all(np.abs(p) < 1e5))
+
+
+def silhouette_center(mask: np.ndarray) -> np.ndarray | None:
+    m = cv2.moments(mask, binaryImage=True)
+    if m["m00"] <= 0:
+        return None
+    return np.array([m["m10"] / m["m00"], m["m01"] / m["m00"]])
+
+
+def render_size(width: int, height: int, hfov_deg: float = 66.0) -> Intrinsics:
+    """Intrinsics of a render of another size with the same field of view."""
+    if width < 16 or height < 16 or width % 2 or height % 2:
+        raise ValueError(f"render size must be even and at least 16 x 16, got {width} x {height}")
+    return Intrinsics(width=width, height=height, hfov_deg=hfov_deg)
+
+
+__all__ = ["CameraPose", "CameraRenderer", "ground_texture", "render_size", "silhouette_center", "math"]
