@@ -1,0 +1,68 @@
+"""The rendered camera view agrees with the pinhole model; films have the right frames and size."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from dronecine.camera import project
+from dronecine.render.camera_view import CameraPose, CameraRenderer, render_size, silhouette_center
+from dronecine.render.video import probe, video_writer
+from dronecine.skeleton import JOINT_INDEX
+
+from .conftest import t_pose
+
+
+def test_head_is_drawn_where_the_pinhole_model_puts_it():
+    intr = render_size(640, 360)
+    r = CameraRenderer(intr)
+    j = t_pose()
+    pos = np.array([3.0, 0.4, 1.6])
+    c = j.mean(axis=0)
+    yaw = math.atan2(c[1] - pos[1], c[0] - pos[0])
+    pitch = math.atan2(c[2] - pos[2], math.hypot(c[0] - pos[0], c[1] - pos[1]))
+    img, mask = r.render(j, CameraPose(pos, yaw, pitch))
+    head = project(j[[JOINT_INDEX["head"]]], pos, yaw, pitch, intr)[0]
+    u, v = np.round(head).astype(int)
+    assert mask[v, u] == 255  # the head disc covers the head joint's pixel
+    # the disc's top and its left and right edges on the head's row are one head radius away
+    from dronecine.render.camera_view import HEAD_RADIUS_M
+
+    depth = float(np.linalg.norm(j[JOINT_INDEX["head"]] - pos))
+    radius_px = HEAD_RADIUS_M * intr.focal_px / depth
+    top = int(np.flatnonzero(mask[:, u])[0])
+    row = np.flatnonzero(mask[v])
+    assert v - top == pytest.approx(radius_px, abs=2.0)
+    assert u - row[0] == pytest.approx(radius_px, abs=2.0) and row[-1] - u == pytest.approx(radius_px, abs=2.0)
+    # the silhouette straddles the projected centroid and the body colour is there
+    sc = silhouette_center(mask)
+    m = project(j, pos, yaw, pitch, intr).mean(axis=0)
+    assert np.linalg.norm(sc - m) < 25
+    assert img[v, u, 2] > img[v, u, 1]  # red-orange suit (BGR)
+
+
+def test_horizon_where_the_model_puts_it():
+    intr = render_size(640, 360)
+    r = CameraRenderer(intr)
+    pose = CameraPose(np.array([0.0, 0.0, 2.0]), 0.0, 0.0)  # level camera: horizon at the centre row
+    img = r.ground(pose)
+    sky = r.sky
+    assert np.array_equal(img[170], sky[170])  # above the centre: sky
+    assert not np.array_equal(img[200], sky[200])  # below: ground
+    # a point on the ground 10 m ahead lands on the row the pinhole model gives
+    v = project(np.array([[10.0, 0.0, 0.0]]), pose.position, 0.0, 0.0, intr)[0, 1]
+    assert v == pytest.approx(180 + intr.focal_px * 2.0 / 10.0)
+
+
+def test_video_frames_and_size(tmp_path):
+    p = tmp_path / "v.mp4"
+    with video_writer(p, 640, 360, 30) as write:
+        for i in range(37):
+            write(np.full((360, 640, 3), 3 * i, np.uint8))
+    assert probe(p) == (37, 640, 360)  # not padded to 368
+    with pytest.raises(ValueError):
+        with video_writer(tmp_path / "odd.mp4", 641, 360, 30):
+            pass
+    assert not (tmp_path / "odd.mp4").exists()
