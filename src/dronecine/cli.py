@@ -83,6 +83,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="BVH joint names: cmu (default), mixamo, or a JSON file {joint: bvh name}")
 
     def sim_options(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--feedback", choices=("geometric", "vision"), default="geometric",
+                        help="camera adjustment from the projected skeleton (default) or from motion "
+                             "detection on rendered frames")
         sp.add_argument("--seed", type=_seed, default=0, help="random seed of wind and estimate error (default 0)")
         sp.add_argument("--vehicle", choices=VEHICLES, default="quadrotor", help="vehicle model (default quadrotor)")
 
@@ -177,9 +180,17 @@ def _evaluate(args: argparse.Namespace) -> int:
     files = find_motion_files(args.paths)
     base = EpisodeConfig(seed=args.seed, vehicle=args.vehicle)
     options = _load_options(args)
-    with progress_bar(len(files) * len(methods), "episodes") as advance:
-        result = evaluate(files, methods, base, workers=args.workers, load_options=options,
-                          on_done=lambda r: advance(f"{r['clip']} {r['method']}"))
+    runs = [base] + ([replace(base, feedback="vision")] if args.feedback == "vision" else [])
+    results = []
+    with progress_bar(len(files) * len(methods) * len(runs), "episodes") as advance:
+        for cfg in runs:
+            results.append(evaluate(files, methods, cfg, workers=args.workers, load_options=options,
+                                    on_done=lambda r, f=cfg.feedback: advance(f"{r['clip']} {r['method']} ({f})")))
+    result = results[0]
+    if len(results) > 1:
+        # Table I with vision feedback next to the geometric rows
+        result["methods_vision"] = results[1]["methods"]
+        result["clips_vision"] = results[1]["clips"]
     print_table(result)
     if args.json:
         write_json(result, args.json)
@@ -192,7 +203,8 @@ def _film(args: argparse.Namespace) -> int:
     from dronecine.film import film
 
     motion = _load(args.motion, args)
-    cfg = replace(EpisodeConfig(), method=args.method, seed=args.seed, vehicle=args.vehicle)
+    cfg = replace(EpisodeConfig(), method=args.method, seed=args.seed, vehicle=args.vehicle,
+                  feedback=args.feedback, render_size=args.video_size)
     summary = film(motion, cfg, args.out, instant=args.instant, video=not args.no_video,
                    video_size=args.video_size)
     from dronecine.report import print_summary

@@ -52,6 +52,8 @@ class EpisodeConfig:
     disturbances: DisturbanceConfig = field(default_factory=DisturbanceConfig)
     framing: FramingConfig = field(default_factory=FramingConfig)
     planner_options: dict = field(default_factory=dict)
+    feedback: str = "geometric"  # camera adjustment from "geometric" projection or "vision" on rendered frames
+    render_size: tuple[int, int] = (640, 360)  # frames rendered for the vision detector
     subject_filter_hz: float = 1.0  # Hz, natural frequency of the guidance's subject filter (inf: raw)
 
     def to_dict(self) -> dict:
@@ -77,6 +79,30 @@ class Recording:
     reference_peaks: dict  # peak speed/acceleration/yaw rate of the commanded reference
     plans: list[dict]
     sim_steps: int
+    detection: dict = field(default_factory=dict)  # vision feedback: IoU and centre error per frame
+
+
+def make_detector(feedback: str) -> Detector:
+    if feedback == "geometric":
+        return GeometricDetector()
+    if feedback == "vision":
+        from dronecine.vision import MotionDetector
+
+        return MotionDetector()
+    raise OptionError(f"unknown feedback {feedback!r}; use 'geometric' or 'vision'")
+
+
+def _score_mask(rows: dict, mask: np.ndarray | None, truth: np.ndarray, uv, center_of) -> None:
+    """IoU and centre error (px) of a detector mask against the renderer's silhouette (NaN: none)."""
+    if mask is None or uv is None:
+        rows["iou"].append(np.nan)
+        rows["center_error_px"].append(np.nan)
+        return
+    a, b = mask > 0, truth > 0
+    union = np.logical_or(a, b).sum()
+    rows["iou"].append(float(np.logical_and(a, b).sum() / union) if union else np.nan)
+    c = center_of(truth)
+    rows["center_error_px"].append(float(np.linalg.norm(np.asarray(uv) - c)) if c is not None else np.nan)
 
 
 def episode_seed(seed: int, clip: str) -> int:
@@ -103,7 +129,14 @@ def run_episode(motion: Motion, cfg: EpisodeConfig = EpisodeConfig(), detector: 
     if motion.duration < MIN_DURATION_S:
         raise InputError(motion.source or motion.name,
                          f"clip lasts {motion.duration:.2f} s; at least {MIN_DURATION_S:g} s is needed")
-    detector = detector or GeometricDetector()
+    detector = detector or make_detector(cfg.feedback)
+    renderer = None
+    if detector.needs_image:
+        from dronecine.render.camera_view import CameraPose, CameraRenderer, render_size, silhouette_center
+
+        render_intr = render_size(*cfg.render_size, cfg.intrinsics.hfov_deg)
+        renderer = CameraRenderer(render_intr)
+        det_rows: dict[str, list] = {"iou": [], "center_error_px": []}
     dt = cfg.sim_dt
     duration = motion.duration
     n_steps = int(math.floor(duration / dt + 1e-9)) + 1
@@ -148,9 +181,17 @@ def run_episode(motion: Motion, cfg: EpisodeConfig = EpisodeConfig(), detector: 
         camera_tick = i % cam_every == 0
         if camera_tick:
             true = vehicle.truth()
-            view = CameraView(t, true.position, true.yaw, gimbal.pitch, cfg.intrinsics, joints)
-            uv = detector.locate(view)
-            aim.measure(uv, cam_every * dt)
+            if renderer is None:
+                view = CameraView(t, true.position, true.yaw, gimbal.pitch, cfg.intrinsics, joints)
+                uv = detector.locate(view)
+                aim.measure(uv, cam_every * dt)
+            else:
+                image, truth_mask = renderer.render(joints, CameraPose(true.position, true.yaw, gimbal.pitch))
+                view = CameraView(t, true.position, true.yaw, gimbal.pitch, render_intr, joints, image)
+                uv = detector.locate(view)
+                aim.measure(uv, cam_every * dt, render_intr)
+                _score_mask(det_rows, getattr(detector, "mask", None) if uv is not None else None, truth_mask,
+                            uv, silhouette_center)
             planner.observe(obs)
             for key, val in (("t", t), ("position", true.position), ("position_est", est.position),
                              ("velocity", true.velocity), ("yaw", true.yaw), ("pitch", gimbal.pitch),
@@ -183,9 +224,10 @@ def run_episode(motion: Motion, cfg: EpisodeConfig = EpisodeConfig(), detector: 
     if progress is not None:
         progress(1.0)
     arr = {k: np.asarray(v) for k, v in rows.items()}
+    detection = {k: np.asarray(v, dtype=float) for k, v in det_rows.items()} if renderer is not None else {}
     return Recording(clip=motion.name, method=cfg.method, t=arr["t"], position=arr["position"],
                      position_est=arr["position_est"], velocity=arr["velocity"], yaw=arr["yaw"], yaw_cmd=arr["yaw_cmd"],
                      pitch=arr["pitch"], frame_index=arr["frame_index"].astype(int),
-                     detected=arr["detected"].astype(bool), setpoint_distance_min=sp_min,
+                     detected=arr["detected"].astype(bool), detection=detection, setpoint_distance_min=sp_min,
                      reference_peaks=peaks, plans=plans,
                      sim_steps=n_steps)

@@ -62,6 +62,9 @@ def evaluate(paths: Sequence[str | Path], methods: Sequence[str], base: EpisodeC
                 if on_done:
                     on_done(res)
     by_method = {m: pool([r for r in results if r["method"] == m]) for m in methods}
+    for r in results:  # the per-frame lists only served the pooled medians
+        for key in [k for k in r if k.startswith("_")]:
+            del r[key]
     config = base.to_dict()
     config.pop("method")
     return {"methods": by_method, "clips": results, "config": config,

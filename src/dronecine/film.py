@@ -22,7 +22,8 @@ def film(motion: Motion, cfg: EpisodeConfig, out_dir: str | Path, instant: float
     ``out_dir``; returns the summary."""
     rec = run_episode(motion, cfg)
     fm = frame_metrics(rec, motion, cfg.circle, cfg.intrinsics, cfg.quality)
-    summary = {"clip": motion.name, "method": cfg.method, **summarize(rec, fm)}
+    summary = {"clip": motion.name, "method": cfg.method, "feedback": cfg.feedback,
+               **{k: v for k, v in summarize(rec, fm).items() if not k.startswith("_")}}
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     k = int(np.argmin(np.abs(rec.t - (rec.t[-1] / 2 if instant is None else instant))))

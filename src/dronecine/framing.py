@@ -48,6 +48,7 @@ class CameraView:
 
 class Detector(Protocol):
     name: str
+    needs_image: bool  # True: the episode renders CameraView.image for it
 
     def locate(self, view: CameraView) -> np.ndarray | None:
         """Pixel ``(u, v)`` of the subject's centre, or None when there is no usable detection."""
@@ -57,6 +58,7 @@ class GeometricDetector:
     """The mean of the 13 projected joints, when the subject's centroid is in front and in view."""
 
     name = "geometric"
+    needs_image = False
 
     def locate(self, view: CameraView) -> np.ndarray | None:
         return screen_position(view.joints, view.position, view.yaw, view.pitch, view.intrinsics)
@@ -140,9 +142,10 @@ class CameraAim:
         yaw, pitch = self.feed_forward(est_position, target)
         return yaw - float(self.pid.correction[0]), pitch - float(self.pid.correction[1])
 
-    def measure(self, uv: np.ndarray | None, dt: float) -> None:
+    def measure(self, uv: np.ndarray | None, dt: float, intr: Intrinsics | None = None) -> None:
+        """Feed one detection (pixel ``uv`` in ``intr``, default the camera's) to the PID."""
         if uv is None:
             self.misses += 1  # hold the correction
             return
         self.detections += 1
-        self.pid.update(angular_error(uv, self.intr), dt)
+        self.pid.update(angular_error(uv, intr or self.intr), dt)

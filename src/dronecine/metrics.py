@@ -101,6 +101,23 @@ def summarize(rec: Recording, fm: FrameMetrics) -> dict:
         "moving_fraction": float(moving.mean()),
         "detected_fraction": float(rec.detected.mean()),
         "setpoint_distance_min_m": float(rec.setpoint_distance_min),
+        **_detection_summary(rec),
+    }
+
+
+def _detection_summary(rec: Recording) -> dict:
+    """Vision feedback only: the mask against the renderer's silhouette."""
+    if not rec.detection:
+        return {}
+    iou = rec.detection["iou"]
+    err = rec.detection["center_error_px"]
+    ok = np.isfinite(err)
+    return {
+        "no_mask_fraction": float(1.0 - ok.mean()),
+        "mask_iou_mean": float(np.nanmean(iou)) if np.isfinite(iou).any() else None,
+        "mask_center_error_median_px": float(np.median(err[ok])) if ok.any() else None,
+        "_center_errors_px": err[ok].tolist(),
+        "_ious": iou[np.isfinite(iou)].tolist(),
     }
 
 
@@ -123,6 +140,12 @@ def pool(summaries: list[dict]) -> dict:
     out["peak_accel_xy"] = max(s["peak_accel_xy"] for s in summaries)
     out["min_distance_m"] = min(s["min_distance_m"] for s in summaries)
     out["setpoint_distance_min_m"] = min(s["setpoint_distance_min_m"] for s in summaries)
+    if all("_center_errors_px" in s for s in summaries):
+        errs = np.concatenate([np.asarray(s["_center_errors_px"]) for s in summaries])
+        ious = np.concatenate([np.asarray(s["_ious"]) for s in summaries])
+        out["no_mask_fraction"] = float(np.sum([s["no_mask_fraction"] * s["frames"] for s in summaries]) / n.sum())
+        out["mask_iou_mean"] = float(ious.mean()) if ious.size else None
+        out["mask_center_error_median_px"] = float(np.median(errs)) if errs.size else None
     for key, frac in (("viewpoint_error_still_deg", lambda s: 1 - s["moving_fraction"]),
                       ("viewpoint_error_moving_deg", lambda s: s["moving_fraction"])):
         w = np.array([frac(s) * s["frames"] if s[key] is not None else 0.0 for s in summaries])

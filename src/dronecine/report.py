@@ -41,7 +41,11 @@ def print_table(result: dict) -> None:
     for col in ("method", "screen error ratio", "viewpoint error", "still / moving", "quality ratio",
                 "lost %", "jerk² (m²/s⁶)", "min dist (m)"):
         t.add_column(col, justify="right" if col != "method" else "left")
-    for name, s in result["methods"].items():
+    rows = list(result["methods"].items())
+    if "methods_vision" in result:
+        rows = [(f"{n} (geometric)", s) for n, s in rows] + [(f"{n} (vision)", s)
+                                                             for n, s in result["methods_vision"].items()]
+    for name, s in rows:
         t.add_row(name, f"{s['screen_error_ratio']:.3f}", f"{s['viewpoint_error_deg']:.1f}°",
                   f"{_deg(s['viewpoint_error_still_deg'])} / {_deg(s['viewpoint_error_moving_deg'])}",
                   f"{s['quality_ratio']:.3f}", f"{100 * s['lost_fraction']:.1f}", f"{s['jerk_sq']:.0f}",
@@ -50,6 +54,18 @@ def print_table(result: dict) -> None:
         t.add_row(f"[dim]{name}[/dim]", f"[dim]{s['screen_error_ratio']:.3f}[/dim]",
                   f"[dim]{s['viewpoint_error_deg']:.1f}°[/dim]", "", "", "", "", "")
     console.print(t)
+    if "methods_vision" in result:
+        d = Table(title="Vision detector against the rendered silhouette (all clips)")
+        for col in ("method", "no usable mask %", "mask IoU (mean)", "centre error (median px)"):
+            d.add_column(col, justify="right" if col != "method" else "left")
+        for name, s in result["methods_vision"].items():
+            d.add_row(name, f"{100 * s['no_mask_fraction']:.1f}", _num(s["mask_iou_mean"], ".3f"),
+                      _num(s["mask_center_error_median_px"], ".1f"))
+        console.print(d)
+
+
+def _num(v: float | None, spec: str) -> str:
+    return "—" if v is None else format(v, spec)
 
 
 def print_summary(summary: dict, out: str) -> None:

@@ -58,7 +58,10 @@ class CameraRenderer:
 
     def __init__(self, intr: Intrinsics, seed: int = 7) -> None:
         self.intr = intr
-        self.texture = ground_texture(seed)
+        texture = ground_texture(seed)
+        # mip levels: the far ground samples a pre-filtered texture instead of aliasing the grain
+        self.levels = [texture] + [cv2.GaussianBlur(texture, (0, 0), sigma) for sigma in (2.0, 5.0)]
+        self.level_edges_m = (12.0, 25.0)  # beyond the subject: a level switch must not cross it
         h, w = intr.height, intr.width
         v, u = np.mgrid[0:h, 0:w].astype(np.float32)
         cx, cy = intr.center
@@ -79,11 +82,17 @@ class CameraRenderer:
         scale = TEXTURE_PX / TEXTURE_M
         mx = ((gx * scale) % TEXTURE_PX).astype(np.float32)
         my = ((gy * scale) % TEXTURE_PX).astype(np.float32)
-        img = cv2.remap(self.texture, mx, my, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
-        far = s > 80.0  # fade the far ground into haze
-        hit = hit & ~far
-        out = np.where(hit[..., None], img, self.sky)
-        return out
+        img = cv2.remap(self.levels[0], mx, my, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
+        for level, edge in zip(self.levels[1:], self.level_edges_m, strict=True):
+            far = s > edge
+            if far.any():
+                rows = np.flatnonzero(far.any(axis=1))
+                r0, r1 = rows[0], rows[-1] + 1
+                sub = cv2.remap(level, mx[r0:r1], my[r0:r1], interpolation=cv2.INTER_LINEAR,
+                                borderMode=cv2.BORDER_WRAP)
+                img[r0:r1][far[r0:r1]] = sub[far[r0:r1]]
+        hit = hit & (s < 80.0)  # beyond 80 m: haze (sky colour)
+        return np.where(hit[..., None], img, self.sky)
 
     def project(self, points: np.ndarray, pose: CameraPose) -> tuple[np.ndarray, np.ndarray]:
         """Pixels ``(N, 2)`` and depths ``(N,)`` of world points."""
@@ -140,10 +149,16 @@ def _drawable(p: np.ndarray) -> bool:
 
 
 def silhouette_center(mask: np.ndarray) -> np.ndarray | None:
-    m = cv2.moments(mask, binaryImage=True)
-    if m["m00"] <= 0:
+    """Centre of a binary mask's bounding box (None for an empty mask).
+
+    The box centre, not the area centroid: for a person it sits at the hips, where the mean of
+    the 13 joints (the metric's subject position) is, while the area centroid rides up on the
+    torso.
+    """
+    ys, xs = np.nonzero(mask)
+    if xs.size == 0:
         return None
-    return np.array([m["m10"] / m["m00"], m["m01"] / m["m00"]])
+    return np.array([(xs.min() + xs.max() + 1) / 2.0, (ys.min() + ys.max() + 1) / 2.0])
 
 
 def render_size(width: int, height: int, hfov_deg: float = 66.0) -> Intrinsics:

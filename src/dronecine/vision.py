@@ -1,0 +1,202 @@
+"""Motion detection from a moving camera (paper Sec. III-C, its reference [20]), as a Detector.
+
+Per frame: track background corners from the previous frame (Shi-Tomasi + pyramidal
+Lucas-Kanade), fit the ground's homography with RANSAC, warp the previous frames into the
+current view, and keep what moved on its own. Three-frame differencing (current against the
+frames one and ``lag`` steps back, both compensated) removes the ghost where the subject *was*;
+thresholding, morphology and the connected component nearest the last detection give the moving
+edges, which are grown into the whole body by their colour (frame differencing of a uniformly
+coloured body only sees its edges); the binary mask's centre goes to the same PID as the
+geometric detector.
+
+When nothing moves (the subject still), the detector follows the region of the colour the last
+moving mask had, near where it was (counted in ``held``). When there is no usable mask at all
+(first frames, too few background tracks, a homography that does not hold, no such region) it
+says so (``None``): the PID holds its correction and the miss is counted. Corners on the last mask are not used for the homography, so the subject's
+own motion does not pull the background estimate.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from dronecine.framing import CameraView
+from dronecine.render.camera_view import silhouette_center
+
+
+@dataclass(frozen=True)
+class VisionConfig:
+    max_corners: int = 400
+    min_tracks: int = 30  # background tracks needed for a homography
+    ransac_px: float = 2.0
+    lag: int = 3  # frames between the current frame and the second reference
+    threshold: int = 28  # grey levels
+    min_area_frac: float = 0.0008  # of the image, for a component to count
+    gate_frac: float = 0.35  # of the image width: how far from the last detection a component may be
+    max_area_frac: float = 0.25  # a subject at the filming distance never fills more of the frame
+    min_saturation: int = 100  # of 255: colour is only trusted where it is vivid
+    hue_tolerance: int = 12  # OpenCV hue units (of 180): the moving pixels' colour, grown into the body
+
+
+class MotionDetector:
+    """Ego-motion-compensated frame differencing on the rendered frames (``CameraView.image``)."""
+
+    name = "vision"
+    needs_image = True
+
+    def __init__(self, cfg: VisionConfig = VisionConfig()) -> None:
+        self.cfg = cfg
+        self.history: deque[np.ndarray] = deque(maxlen=cfg.lag + 1)  # grey frames, oldest first
+        self.homographies: deque[np.ndarray] = deque(maxlen=cfg.lag)  # frame k-1 -> k
+        self.last_mask: np.ndarray | None = None
+        self.last_center: np.ndarray | None = None
+        self.mask: np.ndarray | None = None
+        self.misses = 0
+        self.frames = 0
+        self.hsv: np.ndarray | None = None
+        self.hue: int | None = None  # colour of the last moving mask
+        self.held = 0  # frames followed by colour alone (no motion)
+
+    def locate(self, view: CameraView) -> np.ndarray | None:
+        if view.image is None:
+            raise ValueError("the vision detector needs rendered frames (CameraView.image)")
+        self.frames += 1
+        self.hsv = cv2.cvtColor(view.image, cv2.COLOR_BGR2HSV)
+        center = self._detect(cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY))
+        if center is None:
+            self.misses += 1
+        return center
+
+    def _detect(self, gray: np.ndarray) -> np.ndarray | None:
+        cfg = self.cfg
+        self.mask = None
+        if not self.history:
+            self.history.append(gray)
+            return None
+        prev = self.history[-1]
+        h = self._homography(prev, gray)
+        self.history.append(gray)
+        if h is None:
+            self.homographies.clear()
+            self.history = deque([gray], maxlen=cfg.lag + 1)
+            return None
+        self.homographies.append(h)
+        if len(self.history) < cfg.lag + 1:
+            return None
+        size = (gray.shape[1], gray.shape[0])
+        # compensate the frame one step back and the one `lag` steps back into the current view
+        h_lag = np.eye(3)
+        for hk in self.homographies:
+            h_lag = hk @ h_lag
+        d1 = self._diff(gray, self.history[-2], h, size)
+        d2 = self._diff(gray, self.history[0], h_lag, size)
+        motion = cv2.bitwise_and(d1, d2)
+        motion = cv2.morphologyEx(motion, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+        motion = cv2.dilate(motion, np.ones((9, 9), np.uint8))
+        motion = cv2.morphologyEx(motion, cv2.MORPH_CLOSE, np.ones((15, 15), np.uint8))
+        n, labels, stats, centroids = cv2.connectedComponentsWithStats(motion, connectivity=8)
+        min_area = cfg.min_area_frac * gray.size
+        best, best_score = -1, -np.inf
+        for k in range(1, n):
+            area = stats[k, cv2.CC_STAT_AREA]
+            if area < min_area or area > cfg.max_area_frac * gray.size:
+                continue
+            score = float(area)
+            if self.last_center is not None:
+                dist = float(np.linalg.norm(centroids[k] - self.last_center))
+                if dist > cfg.gate_frac * gray.shape[1]:
+                    continue
+                score -= 4.0 * dist * dist / max(gray.shape[1], 1)
+            if score > best_score:
+                best, best_score = k, score
+        if best < 0:
+            return self._by_colour()
+        mask = self._complete((labels == best).astype(np.uint8) * 255)
+        self.mask = mask
+        self.last_mask = mask
+        center = silhouette_center(mask)
+        self.last_center = center
+        return center
+
+    def _complete(self, motion: np.ndarray) -> np.ndarray | None:
+        """Grow the moving edges into the whole subject: the connected region of the colour of
+        what moved (frame differencing of a uniformly coloured body only sees its edges)."""
+        if self.hsv is None:
+            return motion
+        hue = self.hsv[..., 0].astype(np.int16)
+        sat = self.hsv[..., 1]
+        sel = (motion > 0) & (sat > self.cfg.min_saturation)
+        if sel.sum() < 20:
+            return motion
+        h = int(np.median(hue[sel]))
+        if self.hue is not None and min(abs(h - self.hue), 180 - abs(h - self.hue)) > self.cfg.hue_tolerance:
+            return motion  # what moved is not the colour the subject had: keep the bare motion mask
+        self.hue = h if self.hue is None else self.hue
+        body = self._colour_mask()
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(body, connectivity=8)
+        if n <= 1:
+            return motion
+        overlap = [int(((labels == k) & (motion > 0)).sum()) for k in range(1, n)]
+        k = 1 + int(np.argmax(overlap))
+        if overlap[k - 1] == 0 or stats[k, cv2.CC_STAT_AREA] > self.cfg.max_area_frac * body.size:
+            return motion
+        return (labels == k).astype(np.uint8) * 255
+
+    def _colour_mask(self) -> np.ndarray:
+        hue = self.hsv[..., 0].astype(np.int16)
+        sat = self.hsv[..., 1]
+        dh = np.abs(hue - self.hue)
+        dh = np.minimum(dh, 180 - dh)
+        body = ((dh <= self.cfg.hue_tolerance) & (sat > self.cfg.min_saturation)).astype(np.uint8) * 255
+        return cv2.morphologyEx(body, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
+
+    def _by_colour(self) -> np.ndarray | None:
+        """No motion this frame (the subject is still): follow the region of the colour the last
+        moving mask had, near where it was. None when there is no such region."""
+        if self.hue is None or self.last_center is None:
+            return None
+        n, labels, stats, centroids = cv2.connectedComponentsWithStats(self._colour_mask(), connectivity=8)
+        h, w = labels.shape
+        best, best_d = -1, self.cfg.gate_frac * w
+        for k in range(1, n):
+            area = stats[k, cv2.CC_STAT_AREA]
+            if area < self.cfg.min_area_frac * h * w or area > self.cfg.max_area_frac * h * w:
+                continue
+            d = float(np.linalg.norm(centroids[k] - self.last_center))
+            if d < best_d:
+                best, best_d = k, d
+        if best < 0:
+            return None
+        self.mask = (labels == best).astype(np.uint8) * 255
+        self.held += 1
+        self.last_center = silhouette_center(self.mask)
+        return self.last_center.copy()
+
+    def _homography(self, prev: np.ndarray, gray: np.ndarray) -> np.ndarray | None:
+        cfg = self.cfg
+        keep = None
+        if self.last_mask is not None:
+            keep = cv2.bitwise_not(cv2.dilate(self.last_mask, np.ones((25, 25), np.uint8)))
+        pts = cv2.goodFeaturesToTrack(prev, cfg.max_corners, 0.01, 8, mask=keep, blockSize=7)
+        if pts is None or len(pts) < cfg.min_tracks:
+            return None
+        nxt, status, _ = cv2.calcOpticalFlowPyrLK(prev, gray, pts, None, winSize=(21, 21), maxLevel=3)
+        ok = status.ravel() == 1
+        if ok.sum() < cfg.min_tracks:
+            return None
+        h, inliers = cv2.findHomography(pts[ok], nxt[ok], cv2.RANSAC, cfg.ransac_px)
+        if h is None or inliers is None or int(inliers.sum()) < cfg.min_tracks:
+            return None
+        return h
+
+    def _diff(self, gray: np.ndarray, old: np.ndarray, h: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+        warped = cv2.warpPerspective(old, h, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        valid = cv2.warpPerspective(np.full(old.shape, 255, np.uint8), h, size, flags=cv2.INTER_NEAREST)
+        d = cv2.absdiff(gray, warped)
+        d = cv2.GaussianBlur(d, (5, 5), 0)
+        _, th = cv2.threshold(d, self.cfg.threshold, 255, cv2.THRESH_BINARY)
+        return cv2.bitwise_and(th, valid)
