@@ -12,8 +12,9 @@ geometric detector.
 When nothing moves (the subject still), the detector follows the region of the colour the last
 moving mask had, near where it was (counted in ``held``). When there is no usable mask at all
 (first frames, too few background tracks, a homography that does not hold, no such region) it
-says so (``None``): the PID holds its correction and the miss is counted. Corners on the last mask are not used for the homography, so the subject's
-own motion does not pull the background estimate.
+says so (``None``): the PID holds its correction and the miss is counted. Corners on the last
+mask are not used for the homography, so the subject's own motion does not pull the background
+estimate.
 """
 
 from __future__ import annotations
