@@ -52,6 +52,7 @@ class MotionDetector:
     def __init__(self, cfg: VisionConfig = VisionConfig()) -> None:
         self.cfg = cfg
         self.history: deque[np.ndarray] = deque(maxlen=cfg.lag + 1)  # grey frames, oldest first
+        self.colour: deque[np.ndarray] = deque(maxlen=cfg.lag + 1)  # the same frames in colour
         self.homographies: deque[np.ndarray] = deque(maxlen=cfg.lag)  # frame k-1 -> k
         self.last_mask: np.ndarray | None = None
         self.last_center: np.ndarray | None = None
@@ -67,6 +68,7 @@ class MotionDetector:
             raise ValueError("the vision detector needs rendered frames (CameraView.image)")
         self.frames += 1
         self.hsv = cv2.cvtColor(view.image, cv2.COLOR_BGR2HSV)
+        self.colour.append(view.image)
         center = self._detect(cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY))
         if center is None:
             self.misses += 1
@@ -84,6 +86,7 @@ class MotionDetector:
         if h is None:
             self.homographies.clear()
             self.history = deque([gray], maxlen=cfg.lag + 1)
+            self.colour = deque([self.colour[-1]], maxlen=cfg.lag + 1)
             return None
         self.homographies.append(h)
         if len(self.history) < cfg.lag + 1:
@@ -93,8 +96,9 @@ class MotionDetector:
         h_lag = np.eye(3)
         for hk in self.homographies:
             h_lag = hk @ h_lag
-        d1 = self._diff(gray, self.history[-2], h, size)
-        d2 = self._diff(gray, self.history[0], h_lag, size)
+        # differences in colour: a subject as bright as the ground still differs in hue
+        d1 = self._diff(self.colour[-1], self.colour[-2], h, size)
+        d2 = self._diff(self.colour[-1], self.colour[0], h_lag, size)
         motion = cv2.bitwise_and(d1, d2)
         motion = cv2.morphologyEx(motion, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
         motion = cv2.dilate(motion, np.ones((9, 9), np.uint8))
@@ -194,10 +198,10 @@ class MotionDetector:
             return None
         return h
 
-    def _diff(self, gray: np.ndarray, old: np.ndarray, h: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    def _diff(self, now: np.ndarray, old: np.ndarray, h: np.ndarray, size: tuple[int, int]) -> np.ndarray:
         warped = cv2.warpPerspective(old, h, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        valid = cv2.warpPerspective(np.full(old.shape, 255, np.uint8), h, size, flags=cv2.INTER_NEAREST)
-        d = cv2.absdiff(gray, warped)
+        valid = cv2.warpPerspective(np.full(old.shape[:2], 255, np.uint8), h, size, flags=cv2.INTER_NEAREST)
+        d = cv2.absdiff(now, warped).max(axis=2)
         d = cv2.GaussianBlur(d, (5, 5), 0)
         _, th = cv2.threshold(d, self.cfg.threshold, 255, cv2.THRESH_BINARY)
         return cv2.bitwise_and(th, valid)

@@ -1,0 +1,52 @@
+"""The motion detector finds a moving blob over a panning textured background."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from dronecine.camera import Intrinsics
+from dronecine.framing import CameraView
+from dronecine.render.camera_view import ground_texture, silhouette_center
+from dronecine.vision import MotionDetector
+
+
+def _frames(n: int = 40):
+    """A textured background panning 3 px/frame right and 1 px/frame down, with an orange disc
+    moving on its own (5 px/frame left) in the middle."""
+    tex = ground_texture(3)[:600, :900]
+    for k in range(n):
+        x0, y0 = 100 + 3 * k, 60 + k
+        img = np.ascontiguousarray(tex[y0:y0 + 360, x0:x0 + 640])
+        truth = np.zeros((360, 640), np.uint8)
+        c = (420 - 5 * k, 180 + (k % 7))
+        cv2.circle(img, c, 30, (70, 110, 220), -1, cv2.LINE_AA)
+        cv2.circle(truth, c, 30, 255, -1)
+        yield img, truth
+
+
+def test_detector_finds_the_moving_blob_over_a_panning_background():
+    det = MotionDetector()
+    intr = Intrinsics(640, 360)
+    errors, ious = [], []
+    for k, (img, truth) in enumerate(_frames()):
+        view = CameraView(k / 30, np.zeros(3), 0.0, 0.0, intr, np.zeros((13, 3)), img)
+        uv = det.locate(view)
+        if k < det.cfg.lag:
+            assert uv is None  # needs lag + 1 frames first
+            continue
+        assert uv is not None, k
+        errors.append(np.linalg.norm(uv - silhouette_center(truth)))
+        a, b = det.mask > 0, truth > 0
+        ious.append((a & b).sum() / (a | b).sum())
+    assert np.median(errors) < 3.0
+    assert np.mean(ious) > 0.8
+    assert det.misses == det.cfg.lag
+
+
+def test_a_static_scene_gives_no_motion_mask():
+    det = MotionDetector()
+    intr = Intrinsics(640, 360)
+    tex = np.ascontiguousarray(ground_texture(3)[:360, :640])
+    hits = [det.locate(CameraView(k / 30, np.zeros(3), 0.0, 0.0, intr, np.zeros((13, 3)), tex)) for k in range(10)]
+    assert all(h is None for h in hits)
