@@ -37,12 +37,56 @@ def planning_cycle_times(motion: Motion, method: str, cycles: int = 200) -> np.n
     return out
 
 
+def vision_stage_times(motion: Motion, size: tuple[int, int] = (640, 360), frames: int = 150) -> dict:
+    """Milliseconds per frame of rendering and of each detection stage, on this (single) thread.
+
+    The frames follow a recorded point-mass episode of the clip, so the camera moves as in flight.
+    """
+    import cv2
+
+    from dronecine.framing import CameraView
+    from dronecine.render.camera_view import CameraPose, CameraRenderer, render_size
+    from dronecine.vision import MotionDetector
+
+    cv2.setNumThreads(1)
+    rec = run_episode(motion, replace(EpisodeConfig(), vehicle="point-mass"))
+    intr = render_size(*size)
+    renderer, det = CameraRenderer(intr), MotionDetector()
+    stages = {"render": 0.0, "homography": 0.0, "detect_total": 0.0}
+    orig = det._homography
+
+    def timed_homography(prev, gray):
+        t0 = time.perf_counter()
+        out = orig(prev, gray)
+        stages["homography"] += time.perf_counter() - t0
+        return out
+
+    det._homography = timed_homography
+    n = min(frames, len(rec.t))
+    for i in range(n):
+        joints = motion.joints[rec.frame_index[i]]
+        t0 = time.perf_counter()
+        img, _ = renderer.render(joints, CameraPose(rec.position[i], float(rec.yaw[i]), float(rec.pitch[i])))
+        t1 = time.perf_counter()
+        det.locate(CameraView(rec.t[i], rec.position[i], float(rec.yaw[i]), float(rec.pitch[i]), intr, joints, img))
+        t2 = time.perf_counter()
+        stages["render"] += t1 - t0
+        stages["detect_total"] += t2 - t1
+    ms = {k: v / n * 1e3 for k, v in stages.items()}
+    ms["differencing_and_mask"] = ms["detect_total"] - ms["homography"]
+    ms["fps_render_plus_detect"] = 1e3 / (ms["render"] + ms["detect_total"])
+    ms["frames"] = n
+    ms["size"] = f"{size[0]}x{size[1]}"
+    return ms
+
+
 def run_benchmark(motion: Motion) -> dict:
     result: dict = {"clip": motion.name, "duration_s": motion.duration, "planning_cycle_ms": {}, "episode": {}}
     for method in METHODS:
         dt = planning_cycle_times(motion, method)
         result["planning_cycle_ms"][method] = {"median": float(np.median(dt) * 1e3),
                                                "p95": float(np.percentile(dt, 95) * 1e3)}
+    result["vision"] = vision_stage_times(motion)
     for vehicle in VEHICLES:
         cfg = replace(EpisodeConfig(), vehicle=vehicle, method="paper")
         t0 = time.perf_counter()
@@ -63,6 +107,14 @@ def _print(result: dict) -> None:
     t.add_column("95th pct (ms)", justify="right")
     for m, v in result["planning_cycle_ms"].items():
         t.add_row(m, f"{v['median']:.3f}", f"{v['p95']:.3f}")
+    console.print(t)
+    v = result["vision"]
+    t = Table(title=f"Rendering and vision detection, {v['size']}, one thread, {v['frames']} frames")
+    t.add_column("stage")
+    t.add_column("ms / frame", justify="right")
+    for k in ("render", "homography", "differencing_and_mask", "detect_total"):
+        t.add_row(k.replace("_", " "), f"{v[k]:.2f}")
+    t.add_row("frames per second (render + detect)", f"{v['fps_render_plus_detect']:.1f}")
     console.print(t)
     t = Table(title=f"Episode simulation — {result['clip']} ({result['duration_s']:.1f} s), method paper")
     for col in ("vehicle", "wall (s)", "x real time", "µs / step"):

@@ -31,6 +31,7 @@ from dronecine.render.camera_view import silhouette_center
 
 @dataclass(frozen=True)
 class VisionConfig:
+    downscale: int = 2  # detect on a half-size image (the mask is scaled back; centres stay sub-pixel)
     max_corners: int = 400
     min_tracks: int = 30  # background tracks needed for a homography
     ransac_px: float = 2.0
@@ -67,12 +68,22 @@ class MotionDetector:
         if view.image is None:
             raise ValueError("the vision detector needs rendered frames (CameraView.image)")
         self.frames += 1
-        self.hsv = cv2.cvtColor(view.image, cv2.COLOR_BGR2HSV)
-        self.colour.append(view.image)
-        center = self._detect(cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY))
-        if center is None:
+        full = view.image
+        k = max(1, self.cfg.downscale)
+        image = full if k == 1 else cv2.resize(full, (full.shape[1] // k, full.shape[0] // k),
+                                               interpolation=cv2.INTER_AREA)
+        if self.last_center is None:  # the camera is aimed at the subject: start looking at the centre
+            self.last_center = np.array([image.shape[1] / 2, image.shape[0] / 2])
+        self.hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
+        self.colour.append(image)
+        # the work happens at the reduced size; the mask handed out is full size
+        if self._detect(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)) is None or self.mask is None:
             self.misses += 1
-        return center
+            self.mask = None
+            return None
+        if k > 1:
+            self.mask = cv2.resize(self.mask, (full.shape[1], full.shape[0]), interpolation=cv2.INTER_NEAREST)
+        return silhouette_center(self.mask)
 
     def _detect(self, gray: np.ndarray) -> np.ndarray | None:
         cfg = self.cfg
@@ -145,7 +156,7 @@ class MotionDetector:
         n, labels, stats, _ = cv2.connectedComponentsWithStats(body, connectivity=8)
         if n <= 1:
             return motion
-        overlap = [int(((labels == k) & (motion > 0)).sum()) for k in range(1, n)]
+        overlap = np.bincount(labels[motion > 0], minlength=n)[1:]
         k = 1 + int(np.argmax(overlap))
         if overlap[k - 1] == 0 or stats[k, cv2.CC_STAT_AREA] > self.cfg.max_area_frac * body.size:
             return motion
