@@ -13,7 +13,7 @@ from dronecine.render import figures
 from dronecine.skeleton import Motion
 
 FILES = ("metrics.json", "trajectory.csv", "topview.png", "quality_curves.png", "quality_map.png",
-         "error_distributions.png")
+         "error_distributions.png", "report.html")
 
 
 def film(motion: Motion, cfg: EpisodeConfig, out_dir: str | Path, instant: float | None = None,
@@ -38,4 +38,7 @@ def film(motion: Motion, cfg: EpisodeConfig, out_dir: str | Path, instant: float
         write_films(rec, fm, motion, out, video_size, cfg.intrinsics.hfov_deg, cfg.circle.radius)
     write_json({"summary": summary, "config": cfg.to_dict(), "source": motion.source,
                 "motion_notes": list(motion.notes), "plans": rec.plans}, out / "metrics.json")
+    from dronecine.render.html_report import write_report
+
+    write_report(out, summary, cfg.to_dict(), videos=video)
     return summary
