@@ -65,34 +65,41 @@ class CameraRenderer:
         h, w = intr.height, intr.width
         v, u = np.mgrid[0:h, 0:w].astype(np.float32)
         cx, cy = intr.center
-        self.rays_cam = np.stack([(u - cx) / intr.focal_px, (v - cy) / intr.focal_px, np.ones_like(u)], axis=-1)
+        self.xn = (u - np.float32(cx)) / np.float32(intr.focal_px)  # normalized image coordinates
+        self.yn = (v - np.float32(cy)) / np.float32(intr.focal_px)
         sky_v = np.linspace(0, 1, h, dtype=np.float32)[:, None, None]
         self.sky = (np.array([235, 200, 150], np.float32) * (1 - sky_v) + np.array([250, 235, 215], np.float32) * sky_v)
-        self.sky = np.broadcast_to(self.sky, (h, w, 3)).astype(np.uint8)
+        self.sky = np.ascontiguousarray(np.broadcast_to(self.sky, (h, w, 3)).astype(np.uint8))
 
     def ground(self, pose: CameraPose) -> np.ndarray:
-        axes = camera_axes(pose.yaw, pose.pitch)  # rows: right, down, forward
-        rays = self.rays_cam @ axes.astype(np.float32)  # world directions, (h, w, 3)
-        cz = float(pose.position[2])
-        dz = rays[..., 2]
-        hit = dz < -1e-6
-        s = np.where(hit, -cz / np.where(hit, dz, -1.0), 0.0)
-        gx = pose.position[0] + s * rays[..., 0]
-        gy = pose.position[1] + s * rays[..., 1]
-        scale = TEXTURE_PX / TEXTURE_M
-        mx = ((gx * scale) % TEXTURE_PX).astype(np.float32)
-        my = ((gy * scale) % TEXTURE_PX).astype(np.float32)
+        """Sky and textured ground for one pose (float32 throughout; ``remap`` wraps the texture)."""
+        axes = camera_axes(pose.yaw, pose.pitch).astype(np.float32)  # rows: right, down, forward
+        xn, yn = self.xn, self.yn
+        # world direction of each pixel's ray: xn * right + yn * down + forward
+        dx = xn * axes[0, 0] + yn * axes[1, 0] + axes[2, 0]
+        dy = xn * axes[0, 1] + yn * axes[1, 1] + axes[2, 1]
+        dz = xn * axes[0, 2] + yn * axes[1, 2] + axes[2, 2]
+        hit = dz < np.float32(-1e-6)
+        s = np.float32(-pose.position[2]) / np.where(hit, dz, np.float32(-1.0))
+        s[~hit] = np.float32(1e9)
+        scale = np.float32(TEXTURE_PX / TEXTURE_M)
+        mx = (np.float32(pose.position[0]) + s * dx) * scale
+        my = (np.float32(pose.position[1]) + s * dy) * scale
+        mx[~hit] = 0
+        my[~hit] = 0
         img = cv2.remap(self.levels[0], mx, my, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
         for level, edge in zip(self.levels[1:], self.level_edges_m, strict=True):
-            far = s > edge
-            if far.any():
-                rows = np.flatnonzero(far.any(axis=1))
+            far = (s > edge) & hit
+            rows = np.flatnonzero(far.any(axis=1))
+            if rows.size:
                 r0, r1 = rows[0], rows[-1] + 1
                 sub = cv2.remap(level, mx[r0:r1], my[r0:r1], interpolation=cv2.INTER_LINEAR,
                                 borderMode=cv2.BORDER_WRAP)
-                img[r0:r1][far[r0:r1]] = sub[far[r0:r1]]
-        hit = hit & (s < 80.0)  # beyond 80 m: haze (sky colour)
-        return np.where(hit[..., None], img, self.sky)
+                cv2.copyTo(sub, far[r0:r1].view(np.uint8), img[r0:r1])
+        out = self.sky.copy()
+        ground_mask = (s < np.float32(80.0)).view(np.uint8)  # beyond 80 m: haze (sky colour)
+        cv2.copyTo(img, ground_mask, out)
+        return out
 
     def project(self, points: np.ndarray, pose: CameraPose) -> tuple[np.ndarray, np.ndarray]:
         """Pixels ``(N, 2)`` and depths ``(N,)`` of world points."""
