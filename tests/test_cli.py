@@ -148,3 +148,9 @@ def test_module_entry_point():
     r = subprocess.run([sys.executable, "-m", "dronecine", "evaluate"], capture_output=True, text=True)
     assert r.returncode == 2
     assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+
+
+def test_info_and_compare(capsys):
+    code, out, _ = run(["info", need(CMU.parent / "bvh" / "05_03.bvh"), "--compare", CMU / "05_03.amc"], capsys)
+    assert code == 0
+    assert "434" in out and "spine_base" in out and "11.91" in out

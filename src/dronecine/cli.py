@@ -113,6 +113,11 @@ def build_parser() -> argparse.ArgumentParser:
     motion_options(f)
     sim_options(f)
 
+    i = sub.add_parser("info", help="what a motion file holds: frames, rate, body size, segment lengths, repairs")
+    i.add_argument("motion", metavar="MOTION")
+    i.add_argument("--compare", metavar="MOTION2", help="per-joint distance to another motion of the same take")
+    motion_options(i)
+
     b = sub.add_parser("bench", help="measure planning-cycle time and simulation speed per vehicle")
     b.add_argument("motion", nargs="?", metavar="MOTION", help="default: the embedded clip")
     b.add_argument("--json", metavar="FILE", help="write the measurements as JSON")
@@ -123,7 +128,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
-        return {"convert": _convert, "evaluate": _evaluate, "film": _film, "bench": _bench}[args.command](args)
+        commands = {"convert": _convert, "evaluate": _evaluate, "film": _film, "bench": _bench, "info": _info}
+        return commands[args.command](args)
     except DronecineError as exc:
         print(f"dronecine: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -210,6 +216,19 @@ def _film(args: argparse.Namespace) -> int:
     from dronecine.report import print_summary
 
     print_summary(summary, args.out)
+    return 0
+
+
+def _info(args: argparse.Namespace) -> int:
+    from dronecine.report import print_motion_info
+
+    motion = _load(args.motion, args)
+    other = None
+    if args.compare:
+        from dronecine.motion import load_motion
+
+        other = load_motion(args.compare, bvh_map=_load_options(args)["bvh_map"])
+    print_motion_info(motion, other)
     return 0
 
 

@@ -79,3 +79,44 @@ def print_summary(summary: dict, out: str) -> None:
     console.print(t)
     names = sorted(p.name for p in Path(out).iterdir() if p.suffix in (".json", ".csv", ".png", ".mp4"))
     console.print(f"wrote {out}/: {', '.join(names)}")
+
+
+def print_motion_info(motion, other=None) -> None:
+    """``dronecine info``: the facts a user checks first about a motion file."""
+    import numpy as np
+
+    from dronecine.skeleton import JOINT_INDEX, JOINT_NAMES, SEGMENTS, segment_lengths
+
+    j = motion.joints
+    feet = j[:, [JOINT_INDEX["foot_left"], JOINT_INDEX["foot_right"]], 2].min(axis=1)
+    t = Table(title=f"{motion.name} ({motion.source})")
+    t.add_column("fact")
+    t.add_column("value", justify="right")
+    dt = np.diff(motion.t)
+    t.add_row("frames", str(motion.n_frames))
+    t.add_row("duration (s)", f"{motion.duration:.3f}")
+    t.add_row("frame rate (Hz)", f"{motion.fps:.2f}" + (" (uniform)" if np.allclose(dt, dt[0]) else " (uneven)"))
+    t.add_row("feet to head, median (m)", f"{np.median(j[:, JOINT_INDEX['head'], 2] - feet):.3f}")
+    t.add_row("lower foot height: min / 10th pct / median (m)",
+              f"{feet.min():.3f} / {np.percentile(feet, 10):.3f} / {np.median(feet):.3f}")
+    for note in motion.notes[:10]:
+        t.add_row("note", note)
+    if len(motion.notes) > 10:
+        t.add_row("note", f"... and {len(motion.notes) - 10} more")
+    console.print(t)
+    seg = segment_lengths(j)
+    s = Table(title="segment lengths over the clip")
+    for col in ("segment", "mean (m)", "std (cm)"):
+        s.add_column(col, justify="right" if col != "segment" else "left")
+    for (a, b), mean, std in zip(SEGMENTS, seg.mean(axis=0), seg.std(axis=0), strict=True):
+        s.add_row(f"{a} - {b}", f"{mean:.3f}", f"{100 * std:.1f}")
+    console.print(s)
+    if other is not None:
+        n = min(motion.n_frames, other.n_frames)
+        d = np.linalg.norm(motion.joints[:n] - other.joints[:n], axis=2)
+        c = Table(title=f"distance to {other.name} ({other.source}), {n} frames")
+        for col in ("joint", "min (cm)", "mean (cm)", "max (cm)"):
+            c.add_column(col, justify="right" if col != "joint" else "left")
+        for k, name in enumerate(JOINT_NAMES):
+            c.add_row(name, f"{100 * d[:, k].min():.2f}", f"{100 * d[:, k].mean():.2f}", f"{100 * d[:, k].max():.2f}")
+        console.print(c)
