@@ -77,7 +77,7 @@ def print_summary(summary: dict, out: str) -> None:
             continue
         t.add_row(k, "—" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v)))
     console.print(t)
-    names = sorted(p.name for p in Path(out).iterdir() if p.suffix in (".json", ".csv", ".png", ".mp4"))
+    names = sorted(p.name for p in Path(out).iterdir() if p.suffix in (".html", ".json", ".csv", ".png", ".mp4"))
     console.print(f"wrote {out}/: {', '.join(names)}")
 
 
