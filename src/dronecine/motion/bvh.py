@@ -22,23 +22,19 @@ from dronecine.skeleton import JOINT_NAMES, Motion
 
 INCH = 0.0254
 
-NAME_MAPS: dict[str, dict[str, str]] = {
-    "cmu": {
-        "head": "Head/end", "spine_shoulder": "Neck", "spine_base": "Hips",
-        "shoulder_left": "LeftArm", "shoulder_right": "RightArm",
-        "elbow_left": "LeftForeArm", "elbow_right": "RightForeArm",
-        "hand_left": "LeftHand", "hand_right": "RightHand",
-        "knee_left": "LeftLeg", "knee_right": "RightLeg",
-        "foot_left": "LeftToeBase", "foot_right": "RightToeBase",
-    },
-    "mixamo": {
-        "head": "Head/end", "spine_shoulder": "Neck", "spine_base": "Hips",
-        "shoulder_left": "LeftArm", "shoulder_right": "RightArm",
-        "elbow_left": "LeftForeArm", "elbow_right": "RightForeArm",
-        "hand_left": "LeftHand", "hand_right": "RightHand",
-        "knee_left": "LeftLeg", "knee_right": "RightLeg",
-        "foot_left": "LeftToeBase", "foot_right": "RightToeBase",
-    },
+_CMU_NAMES: dict[str, str | tuple[str, ...]] = {
+    "head": "Head/end", "spine_shoulder": "Neck", "spine_base": "Hips",
+    "shoulder_left": "LeftArm", "shoulder_right": "RightArm",
+    "elbow_left": "LeftForeArm", "elbow_right": "RightForeArm",
+    "hand_left": "LeftHand", "hand_right": "RightHand",
+    "knee_left": "LeftLeg", "knee_right": "RightLeg",
+    "foot_left": "LeftToeBase", "foot_right": "RightToeBase",
+}
+# Mixamo rigs use the same names (behind an optional "mixamorig:" prefix) and end the head
+# with a HeadTop_End joint; a tuple lists candidates, the first one present is used.
+NAME_MAPS: dict[str, dict[str, str | tuple[str, ...]]] = {
+    "cmu": _CMU_NAMES,
+    "mixamo": {**_CMU_NAMES, "head": ("HeadTop_End", "Head/end")},
 }
 
 
@@ -149,8 +145,9 @@ def load_bvh(path: str | Path, name_map: str | dict[str, str] = "cmu", units_to_
     prefix = _common_prefix(joints, mapping)
     wanted = []
     for name in JOINT_NAMES:
-        target = mapping[name]
-        base, _, end = target.partition("/")
+        candidates = mapping[name] if isinstance(mapping[name], tuple | list) else (mapping[name],)
+        present = [c for c in candidates if prefix + c.partition("/")[0] in joints]
+        base, _, end = (present[0] if present else candidates[0]).partition("/")
         bvh_name = prefix + base
         if bvh_name not in joints:
             raise InputError(p, f"no joint {bvh_name!r} for {name} (give a name map for this rig)")
@@ -185,7 +182,7 @@ def load_bvh(path: str | Path, name_map: str | dict[str, str] = "cmu", units_to_
 
 def _common_prefix(joints: dict, mapping: dict[str, str]) -> str:
     """A rig-wide name prefix such as ``mixamorig:`` (empty when names match as they are)."""
-    hips = mapping["spine_base"].partition("/")[0]
+    hips = str(mapping["spine_base"]).partition("/")[0]
     if hips in joints:
         return ""
     for name in joints:
