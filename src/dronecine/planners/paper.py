@@ -30,7 +30,7 @@ import numpy as np
 
 from dronecine.planners.base import CentroidHistory, Observation, OrbitWaypoint
 from dronecine.vehicles.base import Envelope
-from dronecine.viewpoint import ViewingCircle, minmax, projection_area, velocity_perpendicular, wrap180
+from dronecine.viewpoint import ViewingCircle, projection_area, velocity_perpendicular, wrap180
 
 SUBJECT_VELOCITY_WINDOW_S = 0.25  # s, for the direction the drone already orbits in
 MIN_RAMP_S = 0.05  # s
@@ -47,10 +47,7 @@ class PaperPlannerConfig:
     search: str = "exhaustive"  # "exhaustive" over the region's azimuths, or "gradient"
     window_s: float = 0.5  # s, displacement window of the still/moving rule
     speed_threshold: float = 0.3  # m/s, the planner's own still/moving threshold
-    release_threshold: float | None = None  # m/s, once moving, still again only below this (hysteresis)
-    pose_window_s: float = 0.0  # s, average q_p over the poses observed in this window (0: current pose)
     fold_180: bool = True  # score an azimuth by the better of itself and its opposite (paper: maps are 180-symmetric)
-    region_center: str = "drone"  # Eq. 1's arc starts at the drone's azimuth ("drone") or at P_{t-1} ("waypoint")
 
 
 def action_region(theta0_deg: float, orbit_sign: float, s_dec: float, s_acc: float,
@@ -132,20 +129,14 @@ class PaperPlanner:
             raise ValueError("Eq. 1 needs 0 <= s_dec <= s_acc <= v_max T")
         self.history = CentroidHistory()
         self.previous_deg: float | None = None
-        self.moving = False
-        self.poses: list[tuple[float, np.ndarray]] = []
 
     def reset(self, obs: Observation) -> None:
         self.history = CentroidHistory()
         self.history.add(obs.t, obs.centroid)
         self.previous_deg = None  # P_{t-1}: none before the first plan
-        self.moving = False
 
     def observe(self, obs: Observation) -> None:
         self.history.add(obs.t, obs.centroid)
-        self.poses.append((obs.t, obs.joints))
-        while self.poses and self.poses[0][0] < obs.t - self.cfg.pose_window_s - 1e-9:
-            self.poses.pop(0)
 
     def _azimuth_deg(self, obs: Observation) -> float:
         """The drone's azimuth around the subject, by its own estimate."""
@@ -155,16 +146,8 @@ class PaperPlanner:
     def quality(self, obs: Observation) -> tuple[np.ndarray, bool, np.ndarray]:
         """The planner's active quality map over the circle, whether moving, the displacement."""
         d = self.history.displacement(self.cfg.window_s)
-        speed = float(np.hypot(*d)) / self.cfg.window_s
-        release = self.cfg.speed_threshold if self.cfg.release_threshold is None else self.cfg.release_threshold
-        moving = speed >= (release if self.moving else self.cfg.speed_threshold)
-        self.moving = moving
-        if moving:
-            q = velocity_perpendicular(d, self.circle)
-        elif self.cfg.pose_window_s > 0 and self.poses:
-            q = minmax(projection_area(np.stack([p for _, p in self.poses]), self.circle).mean(axis=0))
-        else:
-            q = projection_area(obs.joints, self.circle)
+        moving = float(np.hypot(*d)) / self.cfg.window_s >= self.cfg.speed_threshold
+        q = velocity_perpendicular(d, self.circle) if moving else projection_area(obs.joints, self.circle)
         if self.cfg.fold_180:
             q = fold_180(q)
         return q, moving, d
@@ -181,9 +164,8 @@ class PaperPlanner:
         if self.previous_deg is None:
             self.previous_deg = theta0
         prev = theta0 + float(wrap180(self.previous_deg - theta0))
-        center = prev if self.cfg.region_center == "waypoint" else theta0
-        lo, hi = action_region(center, orbit_sign, self.s_dec, self.s_acc, self.circle.radius)
-        best = local_optimum(q, self.circle.azimuths_deg, lo, hi, center, self.cfg.search)
+        lo, hi = action_region(theta0, orbit_sign, self.s_dec, self.s_acc, self.circle.radius)
+        best = local_optimum(q, self.circle.azimuths_deg, lo, hi, theta0, self.cfg.search)
         chosen = smooth_azimuth(prev, best, self.cfg.alpha)
         self.previous_deg = chosen
         radius = max(self.circle.radius, self.env.safe_distance)

@@ -10,7 +10,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import cv2
@@ -175,4 +174,4 @@ def render_size(width: int, height: int, hfov_deg: float = 66.0) -> Intrinsics:
     return Intrinsics(width=width, height=height, hfov_deg=hfov_deg)
 
 
-__all__ = ["CameraPose", "CameraRenderer", "ground_texture", "render_size", "silhouette_center", "math"]
+__all__ = ["CameraPose", "CameraRenderer", "ground_texture", "render_size", "silhouette_center"]
