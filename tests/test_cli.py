@@ -154,3 +154,16 @@ def test_info_and_compare(capsys):
     code, out, _ = run(["info", need(CMU.parent / "bvh" / "05_03.bvh"), "--compare", CMU / "05_03.amc"], capsys)
     assert code == 0
     assert "434" in out and "spine_base" in out and "11.91" in out
+
+
+@pytest.mark.parametrize("path", ["bvh/05_03.bvh", "c3d/85_02.c3d", "kinect/Ges02_balancinghands.csv"])
+def test_every_format_runs_through_film_and_evaluate_without_flags(tmp_path, capsys, path):
+    src = need(CMU.parent / path)
+    code, out, err = run(["evaluate", src, "--method", "paper", "--vehicle", "point-mass",
+                          "--json", tmp_path / "r.json"], capsys)
+    assert code == 0, err
+    r = json.loads((tmp_path / "r.json").read_text())
+    assert r["clips"][0]["lost_fraction"] < 0.05
+    code, _, err = run(["film", src, "--vehicle", "point-mass", "--no-video", "--out", tmp_path / "f"], capsys)
+    assert code == 0, err
+    assert (tmp_path / "f" / "report.html").exists()
