@@ -208,8 +208,11 @@ def _film(args: argparse.Namespace) -> int:
     motion = _load(args.motion, args)
     cfg = replace(EpisodeConfig(), method=args.method, seed=args.seed, vehicle=args.vehicle,
                   feedback=args.feedback, render_size=args.video_size)
-    summary = film(motion, cfg, args.out, instant=args.instant, video=not args.no_video,
-                   video_size=args.video_size)
+    from dronecine.report import progress_fraction
+
+    with progress_fraction(f"flying {motion.name} ({args.method})") as update:
+        summary = film(motion, cfg, args.out, instant=args.instant, video=not args.no_video,
+                       video_size=args.video_size, progress=update)
     from dronecine.report import print_summary
 
     print_summary(summary, args.out)

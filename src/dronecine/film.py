@@ -17,10 +17,10 @@ FILES = ("metrics.json", "trajectory.csv", "topview.png", "quality_curves.png", 
 
 
 def film(motion: Motion, cfg: EpisodeConfig, out_dir: str | Path, instant: float | None = None,
-         video: bool = True, video_size: tuple[int, int] = (640, 360)) -> dict:
+         video: bool = True, video_size: tuple[int, int] = (640, 360), progress=None) -> dict:
     """Fly, measure and write ``FILES`` (and the two films unless ``video`` is False) into
     ``out_dir``; returns the summary."""
-    rec = run_episode(motion, cfg)
+    rec = run_episode(motion, cfg, progress=progress)
     fm = frame_metrics(rec, motion, cfg.circle, cfg.intrinsics, cfg.quality)
     summary = {"clip": motion.name, "method": cfg.method, "feedback": cfg.feedback,
                **{k: v for k, v in summarize(rec, fm).items() if not k.startswith("_")}}

@@ -29,6 +29,15 @@ def progress_bar(total: int, what: str) -> Iterator[Callable[[str], None]]:
         yield advance
 
 
+@contextlib.contextmanager
+def progress_fraction(what: str) -> Iterator[Callable[[float], None]]:
+    """A progress bar on stderr driven by a fraction in [0, 1]."""
+    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), TimeElapsedColumn(),
+                  console=err_console, transient=not sys.stderr.isatty()) as prog:
+        task = prog.add_task(what, total=1.0)
+        yield lambda f: prog.update(task, completed=f)
+
+
 def _deg(v: float | None) -> str:
     return "—" if v is None else f"{v:.1f}°"
 
