@@ -162,3 +162,10 @@ def test_explicit_skeleton_and_gzip(tmp_path):
     m = load_motion(gz, skeleton=CMU / "05.asf")
     assert m.n_frames == 434
     np.testing.assert_array_equal(m.joints, load_motion(CMU / "05_03.amc").joints)
+
+
+def test_unicode_digits_are_not_frame_numbers(tmp_path):
+    (tmp_path / "05.asf").write_text(need(CMU / "05.asf").read_text())
+    p = _write(tmp_path, "05_01.amc", "²\n")  # str.isdigit() says True; int() would raise
+    with pytest.raises(InputError, match="expected a frame number"):
+        load_motion(p)

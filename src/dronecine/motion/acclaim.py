@@ -287,7 +287,7 @@ def read_amc(path: str | Path, skeleton: Skeleton) -> dict[str, np.ndarray]:
         if not line or line.startswith("#") or line.startswith(":"):
             continue
         words = line.split()
-        if len(words) == 1 and words[0].isdigit():
+        if len(words) == 1 and words[0].isascii() and words[0].isdigit():
             number = int(words[0])
             if expected_next is not None and number != expected_next:
                 raise InputError(p, f"frame number {number} follows frame {expected_next - 1}", line=lineno)
