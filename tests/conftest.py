@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 from hypothesis import settings
 
+from dronecine.skeleton import JOINT_INDEX, JOINT_NAMES, Motion
+
 # CI replays the same examples every run (a red CI must be reproducible); locally hypothesis
 # explores new ones each time and remembers failures in .hypothesis/.
 settings.register_profile("ci", derandomize=True)
 if os.environ.get("CI"):
     settings.load_profile("ci")
-
-from dronecine.skeleton import JOINT_INDEX, JOINT_NAMES, Motion
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data"
 CMU = SHARED / "cmu"
