@@ -26,7 +26,7 @@ def evaluate_motion(motion: Motion, cfg: EpisodeConfig, detector=None) -> dict:
     """One episode's summary (spec section 4)."""
     rec = run_episode(motion, cfg, detector=detector)
     fm = frame_metrics(rec, motion, cfg.circle, cfg.intrinsics, cfg.quality)
-    return {"clip": motion.name, "method": cfg.method, **summarize(rec, fm)}
+    return {"clip": motion.name, "source": motion.source, "method": cfg.method, **summarize(rec, fm)}
 
 
 def _job(args: tuple[str, dict, EpisodeConfig]) -> dict:
