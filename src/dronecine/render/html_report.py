@@ -30,8 +30,9 @@ _CHECK = """
   const images = Array.from(document.querySelectorAll("img.figure"));
   let pending = videos.length + images.length;
   const done = () => { if (--pending <= 0) { body.dataset.checked = "1";
-    status.textContent = "self-check: videos " + (body.dataset.videosOk || "none") +
-      ", figures " + (body.dataset.figuresOk || "none"); } };
+    status.textContent = "self-check: videos " + (body.dataset.videosOk || "none") + ", figures " +
+      (body.dataset.figuresUnverifiable ? "not checked (a page opened from disk may not read its images;"
+       + " serve the folder over http to check)" : (body.dataset.figuresOk || "none")); } };
   let videosOk = 0, figuresOk = 0;
   videos.forEach(v => {
     const ok = () => { videosOk++; body.dataset.videosOk = videosOk + "/" + videos.length; done(); };
