@@ -187,3 +187,26 @@ def test_sanity_checks(tmp_path):
         with pytest.raises(InputError, match=message):
             load_motion(tmp_path / name)
     assert len(JOINT_NAMES) == 13
+
+
+def test_c3d_with_analog_channels(tmp_path):
+    import ezc3d
+
+    src = ezc3d.c3d(str(need(SHARED / "c3d" / "85_02.c3d")))
+    c = ezc3d.c3d()
+    c["parameters"]["POINT"]["RATE"]["value"] = [120]
+    c["parameters"]["POINT"]["LABELS"]["value"] = list(src["parameters"]["POINT"]["LABELS"]["value"])
+    c["parameters"]["ANALOG"]["RATE"]["value"] = [1200]
+    c["parameters"]["ANALOG"]["LABELS"]["value"] = ["force_x", "force_y"]
+    c["data"]["points"] = src["data"]["points"]
+    c["data"]["analogs"] = np.zeros((1, 2, 8100))
+    c.add_parameter("POINT", "UNITS", "mm")
+    p = tmp_path / "analog.c3d"
+    c.write(str(p))
+    m = load_motion(p)
+    np.testing.assert_allclose(m.joints, load_motion(SHARED / "c3d" / "85_02.c3d").joints, atol=1e-6)
+    # and cut short, it is refused rather than padded
+    cut = tmp_path / "cut.c3d"
+    cut.write_bytes(p.read_bytes()[: p.stat().st_size // 3])
+    with pytest.raises(InputError, match="truncated C3D"):
+        load_motion(cut)

@@ -69,12 +69,11 @@ def _check_size(path: Path, c, size: int) -> None:
     try:
         start = int(np.ravel(c["parameters"]["POINT"]["DATA_START"]["value"])[0])
         scale = float(np.ravel(c["parameters"]["POINT"]["SCALE"]["value"])[0])
-        hp, ha = c["header"]["points"], c["header"]["analogs"]
+        hp = c["header"]["points"]
         frames = int(hp["last_frame"]) - int(hp["first_frame"]) + 1
+        # a lower bound: the point data alone (analog samples, when present, come on top)
         per_frame = int(hp["size"]) * 4
-        if ha["size"] and hp["frame_rate"]:
-            per_frame += int(ha["size"]) * int(round(float(ha["frame_rate"]) / float(hp["frame_rate"])))
-    except (KeyError, IndexError, ValueError, TypeError, ZeroDivisionError) as exc:
+    except (KeyError, IndexError, ValueError, TypeError) as exc:
         raise InputError(path, f"C3D header lacks its data layout ({type(exc).__name__})") from None
     expected = (start - 1) * 512 + frames * per_frame * (4 if scale < 0 else 2)
     if frames < 1 or start < 2:
