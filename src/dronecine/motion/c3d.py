@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import struct
 import tempfile
 from pathlib import Path
 
@@ -49,6 +50,7 @@ def _read(path: Path):
         raise InputError(path, f"not a C3D file ({len(data)} bytes, shorter than one header block)")
     if data[1] != 0x50:
         raise InputError(path, "not a C3D file (no C3D signature in the header)")
+    _check_size(path, data)
     fd, tmp = tempfile.mkstemp(suffix=".c3d")
     try:
         with os.fdopen(fd, "wb") as fh:
@@ -60,26 +62,34 @@ def _read(path: Path):
     finally:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
-    _check_size(path, c, len(data))
     return c
 
 
-def _check_size(path: Path, c, size: int) -> None:
-    """ezc3d pads a truncated file's missing frames; refuse it instead of passing zeros on."""
-    try:
-        start = int(np.ravel(c["parameters"]["POINT"]["DATA_START"]["value"])[0])
-        scale = float(np.ravel(c["parameters"]["POINT"]["SCALE"]["value"])[0])
-        hp = c["header"]["points"]
-        frames = int(hp["last_frame"]) - int(hp["first_frame"]) + 1
-        # a lower bound: the point data alone (analog samples, when present, come on top)
-        per_frame = int(hp["size"]) * 4
-    except (KeyError, IndexError, ValueError, TypeError) as exc:
-        raise InputError(path, f"C3D header lacks its data layout ({type(exc).__name__})") from None
-    expected = (start - 1) * 512 + frames * per_frame * (4 if scale < 0 else 2)
+def _check_size(path: Path, data: bytes) -> None:
+    """Refuse a file shorter than its own header says (ezc3d reads a cut-short file as fewer,
+    or zero-padded, frames without a word).
+
+    Read from the raw 512-byte header: words 2-5 (points, analog samples per frame, first and
+    last frame), the scale factor (words 7-8: negative means 4-byte floats, else 2-byte
+    integers) and the data start block (word 9), in the byte order of the processor type stored
+    in the parameter section (84 Intel, 85 DEC, 86 MIPS).
+    """
+    param_block = data[0]
+    proc_at = (param_block - 1) * 512 + 3 if param_block >= 1 else 3
+    processor = data[proc_at] if proc_at < len(data) else 84
+    order = ">" if processor == 86 else "<"
+    points, analog, first, last = struct.unpack(order + "4H", data[2:10])
+    if processor == 85:  # DEC: the sign bit of the float is the top bit of its second byte
+        negative_scale = bool(data[13] & 0x80)
+    else:
+        negative_scale = struct.unpack(order + "f", data[12:16])[0] < 0
+    start = struct.unpack(order + "H", data[16:18])[0]
+    frames = last - first + 1
     if frames < 1 or start < 2:
         raise InputError(path, f"C3D header declares {frames} frames from block {start}")
-    if size < expected:
-        raise InputError(path, f"truncated C3D: {size} bytes, the header's {frames} frames need {expected}")
+    expected = (start - 1) * 512 + frames * (points * 4 + analog) * (4 if negative_scale else 2)
+    if len(data) < expected:
+        raise InputError(path, f"truncated C3D: {len(data)} bytes, the header's {frames} frames need {expected}")
 
 
 def load_c3d(path: str | Path, markers: dict[str, tuple[str, ...]] | None = None,
