@@ -225,6 +225,8 @@ def run_episode(motion: Motion, cfg: EpisodeConfig = EpisodeConfig(), detector: 
         progress(1.0)
     arr = {k: np.asarray(v) for k, v in rows.items()}
     detection = {k: np.asarray(v, dtype=float) for k, v in det_rows.items()} if renderer is not None else {}
+    if renderer is not None:
+        detection["held_frames"] = float(getattr(detector, "held", 0))
     return Recording(clip=motion.name, method=cfg.method, t=arr["t"], position=arr["position"],
                      position_est=arr["position_est"], velocity=arr["velocity"], yaw=arr["yaw"], yaw_cmd=arr["yaw_cmd"],
                      pitch=arr["pitch"], frame_index=arr["frame_index"].astype(int),

@@ -130,8 +130,6 @@ class CameraAim:
     def __init__(self, cfg: FramingConfig, intr: Intrinsics) -> None:
         self.pid = ScreenPID(cfg)
         self.intr = intr
-        self.detections = 0
-        self.misses = 0
 
     @staticmethod
     def feed_forward(est_position: np.ndarray, target: np.ndarray) -> tuple[float, float]:
@@ -145,7 +143,5 @@ class CameraAim:
     def measure(self, uv: np.ndarray | None, dt: float, intr: Intrinsics | None = None) -> None:
         """Feed one detection (pixel ``uv`` in ``intr``, default the camera's) to the PID."""
         if uv is None:
-            self.misses += 1  # hold the correction
-            return
-        self.detections += 1
+            return  # hold the correction (the recording counts the frame as undetected)
         self.pid.update(angular_error(uv, intr or self.intr), dt)

@@ -114,6 +114,7 @@ def _detection_summary(rec: Recording) -> dict:
     ok = np.isfinite(err)
     return {
         "no_mask_fraction": float(1.0 - ok.mean()),
+        "held_by_colour_fraction": float(rec.detection.get("held_frames", 0.0)) / len(err) if len(err) else 0.0,
         "mask_iou_mean": float(np.nanmean(iou)) if np.isfinite(iou).any() else None,
         "mask_center_error_median_px": float(np.median(err[ok])) if ok.any() else None,
         "_center_errors_px": err[ok].tolist(),
@@ -143,7 +144,8 @@ def pool(summaries: list[dict]) -> dict:
     if all("_center_errors_px" in s for s in summaries):
         errs = np.concatenate([np.asarray(s["_center_errors_px"]) for s in summaries])
         ious = np.concatenate([np.asarray(s["_ious"]) for s in summaries])
-        out["no_mask_fraction"] = float(np.sum([s["no_mask_fraction"] * s["frames"] for s in summaries]) / n.sum())
+        for key in ("no_mask_fraction", "held_by_colour_fraction"):
+            out[key] = float(np.sum([s[key] * s["frames"] for s in summaries]) / n.sum())
         out["mask_iou_mean"] = float(ious.mean()) if ious.size else None
         out["mask_center_error_median_px"] = float(np.median(errs)) if errs.size else None
     for key, frac in (("viewpoint_error_still_deg", lambda s: 1 - s["moving_fraction"]),

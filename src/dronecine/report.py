@@ -65,10 +65,12 @@ def print_table(result: dict) -> None:
     console.print(t)
     if "methods_vision" in result:
         d = Table(title="Vision detector against the rendered silhouette (all clips)")
-        for col in ("method", "no usable mask %", "mask IoU (mean)", "centre error (median px)"):
+        for col in ("method", "no usable mask %", "followed by colour %", "mask IoU (mean)",
+                    "centre error (median px)"):
             d.add_column(col, justify="right" if col != "method" else "left")
         for name, s in result["methods_vision"].items():
-            d.add_row(name, f"{100 * s['no_mask_fraction']:.1f}", _num(s["mask_iou_mean"], ".3f"),
+            d.add_row(name, f"{100 * s['no_mask_fraction']:.1f}", f"{100 * s['held_by_colour_fraction']:.1f}",
+                      _num(s["mask_iou_mean"], ".3f"),
                       _num(s["mask_center_error_median_px"], ".1f"))
         console.print(d)
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from dronecine.camera import Intrinsics, camera_axes
+from dronecine.camera import Intrinsics, camera_axes, normalized_coords, to_camera
 from dronecine.skeleton import JOINT_INDEX, SEGMENT_INDEX
 
 TEXTURE_PX = 2048
@@ -101,13 +101,10 @@ class CameraRenderer:
         return out
 
     def project(self, points: np.ndarray, pose: CameraPose) -> tuple[np.ndarray, np.ndarray]:
-        """Pixels ``(N, 2)`` and depths ``(N,)`` of world points."""
-        axes = camera_axes(pose.yaw, pose.pitch)
-        cam = (np.asarray(points) - pose.position) @ axes.T
-        z = cam[:, 2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            uv = cam[:, :2] / z[:, None] * self.intr.focal_px + np.array(self.intr.center)
-        return uv, z
+        """Pixels ``(N, 2)`` (NaN behind the camera) and depths ``(N,)`` of world points."""
+        cam = to_camera(points, pose.position, camera_axes(pose.yaw, pose.pitch))
+        uv = normalized_coords(cam) * self.intr.focal_px + np.array(self.intr.center)
+        return uv, cam[:, 2]
 
     def render(self, joints: np.ndarray, pose: CameraPose) -> tuple[np.ndarray, np.ndarray]:
         """``(image BGR uint8, silhouette mask uint8 0/255)``."""
