@@ -9,6 +9,7 @@ the camera model and the metrics may read.
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -67,7 +68,7 @@ class Vehicle(Protocol):
     def estimate(self) -> VehicleState: ...
 
 
-class SimulatedVehicle:
+class SimulatedVehicle(ABC):
     """Common part of the simulated vehicles: clock, wind, estimate error.
 
     Subclasses implement :meth:`_reset_truth`, :meth:`_advance` and :meth:`truth`.
@@ -98,14 +99,17 @@ class SimulatedVehicle:
         self.t += dt
 
     # -- for subclasses
-    def truth(self) -> VehicleState:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abstractmethod
+    def truth(self) -> VehicleState:
+        """The true state (simulation only: the camera model and the metrics read it)."""
 
-    def _reset_truth(self, position: np.ndarray, yaw: float) -> None:  # pragma: no cover
-        raise NotImplementedError
+    @abstractmethod
+    def _reset_truth(self, position: np.ndarray, yaw: float) -> None:
+        """Hover at ``position`` with heading ``yaw``."""
 
-    def _advance(self, setpoint: Setpoint, dt: float) -> None:  # pragma: no cover
-        raise NotImplementedError
+    @abstractmethod
+    def _advance(self, setpoint: Setpoint, dt: float) -> None:
+        """Integrate the dynamics for ``dt`` seconds towards ``setpoint`` (estimated frame)."""
 
     def _setpoint_to_truth_frame(self, sp: Setpoint) -> Setpoint:
         """Express a setpoint given in the estimated frame in the true frame.
