@@ -52,14 +52,13 @@ class MotionDetector:
 
     def __init__(self, cfg: VisionConfig = VisionConfig()) -> None:
         self.cfg = cfg
-        self.history: deque[np.ndarray] = deque(maxlen=cfg.lag + 1)  # grey frames, oldest first
-        self.colour: deque[np.ndarray] = deque(maxlen=cfg.lag + 1)  # the same frames in colour
+        self.prev_gray: np.ndarray | None = None  # for the tracks of the homography
+        self.colour: deque[np.ndarray] = deque(maxlen=cfg.lag + 1)  # frames for differencing, oldest first
         self.homographies: deque[np.ndarray] = deque(maxlen=cfg.lag)  # frame k-1 -> k
         self.last_mask: np.ndarray | None = None
         self.last_center: np.ndarray | None = None
         self.mask: np.ndarray | None = None
         self.misses = 0
-        self.frames = 0
         self.hsv: np.ndarray | None = None
         self.hue: int | None = None  # colour of the last moving mask
         self.held = 0  # frames followed by colour alone (no motion)
@@ -67,7 +66,6 @@ class MotionDetector:
     def locate(self, view: CameraView) -> np.ndarray | None:
         if view.image is None:
             raise ValueError("the vision detector needs rendered frames (CameraView.image)")
-        self.frames += 1
         full = view.image
         k = max(1, self.cfg.downscale)
         image = full if k == 1 else cv2.resize(full, (full.shape[1] // k, full.shape[0] // k),
@@ -88,19 +86,16 @@ class MotionDetector:
     def _detect(self, gray: np.ndarray) -> np.ndarray | None:
         cfg = self.cfg
         self.mask = None
-        if not self.history:
-            self.history.append(gray)
+        prev, self.prev_gray = self.prev_gray, gray
+        if prev is None:
             return None
-        prev = self.history[-1]
         h = self._homography(prev, gray)
-        self.history.append(gray)
-        if h is None:
+        if h is None:  # start again from this frame
             self.homographies.clear()
-            self.history = deque([gray], maxlen=cfg.lag + 1)
             self.colour = deque([self.colour[-1]], maxlen=cfg.lag + 1)
             return None
         self.homographies.append(h)
-        if len(self.history) < cfg.lag + 1:
+        if len(self.colour) < cfg.lag + 1:
             return None
         size = (gray.shape[1], gray.shape[0])
         # compensate the frame one step back and the one `lag` steps back into the current view

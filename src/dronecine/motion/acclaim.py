@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from dronecine.errors import InputError
-from dronecine.motion.io import open_text
+from dronecine.motion.io import clip_name, open_text
 from dronecine.skeleton import JOINT_NAMES, Motion
 
 CMU_FPS = 120.0
@@ -396,22 +396,14 @@ def load_acclaim(amc_path: str | Path, asf_path: str | Path | None = None,
     joints = np.stack([ends[CMU_JOINT_BONES[n]] for n in JOINT_NAMES], axis=1)
     joints = cmu_to_world(joints, skeleton.meters_per_unit)
     t = np.arange(joints.shape[0]) / fps
-    return Motion(t=t, joints=joints, fps=fps, name=_stem(amc), source=str(amc))
+    return Motion(t=t, joints=joints, fps=fps, name=clip_name(amc), source=str(amc))
 
 
 def find_skeleton(amc: Path) -> Path:
-    stem = _stem(amc)
+    stem = clip_name(amc)
     subject = stem.split("_")[0]
     for candidate in (amc.with_name(subject + ".asf"), amc.with_name(subject + ".asf.gz"),
                       amc.with_name(stem + ".asf")):
         if candidate.is_file():
             return candidate
     raise InputError(amc, f"no skeleton file {subject}.asf beside it (give one with --skeleton FILE)")
-
-
-def _stem(path: Path) -> str:
-    name = path.name
-    for suffix in (".gz", ".amc", ".AMC"):
-        if name.endswith(suffix):
-            name = name[: -len(suffix)]
-    return name

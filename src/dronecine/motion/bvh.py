@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from dronecine.errors import InputError
-from dronecine.motion.io import read_bytes
+from dronecine.motion.io import clip_name, read_bytes
 from dronecine.skeleton import JOINT_NAMES, Motion
 
 INCH = 0.0254
@@ -177,7 +177,7 @@ def load_bvh(path: str | Path, name_map: str | dict[str, str] = "cmu", units_to_
     world = world * units_to_m
     fps = 1.0 / float(container.FrameTime)
     t = np.arange(world.shape[0]) / fps
-    return Motion(t=t, joints=world, fps=fps, name=p.name.split(".")[0], source=str(p))
+    return Motion(t=t, joints=world, fps=fps, name=clip_name(p), source=str(p))
 
 
 def _common_prefix(joints: dict, mapping: dict[str, str]) -> str:

@@ -17,11 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from dronecine.errors import InputError
-from dronecine.motion.gaps import fill_gaps
-from dronecine.motion.io import read_bytes
+from dronecine.motion.gaps import MAX_GAP_S, fill_gaps
+from dronecine.motion.io import clip_name, read_bytes
 from dronecine.skeleton import JOINT_NAMES, Motion
-
-MAX_GAP_S = 0.25
 
 CMU_MARKERS: dict[str, tuple[str, ...]] = {
     "head": ("LFHD", "RFHD", "LBHD", "RBHD"),
@@ -130,7 +128,7 @@ def load_c3d(path: str | Path, markers: dict[str, tuple[str, ...]] | None = None
             joints[:, j] = np.nanmean(xyz[:, cols], axis=1)
     t = np.arange(n) / rate
     joints, notes = fill_gaps(t, joints, max_gap_s, str(p), JOINT_NAMES)
-    return Motion(t=t, joints=joints, fps=rate, name=p.name.split(".")[0], source=str(p), notes=tuple(notes))
+    return Motion(t=t, joints=joints, fps=rate, name=clip_name(p), source=str(p), notes=tuple(notes))
 
 
 @contextlib.contextmanager

@@ -6,6 +6,8 @@ import numpy as np
 
 from dronecine.errors import InputError
 
+MAX_GAP_S = 0.25  # s: the longest gap that is filled by interpolation (spec section 1)
+
 
 def runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """``[(start, stop), ...]`` of the True runs of a 1-D boolean array (stop exclusive)."""

@@ -14,6 +14,15 @@ from dronecine.errors import InputError
 GZIP_MAGIC = b"\x1f\x8b"
 
 
+def clip_name(path: str | Path) -> str:
+    """The clip's label: the file name without ``.gz`` and its format extension
+    (``05_02.amc.gz`` -> ``05_02``). Tables, and the per-clip disturbance seed, use it."""
+    name = Path(path).name
+    if name.lower().endswith(".gz"):
+        name = name[:-3]
+    return Path(name).stem
+
+
 def check_readable(path: str | Path) -> Path:
     p = Path(path)
     if not p.exists():

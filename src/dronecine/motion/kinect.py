@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from dronecine.errors import InputError
-from dronecine.motion.gaps import fill_gaps
-from dronecine.motion.io import open_text
+from dronecine.motion.gaps import MAX_GAP_S, fill_gaps
+from dronecine.motion.io import clip_name, open_text
 from dronecine.skeleton import JOINT_INDEX, JOINT_NAMES, Motion
 
 KINECT_JOINTS: tuple[str, ...] = (
@@ -38,7 +38,6 @@ KINECT_MAP: dict[str, str] = {
     "knee_left": "KneeLeft", "knee_right": "KneeRight", "foot_left": "FootLeft", "foot_right": "FootRight",
 }
 TICKS_PER_S = 1e7
-MAX_GAP_S = 0.25
 
 
 def _to_motion(path: Path, t: np.ndarray, cam: np.ndarray, state: np.ndarray, fps: float | None) -> Motion:
@@ -70,7 +69,7 @@ def _to_motion(path: Path, t: np.ndarray, cam: np.ndarray, state: np.ndarray, fp
             uniform[:, j, a] = np.interp(grid, t, world[:, j, a])
     feet = uniform[:, [JOINT_INDEX["foot_left"], JOINT_INDEX["foot_right"]], 2]
     uniform[..., 2] -= feet.min()
-    return Motion(t=grid, joints=uniform, fps=1.0 / step, name=path.name.split(".")[0], source=src,
+    return Motion(t=grid, joints=uniform, fps=1.0 / step, name=clip_name(path), source=src,
                   notes=tuple(notes))
 
 
@@ -117,6 +116,8 @@ def load_kinect_jsonl(path: str | Path, fps: float | None = None) -> Motion:
             joints = frame["joints"]
             if not isinstance(joints, dict):
                 raise TypeError("'joints' is not an object")
+            if not np.isfinite(t):
+                raise ValueError("'t' is not finite")
         except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
             raise InputError(p, f"not a frame object {{\"t\": …, \"joints\": {{…}}}} ({exc})", line=lineno) from None
         xyz = np.full((len(JOINT_NAMES), 3), np.nan)
@@ -129,7 +130,7 @@ def load_kinect_jsonl(path: str | Path, fps: float | None = None) -> Motion:
                 arr = np.asarray(v, dtype=float)
             except (TypeError, ValueError):
                 raise InputError(p, f"joint {KINECT_MAP[name]} is not [x, y, z]", line=lineno) from None
-            if arr.shape != (3,) or not np.all(np.isfinite(arr)) or not np.isfinite(t):
+            if arr.shape != (3,) or not np.all(np.isfinite(arr)):
                 raise InputError(p, f"joint {KINECT_MAP[name]} is not three finite numbers", line=lineno)
             xyz[j] = arr
             state[j] = 2

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from dronecine.errors import InputError
-from dronecine.motion.io import atomic_output, atomic_path, open_text, read_bytes
+from dronecine.motion.io import atomic_output, atomic_path, clip_name, open_text, read_bytes
 from dronecine.skeleton import JOINT_NAMES, Motion
 
 CSV_HEADER: tuple[str, ...] = ("t",) + tuple(f"{j}_{a}" for j in JOINT_NAMES for a in "xyz")
@@ -100,4 +100,4 @@ def _motion(path: str | Path, t: np.ndarray, joints: np.ndarray, fps: float | No
         raise InputError(path, f"frame times are not increasing at frame {k + 1}")
     if fps is None:
         fps = 1.0 / float(np.median(np.diff(t))) if len(t) > 1 else 0.0
-    return Motion(t=t, joints=joints, fps=float(fps), name=Path(path).stem, source=str(path))
+    return Motion(t=t, joints=joints, fps=float(fps), name=clip_name(path), source=str(path))
