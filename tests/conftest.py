@@ -19,6 +19,8 @@ if os.environ.get("CI"):
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data"
 CMU = SHARED / "cmu"
+# CMU 05_02 and its skeleton 05.asf ship inside the package (the same files as in ../shared/data/cmu)
+EMBEDDED = Path(__file__).resolve().parents[1] / "src" / "dronecine" / "data"
 
 
 def need(path: Path) -> Path:
@@ -33,10 +35,17 @@ def cmu_dir() -> Path:
 
 
 @pytest.fixture(scope="session")
-def motion_05_02():
-    from dronecine.motion import load_motion
+def embedded_motion():
+    """The clip that ships inside the package (CMU 05_02): closed-loop tests fly it, so they run
+    on a clone without ../shared."""
+    from dronecine.motion import default_motion_path, load_motion
 
-    return load_motion(need(CMU / "05_02.amc"))
+    return load_motion(default_motion_path())
+
+
+@pytest.fixture(scope="session")
+def motion_05_02(embedded_motion):
+    return embedded_motion
 
 
 def t_pose(center=(0.0, 0.0), facing_deg: float = 0.0) -> np.ndarray:
@@ -72,4 +81,4 @@ def walking_motion(duration: float = 4.0, fps: float = 30.0, speed: float = 1.0,
     return Motion(t=t, joints=j, fps=fps, name="walk", source="synthetic")
 
 
-__all__ = ["CMU", "JOINT_NAMES", "SHARED", "need", "t_pose", "walking_motion"]
+__all__ = ["CMU", "EMBEDDED", "JOINT_NAMES", "SHARED", "need", "t_pose", "walking_motion"]

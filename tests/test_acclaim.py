@@ -13,7 +13,7 @@ from dronecine.motion import load_motion
 from dronecine.motion.acclaim import forward_kinematics, read_amc, read_asf
 from dronecine.skeleton import JOINT_INDEX
 
-from .conftest import CMU, need
+from .conftest import CMU, EMBEDDED, need
 
 SCALE = (1 / 0.45) * 0.0254
 
@@ -90,16 +90,16 @@ CHAINS = {
 @pytest.mark.parametrize("frame", [0, 1, 400, 777, 1122])
 @pytest.mark.parametrize("joint", CHAINS)
 def test_forward_kinematics_matches_an_independent_chain(motion_05_02, frame, joint):
-    asf_text = need(CMU / "05.asf").read_text()
-    expected = _independent_chain(asf_text, _amc_frame(CMU / "05_02.amc", frame), CHAINS[joint])
+    asf_text = need(EMBEDDED / "05.asf").read_text()
+    expected = _independent_chain(asf_text, _amc_frame(EMBEDDED / "05_02.amc", frame), CHAINS[joint])
     got = motion_05_02.joints[frame, JOINT_INDEX[joint]]
     assert np.linalg.norm(got - expected) < 1e-3  # the bound: 1 mm
     assert np.linalg.norm(got - expected) < 1e-6  # in fact: a micrometre (quaternion round-off)
 
 
 def test_bone_lengths_are_constant_over_time():
-    sk = read_asf(need(CMU / "05.asf"))
-    ends = forward_kinematics(sk, read_amc(CMU / "05_02.amc", sk))
+    sk = read_asf(need(EMBEDDED / "05.asf"))
+    ends = forward_kinematics(sk, read_amc(EMBEDDED / "05_02.amc", sk))
     for name, bone in sk.bones.items():
         if name == "root":
             continue
@@ -128,16 +128,16 @@ def _write(tmp_path, name, text):
 
 
 def test_truncated_amc_names_the_frame_and_line(tmp_path):
-    src = (CMU / "05_02.amc").read_text().splitlines()
+    src = (EMBEDDED / "05_02.amc").read_text().splitlines()
     cut = _write(tmp_path, "05_02.amc", "\n".join(src[:40]) + "\n")
-    (tmp_path / "05.asf").write_text((CMU / "05.asf").read_text())
+    (tmp_path / "05.asf").write_text((EMBEDDED / "05.asf").read_text())
     with pytest.raises(InputError, match=r"05_02.amc:34: AMC frame 2 is incomplete"):
         load_motion(cut)
 
 
 def test_non_numeric_and_unknown_bone(tmp_path):
-    (tmp_path / "05.asf").write_text(need(CMU / "05.asf").read_text())
-    src = (CMU / "05_02.amc").read_text().splitlines()
+    (tmp_path / "05.asf").write_text(need(EMBEDDED / "05.asf").read_text())
+    src = (EMBEDDED / "05_02.amc").read_text().splitlines()
     bad = list(src)
     bad[5] = "lowerback -18.546 abc 3.95342"
     with pytest.raises(InputError, match=r":6: non-numeric value for bone 'lowerback'"):
@@ -159,13 +159,13 @@ def test_explicit_skeleton_and_gzip(tmp_path):
 
     gz = tmp_path / "clip.amc.gz"
     gz.write_bytes(gzip.compress((CMU / "05_03.amc").read_bytes()))
-    m = load_motion(gz, skeleton=CMU / "05.asf")
+    m = load_motion(gz, skeleton=EMBEDDED / "05.asf")
     assert m.n_frames == 434
     np.testing.assert_array_equal(m.joints, load_motion(CMU / "05_03.amc").joints)
 
 
 def test_unicode_digits_are_not_frame_numbers(tmp_path):
-    (tmp_path / "05.asf").write_text(need(CMU / "05.asf").read_text())
+    (tmp_path / "05.asf").write_text(need(EMBEDDED / "05.asf").read_text())
     p = _write(tmp_path, "05_01.amc", "²\n")  # str.isdigit() says True; int() would raise
     with pytest.raises(InputError, match="expected a frame number"):
         load_motion(p)

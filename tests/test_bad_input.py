@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 
 from dronecine.cli import main
 from dronecine.errors import InputError
-from dronecine.motion import load_motion
+from dronecine.motion import default_motion_path, load_motion
 from dronecine.motion.normalized import write_motion
 
 from .conftest import SHARED, need
@@ -28,11 +28,14 @@ from .conftest import SHARED, need
 VARIANTS = 200
 
 
+EMBEDDED = default_motion_path()  # CMU 05_02 and its 05.asf ship in the package: no ../shared needed
+
+
 def _short_amc(dst: Path) -> Path:
-    lines = need(SHARED / "cmu" / "05_03.amc").read_text().splitlines()
+    lines = EMBEDDED.read_text().splitlines()
     start = [i for i, line in enumerate(lines) if line.strip() == "151"][0]  # 150 frames
-    (dst / "05.asf").write_text((SHARED / "cmu" / "05.asf").read_text())
-    p = dst / "05_03.amc"
+    (dst / "05.asf").write_text((EMBEDDED.parent / "05.asf").read_text())
+    p = dst / "05_02.amc"
     p.write_text("\n".join(lines[:start]) + "\n")
     return p
 
@@ -53,7 +56,7 @@ def _jsonl(dst: Path) -> Path:
 
 
 def _normalized(dst: Path, suffix: str) -> Path:
-    m = load_motion(need(SHARED / "cmu" / "05_03.amc"))
+    m = load_motion(EMBEDDED)
     p = dst / ("norm" + suffix)
     write_motion(m, p)
     return p
@@ -108,6 +111,7 @@ def test_corrupted_files_fail_cleanly(fmt, tmp_path, capsys):
     base = BASES[fmt](tmp_path)
     rng = np.random.default_rng(zlib.crc32(fmt.encode()))
     counts = {"loaded": 0, "refused": 0}
+    written: set[str] = set()
     variants = _variants(base, rng, VARIANTS)
     # a wrong extension and a directory
     other = {".amc": ".bvh", ".bvh": ".c3d", ".c3d": ".csv", ".csv": ".npz", ".npz": ".jsonl", ".jsonl": ".amc"}
@@ -124,6 +128,7 @@ def test_corrupted_files_fail_cleanly(fmt, tmp_path, capsys):
         assert code in (0, 2), (kind, code, err)
         if code == 0:
             counts["loaded"] += 1
+            written.add(out.name)
             m = load_motion(out)
             assert np.all(np.isfinite(m.joints)) and m.n_frames >= 2
         else:
@@ -142,7 +147,9 @@ def test_corrupted_files_fail_cleanly(fmt, tmp_path, capsys):
     print(f"\n{fmt}: {total + 1} corrupted variants: {counts['loaded']} loaded as valid motion, "
           f"{counts['refused'] + 1} refused with one line")
     assert total + 1 >= VARIANTS
-    assert not list((tmp_path / "out").glob("*.part")) if (tmp_path / "out").exists() else True
+    # nothing but the completed outputs: no temporary file of the atomic writer (``.N.XXXX.npz``) is left
+    left = {p.name for p in (tmp_path / "out").iterdir()} if (tmp_path / "out").exists() else set()
+    assert left == written
 
 
 LINE = st.text(alphabet=st.characters(codec="utf-8", exclude_categories=("Cs",)), max_size=60)
@@ -153,7 +160,7 @@ LINE = st.text(alphabet=st.characters(codec="utf-8", exclude_categories=("Cs",))
 def test_arbitrary_text_never_escapes_as_a_traceback(tmp_path, lines, suffix):
     p = tmp_path / f"05_99{suffix}"
     if suffix == ".amc" and not (tmp_path / "05.asf").exists():
-        shutil.copy(need(SHARED / "cmu" / "05.asf"), tmp_path / "05.asf")
+        shutil.copy(EMBEDDED.parent / "05.asf", tmp_path / "05.asf")
     p.write_text("\n".join(lines), encoding="utf-8")
     try:
         m = load_motion(p)

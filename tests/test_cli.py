@@ -13,7 +13,7 @@ import pytest
 from dronecine.cli import main
 from dronecine.motion import load_motion
 
-from .conftest import CMU, need
+from .conftest import CMU, EMBEDDED, need
 
 
 def run(args, capsys):
@@ -35,22 +35,22 @@ def assert_one_line_error(code, err, *fragments):
 def test_convert_csv_and_npz(tmp_path, capsys):
     for suffix in (".csv", ".npz"):
         out = tmp_path / ("m" + suffix)
-        code, stdout, _ = run(["convert", need(CMU / "05_02.amc"), out], capsys)
+        code, stdout, _ = run(["convert", need(EMBEDDED / "05_02.amc"), out], capsys)
         assert code == 0 and "1123 frames" in stdout
-        np.testing.assert_array_equal(load_motion(out).joints, load_motion(CMU / "05_02.amc").joints)
+        np.testing.assert_array_equal(load_motion(out).joints, load_motion(EMBEDDED / "05_02.amc").joints)
 
 
 @pytest.fixture
 def clip_dir(tmp_path):
     d = tmp_path / "clips"
     d.mkdir()
-    shutil.copy(need(CMU / "05.asf"), d / "05.asf")
-    shutil.copy(CMU / "05_03.amc", d / "05_03.amc")
+    shutil.copy(need(EMBEDDED / "05.asf"), d / "05.asf")
+    shutil.copy(EMBEDDED / "05_02.amc", d / "05_02.amc")
     return d
 
 
 def _bad_amc(d, name, edit):
-    lines = (CMU / "05_03.amc").read_text().splitlines()
+    lines = (EMBEDDED / "05_02.amc").read_text().splitlines()
     lines = edit(lines)
     p = d / name
     p.write_text("\n".join(lines) + "\n")
@@ -86,10 +86,10 @@ def test_missing_file_missing_skeleton_unknown_format(tmp_path, capsys):
     code, _, err = run(["convert", tmp_path / "nope.amc", tmp_path / "o.csv"], capsys)
     assert_one_line_error(code, err, "nope.amc", "no such file")
     lone = tmp_path / "09_01.amc"
-    shutil.copy(need(CMU / "05_03.amc"), lone)
+    shutil.copy(EMBEDDED / "05_02.amc", lone)
     code, _, err = run(["convert", lone, tmp_path / "o.csv"], capsys)
     assert_one_line_error(code, err, "09_01.amc", "no skeleton file 09.asf", "--skeleton")
-    code, _, _ = run(["convert", lone, tmp_path / "o.csv", "--skeleton", CMU / "05.asf"], capsys)
+    code, _, _ = run(["convert", lone, tmp_path / "o.csv", "--skeleton", EMBEDDED / "05.asf"], capsys)
     assert code == 0
     odd = tmp_path / "motion.xyz"
     odd.write_text("1 2 3\n")
@@ -125,14 +125,14 @@ def test_evaluate_json_and_determinism(tmp_path, clip_dir, capsys):
     for key in ("screen_error_ratio", "viewpoint_error_deg", "quality_ratio", "lost_fraction", "jerk_sq",
                 "min_distance_m"):
         assert key in r["methods"]["paper"] and key in r["clips"][0]
-    assert r["config"]["envelope"]["max_speed_xy"] == 4.0 and r["config"]["seed"] == 0
+    assert r["config"]["airframe"]["max_speed_xy"] == 4.0 and r["config"]["seed"] == 0
     assert r["config"]["disturbances"]["wind"]["mean_speed"] == 2.0
-    assert {c["clip"] for c in r["clips"]} == {"05_03"}
+    assert {c["clip"] for c in r["clips"]} == {"05_02"}
 
 
 def test_film_writes_everything(tmp_path, capsys):
     out = tmp_path / "film"
-    code, stdout, _ = run(["film", need(CMU / "05_03.amc"), "--out", out, "--vehicle", "point-mass"], capsys)
+    code, stdout, _ = run(["film", EMBEDDED / "05_02.amc", "--out", out, "--vehicle", "point-mass"], capsys)
     assert code == 0
     for name in ("metrics.json", "trajectory.csv", "topview.png", "quality_curves.png", "quality_map.png",
                  "error_distributions.png"):

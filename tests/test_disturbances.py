@@ -7,14 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from dronecine.disturbances import (
-    DrydenWind,
-    EstimateErrorConfig,
-    PositionEstimateError,
-    WindConfig,
-    dryden_series,
-    gauss_markov,
-)
+from dronecine.config import EstimateErrorConfig, WindConfig
+from dronecine.vehicles.disturbances import DrydenWind, PositionEstimateError, dryden_series, gauss_markov
 
 
 def test_gauss_markov_statistics():
@@ -44,8 +38,10 @@ def test_wind_mean_and_reproducibility():
 
 
 def test_estimate_error_magnitude():
-    e = PositionEstimateError(EstimateErrorConfig(), 3000.0, 0.01, np.random.default_rng(2))
+    # 20 000 s is 1000 correlation times: the sample std of a Gauss-Markov process is then within
+    # about 1.6 % (one standard error) of sigma, so 6 % rejects a wrong sigma (e.g. 0.75 for 0.7)
+    e = PositionEstimateError(EstimateErrorConfig(gps_rate=10.0), 20_000.0, 0.1, np.random.default_rng(2))
     pos = e._pos
-    assert pos[:, 0].std() == pytest.approx(math.hypot(0.7, 0.05), rel=0.2)
-    assert pos[:, 2].std() == pytest.approx(math.hypot(0.3, 0.05), rel=0.2)
-    assert np.degrees(e._heading).std() == pytest.approx(2.0, rel=0.2)
+    for axis, sigma in ((0, 0.7), (1, 0.7), (2, 0.3)):
+        assert pos[:, axis].std() == pytest.approx(math.hypot(sigma, 0.05), rel=0.06)
+    assert np.degrees(e._heading).std() == pytest.approx(2.0, rel=0.06)

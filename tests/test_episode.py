@@ -10,34 +10,37 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dronecine.episode import EpisodeConfig, run_episode, start_pose
+from dronecine.config import EpisodeConfig
+from dronecine.episode import run_episode, start_pose
 from dronecine.errors import InputError
 from dronecine.metrics import frame_metrics, summarize
-from dronecine.planners import METHODS
+from dronecine.planners import PLANNERS
 from dronecine.skeleton import Motion, centroid, facing
-from dronecine.vehicles.base import Envelope
-from dronecine.vehicles.guidance import ReferenceShaper, keep_out
+from dronecine.config import AirframeLimits, SafetyConfig
+from dronecine.guidance import ReferenceShaper, keep_out
 
 from .conftest import walking_motion
 
+SPEED_MARGIN = 0.8  # m/s: gusts (0.4 m/s sigma), the drift rate of the estimate (~0.3 m/s) and its 10 Hz steps
+
 
 @pytest.fixture(scope="module")
-def clip(motion_05_02):
-    """The first 4 s of the real 05_02 clip."""
-    n = int(4.0 * motion_05_02.fps)
-    return Motion(t=motion_05_02.t[:n], joints=motion_05_02.joints[:n], fps=motion_05_02.fps, name="05_02",
-                  source=motion_05_02.source)
+def clip(embedded_motion):
+    """The first 4 s of the embedded CMU 05_02 clip (no ../shared needed)."""
+    m = embedded_motion
+    n = int(4.0 * m.fps)
+    return Motion(t=m.t[:n], joints=m.joints[:n], fps=m.fps, name="05_02", source=m.source)
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", PLANNERS.names)
 def test_every_method_flies_the_point_mass(clip, method):
     rec = run_episode(clip, EpisodeConfig(method=method, vehicle="point-mass"))
     fm = frame_metrics(rec, clip)
     s = summarize(rec, fm)
     assert len(rec.t) == 120  # 30 Hz over the 4 s (the last frame at 3.967 s)
-    assert s["lost_fraction"] < 0.05
-    assert 0 <= s["viewpoint_error_deg"] <= 90
-    assert s["setpoint_distance_min_m"] >= Envelope().safe_distance - 1e-9
+    assert s.lost_fraction < 0.05
+    assert 0 <= s.viewpoint_error_deg <= 90
+    assert s.setpoint_distance_min_m >= SafetyConfig().safe_distance - 1e-9
 
 
 def test_quadrotor_episode_respects_the_envelope_and_is_reproducible(clip):
@@ -45,19 +48,22 @@ def test_quadrotor_episode_respects_the_envelope_and_is_reproducible(clip):
     a = run_episode(clip, cfg)
     b = run_episode(clip, cfg)
     np.testing.assert_array_equal(a.position, b.position)
-    env = cfg.envelope
+    env, gimbal = cfg.airframe, cfg.gimbal
     peaks = a.reference_peaks
-    assert peaks["speed_xy"] <= env.max_speed_xy + 1e-9
-    assert peaks["accel_xy"] <= env.max_accel_xy + 1e-9
-    assert peaks["speed_z"] <= env.max_speed_z + 1e-9
-    assert peaks["yaw_rate_deg"] <= env.max_yaw_rate_deg + 1e-9
-    assert a.setpoint_distance_min >= env.safe_distance - 1e-9
-    assert np.all(np.degrees(a.pitch) >= env.gimbal_pitch_min_deg - 1e-9)
-    assert np.all(np.degrees(a.pitch) <= env.gimbal_pitch_max_deg + 1e-9)
-    # the true vehicle stays near its reference envelope (wind gusts can push it a little beyond)
-    assert np.hypot(a.velocity[:, 0], a.velocity[:, 1]).max() < env.max_speed_xy * 1.25
+    assert peaks.speed_xy <= env.max_speed_xy + 1e-9
+    assert peaks.accel_xy <= env.max_accel_xy + 1e-9
+    assert peaks.speed_z <= env.max_speed_z + 1e-9
+    assert peaks.yaw_rate_deg <= env.max_yaw_rate_deg + 1e-9
+    assert a.setpoint_distance_min >= cfg.safety.safe_distance - 1e-9
+    assert np.all(np.degrees(a.pitch) >= gimbal.pitch_min_deg - 1e-9)
+    assert np.all(np.degrees(a.pitch) <= gimbal.pitch_max_deg + 1e-9)
+    assert np.all(np.isfinite(a.position)) and np.all(np.isfinite(a.velocity))
+    # the true vehicle tracks its reference: it may overshoot the commanded peak speed only by
+    # what the gusts (0.4 m/s sigma) and the estimate's drift rate add
+    true_peak = np.hypot(a.velocity[:, 0], a.velocity[:, 1]).max()
+    assert true_peak <= peaks.speed_xy + SPEED_MARGIN
     s = summarize(a, frame_metrics(a, clip))
-    assert s["lost_fraction"] == 0.0 and s["screen_error_ratio"] < 0.2
+    assert s.lost_fraction == 0.0 and s.screen_error_ratio < 0.2
 
 
 def test_start_state_is_in_front_on_the_circle(clip):
@@ -79,7 +85,7 @@ def test_a_subject_walking_into_the_drone_never_brings_a_command_inside_the_safe
 
 
 def test_paper_goes_side_on_to_a_walking_subject_without_disturbances():
-    from dronecine.disturbances import DisturbanceConfig, EstimateErrorConfig, WindConfig
+    from dronecine.config import DisturbanceConfig, EstimateErrorConfig, WindConfig
 
     calm = DisturbanceConfig(WindConfig(enabled=False), EstimateErrorConfig(enabled=False))
     m = walking_motion(duration=8.0, speed=0.8, heading_deg=0.0)
@@ -102,8 +108,8 @@ def test_too_short_a_clip_is_refused():
 @given(goals=st.lists(st.tuples(st.floats(-20, 20), st.floats(-20, 20), st.floats(0.5, 6)), min_size=1, max_size=6),
        yaw_goal=st.floats(-10, 10))
 def test_reference_never_exceeds_the_envelope(goals, yaw_goal):
-    env = Envelope()
-    shaper = ReferenceShaper(env, np.array([0.0, 0.0, 2.2]), 0.0)
+    env = AirframeLimits()
+    shaper = ReferenceShaper(env, 1.5, np.array([0.0, 0.0, 2.2]), 0.0)
     dt = 0.01
     prev_v = np.zeros(3)
     for g in goals:
@@ -126,6 +132,7 @@ def test_keep_out():
 
 def test_config_serialises(clip):
     d = EpisodeConfig().to_dict()
-    assert d["envelope"]["max_speed_xy"] == 4.0
+    assert d["airframe"]["max_speed_xy"] == 4.0
+    assert d["gimbal"]["pitch_min_deg"] == -90.0 and d["safety"]["safe_distance"] == 1.5
     assert d["disturbances"]["estimate"]["sigma_horizontal"] == 0.7
     assert dataclasses.is_dataclass(EpisodeConfig())

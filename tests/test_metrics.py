@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 from dronecine.camera import Intrinsics
-from dronecine.episode import Recording
+from dronecine.config import EpisodeConfig
+from dronecine.records import Recording, ReferencePeaks, Summary
 from dronecine.metrics import frame_metrics, motion_derivatives, pool, screen_error, summarize
 from dronecine.skeleton import Motion
 
@@ -51,11 +53,12 @@ def test_screen_error_ratio_by_hand():
     assert r[0] == 1.0 and lost[0]
 
 
-def _recording(t, pos, yaw, pitch, vel):
+def _recording(t, pos, yaw, pitch, vel, centroid):
     n = len(t)
-    return Recording(clip="c", method="m", t=t, position=pos, position_est=pos, velocity=vel, yaw=yaw,
-                     yaw_cmd=yaw, pitch=pitch, frame_index=np.arange(n), detected=np.ones(n, bool),
-                     setpoint_distance_min=2.5, reference_peaks={}, plans=[], sim_steps=n)
+    return Recording(clip="c", method="m", config=EpisodeConfig(), t=t, position=pos, position_est=pos, velocity=vel,
+                     yaw=yaw, yaw_cmd=yaw, pitch=pitch, frame_index=np.arange(n), centroid=centroid,
+                     detected=np.ones(n, bool), setpoint_distance_min=2.5, reference_peaks=ReferencePeaks(), plans=[],
+                     sim_steps=n)
 
 
 def test_frame_metrics_for_a_static_t_pose_seen_face_on_and_side_on():
@@ -68,16 +71,16 @@ def test_frame_metrics_for_a_static_t_pose_seen_face_on_and_side_on():
         p = np.tile([c[0] + 2.5 * math.cos(a), c[1] + 2.5 * math.sin(a), 2.2], (30, 1))
         yaw = np.full(30, a + math.pi)
         pitch = np.full(30, math.atan2(c[2] - 2.2, 2.5))
-        rec = _recording(t, p, yaw, pitch, np.zeros((30, 3)))
+        rec = _recording(t, p, yaw, pitch, np.zeros((30, 3)), np.tile(c, (30, 1)))
         fm = frame_metrics(rec, motion)
         np.testing.assert_allclose(fm.viewpoint_error_deg, expected_error, atol=1.0)
         # looking at the centroid puts the mean *projected* joint near, not exactly at, the centre
         assert np.all(fm.screen_error_ratio < 0.02)
         s = summarize(rec, fm)
-        assert s["min_distance_m"] == pytest.approx(2.5)
-        assert s["jerk_sq"] == 0.0 and s["mean_abs_yaw_rate_deg"] == 0.0
+        assert s.min_distance_m == pytest.approx(2.5)
+        assert s.jerk_sq == 0.0 and s.mean_abs_yaw_rate_deg == 0.0
         if az == 0.0:
-            assert s["quality_ratio"] == pytest.approx(1.0, abs=1e-3)
+            assert s.quality_ratio == pytest.approx(1.0, abs=1e-3)
 
 
 def test_derivatives_of_a_cubic_path():
@@ -89,14 +92,16 @@ def test_derivatives_of_a_cubic_path():
 
 
 def test_pool_weights_frames_equally():
-    a = {"frames": 100, "screen_error_ratio": 0.1, "viewpoint_error_deg": 10.0, "quality_ratio": 0.5,
-         "lost_fraction": 0.0, "jerk_sq": 1.0, "mean_abs_yaw_rate_deg": 1.0, "moving_fraction": 0.5,
-         "detected_fraction": 1.0, "peak_speed_xy": 1.0, "peak_accel_xy": 1.0, "min_distance_m": 2.0,
-         "setpoint_distance_min_m": 2.0, "viewpoint_error_still_deg": 5.0, "viewpoint_error_moving_deg": 15.0}
-    b = dict(a, frames=300, viewpoint_error_deg=30.0, min_distance_m=1.0, viewpoint_error_still_deg=None,
-             moving_fraction=1.0, viewpoint_error_moving_deg=30.0)
+    a = Summary(frames=100, screen_error_ratio=0.1, viewpoint_error_deg=10.0, quality_ratio=0.5,
+                lost_fraction=0.0, jerk_sq=1.0, mean_abs_yaw_rate_deg=1.0, moving_fraction=0.5,
+                detected_fraction=1.0, peak_speed_xy=1.0, peak_accel_xy=1.0, min_distance_m=2.0,
+                setpoint_distance_min_m=2.0, viewpoint_error_still_deg=5.0, viewpoint_error_moving_deg=15.0)
+    b = dataclasses.replace(a, frames=300, viewpoint_error_deg=30.0, min_distance_m=1.0, viewpoint_error_still_deg=None,
+                            moving_fraction=1.0, viewpoint_error_moving_deg=30.0)
     p = pool([a, b])
-    assert p["viewpoint_error_deg"] == pytest.approx((100 * 10 + 300 * 30) / 400)
-    assert p["min_distance_m"] == 1.0
-    assert p["viewpoint_error_still_deg"] == pytest.approx(5.0)
-    assert p["viewpoint_error_moving_deg"] == pytest.approx((50 * 15 + 300 * 30) / 350)
+    assert p.clips == 2 and p.frames == 400
+    assert p.viewpoint_error_deg == pytest.approx((100 * 10 + 300 * 30) / 400)
+    assert p.min_distance_m == 1.0
+    assert p.viewpoint_error_still_deg == pytest.approx(5.0)
+    assert p.viewpoint_error_moving_deg == pytest.approx((50 * 15 + 300 * 30) / 350)
+    assert "clips" in p.to_dict(with_clips=True) and "detection" not in p.to_dict()

@@ -13,8 +13,9 @@ from dronecine.planners import make_planner
 from dronecine.planners.base import Observation
 from dronecine.planners.paper import PaperPlanner, PaperPlannerConfig, action_region, local_optimum, smooth_azimuth
 from dronecine.planners.px4_follow import AlphaBetaGammaFilter, abg_gains, update_course
-from dronecine.vehicles.base import Envelope, VehicleState
-from dronecine.viewpoint import ViewingCircle, wrap180
+from dronecine.config import AirframeLimits, SafetyConfig, ViewingCircle
+from dronecine.geometry import wrap180
+from dronecine.records import VehicleState
 
 from .conftest import t_pose
 
@@ -93,7 +94,7 @@ def test_paper_waypoints_inside_region_on_circle_and_smoothed(start, facing, alp
 
 
 def test_paper_planner_keeps_safe_distance_even_with_a_small_circle():
-    planner = make_planner("paper", Envelope(safe_distance=1.5), ViewingCircle(radius=1.0))
+    planner = make_planner("paper", AirframeLimits(), SafetyConfig(safe_distance=1.5), ViewingCircle(radius=1.0))
     joints = t_pose()
     c = joints.mean(axis=0)
     pos = np.array([c[0] + 1.0, c[1], 2.2])
@@ -121,7 +122,7 @@ def test_px4_filter_tracks_a_constant_velocity_target():
 
 
 def test_px4_orbits_behind_a_walking_target_within_rate_limit():
-    env = Envelope()
+    env = AirframeLimits()
     planner = make_planner("px4-follow", env)
     joints = t_pose()
     pos = np.array([2.5, 0.0, 2.2])  # in front of a target that will walk along +y

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from dronecine.camera import project
-from dronecine.render.camera_view import CameraPose, CameraRenderer, render_size, silhouette_center
+from dronecine.camera.renderer import CameraPose, CameraRenderer, render_size, silhouette_center
 from dronecine.render.video import probe, video_writer
 from dronecine.skeleton import JOINT_INDEX
 
@@ -28,7 +28,7 @@ def test_head_is_drawn_where_the_pinhole_model_puts_it():
     u, v = np.round(head).astype(int)
     assert mask[v, u] == 255  # the head disc covers the head joint's pixel
     # the disc's top and its left and right edges on the head's row are one head radius away
-    from dronecine.render.camera_view import HEAD_RADIUS_M
+    from dronecine.camera.renderer import HEAD_RADIUS_M
 
     depth = float(np.linalg.norm(j[JOINT_INDEX["head"]] - pos))
     radius_px = HEAD_RADIUS_M * intr.focal_px / depth

@@ -13,7 +13,7 @@ import pytest
 
 from dronecine.cli import main
 
-from .conftest import SHARED, need
+from .conftest import EMBEDDED
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
@@ -21,7 +21,7 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 @pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (.ci/run installs it)")
 def test_report_in_headless_chromium(tmp_path, capsys):
     out = tmp_path / "film"
-    assert main(["film", str(need(SHARED / "cmu" / "05_03.amc")), "--vehicle", "point-mass", "--out", str(out)]) == 0
+    assert main(["film", str(EMBEDDED / "05_02.amc"), "--vehicle", "point-mass", "--out", str(out)]) == 0
     capsys.readouterr()
     handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(out))
     server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)

@@ -6,9 +6,9 @@ import cv2
 import numpy as np
 
 from dronecine.camera import Intrinsics
-from dronecine.framing import CameraView
-from dronecine.render.camera_view import ground_texture, silhouette_center
-from dronecine.vision import MotionDetector
+from dronecine.camera.detectors import CameraView
+from dronecine.camera.renderer import ground_texture, silhouette_center
+from dronecine.camera.vision import MotionDetector
 
 
 def _frames(n: int = 40):

@@ -1,10 +1,17 @@
 """dronecine: a drone that films people.
 
-The data flows one way, and so do the sub-packages:
+The data flows one way, and so do the modules (``tests/test_layers.py`` checks every import):
 
-motion sources -> :class:`~dronecine.skeleton.Motion` -> :mod:`~dronecine.viewpoint` ->
-:mod:`~dronecine.planners` -> :mod:`~dronecine.vehicles` -> :mod:`~dronecine.framing` ->
-:mod:`~dronecine.episode` (recording) -> :mod:`~dronecine.metrics` and :mod:`~dronecine.render`.
+* bottom: :mod:`~dronecine.config` (every setting), :mod:`~dronecine.geometry` (angles, frames),
+  :mod:`~dronecine.files`, :mod:`~dronecine.registry`, :mod:`~dronecine.skeleton`,
+  :mod:`~dronecine.records` (what flows through the loop and what an episode leaves);
+* sources and models: :mod:`~dronecine.motion`, :mod:`~dronecine.viewpoint`, :mod:`~dronecine.camera`;
+* parts: :mod:`~dronecine.planners`, :mod:`~dronecine.guidance`, :mod:`~dronecine.vehicles`,
+  :mod:`~dronecine.metrics`;
+* the loop: :mod:`~dronecine.director` (observations -> commands), :mod:`~dronecine.world` and
+  :mod:`~dronecine.episode` (the simulated world, ``run_episode``);
+* results: :mod:`~dronecine.evaluate`, :mod:`~dronecine.film`, :mod:`~dronecine.output`,
+  :mod:`~dronecine.render`, :mod:`~dronecine.report`, :mod:`~dronecine.bench`, :mod:`~dronecine.cli`.
 """
 
 from dronecine.errors import DronecineError, InputError

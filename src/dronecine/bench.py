@@ -10,19 +10,19 @@ from dataclasses import replace
 
 import numpy as np
 
-from dronecine.episode import EpisodeConfig, run_episode, start_pose
-from dronecine.planners import METHODS, make_planner
-from dronecine.planners.base import Observation
+from dronecine.config import EpisodeConfig
+from dronecine.episode import run_episode, start_pose
+from dronecine.planners import PLANNERS
+from dronecine.records import Observation, VehicleState
 from dronecine.report import console
 from dronecine.skeleton import Motion
 from dronecine.vehicles import VEHICLES
-from dronecine.vehicles.base import VehicleState
 
 
 def planning_cycle_times(motion: Motion, method: str, cycles: int = 200) -> np.ndarray:
     """Seconds per ``plan()`` call over ``cycles`` calls spread across the clip."""
     cfg = EpisodeConfig()
-    planner = make_planner(method, cfg.envelope, cfg.circle)
+    planner = PLANNERS[method](cfg.planner_options, cfg.airframe, cfg.safety, cfg.circle)
     pos, yaw, _ = start_pose(motion, cfg.circle)
     own = VehicleState(0.0, pos, np.zeros(3), yaw)
     planner.reset(Observation(0.0, motion.joints[0], own))
@@ -44,9 +44,9 @@ def vision_stage_times(motion: Motion, size: tuple[int, int] = (640, 360), frame
     """
     import cv2
 
-    from dronecine.framing import CameraView
-    from dronecine.render.camera_view import CameraPose, CameraRenderer, render_size
-    from dronecine.vision import MotionDetector
+    from dronecine.camera.detectors import CameraView
+    from dronecine.camera.renderer import CameraPose, CameraRenderer, render_size
+    from dronecine.camera.vision import MotionDetector
 
     cv2.setNumThreads(1)
     rec = run_episode(motion, replace(EpisodeConfig(), vehicle="point-mass"))
@@ -82,7 +82,7 @@ def vision_stage_times(motion: Motion, size: tuple[int, int] = (640, 360), frame
 
 def run_benchmark(motion: Motion) -> dict:
     result: dict = {"clip": motion.name, "duration_s": motion.duration, "planning_cycle_ms": {}, "episode": {}}
-    for method in METHODS:
+    for method in PLANNERS:
         dt = planning_cycle_times(motion, method)
         result["planning_cycle_ms"][method] = {"median": float(np.median(dt) * 1e3),
                                                "p95": float(np.percentile(dt, 95) * 1e3)}

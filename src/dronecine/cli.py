@@ -64,8 +64,9 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from dronecine.camera.detectors import FEEDBACKS
     from dronecine.motion import FORMATS
-    from dronecine.planners import METHODS
+    from dronecine.planners import PLANNERS
     from dronecine.vehicles import VEHICLES
 
     p = _Parser(prog="dronecine", description="A drone that films people (mocap -> viewpoint -> plan -> fly -> frame).")
@@ -75,16 +76,17 @@ def build_parser() -> argparse.ArgumentParser:
     def motion_options(sp: argparse.ArgumentParser) -> None:
         sp.add_argument("--skeleton", metavar="FILE",
                         help="ASF skeleton of an AMC file (default: <subject>.asf beside it)")
-        sp.add_argument("--format", choices=FORMATS, help="motion format (default: from the file)")
+        sp.add_argument("--format", choices=FORMATS.names, help="motion format (default: from the file)")
         sp.add_argument("--bvh-map", metavar="NAME|FILE.json", default="cmu",
                         help="BVH joint names: cmu (default), mixamo, or a JSON file {joint: bvh name}")
 
     def sim_options(sp: argparse.ArgumentParser) -> None:
-        sp.add_argument("--feedback", choices=("geometric", "vision"), default="geometric",
+        sp.add_argument("--feedback", choices=FEEDBACKS.names, default="geometric",
                         help="camera adjustment from the projected skeleton (default) or from motion "
                              "detection on rendered frames")
         sp.add_argument("--seed", type=_seed, default=0, help="random seed of wind and estimate error (default 0)")
-        sp.add_argument("--vehicle", choices=VEHICLES, default="quadrotor", help="vehicle model (default quadrotor)")
+        sp.add_argument("--vehicle", choices=VEHICLES.names, default="quadrotor",
+                        help="vehicle model (default quadrotor)")
 
     c = sub.add_parser("convert", help="write a motion as the normalized 13-joint CSV or NPZ")
     c.add_argument("motion", metavar="MOTION")
@@ -93,7 +95,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     e = sub.add_parser("evaluate", help="clips x methods -> Table I (screen and viewpoint errors)")
     e.add_argument("paths", nargs="+", metavar="PATH", help="motion files or folders of them")
-    e.add_argument("--method", action="append", choices=METHODS, help="repeatable (default: all four)")
+    e.add_argument("--method", action="append", choices=PLANNERS.names,
+                   help=f"repeatable (default: all of {', '.join(PLANNERS)})")
     e.add_argument("--json", metavar="FILE", help="write the full result as JSON")
     e.add_argument("--workers", type=_positive_int, default=1, help="parallel worker processes (default 1)")
     motion_options(e)
@@ -101,7 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     f = sub.add_parser("film", help="fly one episode and write metrics, trajectory and figures")
     f.add_argument("motion", nargs="?", metavar="MOTION", help="default: the embedded CMU 05_02 clip")
-    f.add_argument("--method", choices=METHODS, default="paper", help="default paper")
+    f.add_argument("--method", choices=PLANNERS.names, default="paper", help="default paper")
     f.add_argument("--out", metavar="DIR", default="out/film", help="output folder (default out/film)")
     f.add_argument("--instant", type=_time, help="time (s) of the Fig. 5 quality curves (default: mid-clip)")
     f.add_argument("--no-video", action="store_true", help="skip footage.mp4 and overview.mp4")
@@ -172,22 +175,23 @@ def _convert(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from dronecine.episode import EpisodeConfig
-    from dronecine.evaluate import evaluate
-    from dronecine.motion import find_motion_files
+    from dronecine.config import EpisodeConfig
+    from dronecine.evaluate import evaluate_motions
+    from dronecine.motion import find_motion_files, load_motion
     from dronecine.output import write_json
-    from dronecine.planners import METHODS
+    from dronecine.planners import PLANNERS
     from dronecine.report import print_table, progress_bar
 
-    methods = list(dict.fromkeys(args.method or METHODS))
+    methods = list(dict.fromkeys(args.method or PLANNERS.names))
     files = find_motion_files(args.paths)
     base = EpisodeConfig(seed=args.seed, vehicle=args.vehicle)
     options = _load_options(args)
     runs = [base] + ([replace(base, feedback="vision")] if args.feedback == "vision" else [])
+    motions = [load_motion(p, **options) for p in files]  # every clip parsed once, bad input fails first
     results = []
     with progress_bar(len(files) * len(methods) * len(runs), "episodes") as advance:
         for cfg in runs:
-            results.append(evaluate(files, methods, cfg, workers=args.workers, load_options=options,
+            results.append(evaluate_motions(motions, methods, cfg, workers=args.workers,
                                     on_done=lambda r, f=cfg.feedback: advance(f"{r['clip']} {r['method']} ({f})")))
     result = results[0]
     if len(results) > 1:
@@ -202,7 +206,7 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _film(args: argparse.Namespace) -> int:
-    from dronecine.episode import EpisodeConfig
+    from dronecine.config import EpisodeConfig
     from dronecine.film import film
 
     motion = _load(args.motion, args)

@@ -1,8 +1,13 @@
-"""The closed loop: subject -> planner -> reference -> vehicle -> camera, at fixed rates.
+"""The simulated world, and one episode as world + director + recorder.
 
 Clocks: the simulation steps every ``sim_dt`` (120 Hz); the camera (detector, PID, recording)
 ticks at ``camera_rate`` (30 Hz); the planner every ``planner.period``. The subject is consumed
 frame by frame (the latest frame at or before the current time), never ahead.
+
+:func:`run_episode` builds the parts it is not given from the names in the configuration (the
+registries :data:`~dronecine.planners.PLANNERS`, :data:`~dronecine.vehicles.VEHICLES`,
+:data:`~dronecine.camera.detectors.FEEDBACKS`), in one visible place; everything else is passed
+in.
 """
 
 from __future__ import annotations
@@ -10,99 +15,22 @@ from __future__ import annotations
 import math
 import zlib
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from dronecine.camera import Intrinsics
-from dronecine.disturbances import DisturbanceConfig
+from dronecine.camera.aim import CameraAim
+from dronecine.camera.detectors import FEEDBACKS, CameraView, Detector
+from dronecine.camera.gimbal import Gimbal
+from dronecine.config import EpisodeConfig, Intrinsics, ViewingCircle
+from dronecine.director import Director
 from dronecine.errors import InputError, OptionError
-from dronecine.framing import (
-    CameraAim,
-    CameraView,
-    Detector,
-    FramingConfig,
-    GeometricDetector,
-    Gimbal,
-)
-from dronecine.planners import make_planner
-from dronecine.planners.base import Observation, Waypoint, WorldWaypoint
+from dronecine.planners import PLANNERS, Planner
+from dronecine.records import CameraMeasurement, DetectionRecord, GroundTruth, Observation, Recorder, Recording
 from dronecine.skeleton import Motion, centroid, facing
-from dronecine.vehicles import make_vehicle
-from dronecine.vehicles.base import Envelope
-from dronecine.vehicles.guidance import ReferenceShaper, SubjectFilter, keep_out
-from dronecine.viewpoint import QualityConfig, ViewingCircle
+from dronecine.vehicles import VEHICLES, SimulatedVehicle
+from dronecine.world import fly
 
 MIN_DURATION_S = 1.0
-
-
-@dataclass(frozen=True)
-class EpisodeConfig:
-    """Everything behind one episode; serialised into every result."""
-
-    method: str = "paper"
-    vehicle: str = "quadrotor"
-    seed: int = 0
-    sim_dt: float = 1.0 / 120.0  # s: the mocap rate, and 4 steps per 30 Hz camera frame
-    camera_rate: float = 30.0  # Hz
-    envelope: Envelope = field(default_factory=Envelope)
-    circle: ViewingCircle = field(default_factory=ViewingCircle)
-    intrinsics: Intrinsics = field(default_factory=Intrinsics)
-    quality: QualityConfig = field(default_factory=QualityConfig)  # the metric's rule (spec section 3)
-    disturbances: DisturbanceConfig = field(default_factory=DisturbanceConfig)
-    framing: FramingConfig = field(default_factory=FramingConfig)
-    planner_options: dict = field(default_factory=dict)
-    feedback: str = "geometric"  # camera adjustment from "geometric" projection or "vision" on rendered frames
-    render_size: tuple[int, int] = (640, 360)  # frames rendered for the vision detector
-    subject_filter_hz: float = 1.0  # Hz, natural frequency of the guidance's subject filter (inf: raw)
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-
-@dataclass
-class Recording:
-    """Per camera frame (``N`` rows) plus per planning cycle (``plans``)."""
-
-    clip: str
-    method: str
-    t: np.ndarray  # (N,)
-    position: np.ndarray  # (N, 3) true
-    position_est: np.ndarray  # (N, 3)
-    velocity: np.ndarray  # (N, 3) true
-    yaw: np.ndarray  # (N,) true heading, rad
-    yaw_cmd: np.ndarray  # (N,) commanded heading (estimated frame), rad
-    pitch: np.ndarray  # (N,) gimbal pitch, rad
-    frame_index: np.ndarray  # (N,) subject frame shown
-    detected: np.ndarray  # (N,) bool, the detector had a usable measurement
-    setpoint_distance_min: float  # m, min horizontal distance of any commanded position (estimate)
-    reference_peaks: dict  # peak speed/acceleration/yaw rate of the commanded reference
-    plans: list[dict]
-    sim_steps: int
-    detection: dict = field(default_factory=dict)  # vision feedback: IoU and centre error per frame
-
-
-def make_detector(feedback: str) -> Detector:
-    if feedback == "geometric":
-        return GeometricDetector()
-    if feedback == "vision":
-        from dronecine.vision import MotionDetector
-
-        return MotionDetector()
-    raise OptionError(f"unknown feedback {feedback!r}; use 'geometric' or 'vision'")
-
-
-def _score_mask(rows: dict, mask: np.ndarray | None, truth: np.ndarray, uv, center_of) -> None:
-    """IoU and centre error (px) of a detector mask against the renderer's silhouette (NaN: none)."""
-    if mask is None or uv is None:
-        rows["iou"].append(np.nan)
-        rows["center_error_px"].append(np.nan)
-        return
-    a, b = mask > 0, truth > 0
-    union = np.logical_or(a, b).sum()
-    rows["iou"].append(float(np.logical_and(a, b).sum() / union) if union else np.nan)
-    c = center_of(truth)
-    rows["center_error_px"].append(float(np.linalg.norm(np.asarray(uv) - c)) if c is not None else np.nan)
 
 
 def episode_seed(seed: int, clip: str) -> int:
@@ -123,113 +51,128 @@ def start_pose(motion: Motion, circle: ViewingCircle) -> tuple[np.ndarray, float
     return pos, yaw, pitch
 
 
-def run_episode(motion: Motion, cfg: EpisodeConfig = EpisodeConfig(), detector: Detector | None = None,
+class SimulatedWorld:
+    """The mocap clock, a simulated vehicle with its disturbances, the gimbal, and the camera
+    (a detector, on rendered frames when it needs images)."""
+
+    def __init__(self, motion: Motion, cfg: EpisodeConfig, vehicle: SimulatedVehicle, detector: Detector) -> None:
+        self.motion = motion
+        self.cfg = cfg
+        self.vehicle = vehicle
+        self.detector = detector
+        self.dt = cfg.sim_dt
+        self.n_steps = int(math.floor(motion.duration / self.dt + 1e-9)) + 1
+        self.cam_every = int(round(1.0 / (cfg.camera_rate * self.dt)))
+        if self.cam_every < 1 or abs(self.cam_every * self.dt * cfg.camera_rate - 1.0) > 1e-6:
+            raise OptionError(f"the camera period 1/{cfg.camera_rate:g} s must be a whole number of "
+                              f"simulation steps of {self.dt:g} s")
+        self.renderer = None
+        self.camera_intrinsics: Intrinsics = cfg.intrinsics
+        if detector.needs_image:
+            from dronecine.camera.renderer import CameraRenderer, render_size
+
+            self.camera_intrinsics = render_size(*cfg.render_size, cfg.intrinsics.hfov_deg)
+            self.renderer = CameraRenderer(self.camera_intrinsics)
+        self._iou: list[float] = []
+        self._center_error: list[float] = []
+        self.i = 0
+
+    # -- World
+    def start(self) -> tuple[Observation, float, float]:
+        pos0, yaw0, pitch0 = start_pose(self.motion, self.cfg.circle)
+        self.vehicle.reset(pos0, yaw0)
+        self.gimbal = Gimbal(self.cfg.gimbal, pitch0)
+        self.i = 0
+        return Observation(0.0, self.motion.joints[0], self.vehicle.estimate()), yaw0, pitch0
+
+    def observe(self) -> Observation | None:
+        if self.i >= self.n_steps:
+            return None
+        t = self.i * self.dt
+        self._k = self.motion.frame_at(t)
+        joints = self.motion.joints[self._k]
+        est = self.vehicle.estimate()
+        self._true = self.vehicle.truth()
+        camera = None
+        if self.i % self.cam_every == 0:
+            camera = CameraMeasurement(t, self._detect(t, joints), self.camera_intrinsics, self.cam_every * self.dt)
+        return Observation(t, joints, est, camera)
+
+    def truth(self) -> GroundTruth:
+        return GroundTruth(self.i * self.dt, self._true, self.gimbal.pitch, self._k,
+                           centroid(self.motion.joints[self._k]))
+
+    def apply(self, command) -> None:
+        self.gimbal.step(command.gimbal_pitch, self.dt)
+        self.vehicle.step(command.setpoint, self.dt)
+        self.i += 1
+
+    @property
+    def progress(self) -> float:
+        return self.i / self.n_steps
+
+    # -- the camera
+    def _detect(self, t: float, joints: np.ndarray) -> np.ndarray | None:
+        true = self._true
+        if self.renderer is None:
+            view = CameraView(t, true.position, true.yaw, self.gimbal.pitch, self.camera_intrinsics, joints)
+            return self.detector.locate(view)
+        from dronecine.camera.renderer import CameraPose
+
+        image, truth_mask = self.renderer.render(joints, CameraPose(true.position, true.yaw, self.gimbal.pitch))
+        view = CameraView(t, true.position, true.yaw, self.gimbal.pitch, self.camera_intrinsics, joints, image)
+        uv = self.detector.locate(view)
+        self._score_mask(self.detector.mask if uv is not None else None, truth_mask, uv)
+        return uv
+
+    def _score_mask(self, mask: np.ndarray | None, truth: np.ndarray, uv: np.ndarray | None) -> None:
+        """IoU and centre error (px) of a detector mask against the renderer's silhouette (NaN: none)."""
+        from dronecine.camera.renderer import silhouette_center
+
+        if mask is None or uv is None:
+            self._iou.append(np.nan)
+            self._center_error.append(np.nan)
+            return
+        a, b = mask > 0, truth > 0
+        union = np.logical_or(a, b).sum()
+        self._iou.append(float(np.logical_and(a, b).sum() / union) if union else np.nan)
+        c = silhouette_center(truth)
+        self._center_error.append(float(np.linalg.norm(np.asarray(uv) - c)) if c is not None else np.nan)
+
+    def detection_record(self) -> DetectionRecord | None:
+        if self.renderer is None:
+            return None
+        return DetectionRecord(np.asarray(self._iou, dtype=float), np.asarray(self._center_error, dtype=float),
+                               int(self.detector.held))
+
+
+def build_director(cfg: EpisodeConfig, planner: Planner) -> Director:
+    """The director of an episode: ``planner`` with the configuration's guidance, safety and aim."""
+    return Director(planner, cfg.sim_dt, cfg.airframe, cfg.safety, cfg.framing, cfg.subject_filter_hz)
+
+
+def run_episode(motion: Motion, cfg: EpisodeConfig = EpisodeConfig(), planner: Planner | None = None,
+                vehicle: SimulatedVehicle | None = None, detector: Detector | None = None,
                 progress: Callable[[float], None] | None = None) -> Recording:
-    """Fly one episode and record it. ``progress`` receives the fraction done now and then."""
+    """Fly one episode and record it.
+
+    ``planner``, ``vehicle`` and ``detector`` are built from ``cfg.method``, ``cfg.vehicle`` and
+    ``cfg.feedback`` only where the caller gave none; a planner may be any object with the
+    :class:`~dronecine.planners.base.Planner` members. ``progress`` receives the fraction done
+    now and then.
+    """
     if motion.duration < MIN_DURATION_S:
         raise InputError(motion.source or motion.name,
                          f"clip lasts {motion.duration:.2f} s; at least {MIN_DURATION_S:g} s is needed")
-    detector = detector or make_detector(cfg.feedback)
-    renderer = None
-    if detector.needs_image:
-        from dronecine.render.camera_view import CameraPose, CameraRenderer, render_size, silhouette_center
-
-        render_intr = render_size(*cfg.render_size, cfg.intrinsics.hfov_deg)
-        renderer = CameraRenderer(render_intr)
-        det_rows: dict[str, list] = {"iou": [], "center_error_px": []}
-    dt = cfg.sim_dt
-    duration = motion.duration
-    n_steps = int(math.floor(duration / dt + 1e-9)) + 1
-    cam_every = int(round(1.0 / (cfg.camera_rate * dt)))
-    if cam_every < 1 or abs(cam_every * dt * cfg.camera_rate - 1.0) > 1e-6:
-        raise OptionError(f"the camera period 1/{cfg.camera_rate:g} s must be a whole number of "
-                          f"simulation steps of {dt:g} s")
-    vehicle = make_vehicle(cfg.vehicle, cfg.disturbances, duration, dt, episode_seed(cfg.seed, motion.name))
-    planner = make_planner(cfg.method, cfg.envelope, cfg.circle, cfg.planner_options)
-    env = cfg.envelope
-
-    pos0, yaw0, pitch0 = start_pose(motion, cfg.circle)
-    vehicle.reset(pos0, yaw0)
-    est = vehicle.estimate()
-    aim = CameraAim(cfg.framing, cfg.intrinsics)
-    ff_yaw, ff_pitch = aim.feed_forward(est.position, centroid(motion.joints[0]))
-    # "camera centred on c_0" at the start: the operator framed the shot before take-off
-    aim.pid.preset(np.array([ff_yaw - yaw0, ff_pitch - pitch0]))
-    gimbal = Gimbal(env, pitch0)
-    shaper = ReferenceShaper(env, est.position, est.yaw)
-    planner.reset(Observation(0.0, motion.joints[0], est))
-    waypoint: Waypoint = WorldWaypoint(0.0, est.position.copy())
-    subject = SubjectFilter(cfg.subject_filter_hz * 2 * math.pi, centroid(motion.joints[0]))
-    next_plan = 0.0
-
-    rows: dict[str, list] = {k: [] for k in ("t", "position", "position_est", "velocity", "yaw", "pitch",
-                                             "frame_index", "detected", "yaw_cmd")}
-    plans: list[dict] = []
-    sp_min = math.inf
-    peaks = {"speed_xy": 0.0, "accel_xy": 0.0, "speed_z": 0.0, "yaw_rate_deg": 0.0}
-    report_every = max(1, n_steps // 50)
-
-    for i in range(n_steps):
-        t = i * dt
-        k = motion.frame_at(t)
-        joints = motion.joints[k]
-        c = centroid(joints)
-        est = vehicle.estimate()
-        c_xy, c_vel = subject.update(c, dt)
-
-        obs = Observation(t, joints, est)
-        camera_tick = i % cam_every == 0
-        if camera_tick:
-            true = vehicle.truth()
-            if renderer is None:
-                view = CameraView(t, true.position, true.yaw, gimbal.pitch, cfg.intrinsics, joints)
-                uv = detector.locate(view)
-                aim.measure(uv, cam_every * dt)
-            else:
-                image, truth_mask = renderer.render(joints, CameraPose(true.position, true.yaw, gimbal.pitch))
-                view = CameraView(t, true.position, true.yaw, gimbal.pitch, render_intr, joints, image)
-                uv = detector.locate(view)
-                aim.measure(uv, cam_every * dt, render_intr)
-                _score_mask(det_rows, getattr(detector, "mask", None) if uv is not None else None, truth_mask,
-                            uv, silhouette_center)
-            planner.observe(obs)
-            for key, val in (("t", t), ("position", true.position), ("position_est", est.position),
-                             ("velocity", true.velocity), ("yaw", true.yaw), ("pitch", gimbal.pitch),
-                             ("frame_index", k), ("detected", uv is not None)):
-                rows[key].append(val)
-
-        if t >= next_plan - 1e-9:
-            waypoint = planner.plan(obs)
-            target, _ = waypoint.goal(t + planner.period, c_xy, c_vel)
-            plans.append({"t": t, "target": keep_out(target, c[:2], env.safe_distance).tolist(),
-                          **waypoint.info})
-            next_plan += planner.period
-
-        goal, goal_vel = waypoint.goal(t, c_xy, c_vel)
-        goal = keep_out(goal, c[:2], env.safe_distance)
-        yaw_cmd, pitch_cmd = aim.command(est.position, c)
-        if camera_tick:
-            rows["yaw_cmd"].append(yaw_cmd)
-        sp = shaper.step(goal, goal_vel, yaw_cmd, dt, keep_out_center=c[:2])
-        sp_min = min(sp_min, float(np.hypot(*(sp.position[:2] - c[:2]))))
-        peaks["speed_xy"] = max(peaks["speed_xy"], float(np.hypot(*sp.velocity[:2])))
-        peaks["accel_xy"] = max(peaks["accel_xy"], float(np.hypot(*sp.acceleration[:2])))
-        peaks["speed_z"] = max(peaks["speed_z"], abs(float(sp.velocity[2])))
-        peaks["yaw_rate_deg"] = max(peaks["yaw_rate_deg"], abs(math.degrees(sp.yaw_rate)))
-        gimbal.step(pitch_cmd, dt)
-        vehicle.step(sp, dt)
-        if progress is not None and i % report_every == 0:
-            progress(i / n_steps)
-
-    if progress is not None:
-        progress(1.0)
-    arr = {k: np.asarray(v) for k, v in rows.items()}
-    detection = {k: np.asarray(v, dtype=float) for k, v in det_rows.items()} if renderer is not None else {}
-    if renderer is not None:
-        detection["held_frames"] = float(getattr(detector, "held", 0))
-    return Recording(clip=motion.name, method=cfg.method, t=arr["t"], position=arr["position"],
-                     position_est=arr["position_est"], velocity=arr["velocity"], yaw=arr["yaw"], yaw_cmd=arr["yaw_cmd"],
-                     pitch=arr["pitch"], frame_index=arr["frame_index"].astype(int),
-                     detected=arr["detected"].astype(bool), detection=detection, setpoint_distance_min=sp_min,
-                     reference_peaks=peaks, plans=plans,
-                     sim_steps=n_steps)
+    if planner is None:
+        planner = PLANNERS[cfg.method](cfg.planner_options, cfg.airframe, cfg.safety, cfg.circle)
+    if vehicle is None:
+        vehicle = VEHICLES[cfg.vehicle](cfg.disturbances, motion.duration, cfg.sim_dt,
+                                        episode_seed(cfg.seed, motion.name))
+    if detector is None:
+        detector = FEEDBACKS[cfg.feedback]()
+    world = SimulatedWorld(motion, cfg, vehicle, detector)
+    recorder = Recorder()
+    fly(world, build_director(cfg, planner), recorder, progress, report_every=max(1, world.n_steps // 50))
+    return recorder.finish(motion.name, cfg, method=getattr(planner, "name", cfg.method),
+                           detection=world.detection_record())

@@ -1,7 +1,8 @@
 """Clips x methods -> Table I rows and JSON (evaluation spec, sections 4-7).
 
-Each (clip, method) episode is independent and seeded, so episodes run in parallel worker
-processes when asked and the result is identical to a serial run.
+Every clip is parsed once, up front (bad input fails before any work starts), and travels to
+the workers as arrays. Each (clip, method) episode is independent and seeded, so episodes run in
+parallel worker processes when asked and the result is identical to a serial run.
 """
 
 from __future__ import annotations
@@ -11,9 +12,12 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 
-from dronecine.episode import EpisodeConfig, run_episode
+from dronecine.camera.detectors import Detector
+from dronecine.config import EpisodeConfig
+from dronecine.episode import run_episode
 from dronecine.metrics import frame_metrics, pool, summarize
 from dronecine.motion import load_motion
+from dronecine.records import Summary
 from dronecine.skeleton import Motion
 
 PAPER_TABLE_I: dict[str, dict[str, float]] = {
@@ -22,16 +26,14 @@ PAPER_TABLE_I: dict[str, dict[str, float]] = {
 }
 
 
-def evaluate_motion(motion: Motion, cfg: EpisodeConfig, detector=None) -> dict:
+def evaluate_motion(motion: Motion, cfg: EpisodeConfig, detector: Detector | None = None) -> Summary:
     """One episode's summary (spec section 4)."""
     rec = run_episode(motion, cfg, detector=detector)
-    fm = frame_metrics(rec, motion, cfg.circle, cfg.intrinsics, cfg.quality)
-    return {"clip": motion.name, "source": motion.source, "method": cfg.method, **summarize(rec, fm)}
+    return summarize(rec, frame_metrics(rec, motion))
 
 
-def _job(args: tuple[str, dict, EpisodeConfig]) -> dict:
-    path, load_options, cfg = args
-    motion = load_motion(path, **load_options)
+def _job(args: tuple[Motion, EpisodeConfig]) -> Summary:
+    motion, cfg = args
     return evaluate_motion(motion, cfg)
 
 
@@ -41,31 +43,35 @@ def evaluate(paths: Sequence[str | Path], methods: Sequence[str], base: EpisodeC
     """Evaluate every clip with every method; returns the JSON-ready result.
 
     ``load_options`` go to :func:`~dronecine.motion.load_motion` (``fmt``, ``skeleton``,
-    ``bvh_map``). Every clip is loaded once up front so that bad input fails before any work
-    starts.
+    ``bvh_map``). ``on_done`` receives each clip row as it completes.
     """
-    clips = [str(p) for p in paths]
-    load_options = load_options or {}
-    for p in clips:
-        load_motion(p, **load_options)
-    jobs = [(p, load_options, replace(base, method=m)) for p in clips for m in methods]
-    results: list[dict] = []
+    motions = [load_motion(p, **(load_options or {})) for p in paths]
+    return evaluate_motions(motions, methods, base, workers, on_done)
+
+
+def evaluate_motions(motions: Sequence[Motion], methods: Sequence[str], base: EpisodeConfig = EpisodeConfig(),
+                     workers: int = 1, on_done: Callable[[dict], None] | None = None) -> dict:
+    """:func:`evaluate` for motions already loaded."""
+    jobs = [(motion, replace(base, method=m)) for motion in motions for m in methods]
+    rows: list[dict] = []
+    summaries: list[Summary] = []
+
+    def done(job: tuple[Motion, EpisodeConfig], summary: Summary) -> None:
+        motion, cfg = job
+        summaries.append(summary)
+        rows.append({"clip": motion.name, "source": motion.source, "method": cfg.method, **summary.to_dict()})
+        if on_done:
+            on_done(rows[-1])
+
     if workers <= 1:
         for job in jobs:
-            results.append(_job(job))
-            if on_done:
-                on_done(results[-1])
+            done(job, _job(job))
     else:
         with ProcessPoolExecutor(max_workers=workers) as ex:
-            for res in ex.map(_job, jobs):
-                results.append(res)
-                if on_done:
-                    on_done(res)
-    by_method = {m: pool([r for r in results if r["method"] == m]) for m in methods}
-    for r in results:  # the per-frame lists only served the pooled medians
-        for key in [k for k in r if k.startswith("_")]:
-            del r[key]
+            for job, res in zip(jobs, ex.map(_job, jobs), strict=True):
+                done(job, res)
+    by_method = {m: pool([s for s, r in zip(summaries, rows, strict=True) if r["method"] == m]).to_dict(with_clips=True)
+                 for m in methods}
     config = base.to_dict()
     config.pop("method")
-    return {"methods": by_method, "clips": results, "config": config,
-            "paper_table_i": PAPER_TABLE_I}
+    return {"methods": by_method, "clips": rows, "config": config, "paper_table_i": PAPER_TABLE_I}

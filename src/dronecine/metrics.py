@@ -13,24 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dronecine.camera import Intrinsics, project
-from dronecine.episode import Recording
+from dronecine.camera.pinhole import project
+from dronecine.config import Intrinsics, QualityConfig, ViewingCircle
+from dronecine.records import DetectionSummary, Recording, Summary
 from dronecine.skeleton import Motion, centroid
-from dronecine.viewpoint import (
-    QualityConfig,
-    QualityMaps,
-    ViewingCircle,
-    quality_maps,
-    read_map,
-    viewpoint_error,
-)
-
-# the keys of a summary, in table order
-SUMMARY_KEYS: tuple[str, ...] = (
-    "screen_error_ratio", "viewpoint_error_deg", "quality_ratio", "lost_fraction", "jerk_sq",
-    "peak_speed_xy", "peak_accel_xy", "min_distance_m", "mean_abs_yaw_rate_deg",
-    "viewpoint_error_still_deg", "viewpoint_error_moving_deg", "moving_fraction",
-)
+from dronecine.viewpoint import QualityMaps, quality_maps, read_map, viewpoint_error
 
 
 @dataclass(frozen=True)
@@ -59,11 +46,15 @@ def screen_error(joints: np.ndarray, position: np.ndarray, yaw: np.ndarray, pitc
     return r, ~inside, uv
 
 
-def frame_metrics(rec: Recording, motion: Motion, circle: ViewingCircle = ViewingCircle(),
-                  intr: Intrinsics = Intrinsics(), quality: QualityConfig = QualityConfig()) -> FrameMetrics:
+def frame_metrics(rec: Recording, motion: Motion, circle: ViewingCircle | None = None,
+                  intr: Intrinsics | None = None, quality: QualityConfig | None = None) -> FrameMetrics:
+    """Per-frame metrics of ``rec`` against the true ``motion`` it filmed; the viewing circle,
+    intrinsics and still/moving rule default to the recording's own configuration."""
+    circle = rec.config.circle if circle is None else circle
+    intr = rec.config.intrinsics if intr is None else intr
+    quality = rec.config.quality if quality is None else quality
     joints = motion.joints[rec.frame_index]
-    c = centroid(joints)
-    rel = rec.position[:, :2] - c[:, :2]
+    rel = rec.position[:, :2] - rec.centroid[:, :2]
     theta = np.degrees(np.arctan2(rel[:, 1], rel[:, 0])) % 360.0
     maps = quality_maps(rec.t, motion.t, motion.joints, circle, quality)
     err = viewpoint_error(theta, maps.optimal_mask(), maps.azimuths_deg)
@@ -80,77 +71,102 @@ def motion_derivatives(t: np.ndarray, velocity: np.ndarray) -> tuple[np.ndarray,
     return acc, jerk
 
 
-def summarize(rec: Recording, fm: FrameMetrics) -> dict:
-    """Episode means and extremes (plus the frame count, for frame-weighted pooling)."""
+def summarize(rec: Recording, fm: FrameMetrics) -> Summary:
+    """Episode means and extremes (with the frame count, for frame-weighted pooling)."""
     acc, jerk = motion_derivatives(rec.t, rec.velocity)
     yaw_rate = np.diff(np.unwrap(rec.yaw)) / np.diff(rec.t)
     moving = fm.maps.moving
-    return {
-        "frames": int(len(rec.t)),
-        "screen_error_ratio": float(fm.screen_error_ratio.mean()),
-        "viewpoint_error_deg": float(fm.viewpoint_error_deg.mean()),
-        "quality_ratio": float(fm.quality_ratio.mean()),
-        "lost_fraction": float(fm.lost.mean()),
-        "jerk_sq": float((jerk**2).sum(axis=1).mean()),
-        "peak_speed_xy": float(np.hypot(rec.velocity[:, 0], rec.velocity[:, 1]).max()),
-        "peak_accel_xy": float(np.hypot(acc[:, 0], acc[:, 1]).max()),
-        "min_distance_m": float(fm.distance_xy.min()),
-        "mean_abs_yaw_rate_deg": float(np.degrees(np.abs(yaw_rate)).mean()),
-        "viewpoint_error_still_deg": _mean_or_none(fm.viewpoint_error_deg[~moving]),
-        "viewpoint_error_moving_deg": _mean_or_none(fm.viewpoint_error_deg[moving]),
-        "moving_fraction": float(moving.mean()),
-        "detected_fraction": float(rec.detected.mean()),
-        "setpoint_distance_min_m": float(rec.setpoint_distance_min),
-        **_detection_summary(rec),
-    }
+    return Summary(
+        frames=int(len(rec.t)),
+        screen_error_ratio=float(fm.screen_error_ratio.mean()),
+        viewpoint_error_deg=float(fm.viewpoint_error_deg.mean()),
+        quality_ratio=float(fm.quality_ratio.mean()),
+        lost_fraction=float(fm.lost.mean()),
+        jerk_sq=float((jerk**2).sum(axis=1).mean()),
+        peak_speed_xy=float(np.hypot(rec.velocity[:, 0], rec.velocity[:, 1]).max()),
+        peak_accel_xy=float(np.hypot(acc[:, 0], acc[:, 1]).max()),
+        min_distance_m=float(fm.distance_xy.min()),
+        mean_abs_yaw_rate_deg=float(np.degrees(np.abs(yaw_rate)).mean()),
+        viewpoint_error_still_deg=_mean_or_none(fm.viewpoint_error_deg[~moving]),
+        viewpoint_error_moving_deg=_mean_or_none(fm.viewpoint_error_deg[moving]),
+        moving_fraction=float(moving.mean()),
+        detected_fraction=float(rec.detected.mean()),
+        setpoint_distance_min_m=float(rec.setpoint_distance_min),
+        detection=_detection_summary(rec),
+    )
 
 
-def _detection_summary(rec: Recording) -> dict:
+def _detection_summary(rec: Recording) -> DetectionSummary | None:
     """Vision feedback only: the mask against the renderer's silhouette."""
-    if not rec.detection:
-        return {}
-    iou = rec.detection["iou"]
-    err = rec.detection["center_error_px"]
+    if rec.detection is None:
+        return None
+    iou = rec.detection.iou
+    err = rec.detection.center_error_px
     ok = np.isfinite(err)
-    return {
-        "no_mask_fraction": float(1.0 - ok.mean()),
-        "held_by_colour_fraction": float(rec.detection.get("held_frames", 0.0)) / len(err) if len(err) else 0.0,
-        "mask_iou_mean": float(np.nanmean(iou)) if np.isfinite(iou).any() else None,
-        "mask_center_error_median_px": float(np.median(err[ok])) if ok.any() else None,
-        "_center_errors_px": err[ok].tolist(),
-        "_ious": iou[np.isfinite(iou)].tolist(),
-    }
+    return DetectionSummary(
+        no_mask_fraction=float(1.0 - ok.mean()),
+        held_by_colour_fraction=float(rec.detection.held_frames) / len(err) if len(err) else 0.0,
+        mask_iou_mean=float(np.nanmean(iou)) if np.isfinite(iou).any() else None,
+        mask_center_error_median_px=float(np.median(err[ok])) if ok.any() else None,
+        center_errors_px=err[ok],
+        ious=iou[np.isfinite(iou)],
+    )
 
 
 def _mean_or_none(x: np.ndarray) -> float | None:
     return float(x.mean()) if x.size else None
 
 
-def pool(summaries: list[dict]) -> dict:
+def _weighted(values: list[float], n: np.ndarray) -> float:
+    return float(np.sum(values * n) / n.sum())
+
+
+def pool(summaries: list[Summary]) -> Summary:
     """Pool episode summaries so that every evaluated frame weighs the same.
 
     Means are frame-weighted; extremes take the extreme; the still/moving errors are weighted
-    by their own frame counts.
+    by their own frame counts; the detector's medians are over all frames pooled.
     """
-    n = np.array([s["frames"] for s in summaries], dtype=float)
-    out: dict = {"frames": int(n.sum()), "clips": len(summaries)}
-    for key in ("screen_error_ratio", "viewpoint_error_deg", "quality_ratio", "lost_fraction", "jerk_sq",
-                "mean_abs_yaw_rate_deg", "moving_fraction", "detected_fraction"):
-        out[key] = float(np.sum([s[key] for s in summaries] * n) / n.sum())
-    out["peak_speed_xy"] = max(s["peak_speed_xy"] for s in summaries)
-    out["peak_accel_xy"] = max(s["peak_accel_xy"] for s in summaries)
-    out["min_distance_m"] = min(s["min_distance_m"] for s in summaries)
-    out["setpoint_distance_min_m"] = min(s["setpoint_distance_min_m"] for s in summaries)
-    if all("_center_errors_px" in s for s in summaries):
-        errs = np.concatenate([np.asarray(s["_center_errors_px"]) for s in summaries])
-        ious = np.concatenate([np.asarray(s["_ious"]) for s in summaries])
-        for key in ("no_mask_fraction", "held_by_colour_fraction"):
-            out[key] = float(np.sum([s[key] * s["frames"] for s in summaries]) / n.sum())
-        out["mask_iou_mean"] = float(ious.mean()) if ious.size else None
-        out["mask_center_error_median_px"] = float(np.median(errs)) if errs.size else None
-    for key, frac in (("viewpoint_error_still_deg", lambda s: 1 - s["moving_fraction"]),
-                      ("viewpoint_error_moving_deg", lambda s: s["moving_fraction"])):
-        w = np.array([frac(s) * s["frames"] if s[key] is not None else 0.0 for s in summaries])
-        vals = np.array([s[key] if s[key] is not None else 0.0 for s in summaries])
-        out[key] = float((w * vals).sum() / w.sum()) if w.sum() > 0 else None
-    return out
+    n = np.array([s.frames for s in summaries], dtype=float)
+
+    def mean(key: str) -> float:
+        return _weighted([getattr(s, key) for s in summaries], n)
+
+    def split(key: str, frac) -> float | None:
+        w = np.array([frac(s) * s.frames if getattr(s, key) is not None else 0.0 for s in summaries])
+        vals = np.array([getattr(s, key) if getattr(s, key) is not None else 0.0 for s in summaries])
+        return float((w * vals).sum() / w.sum()) if w.sum() > 0 else None
+
+    detection = None
+    dets = [s.detection for s in summaries]
+    if dets and all(d is not None for d in dets):
+        errs = np.concatenate([d.center_errors_px for d in dets if d is not None])
+        ious = np.concatenate([d.ious for d in dets if d is not None])
+        detection = DetectionSummary(
+            no_mask_fraction=float(np.sum([d.no_mask_fraction * s.frames for d, s in zip(dets, summaries, strict=True)
+                                           if d is not None]) / n.sum()),
+            held_by_colour_fraction=float(np.sum([d.held_by_colour_fraction * s.frames
+                                                  for d, s in zip(dets, summaries, strict=True)
+                                                  if d is not None]) / n.sum()),
+            mask_iou_mean=float(ious.mean()) if ious.size else None,
+            mask_center_error_median_px=float(np.median(errs)) if errs.size else None,
+            center_errors_px=errs, ious=ious)
+    return Summary(
+        frames=int(n.sum()),
+        clips=len(summaries),
+        screen_error_ratio=mean("screen_error_ratio"),
+        viewpoint_error_deg=mean("viewpoint_error_deg"),
+        quality_ratio=mean("quality_ratio"),
+        lost_fraction=mean("lost_fraction"),
+        jerk_sq=mean("jerk_sq"),
+        mean_abs_yaw_rate_deg=mean("mean_abs_yaw_rate_deg"),
+        moving_fraction=mean("moving_fraction"),
+        detected_fraction=mean("detected_fraction"),
+        peak_speed_xy=max(s.peak_speed_xy for s in summaries),
+        peak_accel_xy=max(s.peak_accel_xy for s in summaries),
+        min_distance_m=min(s.min_distance_m for s in summaries),
+        setpoint_distance_min_m=min(s.setpoint_distance_min_m for s in summaries),
+        viewpoint_error_still_deg=split("viewpoint_error_still_deg", lambda s: 1 - s.moving_fraction),
+        viewpoint_error_moving_deg=split("viewpoint_error_moving_deg", lambda s: s.moving_fraction),
+        detection=detection,
+    )

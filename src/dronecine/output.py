@@ -8,10 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from dronecine.episode import Recording
+from dronecine.files import atomic_output
 from dronecine.metrics import FrameMetrics
-from dronecine.motion.io import atomic_output
-from dronecine.skeleton import Motion, centroid
+from dronecine.records import Recording
 
 TRAJECTORY_COLUMNS: tuple[str, ...] = (
     "t", "x", "y", "z", "x_est", "y_est", "z_est", "yaw_deg", "yaw_cmd_deg", "gimbal_pitch_deg",
@@ -20,8 +19,8 @@ TRAJECTORY_COLUMNS: tuple[str, ...] = (
 )
 
 
-def write_trajectory_csv(rec: Recording, fm: FrameMetrics, motion: Motion, path: str | Path) -> None:
-    c = centroid(motion.joints[rec.frame_index])
+def write_trajectory_csv(rec: Recording, fm: FrameMetrics, path: str | Path) -> None:
+    c = rec.centroid
     opt = fm.maps.optimal_mask()
     with atomic_output(path) as fh:
         w = csv.writer(fh, lineterminator="\n")

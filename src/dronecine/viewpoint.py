@@ -19,40 +19,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dronecine.camera import camera_axes, look_at_angles, normalized_coords, to_camera
+from dronecine.camera.pinhole import camera_axes, look_at_angles, normalized_coords, to_camera
+from dronecine.config import QualityConfig, ViewingCircle
+from dronecine.geometry import delta180, wrap180
 from dronecine.skeleton import centroid, frame_index_at
-
-
-@dataclass(frozen=True)
-class ViewingCircle:
-    """Where viewpoints are scored (paper Sec. III-A: fixed distance 2.5 m, height 2.2 m)."""
-
-    radius: float = 2.5
-    height: float = 2.2
-    n_azimuths: int = 360
-
-    @property
-    def azimuths_deg(self) -> np.ndarray:
-        return np.arange(self.n_azimuths) * (360.0 / self.n_azimuths)
-
-
-@dataclass(frozen=True)
-class QualityConfig:
-    """The still/moving rule. Defaults from the spec: window 0.5 s, threshold 0.3 m/s."""
-
-    window_s: float = 0.5
-    speed_threshold: float = 0.3
-
-
-def wrap180(a: np.ndarray | float) -> np.ndarray:
-    """Wrap degrees into ``[-180, 180)``."""
-    return (np.asarray(a, dtype=float) + 180.0) % 360.0 - 180.0
-
-
-def delta180(a: np.ndarray | float, b: np.ndarray | float) -> np.ndarray:
-    """Angular distance in degrees folded modulo 180, in ``[0, 90]``."""
-    d = np.abs((np.asarray(a, dtype=float) - np.asarray(b, dtype=float)) % 180.0)
-    return np.minimum(d, 180.0 - d)
 
 
 def minmax(q: np.ndarray, axis: int = -1) -> np.ndarray:
@@ -155,3 +125,7 @@ def read_map(active: np.ndarray, theta_deg: np.ndarray, azimuths_deg: np.ndarray
     f = x - np.floor(x)
     rows = np.arange(active.shape[0])
     return (1 - f) * active[rows, i0] + f * active[rows, i1]
+
+
+__all__ = ["QualityConfig", "QualityMaps", "ViewingCircle", "delta180", "displacement", "minmax", "projection_area",
+           "quality_maps", "read_map", "velocity_perpendicular", "viewpoint_error", "wrap180"]

@@ -6,15 +6,65 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 from dronecine.errors import InputError
 from dronecine.motion.checks import validate_motion
 from dronecine.motion.io import check_readable, read_bytes
+from dronecine.registry import Registry
 from dronecine.skeleton import Motion
 
-FORMATS: tuple[str, ...] = ("amc", "bvh", "c3d", "kinect", "jsonl", "csv", "npz")
 _SUFFIX_FORMAT = {".amc": "amc", ".bvh": "bvh", ".c3d": "c3d", ".jsonl": "jsonl", ".csv": "csv", ".npz": "npz"}
+
+
+def _amc(path: Path, skeleton: str | Path | None, bvh_map: str | dict[str, str]) -> Motion:
+    from dronecine.motion.acclaim import load_acclaim
+
+    return load_acclaim(path, skeleton)
+
+
+def _bvh(path: Path, skeleton: str | Path | None, bvh_map: str | dict[str, str]) -> Motion:
+    from dronecine.motion.bvh import load_bvh
+
+    return load_bvh(path, name_map=bvh_map)
+
+
+def _c3d(path: Path, skeleton: str | Path | None, bvh_map: str | dict[str, str]) -> Motion:
+    from dronecine.motion.c3d import load_c3d
+
+    return load_c3d(path)
+
+
+def _kinect(path: Path, skeleton: str | Path | None, bvh_map: str | dict[str, str]) -> Motion:
+    from dronecine.motion.kinect import load_kinect_csv
+
+    return load_kinect_csv(path)
+
+
+def _jsonl(path: Path, skeleton: str | Path | None, bvh_map: str | dict[str, str]) -> Motion:
+    from dronecine.motion.kinect import load_kinect_jsonl
+
+    return load_kinect_jsonl(path)
+
+
+def _csv(path: Path, skeleton: str | Path | None, bvh_map: str | dict[str, str]) -> Motion:
+    from dronecine.motion.normalized import read_csv
+
+    return read_csv(path)
+
+
+def _npz(path: Path, skeleton: str | Path | None, bvh_map: str | dict[str, str]) -> Motion:
+    from dronecine.motion.normalized import read_npz
+
+    return read_npz(path)
+
+
+Reader = Callable[[Path, "str | Path | None", "str | dict[str, str]"], Motion]
+# ``--format`` choices: format name -> reader (path, ASF skeleton, BVH name map)
+FORMATS: Registry[Reader] = Registry("format", {
+    "amc": _amc, "bvh": _bvh, "c3d": _c3d, "kinect": _kinect, "jsonl": _jsonl, "csv": _csv, "npz": _npz,
+})
 
 
 def detect_format(path: str | Path) -> str:
@@ -51,34 +101,7 @@ def load_motion(path: str | Path, fmt: str | None = None, skeleton: str | Path |
         raise InputError(path, f"unknown format {fmt!r}; known: {', '.join(FORMATS)}")
     if skeleton is not None and fmt != "amc":
         raise InputError(path, f"--skeleton applies to AMC files, not {fmt}")
-    if fmt == "amc":
-        from dronecine.motion.acclaim import load_acclaim
-
-        motion = load_acclaim(path, skeleton)
-    elif fmt == "bvh":
-        from dronecine.motion.bvh import load_bvh
-
-        motion = load_bvh(path, name_map=bvh_map)
-    elif fmt == "c3d":
-        from dronecine.motion.c3d import load_c3d
-
-        motion = load_c3d(path)
-    elif fmt == "kinect":
-        from dronecine.motion.kinect import load_kinect_csv
-
-        motion = load_kinect_csv(path)
-    elif fmt == "jsonl":
-        from dronecine.motion.kinect import load_kinect_jsonl
-
-        motion = load_kinect_jsonl(path)
-    elif fmt == "csv":
-        from dronecine.motion.normalized import read_csv
-
-        motion = read_csv(path)
-    else:
-        from dronecine.motion.normalized import read_npz
-
-        motion = read_npz(path)
+    motion = FORMATS[fmt](Path(path), skeleton, bvh_map)
     return validate_motion(motion)
 
 

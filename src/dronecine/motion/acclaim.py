@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from dronecine.errors import InputError
+from dronecine.geometry import yup_to_zup
 from dronecine.motion.io import clip_name, open_text
 from dronecine.skeleton import JOINT_NAMES, Motion
 
@@ -372,12 +373,6 @@ def forward_kinematics(skeleton: Skeleton, channels: dict[str, np.ndarray]) -> d
     return ends
 
 
-def cmu_to_world(points: np.ndarray, meters_per_unit: float) -> np.ndarray:
-    """CMU data axes (Y up) to the world frame (Z up): ``(x, y, z) -> (x, -z, y) * scale``."""
-    p = np.asarray(points, dtype=float)
-    return np.stack([p[..., 0], -p[..., 2], p[..., 1]], axis=-1) * meters_per_unit
-
-
 def load_acclaim(amc_path: str | Path, asf_path: str | Path | None = None,
                  fps: float = CMU_FPS) -> Motion:
     """Read an AMC clip (and its ASF) into the 13-joint :class:`Motion`.
@@ -394,7 +389,7 @@ def load_acclaim(amc_path: str | Path, asf_path: str | Path | None = None,
     channels = read_amc(amc, skeleton)
     ends = forward_kinematics(skeleton, channels)
     joints = np.stack([ends[CMU_JOINT_BONES[n]] for n in JOINT_NAMES], axis=1)
-    joints = cmu_to_world(joints, skeleton.meters_per_unit)
+    joints = yup_to_zup(joints, skeleton.meters_per_unit)  # CMU's Y up -> the world's Z up, in metres
     t = np.arange(joints.shape[0]) / fps
     return Motion(t=t, joints=joints, fps=fps, name=clip_name(amc), source=str(amc))
 

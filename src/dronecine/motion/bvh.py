@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from dronecine.errors import InputError
+from dronecine.geometry import yup_to_zup
 from dronecine.motion.io import clip_name, read_bytes
 from dronecine.skeleton import JOINT_NAMES, Motion
 
@@ -173,8 +174,7 @@ def load_bvh(path: str | Path, name_map: str | dict[str, str] = "cmu", units_to_
         raise InputError(p, "non-finite joint positions (NaN or infinite values in the motion)")
     if drop_rest_pose and n > 1:
         out = out[1:]
-    world = np.stack([out[..., 0], -out[..., 2], out[..., 1]], axis=-1) if y_up else out
-    world = world * units_to_m
+    world = yup_to_zup(out, units_to_m) if y_up else out * units_to_m
     fps = 1.0 / float(container.FrameTime)
     t = np.arange(world.shape[0]) / fps
     return Motion(t=t, joints=world, fps=fps, name=clip_name(p), source=str(p))

@@ -1,12 +1,9 @@
-"""File helpers shared by the readers and writers: transparent gzip, atomic output."""
+"""File helpers shared by the readers: transparent gzip, text decoding, clip names.
+(Writers use :mod:`dronecine.files`.)"""
 
 from __future__ import annotations
 
-import contextlib
 import gzip
-import os
-import tempfile
-from collections.abc import Iterator
 from pathlib import Path
 
 from dronecine.errors import InputError
@@ -55,47 +52,3 @@ def open_text(path: str | Path) -> str:
         return data.decode("utf-8")
     except UnicodeDecodeError:
         return data.decode("latin-1")
-
-
-def _umask_mode() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
-
-
-@contextlib.contextmanager
-def atomic_output(path: str | Path, mode: str = "w") -> Iterator:
-    """Write to a temporary file beside ``path`` and move it into place only on success.
-
-    A failure half-way leaves no partial file behind.
-    """
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix="." + target.name + ".", suffix=".part", dir=target.parent)
-    os.close(fd)
-    os.chmod(tmp, _umask_mode())
-    try:
-        with open(tmp, mode, **({} if "b" in mode else {"newline": "", "encoding": "utf-8"})) as fh:
-            yield fh
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-
-
-@contextlib.contextmanager
-def atomic_path(path: str | Path) -> Iterator[Path]:
-    """Like :func:`atomic_output`, for writers that want a path (savefig, np.savez)."""
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix="." + target.stem + ".", suffix=target.suffix, dir=target.parent)
-    os.close(fd)
-    os.chmod(tmp, _umask_mode())
-    try:
-        yield Path(tmp)
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise

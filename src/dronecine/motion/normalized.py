@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from dronecine.errors import InputError
-from dronecine.motion.io import atomic_output, atomic_path, clip_name, open_text, read_bytes
+from dronecine.files import atomic_output, atomic_path
+from dronecine.motion.io import clip_name, open_text, read_bytes
 from dronecine.skeleton import JOINT_NAMES, Motion
 
 CSV_HEADER: tuple[str, ...] = ("t",) + tuple(f"{j}_{a}" for j in JOINT_NAMES for a in "xyz")

@@ -1,8 +1,15 @@
-"""Planners behind one seam (:class:`~dronecine.planners.base.Planner`)."""
+"""Planners behind one seam (:class:`~dronecine.planners.base.Planner`).
+
+:data:`PLANNERS` maps each method name (the ``--method`` choices) to a factory
+``(options, airframe, safety, circle) -> Planner``; ``options`` override fields of the
+method's own config dataclass.
+"""
 
 from __future__ import annotations
 
-from dronecine.errors import OptionError
+from collections.abc import Callable
+
+from dronecine.config import AirframeLimits, SafetyConfig, ViewingCircle
 from dronecine.planners.base import (
     Observation,
     OffsetWaypoint,
@@ -11,34 +18,45 @@ from dronecine.planners.base import (
     Waypoint,
     WorldWaypoint,
 )
-from dronecine.vehicles.base import Envelope
-from dronecine.viewpoint import ViewingCircle
+from dronecine.registry import Registry
 
-METHODS: tuple[str, ...] = ("paper", "follow-me", "px4-follow", "fixed")
-
-
-def make_planner(name: str, envelope: Envelope = Envelope(), circle: ViewingCircle = ViewingCircle(),
-                 options: dict | None = None) -> Planner:
-    """A fresh planner by method name; ``options`` override fields of its config dataclass."""
-    options = options or {}
-    if name == "paper":
-        from dronecine.planners.paper import PaperPlanner, PaperPlannerConfig
-
-        return PaperPlanner(PaperPlannerConfig(**options), envelope, circle)
-    if name == "follow-me":
-        from dronecine.planners.follow_me import FollowMeConfig, FollowMePlanner
-
-        return FollowMePlanner(FollowMeConfig(**options), circle)
-    if name == "px4-follow":
-        from dronecine.planners.px4_follow import PX4FollowConfig, PX4FollowPlanner
-
-        return PX4FollowPlanner(PX4FollowConfig(**options), envelope, circle)
-    if name == "fixed":
-        from dronecine.planners.fixed import FixedPlanner
-
-        return FixedPlanner()
-    raise OptionError(f"unknown method {name!r}; known: {', '.join(METHODS)}")
+PlannerFactory = Callable[[dict, AirframeLimits, SafetyConfig, ViewingCircle], Planner]
 
 
-__all__ = ["METHODS", "Observation", "OffsetWaypoint", "OrbitWaypoint", "Planner", "Waypoint", "WorldWaypoint",
-           "make_planner"]
+def _paper(options: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
+    from dronecine.planners.paper import PaperPlanner, PaperPlannerConfig
+
+    return PaperPlanner(PaperPlannerConfig(**options), airframe, circle, safety)
+
+
+def _follow_me(options: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
+    from dronecine.planners.follow_me import FollowMeConfig, FollowMePlanner
+
+    return FollowMePlanner(FollowMeConfig(**options), circle)
+
+
+def _px4_follow(options: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
+    from dronecine.planners.px4_follow import PX4FollowConfig, PX4FollowPlanner
+
+    return PX4FollowPlanner(PX4FollowConfig(**options), airframe, circle)
+
+
+def _fixed(options: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
+    from dronecine.planners.fixed import FixedPlanner
+
+    return FixedPlanner(**options)
+
+
+PLANNERS: Registry[PlannerFactory] = Registry("method", {
+    "paper": _paper, "follow-me": _follow_me, "px4-follow": _px4_follow, "fixed": _fixed,
+})
+
+
+def make_planner(name: str, airframe: AirframeLimits = AirframeLimits(), safety: SafetyConfig = SafetyConfig(),
+                 circle: ViewingCircle = ViewingCircle(), options: dict | None = None) -> Planner:
+    """A fresh planner by method name (see :data:`PLANNERS`)."""
+    return PLANNERS[name](options or {}, airframe, safety, circle)
+
+
+__all__ = ["PLANNERS", "Observation", "OffsetWaypoint", "OrbitWaypoint", "Planner", "PlannerFactory", "Waypoint",
+           "WorldWaypoint", "make_planner"]

@@ -1,9 +1,11 @@
 """The planner seam: observe the subject and the drone's own estimated state, emit a waypoint.
 
-A planner sees only what a real drone would see: the subject's joints as observed at the
-current time (no future frames) and the vehicle's *estimated* state. It may keep state (history,
+A planner sees only what a real drone would see (:class:`~dronecine.records.Observation`): the
+subject's joints as observed at the current time (no future frames) and the vehicle's
+*estimated* state. It may keep state (history,
 filters) between calls. The episode calls :meth:`Planner.plan` every :attr:`Planner.period`
-seconds.
+seconds, and :meth:`Planner.observe` at the camera rate in between. Any object with these
+members is a planner: ``run_episode(motion, cfg, planner=MyPlanner())`` flies it.
 """
 
 from __future__ import annotations
@@ -14,19 +16,7 @@ from typing import Protocol
 
 import numpy as np
 
-from dronecine.skeleton import centroid
-from dronecine.vehicles.base import VehicleState
-
-
-@dataclass(frozen=True)
-class Observation:
-    t: float
-    joints: np.ndarray  # (13, 3) world metres, as observed now
-    own: VehicleState  # the drone's estimated state
-
-    @property
-    def centroid(self) -> np.ndarray:
-        return centroid(self.joints)
+from dronecine.records import Observation
 
 
 class Waypoint(Protocol):
@@ -133,3 +123,7 @@ class CentroidHistory:
     def displacement(self, window: float) -> np.ndarray:
         now = self.t[-1]
         return self.c[-1] - self.at(max(now - window, self.t[0]))
+
+
+__all__ = ["CentroidHistory", "Observation", "OffsetWaypoint", "OrbitWaypoint", "Planner", "Waypoint",
+           "WorldWaypoint"]

@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dronecine.config import ViewingCircle
 from dronecine.planners.base import Observation, OffsetWaypoint
-from dronecine.viewpoint import ViewingCircle
 
 
 @dataclass(frozen=True)

@@ -28,9 +28,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dronecine.config import AirframeLimits, SafetyConfig, ViewingCircle
+from dronecine.geometry import wrap180
 from dronecine.planners.base import CentroidHistory, Observation, OrbitWaypoint
-from dronecine.vehicles.base import Envelope
-from dronecine.viewpoint import ViewingCircle, projection_area, velocity_perpendicular, wrap180
+from dronecine.viewpoint import projection_area, velocity_perpendicular
 
 SUBJECT_VELOCITY_WINDOW_S = 0.25  # s, for the direction the drone already orbits in
 MIN_RAMP_S = 0.05  # s
@@ -114,18 +115,19 @@ def smooth_azimuth(previous_deg: float, target_deg: float, alpha: float) -> floa
 class PaperPlanner:
     name = "paper"
 
-    def __init__(self, cfg: PaperPlannerConfig = PaperPlannerConfig(), envelope: Envelope = Envelope(),
-                 circle: ViewingCircle = ViewingCircle()) -> None:
+    def __init__(self, cfg: PaperPlannerConfig = PaperPlannerConfig(), airframe: AirframeLimits = AirframeLimits(),
+                 circle: ViewingCircle = ViewingCircle(), safety: SafetyConfig = SafetyConfig()) -> None:
         if not 0.0 < cfg.alpha <= 1.0:
             raise ValueError(f"alpha must be in (0, 1], got {cfg.alpha}")
         self.cfg = cfg
-        self.env = envelope
+        self.env = airframe
+        self.safety = safety
         self.circle = circle
         self.period = cfg.period
-        half = envelope.max_speed_xy * cfg.period / 2.0
+        half = airframe.max_speed_xy * cfg.period / 2.0
         self.s_dec = half if cfg.s_dec is None else cfg.s_dec
         self.s_acc = half if cfg.s_acc is None else cfg.s_acc
-        if not (0 <= self.s_dec <= self.s_acc <= envelope.max_speed_xy * cfg.period + 1e-9):
+        if not (0 <= self.s_dec <= self.s_acc <= airframe.max_speed_xy * cfg.period + 1e-9):
             raise ValueError("Eq. 1 needs 0 <= s_dec <= s_acc <= v_max T")
         self.history = CentroidHistory()
         self.previous_deg: float | None = None
@@ -168,7 +170,7 @@ class PaperPlanner:
         best = local_optimum(q, self.circle.azimuths_deg, lo, hi, theta0, self.cfg.search)
         chosen = smooth_azimuth(prev, best, self.cfg.alpha)
         self.previous_deg = chosen
-        radius = max(self.circle.radius, self.env.safe_distance)
+        radius = max(self.circle.radius, self.safety.safe_distance)
         # fly the arc at the pace Eq. 1 assumes (s_acc per cycle), arriving within the cycle
         arc = abs(math.radians(chosen - prev)) * radius
         pace = self.s_acc / self.period

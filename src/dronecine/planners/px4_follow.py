@@ -24,9 +24,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dronecine.config import AirframeLimits, ViewingCircle
+from dronecine.geometry import wrap_pi
 from dronecine.planners.base import Observation, WorldWaypoint
-from dronecine.vehicles.base import Envelope, wrap_pi
-from dronecine.viewpoint import ViewingCircle
 
 
 @dataclass(frozen=True)
@@ -76,12 +76,12 @@ def update_course(course: float, velocity: np.ndarray, deadband: float) -> float
 class PX4FollowPlanner:
     name = "px4-follow"
 
-    def __init__(self, cfg: PX4FollowConfig = PX4FollowConfig(), envelope: Envelope = Envelope(),
+    def __init__(self, cfg: PX4FollowConfig = PX4FollowConfig(), airframe: AirframeLimits = AirframeLimits(),
                  circle: ViewingCircle = ViewingCircle()) -> None:
         self.cfg = cfg
         self.period = cfg.period
         self.circle = circle
-        self.env = envelope
+        self.env = airframe
         self.filter = AlphaBetaGammaFilter(cfg.responsiveness)
         self.course = 0.0
         self.orbit = 0.0

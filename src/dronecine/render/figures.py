@@ -17,10 +17,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from dronecine.episode import Recording  # noqa: E402
+from dronecine.files import atomic_path  # noqa: E402
 from dronecine.metrics import FrameMetrics  # noqa: E402
-from dronecine.motion.io import atomic_path  # noqa: E402
-from dronecine.skeleton import Motion, centroid  # noqa: E402
+from dronecine.records import Recording  # noqa: E402
 
 
 def _save(fig, path: str | Path) -> None:
@@ -29,9 +28,9 @@ def _save(fig, path: str | Path) -> None:
     plt.close(fig)
 
 
-def top_view(rec: Recording, fm: FrameMetrics, motion: Motion, path: str | Path, every: float = 0.5,
-             radius: float = 2.5) -> None:
-    c = centroid(motion.joints[rec.frame_index])
+def top_view(rec: Recording, fm: FrameMetrics, path: str | Path, every: float = 0.5) -> None:
+    c = rec.centroid
+    radius = rec.config.circle.radius
     fig, ax = plt.subplots(figsize=(7, 7))
     ax.plot(c[:, 0], c[:, 1], color="tab:green", lw=2, label="subject centroid")
     ax.plot(rec.position[:, 0], rec.position[:, 1], color="black", lw=1.2, label="camera path (true)")
@@ -81,13 +80,13 @@ def quality_map(rec: Recording, fm: FrameMetrics, path: str | Path) -> None:
     ax.imshow(maps.active.T, origin="lower", aspect="auto", cmap="viridis",
               extent=(maps.times[0], maps.times[-1], 0, 360))
     ax.plot(rec.t, fm.theta_deg, ".", ms=1.5, color="white", label="camera azimuth (true)")
-    plans = [p for p in rec.plans if "region_lo_deg" in p]
+    plans = [p for p in rec.plans if "region_lo_deg" in p.info]
     if plans:
-        t = np.array([p["t"] for p in plans])
-        lo = np.array([p["region_lo_deg"] for p in plans]) % 360
-        hi = lo + np.array([p["region_hi_deg"] - p["region_lo_deg"] for p in plans])
+        t = np.array([p.t for p in plans])
+        lo = np.array([p.info["region_lo_deg"] for p in plans]) % 360
+        hi = lo + np.array([p.info["region_hi_deg"] - p.info["region_lo_deg"] for p in plans])
         ax.vlines(t, lo, np.minimum(hi, 360), color="orange", lw=2, alpha=0.8, label="action region")
-        ax.scatter(t, np.array([p["waypoint_deg"] for p in plans]) % 360, s=10, color="red", zorder=3,
+        ax.scatter(t, np.array([p.info["waypoint_deg"] for p in plans]) % 360, s=10, color="red", zorder=3,
                    label="waypoint")
     ax.set_xlabel("t (s)")
     ax.set_ylabel("azimuth (deg)")

@@ -9,11 +9,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from dronecine.episode import Recording
+from dronecine.camera.renderer import CameraPose, CameraRenderer, render_size
 from dronecine.metrics import FrameMetrics
-from dronecine.render.camera_view import CameraPose, CameraRenderer, render_size
+from dronecine.records import Recording
 from dronecine.render.video import video_writer
-from dronecine.skeleton import Motion, centroid
+from dronecine.skeleton import Motion
 
 DEFAULT_SIZE = (640, 360)
 
@@ -21,8 +21,8 @@ DEFAULT_SIZE = (640, 360)
 class TopView:
     """A square map of the episode (metres -> pixels), drawn with OpenCV."""
 
-    def __init__(self, rec: Recording, motion: Motion, size: int, radius: float) -> None:
-        c = centroid(motion.joints[rec.frame_index])
+    def __init__(self, rec: Recording, size: int, radius: float) -> None:
+        c = rec.centroid
         pts = np.concatenate([c[:, :2], rec.position[:, :2]])
         lo, hi = pts.min(axis=0) - radius * 0.6, pts.max(axis=0) + radius * 0.6
         span = float(max(hi - lo)) or 1.0
@@ -73,11 +73,11 @@ def _text(img: np.ndarray, lines: list[str]) -> None:
 
 
 def write_films(rec: Recording, fm: FrameMetrics, motion: Motion, out_dir: str | Path,
-                size: tuple[int, int] = DEFAULT_SIZE, hfov_deg: float = 66.0, radius: float = 2.5) -> None:
+                size: tuple[int, int] = DEFAULT_SIZE) -> None:
     """Render ``footage.mp4`` and ``overview.mp4`` at the camera rate into ``out_dir``."""
     w, h = size
-    renderer = CameraRenderer(render_size(w, h, hfov_deg))
-    top = TopView(rec, motion, h, radius)
+    renderer = CameraRenderer(render_size(w, h, rec.config.intrinsics.hfov_deg))
+    top = TopView(rec, h, rec.config.circle.radius)
     fps = 1.0 / float(np.median(np.diff(rec.t)))
     opt = fm.maps.optimal_mask()
     out = Path(out_dir)
@@ -87,7 +87,7 @@ def write_films(rec: Recording, fm: FrameMetrics, motion: Motion, out_dir: str |
             joints = motion.joints[rec.frame_index[i]]
             img, _ = renderer.render(joints, CameraPose(rec.position[i], float(rec.yaw[i]), float(rec.pitch[i])))
             footage(img)
-            panel = top.frame(i, float(rec.yaw[i]), fm.maps.azimuths_deg[opt[i]], centroid(joints)[:2])
+            panel = top.frame(i, float(rec.yaw[i]), fm.maps.azimuths_deg[opt[i]], rec.centroid[i, :2])
             view = img.copy()
             _text(view, [f"t = {rec.t[i]:5.2f} s   method {rec.method}",
                          f"viewpoint error {fm.viewpoint_error_deg[i]:4.1f} deg",

@@ -12,7 +12,7 @@ import html
 import json
 from pathlib import Path
 
-from dronecine.motion.io import atomic_output
+from dronecine.files import atomic_output
 
 FIGURES = (
     ("topview.png", "Top view: subject, camera path and headings, optimal viewpoints (paper Fig. 10a)"),

@@ -14,7 +14,7 @@ from pathlib import Path
 import imageio_ffmpeg
 import numpy as np
 
-from dronecine.motion.io import atomic_path
+from dronecine.files import atomic_path
 
 
 @contextmanager

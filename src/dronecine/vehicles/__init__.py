@@ -1,25 +1,32 @@
-"""Vehicles behind one seam (:class:`~dronecine.vehicles.base.Vehicle`): simulated now, MAVLink later."""
+"""Simulated vehicles behind one seam (:class:`~dronecine.vehicles.base.SimulatedVehicle`).
+
+:data:`VEHICLES` maps each ``--vehicle`` name to a factory
+``(disturbances, duration, dt, seed) -> SimulatedVehicle``.
+"""
 
 from __future__ import annotations
 
-from dronecine.disturbances import DisturbanceConfig
-from dronecine.errors import OptionError
-from dronecine.vehicles.base import Envelope, Setpoint, SimulatedVehicle, Vehicle, VehicleState
+from collections.abc import Callable
 
-VEHICLES: tuple[str, ...] = ("quadrotor", "point-mass")
+from dronecine.config import DisturbanceConfig
+from dronecine.registry import Registry
+from dronecine.vehicles.base import SimulatedVehicle
 
-
-def make_vehicle(name: str, disturbances: DisturbanceConfig, duration: float, dt: float,
-                 seed: int) -> SimulatedVehicle:
-    if name == "quadrotor":
-        from dronecine.vehicles.rotorpy_quad import RotorPyQuadrotor
-
-        return RotorPyQuadrotor(disturbances, duration, dt, seed)
-    if name == "point-mass":
-        from dronecine.vehicles.point_mass import PointMassVehicle
-
-        return PointMassVehicle(disturbances, duration, dt, seed)
-    raise OptionError(f"unknown vehicle {name!r}; known: {', '.join(VEHICLES)}")
+VehicleFactory = Callable[[DisturbanceConfig, float, float, int], SimulatedVehicle]
 
 
-__all__ = ["VEHICLES", "Envelope", "Setpoint", "SimulatedVehicle", "Vehicle", "VehicleState", "make_vehicle"]
+def _quadrotor(disturbances: DisturbanceConfig, duration: float, dt: float, seed: int) -> SimulatedVehicle:
+    from dronecine.vehicles.rotorpy_quad import RotorPyQuadrotor
+
+    return RotorPyQuadrotor(disturbances, duration, dt, seed)
+
+
+def _point_mass(disturbances: DisturbanceConfig, duration: float, dt: float, seed: int) -> SimulatedVehicle:
+    from dronecine.vehicles.point_mass import PointMassVehicle
+
+    return PointMassVehicle(disturbances, duration, dt, seed)
+
+
+VEHICLES: Registry[VehicleFactory] = Registry("vehicle", {"quadrotor": _quadrotor, "point-mass": _point_mass})
+
+__all__ = ["VEHICLES", "SimulatedVehicle", "VehicleFactory"]

@@ -1,71 +1,21 @@
-"""The vehicle seam: what the planner and the episode loop may assume about a drone.
+"""Simulated vehicles: what the simulated world flies.
 
-A :class:`Vehicle` takes a :class:`Setpoint` (a smooth reference in the drone's *own*, estimated
-frame) and reports its estimated state, as a real flight controller over MAVLink would. A
-simulated vehicle additionally knows the truth (:meth:`SimulatedVehicle.truth`), which only
-the camera model and the metrics may read.
+A vehicle takes a :class:`~dronecine.records.Setpoint` (a smooth reference in the drone's *own*,
+estimated frame) and reports its estimated state, as a real flight controller over MAVLink would.
+A simulated vehicle additionally knows the truth (:meth:`SimulatedVehicle.truth`), which only
+the world's camera model, the recorder and the metrics may read.
 """
 
 from __future__ import annotations
 
-import math
 from abc import ABC, abstractmethod
-from dataclasses import dataclass, field
-from typing import Protocol
 
 import numpy as np
 
-from dronecine.disturbances import DisturbanceConfig, DrydenWind, PositionEstimateError
-
-
-@dataclass(frozen=True)
-class Envelope:
-    """What the vehicle may do (spec section 5 defaults)."""
-
-    max_speed_xy: float = 4.0  # m/s
-    max_accel_xy: float = 3.0  # m/s^2
-    max_jerk_xy: float = 12.0  # m/s^3, reference smoothing (not in the spec; see docs/method.md)
-    max_speed_z: float = 2.0  # m/s
-    max_accel_z: float = 2.0  # m/s^2
-    max_yaw_rate_deg: float = 100.0  # deg/s
-    gimbal_pitch_min_deg: float = -90.0
-    gimbal_pitch_max_deg: float = 30.0
-    gimbal_rate_deg: float = 90.0  # deg/s
-    safe_distance: float = 1.5  # m, horizontal, by the drone's own estimate
-
-
-@dataclass
-class VehicleState:
-    t: float
-    position: np.ndarray  # (3,) m
-    velocity: np.ndarray  # (3,) m/s
-    yaw: float  # rad
-
-    def copy(self) -> VehicleState:
-        return VehicleState(self.t, self.position.copy(), self.velocity.copy(), self.yaw)
-
-
-@dataclass
-class Setpoint:
-    """A reference for the flight controller, in the vehicle's estimated frame."""
-
-    position: np.ndarray
-    velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    acceleration: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    yaw: float = 0.0
-    yaw_rate: float = 0.0
-
-
-class Vehicle(Protocol):
-    """Anything that flies: a simulator here, a MAVLink drone later."""
-
-    name: str
-
-    def reset(self, position: np.ndarray, yaw: float) -> None: ...
-
-    def step(self, setpoint: Setpoint, dt: float) -> None: ...
-
-    def estimate(self) -> VehicleState: ...
+from dronecine.config import DisturbanceConfig
+from dronecine.geometry import wrap_pi
+from dronecine.records import Setpoint, VehicleState
+from dronecine.vehicles.disturbances import DrydenWind, PositionEstimateError
 
 
 class SimulatedVehicle(ABC):
@@ -120,7 +70,3 @@ class SimulatedVehicle(ABC):
         e = self.error.position(self.t)
         return Setpoint(sp.position - e, sp.velocity, sp.acceleration,
                         sp.yaw - self.error.heading(self.t), sp.yaw_rate)
-
-
-def wrap_pi(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi

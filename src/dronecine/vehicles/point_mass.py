@@ -11,8 +11,10 @@ import math
 
 import numpy as np
 
-from dronecine.disturbances import DisturbanceConfig
-from dronecine.vehicles.base import Setpoint, SimulatedVehicle, VehicleState, wrap_pi
+from dronecine.config import DisturbanceConfig
+from dronecine.geometry import wrap_pi
+from dronecine.records import Setpoint, VehicleState
+from dronecine.vehicles.base import SimulatedVehicle
 
 KP = np.array([6.5, 6.5, 15.0])  # same position gains as RotorPy's SE3Control
 KD = np.array([4.0, 4.0, 9.0])

@@ -12,8 +12,9 @@ from rotorpy.vehicles.hummingbird_params import quad_params as HUMMINGBIRD
 from rotorpy.vehicles.multirotor import Multirotor
 from scipy.spatial.transform import Rotation
 
-from dronecine.disturbances import DisturbanceConfig
-from dronecine.vehicles.base import Setpoint, SimulatedVehicle, VehicleState
+from dronecine.config import DisturbanceConfig
+from dronecine.records import Setpoint, VehicleState
+from dronecine.vehicles.base import SimulatedVehicle
 
 
 class RotorPyQuadrotor(SimulatedVehicle):

@@ -13,43 +13,11 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import signal
 
-
-@dataclass(frozen=True)
-class WindConfig:
-    """Defaults: 2 m/s mean from a seeded direction, light low-altitude Dryden turbulence."""
-
-    enabled: bool = True
-    mean_speed: float = 2.0  # m/s
-    sigma_horizontal: float = 0.4  # m/s, turbulence intensity along and across the wind
-    sigma_vertical: float = 0.2  # m/s
-    length_horizontal: float = 16.9  # m, MIL-HDBK-1797 low altitude L_u = h / (0.177 + 0.000823 h)^1.2 at h = 2.2 m
-    length_vertical: float = 2.2  # m, L_w = h
-
-
-@dataclass(frozen=True)
-class EstimateErrorConfig:
-    """Defaults from spec section 5: sigma 0.7 m horizontal (tau 10 s) + 0.05 m white,
-    0.3 m vertical, 2 deg heading."""
-
-    enabled: bool = True
-    sigma_horizontal: float = 0.7  # m, stationary std of the drifting bias per axis
-    sigma_vertical: float = 0.3  # m
-    correlation_time: float = 10.0  # s
-    white_sigma: float = 0.05  # m, per axis, redrawn at gps_rate
-    gps_rate: float = 10.0  # Hz
-    sigma_heading_deg: float = 2.0
-    heading_correlation_time: float = 10.0  # s
-
-
-@dataclass(frozen=True)
-class DisturbanceConfig:
-    wind: WindConfig = field(default_factory=WindConfig)
-    estimate: EstimateErrorConfig = field(default_factory=EstimateErrorConfig)
+from dronecine.config import EstimateErrorConfig, WindConfig
 
 
 def dryden_filters(airspeed: float, length_h: float, length_v: float, sigma_h: float,

@@ -1,4 +1,5 @@
-"""Pinhole camera (evaluation spec, section 2): intrinsics, pose from yaw and pitch, projection.
+"""Pinhole camera (evaluation spec, section 2): pose from yaw and pitch, projection (the
+intrinsics are :class:`dronecine.config.Intrinsics`).
 
 Conventions. World: right-handed, Z up. A camera with yaw ``psi`` (about +Z, 0 = looking
 along +X) and pitch ``theta`` (positive up) looks along
@@ -10,33 +11,9 @@ at the top-left corner; the principal point is the image centre. No distortion.
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-
 import numpy as np
 
-
-@dataclass(frozen=True)
-class Intrinsics:
-    """Pinhole intrinsics. Defaults: 1280 x 720, 66 deg horizontal field of view (spec section 2;
-    a DJI Mavic Pro's 78.8 deg diagonal is about 66 deg horizontal at 16:9)."""
-
-    width: int = 1280
-    height: int = 720
-    hfov_deg: float = 66.0
-
-    @property
-    def focal_px(self) -> float:
-        """Focal length in pixels (square pixels): ``(W / 2) / tan(hfov / 2)``."""
-        return (self.width / 2.0) / math.tan(math.radians(self.hfov_deg) / 2.0)
-
-    @property
-    def center(self) -> tuple[float, float]:
-        return (self.width / 2.0, self.height / 2.0)
-
-    @property
-    def vfov_deg(self) -> float:
-        return math.degrees(2.0 * math.atan((self.height / 2.0) / self.focal_px))
+from dronecine.config import Intrinsics
 
 
 def camera_axes(yaw: np.ndarray | float, pitch: np.ndarray | float) -> np.ndarray:

@@ -15,7 +15,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from dronecine.camera import Intrinsics, camera_axes, normalized_coords, to_camera
+from dronecine.camera.pinhole import camera_axes, normalized_coords, to_camera
+from dronecine.config import Intrinsics
 from dronecine.skeleton import JOINT_INDEX, SEGMENT_INDEX
 
 TEXTURE_PX = 2048

@@ -25,8 +25,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from dronecine.framing import CameraView
-from dronecine.render.camera_view import silhouette_center
+from dronecine.camera.detectors import CameraView
+from dronecine.camera.renderer import silhouette_center
 
 
 @dataclass(frozen=True)

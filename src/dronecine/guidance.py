@@ -12,7 +12,9 @@ import math
 
 import numpy as np
 
-from dronecine.vehicles.base import Envelope, Setpoint, wrap_pi
+from dronecine.config import AirframeLimits
+from dronecine.geometry import wrap_pi
+from dronecine.records import Setpoint
 
 POSITION_GAIN = 4.0  # 1/s: near the goal the reference closes the gap with a 0.25 s time constant
 BRAKE_FRACTION = 0.8  # of the acceleration limit used when planning to stop (the rest is margin)
@@ -63,10 +65,12 @@ def _limit(v: np.ndarray, m: float) -> np.ndarray:
 
 
 class ReferenceShaper:
-    """Kinematic reference generator within the :class:`Envelope`."""
+    """Kinematic reference generator within the :class:`~dronecine.config.AirframeLimits`,
+    kept ``safe_distance`` (horizontally) away from a keep-out centre when one is given."""
 
-    def __init__(self, envelope: Envelope, position: np.ndarray, yaw: float) -> None:
-        self.env = envelope
+    def __init__(self, airframe: AirframeLimits, safe_distance: float, position: np.ndarray, yaw: float) -> None:
+        self.env = airframe
+        self.safe_distance = safe_distance
         self.p = np.array(position, dtype=float)
         self.v = np.zeros(3)
         self.a = np.zeros(3)
@@ -100,7 +104,7 @@ class ReferenceShaper:
         self.p = self.p + np.array([v_new[0], v_new[1], vz]) * dt
         self.v = np.array([v_new[0], v_new[1], vz])
         if keep_out_center is not None:
-            pushed = keep_out(self.p, keep_out_center, env.safe_distance)
+            pushed = keep_out(self.p, keep_out_center, self.safe_distance)
             if not np.array_equal(pushed, self.p):
                 radial = pushed[:2] - keep_out_center
                 radial /= max(np.linalg.norm(radial), 1e-9)

@@ -1,0 +1,75 @@
+"""Camera adjustment (paper Sec. III-C): keep the subject at the image centre.
+
+The camera's heading is the vehicle's yaw; its pitch is the gimbal's. Both are aimed at the
+observed subject from the drone's *estimated* position (feed-forward), and a PID on the
+subject's screen-space error (from a detector, :mod:`dronecine.camera.detectors`) corrects what
+the estimate gets wrong.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from dronecine.camera.pinhole import look_at_angles
+from dronecine.config import FramingConfig, Intrinsics
+
+
+class ScreenPID:
+    """PID on the angular screen error ``(atan((u - cx)/f), atan((v - cy)/f))``."""
+
+    def __init__(self, cfg: FramingConfig) -> None:
+        self.cfg = cfg
+        self.integral = np.zeros(2)
+        self.previous: np.ndarray | None = None
+        self.correction = np.zeros(2)
+
+    def preset(self, correction: np.ndarray) -> None:
+        """Start with a given correction (held in the integrator)."""
+        self.integral = np.asarray(correction, dtype=float) / max(self.cfg.ki, 1e-9)
+        self.correction = np.asarray(correction, dtype=float).copy()
+
+    def update(self, error: np.ndarray, dt: float) -> np.ndarray:
+        if not self.cfg.enabled:
+            return self.correction
+        lim = math.radians(self.cfg.integral_limit_deg) / max(self.cfg.ki, 1e-9)
+        self.integral = np.clip(self.integral + error * dt, -lim, lim)
+        deriv = np.zeros(2) if self.previous is None else (error - self.previous) / dt
+        self.previous = error.copy()
+        self.correction = self.cfg.kp * error + self.cfg.ki * self.integral + self.cfg.kd * deriv
+        return self.correction
+
+
+def angular_error(uv: np.ndarray, intr: Intrinsics) -> np.ndarray:
+    """Screen position ``uv`` (px) as angles (rad) off the optical axis, right and down positive."""
+    cx, cy = intr.center
+    return np.arctan((np.asarray(uv) - np.array([cx, cy])) / intr.focal_px)
+
+
+class CameraAim:
+    """Feed-forward look-at from the estimate, corrected by the screen PID."""
+
+    def __init__(self, cfg: FramingConfig) -> None:
+        self.pid = ScreenPID(cfg)
+
+    @staticmethod
+    def feed_forward(est_position: np.ndarray, target: np.ndarray) -> tuple[float, float]:
+        yaw, pitch = look_at_angles(est_position, target)
+        return float(yaw), float(pitch)
+
+    def frame(self, est_position: np.ndarray, target: np.ndarray, yaw: float, pitch: float) -> None:
+        """The subject is centred now with the camera at ``yaw`` and ``pitch``: preset the
+        correction that the feed-forward from the estimate needs to point there."""
+        ff_yaw, ff_pitch = self.feed_forward(est_position, target)
+        self.pid.preset(np.array([ff_yaw - yaw, ff_pitch - pitch]))
+
+    def command(self, est_position: np.ndarray, target: np.ndarray) -> tuple[float, float]:
+        yaw, pitch = self.feed_forward(est_position, target)
+        return yaw - float(self.pid.correction[0]), pitch - float(self.pid.correction[1])
+
+    def measure(self, uv: np.ndarray | None, dt: float, intr: Intrinsics) -> None:
+        """Feed one detection (pixel ``uv`` in ``intr``) to the PID."""
+        if uv is None:
+            return  # hold the correction (the recording counts the frame as undetected)
+        self.pid.update(angular_error(uv, intr), dt)

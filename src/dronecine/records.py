@@ -1,0 +1,245 @@
+"""What flows through the closed loop and what an episode leaves behind.
+
+The bottom of the house: plain, typed data, importing nothing but the configuration. Both sides
+of the loop speak in these types:
+
+* World -> Director: an :class:`Observation` (the subject's joints as observed now, the drone's
+  own :class:`VehicleState` estimate, and at camera frames a :class:`CameraMeasurement`).
+* Director -> World: a :class:`Command` (a :class:`Setpoint` for the flight controller, a gimbal
+  pitch, and for the record the aim and any new plan).
+* The World alone knows the :class:`GroundTruth`; a :class:`Recorder` keeps both sides and turns
+  them into a :class:`Recording`, which metrics, files, figures and footage read.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from dronecine.config import EpisodeConfig, Intrinsics
+from dronecine.skeleton import centroid
+
+
+@dataclass
+class VehicleState:
+    t: float
+    position: np.ndarray  # (3,) m
+    velocity: np.ndarray  # (3,) m/s
+    yaw: float  # rad
+
+    def copy(self) -> VehicleState:
+        return VehicleState(self.t, self.position.copy(), self.velocity.copy(), self.yaw)
+
+
+@dataclass
+class Setpoint:
+    """A reference for the flight controller, in the vehicle's estimated frame."""
+
+    position: np.ndarray
+    velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    acceleration: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    yaw: float = 0.0
+    yaw_rate: float = 0.0
+
+
+@dataclass(frozen=True)
+class CameraMeasurement:
+    """One camera frame's detection: pixel ``uv`` of the subject's centre in ``intrinsics``
+    (None: no usable detection), and the frame interval (s) it closes."""
+
+    t: float
+    uv: np.ndarray | None
+    intrinsics: Intrinsics
+    interval: float
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the drone knows at time ``t``: the subject's joints as observed now (no future
+    frames), its *estimated* own state, and at camera frames the camera's measurement."""
+
+    t: float
+    joints: np.ndarray  # (13, 3) world metres
+    own: VehicleState
+    camera: CameraMeasurement | None = None
+
+    @property
+    def centroid(self) -> np.ndarray:
+        return centroid(self.joints)
+
+
+@dataclass(frozen=True)
+class PlanRecord:
+    """One planning cycle: when, where the waypoint leads a cycle later (keep-out applied), and
+    the planner's reasoning (azimuths, region, ...)."""
+
+    t: float
+    target: np.ndarray
+    info: dict
+
+    def to_dict(self) -> dict:
+        return {"t": self.t, "target": self.target.tolist(), **self.info}
+
+
+@dataclass(frozen=True)
+class Command:
+    """The director's output for one control step."""
+
+    t: float
+    setpoint: Setpoint  # estimated frame
+    gimbal_pitch: float  # rad, commanded
+    aim_yaw: float  # rad, the heading the camera aim asks for (before the yaw-rate limit)
+    plan: PlanRecord | None = None  # a new plan made at this step
+
+
+@dataclass(frozen=True)
+class GroundTruth:
+    """What only the world knows at one step (simulation, or a SITL's ground truth)."""
+
+    t: float
+    vehicle: VehicleState
+    gimbal_pitch: float  # rad
+    frame_index: int  # the subject frame shown
+    centroid: np.ndarray  # (3,) true subject centroid
+
+
+@dataclass
+class ReferencePeaks:
+    """Peaks of the commanded reference (never of the true vehicle)."""
+
+    speed_xy: float = 0.0
+    accel_xy: float = 0.0
+    speed_z: float = 0.0
+    yaw_rate_deg: float = 0.0
+
+    def update(self, sp: Setpoint) -> None:
+        self.speed_xy = max(self.speed_xy, float(np.hypot(*sp.velocity[:2])))
+        self.accel_xy = max(self.accel_xy, float(np.hypot(*sp.acceleration[:2])))
+        self.speed_z = max(self.speed_z, abs(float(sp.velocity[2])))
+        self.yaw_rate_deg = max(self.yaw_rate_deg, abs(math.degrees(sp.yaw_rate)))
+
+
+@dataclass(frozen=True)
+class DetectionRecord:
+    """Vision feedback: the detector's mask against the renderer's silhouette, per camera frame
+    (NaN where there was no mask), and how many frames it followed by colour alone."""
+
+    iou: np.ndarray
+    center_error_px: np.ndarray
+    held_frames: int
+
+
+@dataclass
+class Recording:
+    """One episode: per camera frame (``N`` rows) plus per planning cycle (``plans``)."""
+
+    clip: str
+    method: str
+    config: EpisodeConfig
+    t: np.ndarray  # (N,)
+    position: np.ndarray  # (N, 3) true
+    position_est: np.ndarray  # (N, 3)
+    velocity: np.ndarray  # (N, 3) true
+    yaw: np.ndarray  # (N,) true heading, rad
+    yaw_cmd: np.ndarray  # (N,) commanded heading (estimated frame), rad
+    pitch: np.ndarray  # (N,) gimbal pitch, rad
+    frame_index: np.ndarray  # (N,) subject frame shown
+    centroid: np.ndarray  # (N, 3) true subject centroid of that frame
+    detected: np.ndarray  # (N,) bool, the detector had a usable measurement
+    setpoint_distance_min: float  # m, min horizontal distance of any commanded position to the true centroid
+    reference_peaks: ReferencePeaks
+    plans: list[PlanRecord]
+    sim_steps: int
+    detection: DetectionRecord | None = None
+
+
+class Recorder:
+    """Keeps both sides of the loop: truth and estimate at every camera frame, the commands'
+    extremes at every step, every plan."""
+
+    _ROWS = ("t", "position", "position_est", "velocity", "yaw", "pitch", "frame_index", "centroid", "detected",
+             "yaw_cmd")
+
+    def __init__(self) -> None:
+        self.rows: dict[str, list] = {k: [] for k in self._ROWS}
+        self.plans: list[PlanRecord] = []
+        self.setpoint_distance_min = math.inf
+        self.peaks = ReferencePeaks()
+        self.steps = 0
+
+    def record(self, obs: Observation, cmd: Command, truth: GroundTruth) -> None:
+        if obs.camera is not None:
+            true = truth.vehicle
+            for key, val in (("t", obs.t), ("position", true.position), ("position_est", obs.own.position),
+                             ("velocity", true.velocity), ("yaw", true.yaw), ("pitch", truth.gimbal_pitch),
+                             ("frame_index", truth.frame_index), ("centroid", truth.centroid),
+                             ("detected", obs.camera.uv is not None), ("yaw_cmd", cmd.aim_yaw)):
+                self.rows[key].append(val)
+        if cmd.plan is not None:
+            self.plans.append(cmd.plan)
+        sp = cmd.setpoint
+        self.setpoint_distance_min = min(self.setpoint_distance_min,
+                                         float(np.hypot(*(sp.position[:2] - truth.centroid[:2]))))
+        self.peaks.update(sp)
+        self.steps += 1
+
+    def finish(self, clip: str, config: EpisodeConfig, method: str | None = None,
+               detection: DetectionRecord | None = None) -> Recording:
+        a = {k: np.asarray(v) for k, v in self.rows.items()}
+        return Recording(clip=clip, method=config.method if method is None else method, config=config, t=a["t"],
+                         position=a["position"], position_est=a["position_est"], velocity=a["velocity"],
+                         yaw=a["yaw"], yaw_cmd=a["yaw_cmd"], pitch=a["pitch"],
+                         frame_index=a["frame_index"].astype(int), centroid=a["centroid"],
+                         detected=a["detected"].astype(bool), setpoint_distance_min=self.setpoint_distance_min,
+                         reference_peaks=self.peaks, plans=self.plans, sim_steps=self.steps, detection=detection)
+
+
+# -- summaries (spec section 4), filled by dronecine.metrics ------------------------------------
+@dataclass(frozen=True)
+class DetectionSummary:
+    """Vision feedback only: the mask against the renderer's silhouette."""
+
+    no_mask_fraction: float
+    held_by_colour_fraction: float
+    mask_iou_mean: float | None
+    mask_center_error_median_px: float | None
+    center_errors_px: np.ndarray  # per frame with a mask, for pooled medians
+    ious: np.ndarray
+
+
+@dataclass(frozen=True)
+class Summary:
+    """An episode's (or, pooled, a method's) shot-quality figures. ``clips`` is 1 for an episode."""
+
+    frames: int
+    screen_error_ratio: float
+    viewpoint_error_deg: float
+    quality_ratio: float
+    lost_fraction: float
+    jerk_sq: float
+    peak_speed_xy: float
+    peak_accel_xy: float
+    min_distance_m: float
+    mean_abs_yaw_rate_deg: float
+    viewpoint_error_still_deg: float | None
+    viewpoint_error_moving_deg: float | None
+    moving_fraction: float
+    detected_fraction: float
+    setpoint_distance_min_m: float
+    detection: DetectionSummary | None = None
+    clips: int = 1
+
+    def to_dict(self, with_clips: bool = False) -> dict[str, Any]:
+        """JSON-ready: every figure, the detector's (when there is one) flattened in."""
+        d = asdict(self)
+        d.pop("detection")
+        if not with_clips:
+            d.pop("clips")
+        if self.detection is not None:
+            det = self.detection
+            d.update(no_mask_fraction=det.no_mask_fraction, held_by_colour_fraction=det.held_by_colour_fraction,
+                     mask_iou_mean=det.mask_iou_mean, mask_center_error_median_px=det.mask_center_error_median_px)
+        return d
