@@ -10,14 +10,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dronecine.config import EpisodeConfig
+from dronecine.config import AirframeLimits, EpisodeConfig, SafetyConfig
 from dronecine.episode import run_episode, start_pose
 from dronecine.errors import InputError
+from dronecine.guidance import ReferenceShaper, keep_out
 from dronecine.metrics import frame_metrics, summarize
 from dronecine.planners import PLANNERS
 from dronecine.skeleton import Motion, centroid, facing
-from dronecine.config import AirframeLimits, SafetyConfig
-from dronecine.guidance import ReferenceShaper, keep_out
 
 from .conftest import walking_motion
 

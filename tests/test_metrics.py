@@ -10,8 +10,8 @@ import pytest
 
 from dronecine.camera import Intrinsics
 from dronecine.config import EpisodeConfig
-from dronecine.records import Recording, ReferencePeaks, Summary
 from dronecine.metrics import frame_metrics, motion_derivatives, pool, screen_error, summarize
+from dronecine.records import Recording, ReferencePeaks, Summary
 from dronecine.skeleton import Motion
 
 from .conftest import t_pose

@@ -96,3 +96,45 @@ def test_viewpoint_error_and_map_reading():
     active = np.tile(np.linspace(0, 1, 360, endpoint=False), (3, 1))
     np.testing.assert_allclose(read_map(active, np.array([0.0, 180.0, 359.5]), az),
                                [0.0, 0.5, (359 / 360 + 0.0) / 2])
+
+
+def _asymmetric_pose() -> np.ndarray:
+    """A pose with no mirror symmetry: left arm raised forward, right arm down at the side,
+    right knee lifted forward, head tilted left (faces +x, left is +y)."""
+    j = t_pose()
+    idx = {name: k for k, name in enumerate(("head", "spine_shoulder", "spine_base", "shoulder_left", "shoulder_right",
+                                              "elbow_left", "elbow_right", "hand_left", "hand_right", "knee_left",
+                                              "knee_right", "foot_left", "foot_right"))}
+    j[idx["elbow_left"]] = (0.25, 0.22, 1.55)
+    j[idx["hand_left"]] = (0.50, 0.25, 1.70)
+    j[idx["elbow_right"]] = (0.0, -0.24, 1.15)
+    j[idx["hand_right"]] = (0.02, -0.25, 0.88)
+    j[idx["knee_right"]] = (0.35, -0.10, 0.75)
+    j[idx["foot_right"]] = (0.30, -0.10, 0.35)
+    j[idx["head"]] = (0.0, 0.06, 1.69)
+    return j
+
+
+def _pinhole_spread(joints: np.ndarray, azimuth_deg: float, radius: float = 2.5, height: float = 2.2) -> float:
+    """var(u) + var(v) in normalized image coordinates, from first principles: a camera on the
+    circle at ``azimuth`` looking at the centroid; image x to the right, y down."""
+    c = joints.mean(axis=0)
+    a = np.radians(azimuth_deg)
+    cam = np.array([c[0] + radius * np.cos(a), c[1] + radius * np.sin(a), height])
+    forward = (c - cam) / np.linalg.norm(c - cam)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    down = np.cross(forward, right)
+    rel = joints - cam
+    depth = rel @ forward
+    x, y = (rel @ right) / depth, (rel @ down) / depth
+    return float(x.var() + y.var())
+
+
+def test_projection_area_of_an_asymmetric_pose_at_every_azimuth():
+    j = _asymmetric_pose()
+    q = projection_area(j, normalize=False)
+    expected = np.array([_pinhole_spread(j, a) for a in ViewingCircle().azimuths_deg])
+    np.testing.assert_allclose(q, expected, rtol=1e-9)
+    # the pose is asymmetric, so a mirrored azimuth convention would be caught here
+    assert np.abs(expected - expected[(-np.arange(360)) % 360]).max() > 0.05 * expected.max()

@@ -1,0 +1,171 @@
+"""The Director stepped by hand, and a planner written here flown through ``run_episode``."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from dronecine.config import (
+    AirframeLimits,
+    DisturbanceConfig,
+    EpisodeConfig,
+    EstimateErrorConfig,
+    FramingConfig,
+    Intrinsics,
+    SafetyConfig,
+    WindConfig,
+)
+from dronecine.director import Director
+from dronecine.episode import run_episode
+from dronecine.planners.base import WorldWaypoint
+from dronecine.records import CameraMeasurement, Observation, VehicleState
+
+from .conftest import t_pose, walking_motion
+
+DT = 1.0 / 120.0
+INTR = Intrinsics()
+CALM = DisturbanceConfig(WindConfig(enabled=False), EstimateErrorConfig(enabled=False))
+
+
+class GoTo:
+    """A planner written outside the package: fly to a fixed point, and count the calls."""
+
+    name = "go-to"
+
+    def __init__(self, point, period: float = 0.25) -> None:
+        self.point = np.asarray(point, dtype=float)
+        self.period = period
+        self.resets = self.observed = self.plans = 0
+
+    def reset(self, obs: Observation) -> None:
+        self.resets += 1
+
+    def observe(self, obs: Observation) -> None:
+        self.observed += 1
+
+    def plan(self, obs: Observation) -> WorldWaypoint:
+        self.plans += 1
+        return WorldWaypoint(obs.t, self.point.copy(), info={"plan": self.plans})
+
+
+def _obs(t, joints, pos, camera=None, yaw=math.pi):
+    return Observation(t, joints, VehicleState(t, np.asarray(pos, float), np.zeros(3), yaw), camera)
+
+
+def _look_at(pos, target):
+    d = np.asarray(target) - np.asarray(pos)
+    return math.atan2(d[1], d[0]), math.atan2(d[2], math.hypot(d[0], d[1]))
+
+
+def _director(planner, **kw):
+    return Director(planner, DT, AirframeLimits(), SafetyConfig(1.5), FramingConfig(), **kw)
+
+
+def test_director_needs_a_reset_first():
+    with pytest.raises(RuntimeError, match="reset"):
+        _director(GoTo([0, 0, 2])).step(_obs(0.0, t_pose(), [2.5, 0, 2.2]))
+
+
+def test_the_aim_turns_towards_where_the_subject_appears():
+    joints = t_pose()  # faces +x, centroid at the origin
+    c = joints.mean(axis=0)
+    pos = np.array([2.5, 0.0, 2.2])
+    yaw0, pitch0 = _look_at(pos, c)
+    d = _director(GoTo(pos))
+    d.reset(_obs(0.0, joints, pos, yaw=yaw0), yaw0, pitch0)
+    cmd = d.step(_obs(0.0, joints, pos, yaw=yaw0))
+    # framed at the start: the aim is the look-at from the estimate, no correction
+    assert cmd.aim_yaw == pytest.approx(yaw0, abs=1e-12)
+    assert cmd.gimbal_pitch == pytest.approx(pitch0, abs=1e-12)
+    # the subject appears 5 deg right of and 3 deg below the centre: turn right (yaw decreases,
+    # Z up) and tilt down, by the PID's first output kp e + ki e dt
+    err = np.radians([5.0, 3.0])
+    uv = np.array(INTR.center) + INTR.focal_px * np.tan(err)
+    interval = 4 * DT
+    cmd = d.step(_obs(DT, joints, pos, CameraMeasurement(DT, uv, INTR, interval), yaw=yaw0))
+    f = FramingConfig()
+    expected = f.kp * err + f.ki * err * interval
+    assert cmd.aim_yaw == pytest.approx(yaw0 - expected[0], abs=1e-12)
+    assert cmd.gimbal_pitch == pytest.approx(pitch0 - expected[1], abs=1e-12)
+    assert cmd.aim_yaw < yaw0 and cmd.gimbal_pitch < pitch0
+    # a missed detection holds the correction (v1 behaviour)
+    cmd2 = d.step(_obs(2 * DT, joints, pos, CameraMeasurement(2 * DT, None, INTR, interval), yaw=yaw0))
+    assert cmd2.aim_yaw == pytest.approx(cmd.aim_yaw, abs=1e-12)
+
+
+def test_plans_on_the_planners_period_and_observes_at_camera_frames():
+    joints = t_pose()
+    pos = np.array([2.5, 0.0, 2.2])
+    planner = GoTo([4.0, 3.0, 2.2], period=0.25)
+    d = _director(planner)
+    d.reset(_obs(0.0, joints, pos), *_look_at(pos, joints.mean(axis=0)))
+    plans, cameras = [], 0
+    for i in range(120):  # 1 s at 120 Hz, a camera frame every 4 steps
+        t = i * DT
+        cam = CameraMeasurement(t, None, INTR, 4 * DT) if i % 4 == 0 else None
+        cameras += cam is not None
+        cmd = d.step(_obs(t, joints, pos, cam))
+        if cmd.plan is not None:
+            plans.append(cmd.plan)
+    assert planner.resets == 1
+    assert [p.t for p in plans] == pytest.approx([0.0, 0.25, 0.5, 0.75])
+    assert planner.plans == 4 and planner.observed == cameras == 30
+    assert [p.info["plan"] for p in plans] == [1, 2, 3, 4]
+    np.testing.assert_allclose(plans[0].target, [4.0, 3.0, 2.2])
+
+
+def _fly_through_the_subject(check_acceleration: bool) -> None:
+    joints = t_pose()
+    c = joints.mean(axis=0)
+    pos = np.array([2.5, 0.0, 2.2])
+    d = _director(GoTo([c[0] - 2.5, c[1], 2.2]))  # straight through the subject to the far side
+    d.reset(_obs(0.0, joints, pos), *_look_at(pos, c))
+    env = AirframeLimits()
+    prev = None
+    for i in range(600):  # 5 s: the estimate follows the setpoint exactly (a perfect vehicle)
+        cmd = d.step(_obs(i * DT, joints, pos))
+        sp = cmd.setpoint
+        assert math.hypot(*(sp.position[:2] - c[:2])) >= 1.5 - 1e-9
+        assert math.hypot(*sp.velocity[:2]) <= env.max_speed_xy + 1e-9
+        if prev is not None and check_acceleration:
+            assert math.hypot(*(sp.velocity[:2] - prev[:2])) / DT <= env.max_accel_xy + 1e-6
+        prev = sp.velocity.copy()
+        pos = sp.position.copy()
+    assert np.all(np.isfinite(pos))
+
+
+def test_a_waypoint_through_the_subject_never_becomes_a_setpoint_inside_the_safe_distance():
+    _fly_through_the_subject(check_acceleration=False)
+
+
+@pytest.mark.xfail(strict=True, reason="v1 keep-out zeroes the reference's inward velocity in one step "
+                                       "(fixed with the safety guard, issue 'Safe by truth')")
+def test_the_keep_out_respects_the_acceleration_limit():
+    _fly_through_the_subject(check_acceleration=True)
+
+
+def test_a_planner_written_outside_the_package_flies_through_run_episode():
+    m = walking_motion(duration=3.0, speed=0.0)  # a subject standing still at the origin
+    target = [0.0, -3.0, 2.5]
+    planner = GoTo(target, period=0.5)
+    rec = run_episode(m, EpisodeConfig(vehicle="point-mass", disturbances=CALM), planner=planner)
+    assert rec.method == "go-to"
+    assert planner.resets == 1 and planner.plans == len(rec.plans) == 6  # t = 0, 0.5, ..., 2.5
+    assert planner.observed == len(rec.t) == 90  # every 30 Hz camera frame
+    assert [p.info["plan"] for p in rec.plans] == [1, 2, 3, 4, 5, 6]
+    # no wind, no estimate error: the true drone gets there, and keeps the subject framed
+    assert np.linalg.norm(rec.position - target, axis=1).min() < 0.05
+    assert rec.detected.all()
+
+
+@pytest.mark.xfail(strict=True, reason="v1 reference shaper: its braking curve ignores the jerk limit, so it "
+                                       "overshoots a stationary goal by 1.2 m and circles it (fixed with the "
+                                       "safety guard, issue 'Safe by truth')")
+def test_a_stationary_goal_is_reached_and_held():
+    m = walking_motion(duration=6.0, speed=0.0)
+    target = np.array([0.0, -3.0, 2.5])
+    rec = run_episode(m, EpisodeConfig(vehicle="point-mass", disturbances=CALM), planner=GoTo(target))
+    late = rec.t >= 4.0
+    assert np.linalg.norm(rec.position[late] - target, axis=1).max() < 0.1

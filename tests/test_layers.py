@@ -1,0 +1,104 @@
+"""The data flows one way: no module imports a module above it.
+
+Every ``import`` and ``from ... import`` of every module under ``src/dronecine`` is read from
+its syntax tree (function-level imports included) and checked against the layers below. Within
+a layer a module may import only from its own package (``planners.paper`` -> ``planners.base``),
+so parts of one kind never reach into parts of another (a metric never imports a planner).
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "src" / "dronecine"
+
+# bottom first; a module is named by its path under dronecine/, a package by its folder
+LAYERS: tuple[tuple[str, ...], ...] = (
+    ("errors",),
+    ("geometry", "files", "registry", "config"),
+    ("skeleton", "camera.pinhole"),
+    ("records", "motion", "viewpoint", "camera"),
+    ("metrics", "planners", "guidance", "vehicles"),
+    ("director",),
+    ("world",),
+    ("episode",),
+    ("evaluate", "output", "render", "report"),
+    ("film", "bench"),
+    ("cli", "__init__"),
+    ("__main__",),
+)
+# the consumers of records: they read what an episode left, never the loop or its parts
+RECORD_READERS = ("metrics", "output", "render", "report")
+LOOP = ("planners", "guidance", "vehicles", "director", "world", "episode")
+
+
+def _module_name(path: Path) -> str:
+    rel = path.relative_to(SRC).with_suffix("")
+    parts = rel.parts[:-1] if rel.name == "__init__" and len(rel.parts) > 1 else rel.parts
+    return ".".join(parts)
+
+
+def _unit(name: str) -> str:
+    """The layer entry a module belongs to (its package, or itself)."""
+    entries = {e for layer in LAYERS for e in layer}
+    parts = name.split(".")
+    for k in range(len(parts), 0, -1):
+        if ".".join(parts[:k]) in entries:
+            return ".".join(parts[:k])
+    raise AssertionError(f"module dronecine.{name} is in no layer of tests/test_layers.py")
+
+
+def _rank(unit: str) -> int:
+    return next(i for i, layer in enumerate(LAYERS) if unit in layer)
+
+
+def _package(unit: str) -> str:
+    return unit.split(".")[0]
+
+
+def _imports(path: Path) -> list[tuple[int, str]]:
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out += [(node.lineno, a.name) for a in node.names if a.name.startswith("dronecine")]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("dronecine") \
+                and node.level == 0:
+            out.append((node.lineno, node.module))
+        elif isinstance(node, ast.ImportFrom) and node.level > 0:
+            raise AssertionError(f"{path}:{node.lineno}: relative import; use dronecine.…")
+    return out
+
+
+MODULES = sorted(SRC.rglob("*.py"))
+
+
+def test_every_module_is_in_a_layer():
+    for path in MODULES:
+        _unit(_module_name(path) or "__init__")
+
+
+@pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(SRC)))
+def test_no_module_imports_a_module_above_it(path):
+    me = _unit(_module_name(path) or "__init__")
+    for lineno, target in _imports(path):
+        if target == "dronecine":
+            assert me in ("cli", "__main__", "__init__"), f"{path}:{lineno}: imports the package root"
+            continue
+        other = _unit(target.removeprefix("dronecine."))
+        where = f"{path.relative_to(SRC.parent)}:{lineno}: {me} imports {target}"
+        assert _rank(other) <= _rank(me), f"{where}, which is above it"
+        if _rank(other) == _rank(me) and other != me:
+            assert _package(other) == _package(me), f"{where}, a part of another kind in the same layer"
+        if _package(me) in RECORD_READERS:
+            assert _package(other) not in LOOP, f"{where}: results are read from records, never from the loop"
+
+
+def test_the_layer_check_catches_an_upward_import(tmp_path):
+    """The check itself: a metric importing a planner is refused."""
+    me, other = _unit("metrics"), _unit("planners.paper")
+    assert _rank(other) == _rank(me) and _package(other) != _package(me)
+    assert _rank(_unit("episode")) > _rank(_unit("records"))
