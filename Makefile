@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint evaluate bench clean
+.PHONY: demo test lint evaluate bench wheel-check clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -15,8 +15,9 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)  ## film the embedded CMU clip with the paper's method -> out/demo/
 	$(BIN)/dronecine film --out out/demo
 
-test: $(STAMP)  ## lint and run the test suite
+test: $(STAMP)  ## lint, type-check and run the test suite
 	$(BIN)/ruff check src tests
+	$(BIN)/mypy
 	$(BIN)/python -m pytest -n 2
 
 evaluate: $(STAMP)  ## Table I on ../shared/data/cmu (all four methods, quadrotor, seed 0)
@@ -24,6 +25,9 @@ evaluate: $(STAMP)  ## Table I on ../shared/data/cmu (all four methods, quadroto
 
 bench: $(STAMP)  ## planning-cycle time and simulation speed per vehicle
 	$(BIN)/dronecine bench --json out/bench.json
+
+wheel-check: $(STAMP)  ## the built wheel, installed in a fresh venv outside the checkout, films the embedded clip
+	bash .ci/wheel-check
 
 clean:
 	rm -rf out .pytest_cache .ruff_cache

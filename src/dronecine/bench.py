@@ -37,7 +37,7 @@ def planning_cycle_times(motion: Motion, method: str, cycles: int = 200) -> np.n
     return out
 
 
-def vision_stage_times(motion: Motion, size: tuple[int, int] = (640, 360), frames: int = 150) -> dict:
+def vision_stage_times(motion: Motion, size: tuple[int, int] = (640, 360), frames: int = 150) -> dict[str, object]:
     """Milliseconds per frame of rendering and of each detection stage, on this (single) thread.
 
     The frames follow a recorded point-mass episode of the clip, so the camera moves as in flight.
@@ -55,13 +55,13 @@ def vision_stage_times(motion: Motion, size: tuple[int, int] = (640, 360), frame
     stages = {"render": 0.0, "homography": 0.0, "detect_total": 0.0}
     orig = det._homography
 
-    def timed_homography(prev, gray):
+    def timed_homography(prev: np.ndarray, gray: np.ndarray) -> np.ndarray | None:
         t0 = time.perf_counter()
         out = orig(prev, gray)
         stages["homography"] += time.perf_counter() - t0
         return out
 
-    det._homography = timed_homography
+    det._homography = timed_homography  # type: ignore[method-assign]  # time one stage of the detector
     n = min(frames, len(rec.t))
     for i in range(n):
         joints = motion.joints[rec.frame_index[i]]
@@ -75,9 +75,7 @@ def vision_stage_times(motion: Motion, size: tuple[int, int] = (640, 360), frame
     ms = {k: v / n * 1e3 for k, v in stages.items()}
     ms["differencing_and_mask"] = ms["detect_total"] - ms["homography"]
     ms["fps_render_plus_detect"] = 1e3 / (ms["render"] + ms["detect_total"])
-    ms["frames"] = n
-    ms["size"] = f"{size[0]}x{size[1]}"
-    return ms
+    return {**ms, "frames": n, "size": f"{size[0]}x{size[1]}"}
 
 
 def run_benchmark(motion: Motion) -> dict:

@@ -191,8 +191,10 @@ def _evaluate(args: argparse.Namespace) -> int:
     results = []
     with progress_bar(len(files) * len(methods) * len(runs), "episodes") as advance:
         for cfg in runs:
-            results.append(evaluate_motions(motions, methods, cfg, workers=args.workers,
-                                    on_done=lambda r, f=cfg.feedback: advance(f"{r['clip']} {r['method']} ({f})")))
+            def done(row: dict, feedback: str = cfg.feedback) -> None:
+                advance(f"{row['clip']} {row['method']} ({feedback})")
+
+            results.append(evaluate_motions(motions, methods, cfg, workers=args.workers, on_done=done))
     result = results[0]
     if len(results) > 1:
         # Table I with vision feedback next to the geometric rows

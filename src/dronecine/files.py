@@ -26,7 +26,8 @@ def atomic_output(path: str | Path, mode: str = "w") -> Iterator[IO[Any]]:
     os.close(fd)
     os.chmod(tmp, _umask_mode())
     try:
-        with open(tmp, mode, **({} if "b" in mode else {"newline": "", "encoding": "utf-8"})) as fh:
+        text = "b" not in mode
+        with open(tmp, mode, newline="" if text else None, encoding="utf-8" if text else None) as fh:
             yield fh
         os.replace(tmp, target)
     except BaseException:

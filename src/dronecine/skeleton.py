@@ -89,7 +89,7 @@ class Motion:
 
     def frame_at(self, time: float) -> int:
         """Index of the latest frame at or before ``time`` (zero-order hold, causal)."""
-        return frame_index_at(self.t, time)
+        return int(frame_index_at(self.t, time))
 
 
 def frame_index_at(t: np.ndarray, time: float | np.ndarray) -> np.ndarray | int:

@@ -42,8 +42,8 @@ class World(Protocol):
 def fly(world: World, director: Director, recorder: Recorder,
         progress: Callable[[float], None] | None = None, report_every: int = 50) -> None:
     """Run the closed loop until the world ends it."""
-    obs, yaw, pitch = world.start()
-    director.reset(obs, yaw, pitch)
+    first, yaw, pitch = world.start()
+    director.reset(first, yaw, pitch)
     step = 0
     while (obs := world.observe()) is not None:
         cmd = director.step(obs)

@@ -129,6 +129,8 @@ class MotionDetector:
         mask = self._complete((labels == best).astype(np.uint8) * 255)
         self.mask = mask
         self.last_mask = mask
+        if mask is None:
+            return None
         center = silhouette_center(mask)
         self.last_center = center
         return center
@@ -158,6 +160,8 @@ class MotionDetector:
         return (labels == k).astype(np.uint8) * 255
 
     def _colour_mask(self) -> np.ndarray:
+        if self.hsv is None or self.hue is None:
+            raise RuntimeError("colour mask before a colour was learnt")
         hue = self.hsv[..., 0].astype(np.int16)
         sat = self.hsv[..., 1]
         dh = np.abs(hue - self.hue)
@@ -182,10 +186,12 @@ class MotionDetector:
                 best, best_d = k, d
         if best < 0:
             return None
-        self.mask = (labels == best).astype(np.uint8) * 255
+        mask = (labels == best).astype(np.uint8) * 255
+        self.mask = mask
         self.held += 1
-        self.last_center = silhouette_center(self.mask)
-        return self.last_center.copy()
+        center = silhouette_center(mask)
+        self.last_center = center
+        return None if center is None else center.copy()
 
     def _homography(self, prev: np.ndarray, gray: np.ndarray) -> np.ndarray | None:
         cfg = self.cfg

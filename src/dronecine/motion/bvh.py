@@ -146,7 +146,8 @@ def load_bvh(path: str | Path, name_map: str | dict[str, str] = "cmu", units_to_
     prefix = _common_prefix(joints, mapping)
     wanted = []
     for name in JOINT_NAMES:
-        candidates = mapping[name] if isinstance(mapping[name], tuple | list) else (mapping[name],)
+        entry = mapping[name]
+        candidates: tuple[str, ...] = tuple(entry) if isinstance(entry, tuple | list) else (entry,)
         present = [c for c in candidates if prefix + c.partition("/")[0] in joints]
         base, _, end = (present[0] if present else candidates[0]).partition("/")
         bvh_name = prefix + base
@@ -165,10 +166,10 @@ def load_bvh(path: str | Path, name_map: str | dict[str, str] = "cmu", units_to_
     out = np.empty((n, len(JOINT_NAMES), 3))
     for f in range(n):
         root.loadPose(f)
-        for k, (joint, end) in enumerate(wanted):
+        for k, (joint, end_site) in enumerate(wanted):
             pos = joint.PositionWorld
-            if end is not None:
-                pos = pos + joint.RotationWorld * end
+            if end_site is not None:
+                pos = pos + joint.RotationWorld * end_site
             out[f, k] = (pos.x, pos.y, pos.z)
     if not np.all(np.isfinite(out)):
         raise InputError(p, "non-finite joint positions (NaN or infinite values in the motion)")
@@ -180,7 +181,7 @@ def load_bvh(path: str | Path, name_map: str | dict[str, str] = "cmu", units_to_
     return Motion(t=t, joints=world, fps=fps, name=clip_name(p), source=str(p))
 
 
-def _common_prefix(joints: dict, mapping: dict[str, str]) -> str:
+def _common_prefix(joints: dict, mapping: dict[str, str | tuple[str, ...]] | dict[str, str]) -> str:
     """A rig-wide name prefix such as ``mixamorig:`` (empty when names match as they are)."""
     hips = str(mapping["spine_base"]).partition("/")[0]
     if hips in joints:

@@ -114,7 +114,7 @@ def load_c3d(path: str | Path, markers: dict[str, tuple[str, ...]] | None = None
         index.setdefault(label.split(":")[-1].strip().upper(), i)  # first occurrence of a duplicate
     markers = markers or CMU_MARKERS
     xyz = pts[:3].transpose(2, 1, 0) * scale  # (T, M, 3)
-    missing = ~np.isfinite(xyz).all(axis=2)
+    missing = np.asarray(~np.isfinite(xyz).all(axis=2))
     if res.size:
         missing |= res[0].T < 0
     xyz = np.where(missing[..., None], np.nan, xyz)

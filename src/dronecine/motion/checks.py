@@ -44,7 +44,7 @@ def validate_motion(motion: Motion) -> Motion:
     jumps = int((speed > MAX_JOINT_SPEED).sum())
     if jumps:
         # real captures have the odd glitch (CMU 05_06 has a 47 m/s knee flip): report, do not refuse
-        k, j = np.unravel_index(int(np.argmax(speed)), speed.shape)
+        k, j = (int(v) for v in np.unravel_index(int(np.argmax(speed)), speed.shape))
         note = (f"{jumps} joint jump(s) faster than {MAX_JOINT_SPEED:g} m/s, the largest "
                 f"{JOINT_NAMES[j]} at t = {motion.t[k]:.3f} s ({speed[k, j]:.0f} m/s)")
         motion = replace(motion, notes=motion.notes + (note,))

@@ -116,6 +116,8 @@ class PX4FollowPlanner:
         self.orbit_rate += float(np.clip(want - self.orbit_rate, -max_acc * dt, max_acc * dt))
         self.orbit = wrap_pi(self.orbit + self.orbit_rate * dt)
         p = self.filter.p
+        if p is None:
+            raise RuntimeError("PX4FollowPlanner.plan before reset")
         pos = np.array([p[0] + radius * math.cos(self.orbit), p[1] + radius * math.sin(self.orbit),
                         self.circle.height])
         vel = np.array([self.filter.v[0], self.filter.v[1], 0.0])
