@@ -158,10 +158,10 @@ def test_explicit_skeleton_and_gzip(tmp_path):
     import gzip
 
     gz = tmp_path / "clip.amc.gz"
-    gz.write_bytes(gzip.compress((CMU / "05_03.amc").read_bytes()))
+    gz.write_bytes(gzip.compress((EMBEDDED / "05_02.amc").read_bytes()))
     m = load_motion(gz, skeleton=EMBEDDED / "05.asf")
-    assert m.n_frames == 434
-    np.testing.assert_array_equal(m.joints, load_motion(CMU / "05_03.amc").joints)
+    assert m.n_frames == 1123
+    np.testing.assert_array_equal(m.joints, load_motion(EMBEDDED / "05_02.amc").joints)
 
 
 def test_unicode_digits_are_not_frame_numbers(tmp_path):

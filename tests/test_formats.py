@@ -13,7 +13,7 @@ from dronecine.motion import detect_format, load_motion
 from dronecine.motion.kinect import KINECT_JOINTS
 from dronecine.skeleton import JOINT_INDEX, JOINT_NAMES, SEGMENTS, segment_lengths
 
-from .conftest import SHARED, need
+from .conftest import EMBEDDED, SHARED, need
 
 THORAX_M = 2.11039 * 0.0254 / 0.45  # the ASF thorax bone, which the BVH conversion does not have
 
@@ -87,7 +87,7 @@ def _c3d_variant(tmp_path, edit):
 
 
 def test_c3d_gaps_prefixes_and_duplicates(tmp_path):
-    base = load_motion(SHARED / "c3d" / "85_02.c3d")
+    base = load_motion(need(SHARED / "c3d" / "85_02.c3d"))
 
     def short_gap(c):
         pts = c["data"]["points"]
@@ -175,7 +175,7 @@ def test_sanity_checks(tmp_path):
     from dronecine.motion.normalized import write_motion
     from dronecine.skeleton import Motion
 
-    m = load_motion(SHARED / "cmu" / "05_03.amc")
+    m = load_motion(EMBEDDED / "05_02.amc")
     cases = {
         "tiny.npz": (Motion(t=m.t, joints=m.joints / 10, fps=m.fps), "implausible for a person"),
         "frozen.npz": (Motion(t=m.t, joints=np.repeat(m.joints[:1], m.n_frames, 0), fps=m.fps), "never move"),
