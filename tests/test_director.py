@@ -90,9 +90,14 @@ def test_the_aim_turns_towards_where_the_subject_appears():
     assert cmd.aim_yaw == pytest.approx(yaw0 - expected[0], abs=1e-12)
     assert cmd.gimbal_pitch == pytest.approx(pitch0 - expected[1], abs=1e-12)
     assert cmd.aim_yaw < yaw0 and cmd.gimbal_pitch < pitch0
-    # a missed detection holds the correction (v1 behaviour)
+    # a missed detection decays the held correction (time constant lost_decay_s), so the aim
+    # returns to the subject's estimated position
     cmd2 = d.step(_obs(2 * DT, joints, pos, CameraMeasurement(2 * DT, None, INTR, interval), yaw=yaw0))
-    assert cmd2.aim_yaw == pytest.approx(cmd.aim_yaw, abs=1e-12)
+    decay = math.exp(-interval / f.lost_decay_s)
+    assert cmd2.aim_yaw == pytest.approx(yaw0 - expected[0] * decay, abs=1e-12)
+    for k in range(3, 400):  # 13 s of misses: back to the feed-forward
+        cmd2 = d.step(_obs(k * DT, joints, pos, CameraMeasurement(k * DT, None, INTR, interval), yaw=yaw0))
+    assert cmd2.aim_yaw == pytest.approx(yaw0, abs=1e-4)
 
 
 def test_plans_on_the_planners_period_and_observes_at_camera_frames():
@@ -140,30 +145,28 @@ def test_a_waypoint_through_the_subject_never_becomes_a_setpoint_inside_the_safe
     _fly_through_the_subject(check_acceleration=False)
 
 
-@pytest.mark.xfail(strict=True, reason="v1 keep-out zeroes the reference's inward velocity in one step "
-                                       "(fixed with the safety guard, issue 'Safe by truth')")
 def test_the_keep_out_respects_the_acceleration_limit():
+    """v1's keep-out zeroed the reference's inward velocity in one step; the guard brakes."""
     _fly_through_the_subject(check_acceleration=True)
 
 
 def test_a_planner_written_outside_the_package_flies_through_run_episode():
-    m = walking_motion(duration=3.0, speed=0.0)  # a subject standing still at the origin
+    m = walking_motion(duration=5.0, speed=0.0)  # a subject standing still at the origin
     target = [0.0, -3.0, 2.5]
     planner = GoTo(target, period=0.5)
     rec = run_episode(m, EpisodeConfig(vehicle="point-mass", disturbances=CALM), planner=planner)
     assert rec.method == "go-to"
-    assert planner.resets == 1 and planner.plans == len(rec.plans) == 6  # t = 0, 0.5, ..., 2.5
-    assert planner.observed == len(rec.t) == 90  # every 30 Hz camera frame
-    assert [p.info["plan"] for p in rec.plans] == [1, 2, 3, 4, 5, 6]
+    assert planner.resets == 1 and planner.plans == len(rec.plans) == 10  # t = 0, 0.5, ..., 4.5
+    assert planner.observed == len(rec.t) == 150  # every 30 Hz camera frame
+    assert [p.info["plan"] for p in rec.plans] == list(range(1, 11))
     # no wind, no estimate error: the true drone gets there, and keeps the subject framed
     assert np.linalg.norm(rec.position - target, axis=1).min() < 0.05
     assert rec.detected.all()
 
 
-@pytest.mark.xfail(strict=True, reason="v1 reference shaper: its braking curve ignores the jerk limit, so it "
-                                       "overshoots a stationary goal by 1.2 m and circles it (fixed with the "
-                                       "safety guard, issue 'Safe by truth')")
 def test_a_stationary_goal_is_reached_and_held():
+    """v1's shaper overshot a stationary goal by 1.2 m and circled it (its braking curve ignored
+    the jerk limit); the jerk-aware shaper stops on it."""
     m = walking_motion(duration=6.0, speed=0.0)
     target = np.array([0.0, -3.0, 2.5])
     rec = run_episode(m, EpisodeConfig(vehicle="point-mass", disturbances=CALM), planner=GoTo(target))

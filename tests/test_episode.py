@@ -39,7 +39,8 @@ def test_every_method_flies_the_point_mass(clip, method):
     assert len(rec.t) == 120  # 30 Hz over the 4 s (the last frame at 3.967 s)
     assert s.lost_fraction < 0.05
     assert 0 <= s.viewpoint_error_deg <= 90
-    assert s.setpoint_distance_min_m >= SafetyConfig().safe_distance - 1e-9
+    assert s.setpoint_clearance_min_m >= SafetyConfig().safe_distance - 1e-9
+    assert s.clearance_min_m >= SafetyConfig().breach_clearance and s.safety_breaches == 0
 
 
 def test_quadrotor_episode_respects_the_envelope_and_is_reproducible(clip):
@@ -53,7 +54,8 @@ def test_quadrotor_episode_respects_the_envelope_and_is_reproducible(clip):
     assert peaks.accel_xy <= env.max_accel_xy + 1e-9
     assert peaks.speed_z <= env.max_speed_z + 1e-9
     assert peaks.yaw_rate_deg <= env.max_yaw_rate_deg + 1e-9
-    assert a.setpoint_distance_min >= cfg.safety.safe_distance - 1e-9
+    assert a.setpoint_clearance_min >= cfg.safety.safe_distance - 1e-9
+    assert a.clearance_min >= cfg.safety.breach_clearance and a.finite
     assert np.all(np.degrees(a.pitch) >= gimbal.pitch_min_deg - 1e-9)
     assert np.all(np.degrees(a.pitch) <= gimbal.pitch_max_deg + 1e-9)
     assert np.all(np.isfinite(a.position)) and np.all(np.isfinite(a.velocity))
@@ -80,7 +82,8 @@ def test_a_subject_walking_into_the_drone_never_brings_a_command_inside_the_safe
     m = walking_motion(duration=6.0, speed=1.4)
     for method in ("paper", "follow-me", "fixed"):
         rec = run_episode(m, EpisodeConfig(method=method, vehicle="point-mass"))
-        assert rec.setpoint_distance_min >= 1.5 - 1e-9
+        assert rec.setpoint_clearance_min >= 1.5 - 1e-9  # by the relative estimate, nearest joint
+        assert rec.clearance_min >= 1.0  # by truth
 
 
 def test_paper_goes_side_on_to_a_walking_subject_without_disturbances():
@@ -108,7 +111,7 @@ def test_too_short_a_clip_is_refused():
        yaw_goal=st.floats(-10, 10))
 def test_reference_never_exceeds_the_envelope(goals, yaw_goal):
     env = AirframeLimits()
-    shaper = ReferenceShaper(env, 1.5, np.array([0.0, 0.0, 2.2]), 0.0)
+    shaper = ReferenceShaper(env, np.array([0.0, 0.0, 2.2]), 0.0)
     dt = 0.01
     prev_v = np.zeros(3)
     for g in goals:

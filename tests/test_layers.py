@@ -21,18 +21,19 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("geometry", "files", "registry", "config"),
     ("skeleton", "camera.pinhole"),
     ("records", "motion", "viewpoint", "camera"),
-    ("metrics", "planners", "guidance", "vehicles"),
+    ("guidance",),
+    ("metrics", "planners", "vehicles", "safety", "relative"),
     ("director",),
     ("world",),
     ("episode",),
     ("evaluate", "output", "render", "report"),
-    ("film", "bench"),
+    ("film", "bench", "stress"),
     ("cli", "__init__"),
     ("__main__",),
 )
 # the consumers of records: they read what an episode left, never the loop or its parts
 RECORD_READERS = ("metrics", "output", "render", "report")
-LOOP = ("planners", "guidance", "vehicles", "director", "world", "episode")
+LOOP = ("planners", "guidance", "vehicles", "safety", "relative", "director", "world", "episode")
 
 
 def _module_name(path: Path) -> str:

@@ -57,7 +57,8 @@ def _recording(t, pos, yaw, pitch, vel, centroid):
     n = len(t)
     return Recording(clip="c", method="m", config=EpisodeConfig(), t=t, position=pos, position_est=pos, velocity=vel,
                      yaw=yaw, yaw_cmd=yaw, pitch=pitch, frame_index=np.arange(n), centroid=centroid,
-                     detected=np.ones(n, bool), setpoint_distance_min=2.5, reference_peaks=ReferencePeaks(), plans=[],
+                     detected=np.ones(n, bool), fused=np.ones(n, bool), subject_offset=np.zeros((n, 3)),
+                     clearance_min=2.0, setpoint_clearance_min=2.5, reference_peaks=ReferencePeaks(), plans=[],
                      sim_steps=n)
 
 
@@ -95,13 +96,15 @@ def test_pool_weights_frames_equally():
     a = Summary(frames=100, screen_error_ratio=0.1, viewpoint_error_deg=10.0, quality_ratio=0.5,
                 lost_fraction=0.0, jerk_sq=1.0, mean_abs_yaw_rate_deg=1.0, moving_fraction=0.5,
                 detected_fraction=1.0, peak_speed_xy=1.0, peak_accel_xy=1.0, min_distance_m=2.0,
-                setpoint_distance_min_m=2.0, viewpoint_error_still_deg=5.0, viewpoint_error_moving_deg=15.0)
+                setpoint_clearance_min_m=2.0, viewpoint_error_still_deg=5.0, viewpoint_error_moving_deg=15.0,
+                reference_jerk_sq=1.0, clearance_min_m=1.2, safety_breaches=0, framed_fraction=1.0, fused_fraction=1.0)
     b = dataclasses.replace(a, frames=300, viewpoint_error_deg=30.0, min_distance_m=1.0, viewpoint_error_still_deg=None,
-                            moving_fraction=1.0, viewpoint_error_moving_deg=30.0)
+                            moving_fraction=1.0, viewpoint_error_moving_deg=30.0, clearance_min_m=0.8, safety_breaches=1)
     p = pool([a, b])
     assert p.clips == 2 and p.frames == 400
     assert p.viewpoint_error_deg == pytest.approx((100 * 10 + 300 * 30) / 400)
     assert p.min_distance_m == 1.0
+    assert p.clearance_min_m == 0.8 and p.safety_breaches == 1  # the worst episode, and a count
     assert p.viewpoint_error_still_deg == pytest.approx(5.0)
     assert p.viewpoint_error_moving_deg == pytest.approx((50 * 15 + 300 * 30) / 350)
     assert "clips" in p.to_dict(with_clips=True) and "detection" not in p.to_dict()

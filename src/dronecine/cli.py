@@ -65,8 +65,9 @@ def _size(text: str) -> tuple[int, int]:
 
 def build_parser() -> argparse.ArgumentParser:
     from dronecine.camera.detectors import FEEDBACKS
+    from dronecine.config import SUBJECT_PROFILES
     from dronecine.motion import FORMATS
-    from dronecine.planners import PLANNERS
+    from dronecine.planners import DEFAULT_METHODS, PLANNERS
     from dronecine.vehicles import VEHICLES
 
     p = _Parser(prog="dronecine", description="A drone that films people (mocap -> viewpoint -> plan -> fly -> frame).")
@@ -87,6 +88,9 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--seed", type=_seed, default=0, help="random seed of wind and estimate error (default 0)")
         sp.add_argument("--vehicle", choices=VEHICLES.names, default="quadrotor",
                         help="vehicle model (default quadrotor)")
+        sp.add_argument("--profile", choices=tuple(SUBJECT_PROFILES), default="truth",
+                        help="how the planner sees the skeleton: truth (default) or kinect (30 Hz, 0.1 s late, "
+                             "1.5 cm noise, 5 %% dropped)")
 
     c = sub.add_parser("convert", help="write a motion as the normalized 13-joint CSV or NPZ")
     c.add_argument("motion", metavar="MOTION")
@@ -96,7 +100,7 @@ def build_parser() -> argparse.ArgumentParser:
     e = sub.add_parser("evaluate", help="clips x methods -> Table I (screen and viewpoint errors)")
     e.add_argument("paths", nargs="+", metavar="PATH", help="motion files or folders of them")
     e.add_argument("--method", action="append", choices=PLANNERS.names,
-                   help=f"repeatable (default: all of {', '.join(PLANNERS)})")
+                   help=f"repeatable (default: {', '.join(DEFAULT_METHODS)})")
     e.add_argument("--json", metavar="FILE", help="write the full result as JSON")
     e.add_argument("--workers", type=_positive_int, default=1, help="parallel worker processes (default 1)")
     motion_options(e)
@@ -118,6 +122,18 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("--compare", metavar="MOTION2", help="per-joint distance to another motion of the same take")
     motion_options(i)
 
+    s = sub.add_parser("stress", help="randomized episodes (wind, drift, dropouts, delay) with the safety "
+                                      "invariants checked at every step; exit 1 on any violation")
+    s.add_argument("paths", nargs="*", metavar="PATH", help="motion files or folders (default: the embedded clip)")
+    s.add_argument("--episodes", type=_positive_int, default=100, help="how many (default 100)")
+    s.add_argument("--vehicle", choices=VEHICLES.names, default="point-mass", help="vehicle model (default point-mass)")
+    s.add_argument("--seed", type=_seed, default=0, help="seed of the whole run (default 0)")
+    s.add_argument("--method", action="append", choices=PLANNERS.names, help="repeatable (default: every method)")
+    s.add_argument("--replay", type=_seed, metavar="EPISODE_SEED", help="run the one episode of this seed")
+    s.add_argument("--workers", type=_positive_int, default=1, help="parallel worker processes (default 1)")
+    s.add_argument("--json", metavar="FILE", help="write every episode and its figures as JSON")
+    motion_options(s)
+
     b = sub.add_parser("bench", help="measure planning-cycle time and simulation speed per vehicle")
     b.add_argument("motion", nargs="?", metavar="MOTION", help="default: the embedded clip")
     b.add_argument("--json", metavar="FILE", help="write the measurements as JSON")
@@ -128,7 +144,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
-        commands = {"convert": _convert, "evaluate": _evaluate, "film": _film, "bench": _bench, "info": _info}
+        commands = {"convert": _convert, "evaluate": _evaluate, "film": _film, "bench": _bench, "info": _info,
+                    "stress": _stress}
         return commands[args.command](args)
     except DronecineError as exc:
         print(f"dronecine: {exc}", file=sys.stderr)
@@ -163,6 +180,12 @@ def _load(path: str | None, args: argparse.Namespace):
     return load_motion(path or default_motion_path(), **_load_options(args))
 
 
+def _episode_config(args: argparse.Namespace):
+    from dronecine.config import SUBJECT_PROFILES, EpisodeConfig
+
+    return EpisodeConfig(seed=args.seed, vehicle=args.vehicle, subject_sensor=SUBJECT_PROFILES[args.profile])
+
+
 def _convert(args: argparse.Namespace) -> int:
     from dronecine.motion.normalized import write_motion
 
@@ -175,16 +198,15 @@ def _convert(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from dronecine.config import EpisodeConfig
     from dronecine.evaluate import evaluate_motions
     from dronecine.motion import find_motion_files, load_motion
     from dronecine.output import write_json
-    from dronecine.planners import PLANNERS
+    from dronecine.planners import DEFAULT_METHODS
     from dronecine.report import print_table, progress_bar
 
-    methods = list(dict.fromkeys(args.method or PLANNERS.names))
+    methods = list(dict.fromkeys(args.method or DEFAULT_METHODS))
     files = find_motion_files(args.paths)
-    base = EpisodeConfig(seed=args.seed, vehicle=args.vehicle)
+    base = _episode_config(args)
     options = _load_options(args)
     runs = [base] + ([replace(base, feedback="vision")] if args.feedback == "vision" else [])
     motions = [load_motion(p, **options) for p in files]  # every clip parsed once, bad input fails first
@@ -208,12 +230,10 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _film(args: argparse.Namespace) -> int:
-    from dronecine.config import EpisodeConfig
     from dronecine.film import film
 
     motion = _load(args.motion, args)
-    cfg = replace(EpisodeConfig(), method=args.method, seed=args.seed, vehicle=args.vehicle,
-                  feedback=args.feedback, render_size=args.video_size)
+    cfg = replace(_episode_config(args), method=args.method, feedback=args.feedback, render_size=args.video_size)
     from dronecine.report import progress_fraction
 
     with progress_fraction(f"flying {motion.name} ({args.method})") as update:
@@ -223,6 +243,29 @@ def _film(args: argparse.Namespace) -> int:
 
     print_summary(summary, args.out)
     return 0
+
+
+def _stress(args: argparse.Namespace) -> int:
+    from dronecine.motion import default_motion_path, find_motion_files, load_motion
+    from dronecine.output import write_json
+    from dronecine.report import print_stress, progress_bar
+    from dronecine.stress import stress
+
+    files = find_motion_files(args.paths) if args.paths else [default_motion_path()]
+    options = _load_options(args)
+    motions = [load_motion(p, **options) for p in files]
+    n = 1 if args.replay is not None else args.episodes
+    with progress_bar(n, "stress episodes") as advance:
+        def done(row: dict) -> None:
+            advance(f"{row['clip_name']} {row['method']}" + (" VIOLATION" if row["violations"] else ""))
+
+        result = stress(motions, args.episodes, args.vehicle, args.seed, args.workers, args.method, args.replay,
+                        on_done=done)
+    print_stress(result)
+    if args.json:
+        write_json(result, args.json)
+        print(f"wrote {args.json}")
+    return 1 if any(result["violations"].values()) else 0
 
 
 def _info(args: argparse.Namespace) -> int:

@@ -58,6 +58,7 @@ class FramingConfig:
     ki: float = 2.0  # 1/s
     kd: float = 0.0  # s
     integral_limit_deg: float = 30.0
+    lost_decay_s: float = 1.0  # s: with no detection the held correction decays with this time constant
 
 
 # -- viewpoint quality (spec sections 2-3) ---------------------------------------------------
@@ -97,10 +98,61 @@ class AirframeLimits:
 
 @dataclass(frozen=True)
 class SafetyConfig:
-    """Keep-out around the subject: no commanded position nearer than ``safe_distance``
-    (horizontal) to the subject's centroid as the director observes it."""
+    """Keep-out around the subject (spec section 5, v2): no commanded position nearer than
+    ``safe_distance`` (horizontally) to the subject's nearest joint by the drone's relative
+    estimate; the guard's disc adds the body's reach, the vehicle's tracking error and
+    ``margin``. An episode whose true clearance (3D, nearest joint) falls below
+    ``breach_clearance`` is a safety breach (spec section 4)."""
 
     safe_distance: float = 1.5  # m
+    margin: float = 0.5  # m, for the relative estimate's residual error and the subject's own acceleration
+    subject_filter_hz: float = 4.0  # Hz: the guard's own, quicker estimate of the subject's velocity
+    breach_clearance: float = 1.0  # m
+
+
+@dataclass(frozen=True)
+class RelativeSensingConfig:
+    """The camera's measurement of the subject relative to the drone (spec section 5, v2) and the
+    fusion that turns it into the subject's position in the drone's navigation frame.
+
+    Geometric feedback models the measurement (bearing and range noise, only while the subject
+    is in the image); vision feedback derives it from the detection (bearing from the mask's
+    centre, range from its height and the subject's known height). The fusion is a Kalman filter
+    on the offset between the skeleton's frame and the navigation frame, with the navigation
+    error's own statistics as its model (``prior_sigma_*``, ``prior_tau``): without
+    measurements the offset decays to zero, i.e. back to the navigation estimate alone.
+    """
+
+    enabled: bool = True
+    bearing_sigma_deg: float = 0.5  # geometric feedback's model (spec)
+    range_sigma_frac: float = 0.05  # of the range (spec)
+    vision_range_sigma_frac: float = 0.15  # range from the mask's height is coarser
+    heading_sigma_deg: float = 2.0  # the estimate's heading error, which rotates every bearing
+    prior_sigma_horizontal: float = 0.7  # m
+    prior_sigma_vertical: float = 0.3  # m
+    prior_tau: float = 10.0  # s
+    rate_sigma: float = 0.15  # m/s: how fast the offset may change (the fused drift is smooth)
+    gate_sigma: float = 4.0  # measurements farther than this many sigmas are outliers
+    reinit_after: int = 10  # ... unless this many in a row agree with each other: then the filter restarts there
+    fresh_s: float = 0.5  # s: the estimate counts as camera-fused this long after an update
+
+
+@dataclass(frozen=True)
+class SubjectSensorConfig:
+    """How the planner sees the skeleton (spec section 5, v2). Default: the true skeleton of the
+    current frame. The ``kinect`` profile: 30 Hz, 0.1 s late, white joint noise 1.5 cm, 5 % of
+    the frames dropped (the last one is held)."""
+
+    rate_hz: float | None = None  # None: every frame of the motion
+    delay_s: float = 0.0
+    joint_noise_m: float = 0.0
+    drop_fraction: float = 0.0
+
+
+SUBJECT_PROFILES: dict[str, SubjectSensorConfig] = {
+    "truth": SubjectSensorConfig(),
+    "kinect": SubjectSensorConfig(rate_hz=30.0, delay_s=0.1, joint_noise_m=0.015, drop_fraction=0.05),
+}
 
 
 # -- disturbances (spec section 5) -----------------------------------------------------------
@@ -125,10 +177,18 @@ class EstimateErrorConfig:
     sigma_horizontal: float = 0.7  # m, stationary std of the drifting bias per axis
     sigma_vertical: float = 0.3  # m
     correlation_time: float = 10.0  # s
-    white_sigma: float = 0.05  # m, per axis, redrawn at gps_rate
-    gps_rate: float = 10.0  # Hz
+    white_sigma: float = 0.05  # m, per axis: the fast error's standard deviation
+    gps_rate: float = 10.0  # Hz, v1 only: the fast error as white steps held at the GPS rate
     sigma_heading_deg: float = 2.0
     heading_correlation_time: float = 10.0  # s
+    # v2 (spec section 5): the error of the autopilot's *fused* estimate. The drift and the fast
+    # error are seen through the estimator's second-order response (natural frequency
+    # fusion_hz, damping 0.707), so the estimate is smooth and its velocity is the derivative of
+    # the position estimate. fused=False gives v1: white steps at gps_rate, true velocity.
+    fused: bool = True
+    fusion_hz: float = 1.0  # Hz, the fast error's band limit (spec v2)
+    drift_hz: float = 0.2  # Hz, how fast the drift enters the fused estimate (interpretation, docs/method.md)
+    imu_hz: float = 5.0  # Hz, first-order pre-filter of the fast error: the velocity estimate has no white part
 
 
 @dataclass(frozen=True)
@@ -159,9 +219,12 @@ class EpisodeConfig:
     quality: QualityConfig = field(default_factory=QualityConfig)  # the metric's rule (spec section 3)
     disturbances: DisturbanceConfig = field(default_factory=DisturbanceConfig)
     framing: FramingConfig = field(default_factory=FramingConfig)
+    relative: RelativeSensingConfig = field(default_factory=RelativeSensingConfig)
+    subject_sensor: SubjectSensorConfig = field(default_factory=SubjectSensorConfig)
     planner_options: dict = field(default_factory=dict)
     feedback: str = "geometric"  # camera adjustment from "geometric" projection or "vision" on rendered frames
     render_size: tuple[int, int] = (640, 360)  # frames rendered for the vision detector
+    detection_dropout: float = 0.0  # fraction of camera frames whose detection is lost (stress tests)
     subject_filter_hz: float = 1.0  # Hz, natural frequency of the guidance's subject filter (inf: raw)
 
     def to_dict(self) -> dict:

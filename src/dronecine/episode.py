@@ -15,18 +15,20 @@ from __future__ import annotations
 import math
 import zlib
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 
 from dronecine.camera.aim import CameraAim
 from dronecine.camera.detectors import FEEDBACKS, CameraView, Detector
 from dronecine.camera.gimbal import Gimbal
-from dronecine.config import EpisodeConfig, Intrinsics, ViewingCircle
+from dronecine.camera.pinhole import camera_axes
+from dronecine.config import EpisodeConfig, Intrinsics, SubjectSensorConfig, ViewingCircle
 from dronecine.director import Director
 from dronecine.errors import InputError, OptionError
 from dronecine.planners import PLANNERS, Planner
 from dronecine.records import CameraMeasurement, DetectionRecord, GroundTruth, Observation, Recorder, Recording
-from dronecine.skeleton import Motion, centroid, facing
+from dronecine.skeleton import Motion, centroid, facing, frame_index_at
 from dronecine.vehicles import VEHICLES, SimulatedVehicle
 from dronecine.world import fly
 
@@ -51,15 +53,48 @@ def start_pose(motion: Motion, circle: ViewingCircle) -> tuple[np.ndarray, float
     return pos, yaw, pitch
 
 
-class SimulatedWorld:
-    """The mocap clock, a simulated vehicle with its disturbances, the gimbal, and the camera
-    (a detector, on rendered frames when it needs images)."""
+class SubjectSensor:
+    """What the director sees of the skeleton (spec section 5, v2): the true frame now, or a
+    sensor profile's samples — at its rate, late by its delay, with white joint noise, some
+    frames dropped (the last one held). Pre-drawn from the world's seeded stream."""
 
-    def __init__(self, motion: Motion, cfg: EpisodeConfig, vehicle: SimulatedVehicle, detector: Detector) -> None:
+    def __init__(self, motion: Motion, cfg: SubjectSensorConfig, rng: np.random.Generator) -> None:
+        self.motion = motion
+        self.cfg = cfg
+        self.samples: np.ndarray | None = None
+        if cfg.rate_hz is None and cfg.delay_s == 0 and cfg.joint_noise_m == 0 and cfg.drop_fraction == 0:
+            return
+        rate = cfg.rate_hz or motion.fps
+        ts = np.arange(0.0, motion.duration + 1.0 / rate, 1.0 / rate)
+        idx = np.asarray(frame_index_at(motion.t, np.maximum(ts - cfg.delay_s, 0.0)))
+        samples = motion.joints[idx] + rng.normal(0.0, cfg.joint_noise_m, (len(ts),) + motion.joints.shape[1:])
+        dropped = rng.random(len(ts)) < cfg.drop_fraction
+        dropped[0] = False
+        for k in np.flatnonzero(dropped):
+            samples[k] = samples[k - 1]
+        self.rate = rate
+        self.samples = samples
+
+    def joints(self, t: float, k: int) -> np.ndarray:
+        if self.samples is None:
+            return self.motion.joints[k]
+        return self.samples[min(int(math.floor(t * self.rate + 1e-9)), len(self.samples) - 1)]
+
+
+class SimulatedWorld:
+    """The mocap clock, the subject sensor, a simulated vehicle with its disturbances, the
+    gimbal, and the camera (a detector, on rendered frames when it needs images; the relative
+    measurement of the subject)."""
+
+    def __init__(self, motion: Motion, cfg: EpisodeConfig, vehicle: SimulatedVehicle, detector: Detector,
+                 seed: int = 0) -> None:
         self.motion = motion
         self.cfg = cfg
         self.vehicle = vehicle
         self.detector = detector
+        # the world's own stream (subject sensor, camera noise): the vehicle's draws are its own
+        self.rng = np.random.default_rng([seed, 0x5EED])
+        self.subject = SubjectSensor(motion, cfg.subject_sensor, self.rng)
         self.dt = cfg.sim_dt
         self.n_steps = int(math.floor(motion.duration / self.dt + 1e-9)) + 1
         self.cam_every = int(round(1.0 / (cfg.camera_rate * self.dt)))
@@ -83,7 +118,12 @@ class SimulatedWorld:
         self.vehicle.reset(pos0, yaw0)
         self.gimbal = Gimbal(self.cfg.gimbal, pitch0)
         self.i = 0
-        return Observation(0.0, self.motion.joints[0], self.vehicle.estimate()), yaw0, pitch0
+        # the operator framed the shot: the camera sees the subject at the start (no dropout)
+        self._k, self._true = 0, self.vehicle.truth()
+        dropout, self.cfg = self.cfg.detection_dropout, replace(self.cfg, detection_dropout=0.0)
+        camera = self._measure(0.0, self.motion.joints[0])
+        self.cfg = replace(self.cfg, detection_dropout=dropout)
+        return Observation(0.0, self.subject.joints(0.0, 0), self.vehicle.estimate(), camera), yaw0, pitch0
 
     def observe(self) -> Observation | None:
         if self.i >= self.n_steps:
@@ -95,12 +135,12 @@ class SimulatedWorld:
         self._true = self.vehicle.truth()
         camera = None
         if self.i % self.cam_every == 0:
-            camera = CameraMeasurement(t, self._detect(t, joints), self.camera_intrinsics, self.cam_every * self.dt)
-        return Observation(t, joints, est, camera)
+            camera = self._measure(t, joints)
+        return Observation(t, self.subject.joints(t, self._k), est, camera)
 
     def truth(self) -> GroundTruth:
-        return GroundTruth(self.i * self.dt, self._true, self.gimbal.pitch, self._k,
-                           centroid(self.motion.joints[self._k]))
+        joints = self.motion.joints[self._k]
+        return GroundTruth(self.i * self.dt, self._true, self.gimbal.pitch, self._k, centroid(joints), joints)
 
     def apply(self, command) -> None:
         self.gimbal.step(command.gimbal_pitch, self.dt)
@@ -112,6 +152,29 @@ class SimulatedWorld:
         return self.i / self.n_steps
 
     # -- the camera
+    def _measure(self, t: float, joints: np.ndarray) -> CameraMeasurement:
+        uv = self._detect(t, joints)
+        if self.cfg.detection_dropout > 0 and self.rng.random() < self.cfg.detection_dropout:
+            uv = None
+        pitch = self.gimbal.pitch
+        base = CameraMeasurement(t, uv, self.camera_intrinsics, self.cam_every * self.dt, pitch)
+        rel = self.cfg.relative
+        if uv is None or not rel.enabled:
+            return base
+        if self.renderer is not None:  # vision: the director derives the range from the mask's height
+            mask = self.detector.mask
+            rows = np.flatnonzero(mask.any(axis=1)) if mask is not None else np.array([])
+            return replace(base, extent_px=float(rows[-1] - rows[0] + 1) if rows.size else None)
+        # geometric feedback's model: the true bearing and range to the centroid, with noise
+        true = self._true
+        r = camera_axes(true.yaw, pitch) @ (centroid(joints) - true.position)
+        rng_true = float(np.linalg.norm(r))
+        az = math.atan2(r[0], r[2]) + math.radians(rel.bearing_sigma_deg) * self.rng.standard_normal()
+        el = math.atan2(r[1], math.hypot(r[0], r[2])) + math.radians(rel.bearing_sigma_deg) * self.rng.standard_normal()
+        bearing = np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
+        measured_range = rng_true * (1.0 + rel.range_sigma_frac * self.rng.standard_normal())
+        return replace(base, bearing=bearing, range=measured_range)
+
     def _detect(self, t: float, joints: np.ndarray) -> np.ndarray | None:
         true = self._true
         if self.renderer is None:
@@ -148,7 +211,7 @@ class SimulatedWorld:
 
 def build_director(cfg: EpisodeConfig, planner: Planner) -> Director:
     """The director of an episode: ``planner`` with the configuration's guidance, safety and aim."""
-    return Director(planner, cfg.sim_dt, cfg.airframe, cfg.safety, cfg.framing, cfg.subject_filter_hz)
+    return Director(planner, cfg.sim_dt, cfg.airframe, cfg.safety, cfg.framing, cfg.subject_filter_hz, cfg.relative)
 
 
 def run_episode(motion: Motion, cfg: EpisodeConfig = EpisodeConfig(), planner: Planner | None = None,
@@ -166,12 +229,12 @@ def run_episode(motion: Motion, cfg: EpisodeConfig = EpisodeConfig(), planner: P
                          f"clip lasts {motion.duration:.2f} s; at least {MIN_DURATION_S:g} s is needed")
     if planner is None:
         planner = PLANNERS[cfg.method](cfg.planner_options, cfg.airframe, cfg.safety, cfg.circle)
+    seed = episode_seed(cfg.seed, motion.name)
     if vehicle is None:
-        vehicle = VEHICLES[cfg.vehicle](cfg.disturbances, motion.duration, cfg.sim_dt,
-                                        episode_seed(cfg.seed, motion.name))
+        vehicle = VEHICLES[cfg.vehicle](cfg.disturbances, motion.duration, cfg.sim_dt, seed)
     if detector is None:
         detector = FEEDBACKS[cfg.feedback]()
-    world = SimulatedWorld(motion, cfg, vehicle, detector)
+    world = SimulatedWorld(motion, cfg, vehicle, detector, seed)
     recorder = Recorder()
     fly(world, build_director(cfg, planner), recorder, progress, report_every=max(1, world.n_steps // 50))
     return recorder.finish(motion.name, cfg, method=getattr(planner, "name", cfg.method),

@@ -1,14 +1,18 @@
 """From waypoints to a smooth, feasible reference (shared by every vehicle and planner).
 
-:class:`ReferenceShaper` moves a reference point towards the current waypoint with the
-envelope's speed, acceleration and jerk limits (braking early enough to stop on the waypoint),
-and turns the yaw towards its command within the yaw-rate limit. :func:`keep_out` enforces the
-safe distance on every commanded position.
+:class:`ReferenceShaper` moves a reference point towards the current goal within the airframe's
+speed, acceleration and jerk limits, braking early enough to stop on the goal *with* the jerk
+limit (a stopping curve that includes the time the acceleration needs to turn round, and a
+velocity loop that predicts where the current acceleration will take the velocity), and turns
+the yaw towards its command within the yaw-rate limit. A :class:`~dronecine.safety.SafetyGuard`
+may route the goal around the subject and bound the reference's inward speed.
+:func:`keep_out` pushes a point out of a disc (for the planners' targets).
 """
 
 from __future__ import annotations
 
 import math
+from typing import Protocol
 
 import numpy as np
 
@@ -16,9 +20,20 @@ from dronecine.config import AirframeLimits
 from dronecine.geometry import wrap_pi
 from dronecine.records import Setpoint
 
-POSITION_GAIN = 4.0  # 1/s: near the goal the reference closes the gap with a 0.25 s time constant
+POSITION_GAIN = 2.5  # 1/s: near the goal the reference closes the gap with a 0.4 s time constant
+VELOCITY_GAIN = 10.0  # 1/s: the velocity loop, 4x the position gain (critically damped)
 BRAKE_FRACTION = 0.8  # of the acceleration limit used when planning to stop (the rest is margin)
 YAW_GAIN = 8.0  # 1/s: the yaw reference closes a heading error with a 0.125 s time constant
+
+
+def stopping_speed(distance: float, accel: float, jerk: float) -> float:
+    """The largest speed from which a jerk-limited stop (decelerating at ``accel`` after a ramp
+    of ``accel / jerk`` seconds) ends within ``distance``: the root of
+    ``v^2 / (2 a) + v a / j = d``."""
+    if distance <= 0.0:
+        return 0.0
+    tj = accel / jerk
+    return accel * (-tj + math.sqrt(tj * tj + 2.0 * distance / accel))
 
 
 def keep_out(point: np.ndarray, center_xy: np.ndarray, radius: float) -> np.ndarray:
@@ -64,31 +79,53 @@ def _limit(v: np.ndarray, m: float) -> np.ndarray:
     return v if n <= m or n == 0.0 else v * (m / n)
 
 
-class ReferenceShaper:
-    """Kinematic reference generator within the :class:`~dronecine.config.AirframeLimits`,
-    kept ``safe_distance`` (horizontally) away from a keep-out centre when one is given."""
+class VelocityGuard(Protocol):
+    """Bounds the reference's desired horizontal velocity (a safety guard)."""
 
-    def __init__(self, airframe: AirframeLimits, safe_distance: float, position: np.ndarray, yaw: float) -> None:
+    def route(self, position_xy: np.ndarray, goal_xy: np.ndarray) -> tuple[np.ndarray, float]:
+        """The point to head for now and the path length to the goal (around what it guards)."""
+        ...
+
+    def constrain(self, position_xy: np.ndarray, velocity_xy: np.ndarray) -> np.ndarray:
+        """The desired velocity, bounded."""
+        ...
+
+
+class ReferenceShaper:
+    """Kinematic reference generator within the :class:`~dronecine.config.AirframeLimits`."""
+
+    def __init__(self, airframe: AirframeLimits, position: np.ndarray, yaw: float) -> None:
         self.env = airframe
-        self.safe_distance = safe_distance
         self.p = np.array(position, dtype=float)
         self.v = np.zeros(3)
         self.a = np.zeros(3)
         self.yaw = float(yaw)
         self.yaw_rate = 0.0
 
-    def step(self, goal: np.ndarray, goal_velocity: np.ndarray, yaw_goal: float, dt: float,
-             keep_out_center: np.ndarray | None = None) -> Setpoint:
+    def desired_velocity(self, goal: np.ndarray, goal_velocity: np.ndarray,
+                         guard: VelocityGuard | None = None) -> np.ndarray:
+        """Horizontal velocity towards ``goal``: stopping-aware, plus the goal's own velocity."""
         env = self.env
-        # horizontal: brake-aware desired velocity, then acceleration and jerk limits
-        e = goal[:2] - self.p[:2]
-        dist = float(np.hypot(*e))
+        head_for, dist = (goal[:2], float(np.hypot(*(goal[:2] - self.p[:2])))) if guard is None else \
+            guard.route(self.p[:2], goal[:2])
+        e = head_for - self.p[:2]
+        n = float(np.hypot(*e))
         a_brake = BRAKE_FRACTION * env.max_accel_xy
-        speed = min(env.max_speed_xy, math.sqrt(2.0 * a_brake * dist), POSITION_GAIN * dist)
-        v_des = (e / dist * speed if dist > 1e-9 else np.zeros(2)) + goal_velocity[:2]
+        speed = min(env.max_speed_xy, stopping_speed(dist, a_brake, env.max_jerk_xy), POSITION_GAIN * dist)
+        v_des = (e / n * speed if n > 1e-9 else np.zeros(2)) + goal_velocity[:2]
         v_des = _limit(v_des, env.max_speed_xy)
-        a_des = _limit((v_des - self.v[:2]) / max(dt, 1e-6), env.max_accel_xy)
-        a_new = self.a[:2] + _limit(a_des - self.a[:2], env.max_jerk_xy * dt)
+        return v_des if guard is None else guard.constrain(self.p[:2], v_des)
+
+    def step(self, goal: np.ndarray, goal_velocity: np.ndarray, yaw_goal: float, dt: float,
+             guard: VelocityGuard | None = None) -> Setpoint:
+        env = self.env
+        v_des = self.desired_velocity(goal, goal_velocity, guard)
+        # velocity loop: aim at the velocity the current acceleration would reach if ramped to
+        # zero at the jerk limit, so the jerk-limited acceleration never overshoots it
+        a_now = self.a[:2]
+        v_pred = self.v[:2] + a_now * float(np.hypot(*a_now)) / (2.0 * env.max_jerk_xy)
+        a_des = _limit(VELOCITY_GAIN * (v_des - v_pred), env.max_accel_xy)
+        a_new = a_now + _limit(a_des - a_now, env.max_jerk_xy * dt)
         a_new = _limit(a_new, env.max_accel_xy)
         v_new = _limit(self.v[:2] + a_new * dt, env.max_speed_xy)
         a_new = (v_new - self.v[:2]) / dt
@@ -103,14 +140,6 @@ class ReferenceShaper:
         self.a = np.array([a_new[0], a_new[1], az])
         self.p = self.p + np.array([v_new[0], v_new[1], vz]) * dt
         self.v = np.array([v_new[0], v_new[1], vz])
-        if keep_out_center is not None:
-            pushed = keep_out(self.p, keep_out_center, self.safe_distance)
-            if not np.array_equal(pushed, self.p):
-                radial = pushed[:2] - keep_out_center
-                radial /= max(np.linalg.norm(radial), 1e-9)
-                inward = min(float(self.v[:2] @ radial), 0.0)
-                self.v[:2] -= inward * radial
-                self.p = pushed
         # yaw: rate-limited turn towards the goal heading
         max_rate = math.radians(env.max_yaw_rate_deg)
         err = wrap_pi(yaw_goal - self.yaw)

@@ -31,6 +31,7 @@ class FrameMetrics:
     screen_uv: np.ndarray  # (N, 2) mean projected joint, NaN when lost
     distance_xy: np.ndarray
     maps: QualityMaps
+    framed: np.ndarray  # (N,) bool, all 13 joints inside the image
 
 
 def screen_error(joints: np.ndarray, position: np.ndarray, yaw: np.ndarray, pitch: np.ndarray,
@@ -60,7 +61,17 @@ def frame_metrics(rec: Recording, motion: Motion, circle: ViewingCircle | None =
     err = viewpoint_error(theta, maps.optimal_mask(), maps.azimuths_deg)
     q = read_map(maps.active, theta, maps.azimuths_deg)
     r, lost, uv = screen_error(joints, rec.position, rec.yaw, rec.pitch, intr)
-    return FrameMetrics(rec.t, theta, err, r, lost, q, uv, np.hypot(rel[:, 0], rel[:, 1]), maps)
+    return FrameMetrics(rec.t, theta, err, r, lost, q, uv, np.hypot(rel[:, 0], rel[:, 1]), maps,
+                        framed(joints, rec.position, rec.yaw, rec.pitch, intr))
+
+
+def framed(joints: np.ndarray, position: np.ndarray, yaw: np.ndarray, pitch: np.ndarray,
+           intr: Intrinsics) -> np.ndarray:
+    """``(N,)`` True where all 13 joints are in front of the camera and inside the image."""
+    uv = project(joints, position, yaw, pitch, intr)
+    inside = np.isfinite(uv).all(axis=2) & (uv[..., 0] >= 0) & (uv[..., 0] <= intr.width) \
+        & (uv[..., 1] >= 0) & (uv[..., 1] <= intr.height)
+    return inside.all(axis=1)
 
 
 def motion_derivatives(t: np.ndarray, velocity: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -83,6 +94,7 @@ def summarize(rec: Recording, fm: FrameMetrics) -> Summary:
         quality_ratio=float(fm.quality_ratio.mean()),
         lost_fraction=float(fm.lost.mean()),
         jerk_sq=float((jerk**2).sum(axis=1).mean()),
+        reference_jerk_sq=float(rec.reference_jerk_sq),
         peak_speed_xy=float(np.hypot(rec.velocity[:, 0], rec.velocity[:, 1]).max()),
         peak_accel_xy=float(np.hypot(acc[:, 0], acc[:, 1]).max()),
         min_distance_m=float(fm.distance_xy.min()),
@@ -91,7 +103,11 @@ def summarize(rec: Recording, fm: FrameMetrics) -> Summary:
         viewpoint_error_moving_deg=_mean_or_none(fm.viewpoint_error_deg[moving]),
         moving_fraction=float(moving.mean()),
         detected_fraction=float(rec.detected.mean()),
-        setpoint_distance_min_m=float(rec.setpoint_distance_min),
+        clearance_min_m=float(rec.clearance_min),
+        safety_breaches=int(rec.clearance_min < rec.config.safety.breach_clearance),
+        framed_fraction=float(fm.framed.mean()),
+        fused_fraction=float(rec.fused.mean()),
+        setpoint_clearance_min_m=float(rec.setpoint_clearance_min),
         detection=_detection_summary(rec),
     )
 
@@ -159,13 +175,18 @@ def pool(summaries: list[Summary]) -> Summary:
         quality_ratio=mean("quality_ratio"),
         lost_fraction=mean("lost_fraction"),
         jerk_sq=mean("jerk_sq"),
+        reference_jerk_sq=mean("reference_jerk_sq"),
         mean_abs_yaw_rate_deg=mean("mean_abs_yaw_rate_deg"),
         moving_fraction=mean("moving_fraction"),
         detected_fraction=mean("detected_fraction"),
+        framed_fraction=mean("framed_fraction"),
+        fused_fraction=mean("fused_fraction"),
+        clearance_min_m=min(s.clearance_min_m for s in summaries),
+        safety_breaches=sum(s.safety_breaches for s in summaries),
         peak_speed_xy=max(s.peak_speed_xy for s in summaries),
         peak_accel_xy=max(s.peak_accel_xy for s in summaries),
         min_distance_m=min(s.min_distance_m for s in summaries),
-        setpoint_distance_min_m=min(s.setpoint_distance_min_m for s in summaries),
+        setpoint_clearance_min_m=min(s.setpoint_clearance_min_m for s in summaries),
         viewpoint_error_still_deg=split("viewpoint_error_still_deg", lambda s: 1 - s.moving_fraction),
         viewpoint_error_moving_deg=split("viewpoint_error_moving_deg", lambda s: s.moving_fraction),
         detection=detection,

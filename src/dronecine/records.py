@@ -48,27 +48,50 @@ class Setpoint:
 @dataclass(frozen=True)
 class CameraMeasurement:
     """One camera frame's detection: pixel ``uv`` of the subject's centre in ``intrinsics``
-    (None: no usable detection), and the frame interval (s) it closes."""
+    (None: no usable detection), the frame interval (s) it closes, and the gimbal's pitch (rad)
+    when it was taken.
+
+    Relative sensing (spec section 5, v2) comes either as a modelled ``bearing`` (unit vector in
+    the camera frame: x right, y down, z forward) and ``range`` (m) to the subject's centroid,
+    or, from a vision detector, as the mask's vertical ``extent_px`` for the director to turn
+    into a range with the subject's known height.
+    """
 
     t: float
     uv: np.ndarray | None
     intrinsics: Intrinsics
     interval: float
+    pitch: float = 0.0
+    bearing: np.ndarray | None = None
+    range: float | None = None
+    extent_px: float | None = None
 
 
 @dataclass(frozen=True)
 class Observation:
     """What the drone knows at time ``t``: the subject's joints as observed now (no future
-    frames), its *estimated* own state, and at camera frames the camera's measurement."""
+    frames), its *estimated* own state, and at camera frames the camera's measurement.
+
+    The director hands planners the joints in the drone's navigation frame, moved there by the
+    fused ``offset`` (skeleton frame -> navigation frame); ``joints - offset`` is the skeleton in
+    its sensor's fixed frame, where the subject's own *motion* is measured without the drift of
+    the drone's frame (:attr:`sensor_centroid`).
+    """
 
     t: float
     joints: np.ndarray  # (13, 3) world metres
     own: VehicleState
     camera: CameraMeasurement | None = None
+    offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     @property
     def centroid(self) -> np.ndarray:
         return centroid(self.joints)
+
+    @property
+    def sensor_centroid(self) -> np.ndarray:
+        """The centroid in the skeleton sensor's frame (for displacements and velocities)."""
+        return centroid(self.joints) - self.offset
 
 
 @dataclass(frozen=True)
@@ -86,13 +109,17 @@ class PlanRecord:
 
 @dataclass(frozen=True)
 class Command:
-    """The director's output for one control step."""
+    """The director's output for one control step, with what it believed when it made it."""
 
     t: float
     setpoint: Setpoint  # estimated frame
     gimbal_pitch: float  # rad, commanded
     aim_yaw: float  # rad, the heading the camera aim asks for (before the yaw-rate limit)
     plan: PlanRecord | None = None  # a new plan made at this step
+    subject_offset: np.ndarray = field(default_factory=lambda: np.zeros(3))  # skeleton -> navigation frame
+    fused: bool = False  # the subject's relative position is camera-fused (else: navigation estimate alone)
+    setpoint_clearance: float = math.inf  # m, horizontal, setpoint to the nearest joint, by the relative estimate
+    guard_active: bool = False  # the safety guard bounded the reference at this step
 
 
 @dataclass(frozen=True)
@@ -104,6 +131,7 @@ class GroundTruth:
     gimbal_pitch: float  # rad
     frame_index: int  # the subject frame shown
     centroid: np.ndarray  # (3,) true subject centroid
+    joints: np.ndarray | None = None  # (13, 3) the true joints (for the clearance)
 
 
 @dataclass
@@ -114,6 +142,7 @@ class ReferencePeaks:
     accel_xy: float = 0.0
     speed_z: float = 0.0
     yaw_rate_deg: float = 0.0
+    jerk_xy: float = 0.0
 
     def update(self, sp: Setpoint) -> None:
         self.speed_xy = max(self.speed_xy, float(np.hypot(*sp.velocity[:2])))
@@ -149,11 +178,17 @@ class Recording:
     frame_index: np.ndarray  # (N,) subject frame shown
     centroid: np.ndarray  # (N, 3) true subject centroid of that frame
     detected: np.ndarray  # (N,) bool, the detector had a usable measurement
-    setpoint_distance_min: float  # m, min horizontal distance of any commanded position to the true centroid
+    fused: np.ndarray  # (N,) bool, the subject's relative position was camera-fused
+    subject_offset: np.ndarray  # (N, 3) the director's skeleton -> navigation frame offset
+    clearance_min: float  # m, min over every step of the true 3D distance to the nearest true joint
+    setpoint_clearance_min: float  # m, min horizontal setpoint-to-nearest-joint distance, by the relative estimate
     reference_peaks: ReferencePeaks
     plans: list[PlanRecord]
     sim_steps: int
     detection: DetectionRecord | None = None
+    finite: bool = True  # every state and command was finite
+    guard_steps: int = 0  # steps at which the safety guard bounded the reference
+    reference_jerk_sq: float = 0.0  # m^2/s^6, mean squared jerk of the commanded reference
 
 
 class Recorder:
@@ -161,14 +196,19 @@ class Recorder:
     extremes at every step, every plan."""
 
     _ROWS = ("t", "position", "position_est", "velocity", "yaw", "pitch", "frame_index", "centroid", "detected",
-             "yaw_cmd")
+             "yaw_cmd", "fused", "subject_offset")
 
     def __init__(self) -> None:
         self.rows: dict[str, list] = {k: [] for k in self._ROWS}
         self.plans: list[PlanRecord] = []
-        self.setpoint_distance_min = math.inf
+        self.clearance_min = math.inf
+        self.setpoint_clearance_min = math.inf
         self.peaks = ReferencePeaks()
         self.steps = 0
+        self.finite = True
+        self.guard_steps = 0
+        self._prev: tuple[float, np.ndarray] | None = None
+        self.reference_jerk_sq_sum = 0.0
 
     def record(self, obs: Observation, cmd: Command, truth: GroundTruth) -> None:
         if obs.camera is not None:
@@ -176,14 +216,25 @@ class Recorder:
             for key, val in (("t", obs.t), ("position", true.position), ("position_est", obs.own.position),
                              ("velocity", true.velocity), ("yaw", true.yaw), ("pitch", truth.gimbal_pitch),
                              ("frame_index", truth.frame_index), ("centroid", truth.centroid),
-                             ("detected", obs.camera.uv is not None), ("yaw_cmd", cmd.aim_yaw)):
+                             ("detected", obs.camera.uv is not None), ("yaw_cmd", cmd.aim_yaw), ("fused", cmd.fused),
+                             ("subject_offset", cmd.subject_offset)):
                 self.rows[key].append(val)
         if cmd.plan is not None:
             self.plans.append(cmd.plan)
         sp = cmd.setpoint
-        self.setpoint_distance_min = min(self.setpoint_distance_min,
-                                         float(np.hypot(*(sp.position[:2] - truth.centroid[:2]))))
+        if truth.joints is not None:
+            self.clearance_min = min(self.clearance_min,
+                                     float(np.min(np.linalg.norm(truth.joints - truth.vehicle.position, axis=1))))
+        self.setpoint_clearance_min = min(self.setpoint_clearance_min, cmd.setpoint_clearance)
+        self.guard_steps += cmd.guard_active
+        self.finite = self.finite and bool(np.all(np.isfinite(sp.position)) and np.all(np.isfinite(sp.velocity))
+                                           and np.all(np.isfinite(truth.vehicle.position)))
         self.peaks.update(sp)
+        if self._prev is not None and cmd.t > self._prev[0]:
+            j = (sp.acceleration - self._prev[1]) / (cmd.t - self._prev[0])
+            self.reference_jerk_sq_sum += float(j @ j)
+            self.peaks.jerk_xy = max(self.peaks.jerk_xy, float(np.hypot(j[0], j[1])))
+        self._prev = (cmd.t, sp.acceleration.copy())
         self.steps += 1
 
     def finish(self, clip: str, config: EpisodeConfig, method: str | None = None,
@@ -193,8 +244,12 @@ class Recorder:
                          position=a["position"], position_est=a["position_est"], velocity=a["velocity"],
                          yaw=a["yaw"], yaw_cmd=a["yaw_cmd"], pitch=a["pitch"],
                          frame_index=a["frame_index"].astype(int), centroid=a["centroid"],
-                         detected=a["detected"].astype(bool), setpoint_distance_min=self.setpoint_distance_min,
-                         reference_peaks=self.peaks, plans=self.plans, sim_steps=self.steps, detection=detection)
+                         detected=a["detected"].astype(bool), fused=a["fused"].astype(bool),
+                         subject_offset=a["subject_offset"].reshape(-1, 3), clearance_min=self.clearance_min,
+                         setpoint_clearance_min=self.setpoint_clearance_min, reference_peaks=self.peaks,
+                         plans=self.plans, sim_steps=self.steps, detection=detection, finite=self.finite,
+                         guard_steps=self.guard_steps,
+                         reference_jerk_sq=self.reference_jerk_sq_sum / max(self.steps - 1, 1))
 
 
 # -- summaries (spec section 4), filled by dronecine.metrics ------------------------------------
@@ -220,6 +275,7 @@ class Summary:
     quality_ratio: float
     lost_fraction: float
     jerk_sq: float
+    reference_jerk_sq: float  # of the commanded reference: the method's own smoothness, free of estimate noise
     peak_speed_xy: float
     peak_accel_xy: float
     min_distance_m: float
@@ -228,7 +284,11 @@ class Summary:
     viewpoint_error_moving_deg: float | None
     moving_fraction: float
     detected_fraction: float
-    setpoint_distance_min_m: float
+    clearance_min_m: float  # v2: true 3D distance to the nearest joint, minimum
+    safety_breaches: int  # v2: episodes whose clearance fell below the breach clearance
+    framed_fraction: float  # v2: frames with all 13 joints inside the image
+    fused_fraction: float  # frames whose subject position was camera-fused
+    setpoint_clearance_min_m: float  # by the drone's relative estimate (what the guard kept)
     detection: DetectionSummary | None = None
     clips: int = 1
 

@@ -45,23 +45,26 @@ def _deg(v: float | None) -> str:
 def print_table(result: dict) -> None:
     """Table I: one row per method, the paper's two rows beside it for reference."""
     cfg = result["config"]
+    sensor = cfg.get("subject_sensor", {})
+    profile = "kinect-like subject sensor, " if sensor.get("rate_hz") else ""
     t = Table(title=f"Table I — {len(result['clips']) // max(len(result['methods']), 1)} clips, "
-                    f"{cfg['vehicle']} vehicle, seed {cfg['seed']}")
+                    f"{cfg['vehicle']} vehicle, {profile}seed {cfg['seed']}")
     for col in ("method", "screen error ratio", "viewpoint error", "still / moving", "quality ratio",
-                "lost %", "jerk² (m²/s⁶)", "min dist (m)"):
+                "lost %", "framed %", "jerk² true / ref (m²/s⁶)", "clearance min (m)", "breaches"):
         t.add_column(col, justify="right" if col != "method" else "left")
     rows = list(result["methods"].items())
     if "methods_vision" in result:
         rows = [(f"{n} (geometric)", s) for n, s in rows] + [(f"{n} (vision)", s)
                                                              for n, s in result["methods_vision"].items()]
     for name, s in rows:
+        breaches = f"[bold red]{s['safety_breaches']}[/bold red]" if s["safety_breaches"] else "0"
         t.add_row(name, f"{s['screen_error_ratio']:.3f}", f"{s['viewpoint_error_deg']:.1f}°",
                   f"{_deg(s['viewpoint_error_still_deg'])} / {_deg(s['viewpoint_error_moving_deg'])}",
-                  f"{s['quality_ratio']:.3f}", f"{100 * s['lost_fraction']:.1f}", f"{s['jerk_sq']:.0f}",
-                  f"{s['min_distance_m']:.2f}")
+                  f"{s['quality_ratio']:.3f}", f"{100 * s['lost_fraction']:.1f}", f"{100 * s['framed_fraction']:.1f}",
+                  f"{s['jerk_sq']:.0f} / {s['reference_jerk_sq']:.0f}", f"{s['clearance_min_m']:.2f}", breaches)
     for name, s in result["paper_table_i"].items():
         t.add_row(f"[dim]{name}[/dim]", f"[dim]{s['screen_error_ratio']:.3f}[/dim]",
-                  f"[dim]{s['viewpoint_error_deg']:.1f}°[/dim]", "", "", "", "", "")
+                  f"[dim]{s['viewpoint_error_deg']:.1f}°[/dim]", "", "", "", "", "", "", "")
     console.print(t)
     if "methods_vision" in result:
         d = Table(title="Vision detector against the rendered silhouette (all clips)")
@@ -73,6 +76,23 @@ def print_table(result: dict) -> None:
                       _num(s["mask_iou_mean"], ".3f"),
                       _num(s["mask_center_error_median_px"], ".1f"))
         console.print(d)
+
+
+def print_stress(result: dict) -> None:
+    """Violations by kind, with the seeds that reproduce them (``--replay SEED``)."""
+    t = Table(title=f"dronecine stress — {result['episodes']} episodes, {result['vehicle']}, seed {result['seed']}")
+    for col in ("invariant", "violations", "episode seeds (first 5)"):
+        t.add_column(col, justify="left" if col != "violations" else "right")
+    for kind, seeds in result["violations"].items():
+        t.add_row(kind, f"[bold red]{len(seeds)}[/bold red]" if seeds else "0", " ".join(str(s) for s in seeds[:5]))
+    console.print(t)
+    cases = result["cases"]
+    if cases:
+        worst = min(cases, key=lambda r: r["clearance_min_m"])
+        console.print(f"minimum true clearance {worst['clearance_min_m']:.2f} m (episode seed {worst['seed']}, "
+                      f"{worst['clip_name']}, {worst['method']}, wind {worst['wind_mps']:.1f} m/s, drift "
+                      f"{worst['drift_sigma_m']:.2f} m); longest loss of the subject "
+                      f"{max(r['longest_loss_s'] for r in cases):.2f} s")
 
 
 def _num(v: float | None, spec: str) -> str:

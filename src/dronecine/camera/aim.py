@@ -30,6 +30,15 @@ class ScreenPID:
         self.integral = np.asarray(correction, dtype=float) / max(self.cfg.ki, 1e-9)
         self.correction = np.asarray(correction, dtype=float).copy()
 
+    def decay(self, dt: float) -> np.ndarray:
+        """No measurement for ``dt``: the held correction decays (time constant ``lost_decay_s``),
+        so that the feed-forward from the subject estimate takes over again."""
+        f = math.exp(-dt / self.cfg.lost_decay_s) if self.cfg.lost_decay_s > 0 else 1.0
+        self.integral = self.integral * f
+        self.correction = self.correction * f
+        self.previous = None
+        return self.correction
+
     def update(self, error: np.ndarray, dt: float) -> np.ndarray:
         if not self.cfg.enabled:
             return self.correction
@@ -68,8 +77,11 @@ class CameraAim:
         yaw, pitch = self.feed_forward(est_position, target)
         return yaw - float(self.pid.correction[0]), pitch - float(self.pid.correction[1])
 
-    def measure(self, uv: np.ndarray | None, dt: float, intr: Intrinsics) -> None:
+    def measure(self, uv: np.ndarray, dt: float, intr: Intrinsics) -> None:
         """Feed one detection (pixel ``uv`` in ``intr``) to the PID."""
-        if uv is None:
-            return  # hold the correction (the recording counts the frame as undetected)
         self.pid.update(angular_error(uv, intr), dt)
+
+    def lose(self, dt: float) -> None:
+        """A camera frame without a detection: the correction decays, and the aim points at the
+        subject's estimated position to find it again."""
+        self.pid.decay(dt)

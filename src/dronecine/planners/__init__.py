@@ -41,6 +41,17 @@ def _px4_follow(options: dict, airframe: AirframeLimits, safety: SafetyConfig, c
     return PX4FollowPlanner(PX4FollowConfig(**options), airframe, circle)
 
 
+def _px4_follow_90(options: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
+    return _px4_follow({"follow_angle_deg": 90.0, **options}, airframe, safety, circle)
+
+
+def _paper_no_fold(options: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
+    """Ablation: the paper's planner without the 180 deg fold of its quality map."""
+    planner = _paper({"fold_180": False, **options}, airframe, safety, circle)
+    planner.name = "paper-nofold"
+    return planner
+
+
 def _fixed(options: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
     from dronecine.planners.fixed import FixedPlanner
 
@@ -48,8 +59,11 @@ def _fixed(options: dict, airframe: AirframeLimits, safety: SafetyConfig, circle
 
 
 PLANNERS: Registry[PlannerFactory] = Registry("method", {
-    "paper": _paper, "follow-me": _follow_me, "px4-follow": _px4_follow, "fixed": _fixed,
+    "paper": _paper, "follow-me": _follow_me, "px4-follow": _px4_follow, "px4-follow-90": _px4_follow_90,
+    "fixed": _fixed, "paper-nofold": _paper_no_fold,
 })
+# what `evaluate` runs when no --method is given: the paper's Table I and the v2 baselines
+DEFAULT_METHODS: tuple[str, ...] = ("paper", "follow-me", "px4-follow", "px4-follow-90", "fixed")
 
 
 def make_planner(name: str, airframe: AirframeLimits = AirframeLimits(), safety: SafetyConfig = SafetyConfig(),
@@ -58,5 +72,5 @@ def make_planner(name: str, airframe: AirframeLimits = AirframeLimits(), safety:
     return PLANNERS[name](options or {}, airframe, safety, circle)
 
 
-__all__ = ["PLANNERS", "Observation", "OffsetWaypoint", "OrbitWaypoint", "Planner", "PlannerFactory", "Waypoint",
-           "WorldWaypoint", "make_planner"]
+__all__ = ["DEFAULT_METHODS", "PLANNERS", "Observation", "OffsetWaypoint", "OrbitWaypoint", "Planner",
+           "PlannerFactory", "Waypoint", "WorldWaypoint", "make_planner"]

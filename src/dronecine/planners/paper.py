@@ -134,11 +134,11 @@ class PaperPlanner:
 
     def reset(self, obs: Observation) -> None:
         self.history = CentroidHistory()
-        self.history.add(obs.t, obs.centroid)
+        self.history.add(obs.t, obs.sensor_centroid)
         self.previous_deg = None  # P_{t-1}: none before the first plan
 
     def observe(self, obs: Observation) -> None:
-        self.history.add(obs.t, obs.centroid)
+        self.history.add(obs.t, obs.sensor_centroid)
 
     def _azimuth_deg(self, obs: Observation) -> float:
         """The drone's azimuth around the subject, by its own estimate."""
@@ -155,7 +155,7 @@ class PaperPlanner:
         return q, moving, d
 
     def plan(self, obs: Observation) -> OrbitWaypoint:
-        self.history.add(obs.t, obs.centroid)
+        self.history.add(obs.t, obs.sensor_centroid)
         q, moving, _ = self.quality(obs)
         theta0 = self._azimuth_deg(obs)
         subject_v = self.history.displacement(SUBJECT_VELOCITY_WINDOW_S) / SUBJECT_VELOCITY_WINDOW_S

@@ -1,20 +1,24 @@
-"""PX4's Follow Target behaviour (``FlightTaskAutoFollowTarget`` and its ``TargetEstimator``).
+"""PX4's Follow Target behaviour as PX4 v1.16 ships it (``FlightTaskAutoFollowTarget`` with its
+``TargetEstimator``; evaluation spec v2, section 6).
 
-* The observed target position (here the subject's horizontal centroid, as the target's GPS
-  would report it) goes through PX4's alpha-beta-gamma filter, whose gains follow from the
+* **Target estimator**: the target position (here the subject's centroid in the drone's frame,
+  as the target's position message would give it) is fused at most every
+  ``fusion_period`` (500 ms) by PX4's alpha-beta-gamma filter, whose gains follow from the
   responsiveness ``FLW_TGT_RS``: ``beta = RS^(1/3)``, ``G = 1 - beta^3``,
-  ``H = 1.5 (1 - beta)^2 (1 + beta)``, ``K = 0.5 (1 - beta)^3``.
-* The target's course is the direction of its filtered velocity, updated only when the speed is
-  at least the dead-band (1.0 m/s); otherwise the last course is held.
-* The orbit angle setpoint is ``course + follow angle`` (``FLW_TGT_FA``: 0 = in front, clockwise
-  positive, 180 = behind); the drone's orbit angle moves towards it with an angular rate limited
-  by ``FLW_TGT_MAX_VEL / distance`` and, to keep it jerk-limited, a bounded angular acceleration.
-* The drone sits at ``FLW_TGT_DST`` (= R) from the filtered target at height ``FLW_TGT_HT`` (= H),
-  with the target's filtered velocity as feed-forward; yaw and gimbal point at the target.
+  ``H = 1.5 (1 - beta)^2 (1 + beta)``, ``K = 0.5 (1 - beta)^3``; between fusions it predicts
+  with its constant-acceleration model.
+* **Target filter**: a second-order reference model on the estimator's position and velocity
+  (natural frequency 1 rad/s, damping 0.707) gives a kinematically feasible target.
+* **Course**: the direction of the filtered velocity, updated only while both the filtered and
+  the unfiltered speed are at least the dead-band (1 m/s); otherwise the last course is held.
+* **Orbit angle**: the setpoint ``course + follow angle`` (``FLW_TGT_FA``: 180 = behind,
+  clockwise positive as in PX4's NED frame) is tracked by a jerk-limited trajectory (4 m/s^3 and
+  2 m/s^2 at the follow distance, rate ``FLW_TGT_MAX_VEL / distance``) that can stop on it.
+* **Setpoint**: the filtered target plus the follow distance (R) along the orbit angle, at height
+  H, with the target's filtered velocity plus the orbit's tangential velocity fed forward.
 
-Before the target first moves faster than the dead-band its course is unknown; the course is
-initialised so that the orbit setpoint is the drone's start azimuth (PX4 holds its position
-in that case too).
+Before the target first moves faster than the dead-band its course is unknown; it is initialised
+so that the orbit setpoint is the drone's start azimuth (PX4 holds its position then too).
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ import numpy as np
 
 from dronecine.config import AirframeLimits, ViewingCircle
 from dronecine.geometry import wrap_pi
+from dronecine.guidance import VELOCITY_GAIN, stopping_speed
 from dronecine.planners.base import Observation, WorldWaypoint
 
 
@@ -34,8 +39,13 @@ class PX4FollowConfig:
     period: float = 0.02  # s, PX4 runs the flight task at 50 Hz
     responsiveness: float = 0.1  # FLW_TGT_RS (PX4 default)
     follow_angle_deg: float = 180.0  # FLW_TGT_FA (PX4 default: behind the target)
-    max_tangential_speed: float = 5.0  # FLW_TGT_MAX_VEL, m/s (PX4 default), capped by the envelope
+    max_tangential_speed: float = 5.0  # FLW_TGT_MAX_VEL, m/s (PX4 default), capped by the airframe
     course_deadband: float = 1.0  # m/s, below this the course is held
+    fusion_period: float = 0.5  # s, the target estimator fuses a position at most this often
+    filter_frequency: float = 1.0  # rad/s, the target position/velocity reference model
+    filter_damping: float = 0.707
+    orbit_max_accel: float = 2.0  # m/s^2 at the follow distance
+    orbit_max_jerk: float = 4.0  # m/s^3 at the follow distance
 
 
 def abg_gains(responsiveness: float) -> tuple[float, float, float]:
@@ -54,72 +64,138 @@ class AlphaBetaGammaFilter:
         self.v = np.zeros(2)
         self.a = np.zeros(2)
 
-    def update(self, z: np.ndarray, dt: float) -> None:
+    def predict(self, dt: float) -> None:
         if self.p is None:
-            self.p = np.array(z, dtype=float)
             return
         self.p = self.p + self.v * dt + 0.5 * self.a * dt * dt
         self.v = self.v + self.a * dt
+
+    def correct(self, z: np.ndarray, dt: float) -> None:
+        """Fuse a measurement ``dt`` seconds after the previous one (the state already predicted)."""
+        if self.p is None:
+            self.p = np.array(z, dtype=float)
+            return
         r = np.asarray(z) - self.p
         self.p = self.p + self.g * r
         self.v = self.v + self.h / dt * r
         self.a = self.a + 2.0 * self.k / (dt * dt) * r
 
+    def update(self, z: np.ndarray, dt: float) -> None:
+        """Predict ``dt`` and fuse ``z``."""
+        self.predict(dt)
+        self.correct(z, dt)
 
-def update_course(course: float, velocity: np.ndarray, deadband: float) -> float:
-    """New course (rad) from the filtered velocity, or the old one inside the dead-band."""
-    if float(np.hypot(*velocity)) >= deadband:
+
+class SecondOrderReferenceModel:
+    """PX4's ``SecondOrderReferenceModel``: ``x'' = w^2 (p - x) + 2 z w (v - x')``, tracking a
+    position and velocity with a kinematically feasible one."""
+
+    def __init__(self, natural_frequency: float, damping: float) -> None:
+        self.w = natural_frequency
+        self.z = damping
+        self.x: np.ndarray | None = None
+        self.xdot = np.zeros(2)
+
+    def reset(self, p: np.ndarray, v: np.ndarray) -> None:
+        self.x = np.array(p, dtype=float)
+        self.xdot = np.array(v, dtype=float)
+
+    def update(self, dt: float, p: np.ndarray, v: np.ndarray) -> None:
+        if self.x is None:
+            self.reset(p, v)
+            return
+        acc = self.w * self.w * (p - self.x) + 2.0 * self.z * self.w * (v - self.xdot)
+        self.xdot = self.xdot + acc * dt
+        self.x = self.x + self.xdot * dt
+
+
+class JerkLimitedAngle:
+    """A jerk-limited trajectory of one angle towards a target it can stop on (PX4's orbit angle
+    ``VelocitySmoothing`` with ``computeMaxSpeedFromDistance``)."""
+
+    def __init__(self, angle: float) -> None:
+        self.angle = angle
+        self.rate = 0.0
+        self.accel = 0.0
+
+    def step(self, target: float, max_rate: float, max_accel: float, max_jerk: float, dt: float) -> None:
+        remaining = target - self.angle
+        want = math.copysign(min(max_rate, stopping_speed(abs(remaining), max_accel, max_jerk)), remaining)
+        rate_pred = self.rate + self.accel * abs(self.accel) / (2.0 * max_jerk)
+        accel_des = float(np.clip(VELOCITY_GAIN * (want - rate_pred), -max_accel, max_accel))
+        self.accel += float(np.clip(accel_des - self.accel, -max_jerk * dt, max_jerk * dt))
+        self.rate = float(np.clip(self.rate + self.accel * dt, -max_rate, max_rate))
+        self.angle += self.rate * dt
+
+
+def update_course(course: float, velocity: np.ndarray, deadband: float,
+                  unfiltered: np.ndarray | None = None) -> float:
+    """New course (rad) from the filtered velocity, or the old one inside the dead-band (of the
+    filtered and, when given, the unfiltered velocity)."""
+    if float(np.hypot(*velocity)) >= deadband and (unfiltered is None or float(np.hypot(*unfiltered)) >= deadband):
         return math.atan2(velocity[1], velocity[0])
     return course
 
 
 class PX4FollowPlanner:
-    name = "px4-follow"
+    """See the module docstring; ``name`` is ``px4-follow`` (FA 180) or ``px4-follow-90``."""
 
     def __init__(self, cfg: PX4FollowConfig = PX4FollowConfig(), airframe: AirframeLimits = AirframeLimits(),
                  circle: ViewingCircle = ViewingCircle()) -> None:
         self.cfg = cfg
+        self.name = "px4-follow" if cfg.follow_angle_deg == 180.0 else f"px4-follow-{cfg.follow_angle_deg:g}"
         self.period = cfg.period
         self.circle = circle
         self.env = airframe
-        self.filter = AlphaBetaGammaFilter(cfg.responsiveness)
+        self.reset_state()
+
+    def reset_state(self) -> None:
+        self.estimator = AlphaBetaGammaFilter(self.cfg.responsiveness)
+        self.target = SecondOrderReferenceModel(self.cfg.filter_frequency, self.cfg.filter_damping)
         self.course = 0.0
-        self.orbit = 0.0
-        self.orbit_rate = 0.0
+        self.orbit = JerkLimitedAngle(0.0)
         self.last_t = 0.0
+        self.last_fusion = -math.inf
 
     def reset(self, obs: Observation) -> None:
-        self.filter = AlphaBetaGammaFilter(self.cfg.responsiveness)
-        self.filter.update(obs.centroid[:2], self.period)
-        d = obs.own.position[:2] - obs.centroid[:2]
-        self.orbit = math.atan2(d[1], d[0])
+        self.reset_state()
+        c = obs.centroid[:2]
+        self.estimator.correct(c, self.cfg.fusion_period)
+        self.target.reset(c, np.zeros(2))
+        self.last_fusion = obs.t
+        d = obs.own.position[:2] - c
+        self.orbit = JerkLimitedAngle(math.atan2(d[1], d[0]))
         # FA is clockwise-positive from the course; in the Z-up world that is a negative angle
-        self.course = wrap_pi(self.orbit + math.radians(self.cfg.follow_angle_deg))
-        self.orbit_rate = 0.0
+        self.course = wrap_pi(self.orbit.angle + math.radians(self.cfg.follow_angle_deg))
         self.last_t = obs.t
 
     def observe(self, obs: Observation) -> None:
         pass
 
     def plan(self, obs: Observation) -> WorldWaypoint:
+        cfg = self.cfg
         dt = max(obs.t - self.last_t, 1e-3)
         self.last_t = obs.t
-        self.filter.update(obs.centroid[:2], dt)
-        self.course = update_course(self.course, self.filter.v, self.cfg.course_deadband)
-        target = wrap_pi(self.course - math.radians(self.cfg.follow_angle_deg))
-        radius = self.circle.radius
-        max_rate = min(self.cfg.max_tangential_speed, self.env.max_speed_xy) / radius
-        max_acc = self.env.max_accel_xy / radius
-        err = wrap_pi(target - self.orbit)
-        # rate towards the setpoint that can still stop on it, then rate and acceleration limits
-        want = math.copysign(min(max_rate, math.sqrt(2 * max_acc * abs(err))), err)
-        self.orbit_rate += float(np.clip(want - self.orbit_rate, -max_acc * dt, max_acc * dt))
-        self.orbit = wrap_pi(self.orbit + self.orbit_rate * dt)
-        p = self.filter.p
+        self.estimator.predict(dt)
+        if obs.t - self.last_fusion >= cfg.fusion_period - 1e-9:
+            self.estimator.correct(obs.centroid[:2], obs.t - self.last_fusion)
+            self.last_fusion = obs.t
+        p_est = self.estimator.p
+        if p_est is None:
+            raise RuntimeError("PX4FollowPlanner.plan before reset")
+        self.target.update(dt, p_est, self.estimator.v)
+        p, v = self.target.x, self.target.xdot
         if p is None:
             raise RuntimeError("PX4FollowPlanner.plan before reset")
-        pos = np.array([p[0] + radius * math.cos(self.orbit), p[1] + radius * math.sin(self.orbit),
-                        self.circle.height])
-        vel = np.array([self.filter.v[0], self.filter.v[1], 0.0])
+        self.course = update_course(self.course, v, cfg.course_deadband, self.estimator.v)
+        radius = self.circle.radius
+        raw = self.course - math.radians(cfg.follow_angle_deg)
+        target = self.orbit.angle + wrap_pi(raw - self.orbit.angle)  # unwrapped next to the current angle
+        max_rate = min(cfg.max_tangential_speed, self.env.max_speed_xy) / radius
+        self.orbit.step(target, max_rate, cfg.orbit_max_accel / radius, cfg.orbit_max_jerk / radius, dt)
+        a = self.orbit.angle
+        pos = np.array([p[0] + radius * math.cos(a), p[1] + radius * math.sin(a), self.circle.height])
+        tangential = radius * self.orbit.rate * np.array([-math.sin(a), math.cos(a)])
+        vel = np.array([v[0] + tangential[0], v[1] + tangential[1], 0.0])
         return WorldWaypoint(obs.t, pos, vel, info={"course_deg": math.degrees(self.course),
-                                               "orbit_deg": math.degrees(self.orbit)})
+                                               "orbit_deg": math.degrees(wrap_pi(a))})

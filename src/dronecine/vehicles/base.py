@@ -40,7 +40,8 @@ class SimulatedVehicle(ABC):
 
     def estimate(self) -> VehicleState:
         true = self.truth()
-        return VehicleState(true.t, true.position + self.error.position(true.t), true.velocity.copy(),
+        return VehicleState(true.t, true.position + self.error.position(true.t),
+                            true.velocity + self.error.velocity(true.t),
                             wrap_pi(true.yaw + self.error.heading(true.t)))
 
     def step(self, setpoint: Setpoint, dt: float) -> None:
@@ -68,5 +69,5 @@ class SimulatedVehicle(ABC):
         the truth goes to ``sp - e``; its heading goes to ``yaw - heading error``.
         """
         e = self.error.position(self.t)
-        return Setpoint(sp.position - e, sp.velocity, sp.acceleration,
+        return Setpoint(sp.position - e, sp.velocity - self.error.velocity(self.t), sp.acceleration,
                         sp.yaw - self.error.heading(self.t), sp.yaw_rate)

@@ -85,22 +85,83 @@ def gauss_markov(n: int, dt: float, sigma: float, tau: float, rng: np.random.Gen
     return x
 
 
+FUSION_DAMPING = 0.707
+FUSION_WARMUP_S = 5.0  # s drawn before t = 0 and discarded, so the filtered error starts stationary
+
+
+def second_order_lowpass(natural_hz: float, dt: float, damping: float = FUSION_DAMPING,
+                         prefilter_hz: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Discrete (zero-order hold) ``x'' = w^2 (y - x) - 2 z w x'``, where ``y = u`` or, with a
+    pre-filter, ``y' = wp (u - y)``: ``(Ad, Bd)`` of the state ``(x, x'[, y])``."""
+    w = 2.0 * math.pi * natural_hz
+    if prefilter_hz is None:
+        a = np.array([[0.0, 1.0], [-w * w, -2.0 * damping * w]])
+        b = np.array([[0.0], [w * w]])
+    else:
+        wp = 2.0 * math.pi * prefilter_hz
+        a = np.array([[0.0, 1.0, 0.0], [-w * w, -2.0 * damping * w, w * w], [0.0, 0.0, -wp]])
+        b = np.array([[0.0], [0.0], [wp]])
+    n = a.shape[0]
+    ad, bd, *_ = signal.cont2discrete((a, b, np.eye(n), np.zeros((n, 1))), dt, method="zoh")
+    return ad, bd
+
+
+def lowpass_series(u: np.ndarray, ad: np.ndarray, bd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Run the filter over ``u (n, dims)`` from rest at ``u[0]``: the output and its rate."""
+    n, dims = u.shape
+    x = np.empty((n, dims))
+    xdot = np.empty((n, dims))
+    s = np.zeros((ad.shape[0], dims))
+    s[0] = u[0]
+    if ad.shape[0] > 2:
+        s[2] = u[0]
+    for k in range(n):
+        x[k], xdot[k] = s[0], s[1]
+        s = ad @ s + bd @ u[k][None]
+    return x, xdot
+
+
+def lowpass_gain(ad: np.ndarray, bd: np.ndarray) -> float:
+    """Standard deviation of the filter's output for unit-variance white input (per sample)."""
+    from scipy.linalg import solve_discrete_lyapunov
+
+    return math.sqrt(float(solve_discrete_lyapunov(ad, bd @ bd.T)[0, 0]))
+
+
 class PositionEstimateError:
-    """Pre-drawn estimate error over the episode: ``position(t)`` (3,) and ``heading(t)`` (rad)."""
+    """Pre-drawn estimate error over the episode: ``position(t)`` (3,), its rate ``velocity(t)``
+    (3,), and ``heading(t)`` (rad).
+
+    v2 (``cfg.fused``): Gauss-Markov drift seen through the estimator's second-order response at
+    ``drift_hz``, plus a fast error band-limited at ``fusion_hz`` and scaled so that its standard
+    deviation after the filter is ``white_sigma``. v1: white steps held at ``gps_rate``, no rate.
+    """
 
     def __init__(self, cfg: EstimateErrorConfig, duration: float, dt: float, rng: np.random.Generator) -> None:
         self.dt = dt
         n = int(math.ceil(duration / dt)) + 2
+        self._vel = np.zeros((n, 3))
         if not cfg.enabled:
             self._pos = np.zeros((n, 3))
             self._heading = np.zeros(n)
             return
-        bias_h = gauss_markov(n, dt, cfg.sigma_horizontal, cfg.correlation_time, rng, dims=2)
-        bias_v = gauss_markov(n, dt, cfg.sigma_vertical, cfg.correlation_time, rng, dims=1)
-        hold = max(1, int(round(1.0 / (cfg.gps_rate * dt))))
-        white = rng.normal(0.0, cfg.white_sigma, (n // hold + 1, 3))
-        white = np.repeat(white, hold, axis=0)[:n]
-        self._pos = np.concatenate([bias_h, bias_v], axis=1) + white
+        if cfg.fused:
+            warm = int(round(FUSION_WARMUP_S / dt))
+            m = n + warm
+            bias = np.concatenate([gauss_markov(m, dt, cfg.sigma_horizontal, cfg.correlation_time, rng, dims=2),
+                                   gauss_markov(m, dt, cfg.sigma_vertical, cfg.correlation_time, rng, dims=1)], axis=1)
+            ad, bd = second_order_lowpass(cfg.fusion_hz, dt, prefilter_hz=cfg.imu_hz)
+            fast = rng.standard_normal((m, 3)) * (cfg.white_sigma / lowpass_gain(ad, bd))
+            pos_f, vel_f = lowpass_series(fast, ad, bd)
+            pos_d, vel_d = lowpass_series(bias, *second_order_lowpass(cfg.drift_hz, dt))
+            self._pos, self._vel = (pos_d + pos_f)[warm:], (vel_d + vel_f)[warm:]
+        else:
+            bias_h = gauss_markov(n, dt, cfg.sigma_horizontal, cfg.correlation_time, rng, dims=2)
+            bias_v = gauss_markov(n, dt, cfg.sigma_vertical, cfg.correlation_time, rng, dims=1)
+            hold = max(1, int(round(1.0 / (cfg.gps_rate * dt))))
+            white = rng.normal(0.0, cfg.white_sigma, (n // hold + 1, 3))
+            white = np.repeat(white, hold, axis=0)[:n]
+            self._pos = np.concatenate([bias_h, bias_v], axis=1) + white
         self._heading = gauss_markov(n, dt, math.radians(cfg.sigma_heading_deg),
                                      cfg.heading_correlation_time, rng)[:, 0]
 
@@ -109,6 +170,10 @@ class PositionEstimateError:
 
     def position(self, t: float) -> np.ndarray:
         return self._pos[self._k(t)]
+
+    def velocity(self, t: float) -> np.ndarray:
+        """Rate of the position error: the velocity estimate is the true velocity plus this."""
+        return self._vel[self._k(t)]
 
     def heading(self, t: float) -> float:
         return float(self._heading[self._k(t)])

@@ -65,7 +65,7 @@ class RotorPyQuadrotor(SimulatedVehicle):
         s = self.state
         est = {
             "x": s["x"] + self.error.position(self.t),
-            "v": s["v"],
+            "v": s["v"] + self.error.velocity(self.t),
             "q": (Rotation.from_euler("z", self.error.heading(self.t)) * Rotation.from_quat(s["q"])).as_quat(),
             "w": s["w"],
         }

@@ -1,0 +1,145 @@
+"""Where the subject is relative to the drone: the skeleton fused with the camera's measurement.
+
+The skeleton arrives in its sensor's frame (mocap, or a Kinect on the ground with a calibrated
+pose); the drone flies in its own navigation frame, whose error (GPS drift, up to about 1.5 m)
+the skeleton does not share. The camera measures the subject *relative to the drone* —
+a bearing through the camera's pose, and a range — so the subject's position in the navigation
+frame is ``p_est + r``. Their difference from the skeleton's centroid is the offset ``b``
+between the two frames, which this module estimates with a Kalman filter:
+
+* state ``b`` (3,): it decays to zero with the navigation error's correlation time and changes
+  at most at ``rate_sigma`` (the fused drift is smooth), its variance capped at the prior's;
+* measurement ``z = p_est + range * R(yaw_est, pitch)^T bearing - c_observed``, with covariance
+  from the bearing, heading and range errors, gated at ``gate_sigma``.
+
+``joints + b`` is the subject in the drone's frame: planner azimuths, guidance, the safety
+guard and the camera aim all use it. Without measurements (the subject out of the image) the
+prediction decays ``b`` to zero and its variance to the prior's: back to the navigation
+estimate alone, gracefully, and :attr:`RelativeSubjectEstimator.fused` says which it is.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from dronecine.camera.pinhole import camera_axes
+from dronecine.config import RelativeSensingConfig
+from dronecine.records import CameraMeasurement, VehicleState
+from dronecine.skeleton import JOINT_INDEX
+
+BODY_TOP_AND_SOLES_M = 0.17  # the silhouette extends beyond the head joint and the foot joints
+
+
+def subject_height(joints: np.ndarray) -> float:
+    """The subject's height as a silhouette: head joint above the lower foot, plus the head's top
+    and the soles."""
+    feet = min(joints[JOINT_INDEX["foot_left"], 2], joints[JOINT_INDEX["foot_right"], 2])
+    return float(joints[JOINT_INDEX["head"], 2] - feet) + BODY_TOP_AND_SOLES_M
+
+
+def bearing_from_pixel(uv: np.ndarray, focal_px: float, center: tuple[float, float]) -> np.ndarray:
+    """Unit ray (camera frame: x right, y down, z forward) through pixel ``uv``."""
+    ray = np.array([(uv[0] - center[0]) / focal_px, (uv[1] - center[1]) / focal_px, 1.0])
+    return ray / np.linalg.norm(ray)
+
+
+class RelativeSubjectEstimator:
+    """Kalman filter on the skeleton-to-navigation-frame offset; see the module docstring."""
+
+    def __init__(self, cfg: RelativeSensingConfig) -> None:
+        self.cfg = cfg
+        self.prior = np.array([cfg.prior_sigma_horizontal, cfg.prior_sigma_horizontal, cfg.prior_sigma_vertical]) ** 2
+        self.offset = np.zeros(3)
+        self.P = np.diag(self.prior)
+        self.last_update = -math.inf
+        self.t = 0.0
+        self.rejected = 0
+        self.accepted = 0
+        self.restarts = 0
+        self._outliers: list[tuple[np.ndarray, np.ndarray]] = []  # consecutive rejected (offset, covariance)
+
+    @property
+    def fused(self) -> bool:
+        """The offset had a camera update within ``fresh_s``."""
+        return self.t - self.last_update <= self.cfg.fresh_s
+
+    def predict(self, t: float, dt: float) -> None:
+        """Decay towards zero (the navigation estimate alone) with the prior's correlation time;
+        the uncertainty grows by the offset's rate, up to the prior's."""
+        self.t = t
+        phi = math.exp(-dt / self.cfg.prior_tau)
+        self.offset = self.offset * phi
+        P = self.P * phi * phi + np.eye(3) * (self.cfg.rate_sigma**2 * dt)
+        d = np.sqrt(np.minimum(np.diag(P), self.prior) / np.maximum(np.diag(P), 1e-18))
+        self.P = P * np.outer(d, d)  # the variance never exceeds the prior's
+
+    def relative_vector(self, cam: CameraMeasurement, own: VehicleState,
+                        joints: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """The measured vector from the drone to the subject's centroid in the navigation frame,
+        and its covariance; None without a usable measurement."""
+        cfg = self.cfg
+        if cam.bearing is not None and cam.range is not None:
+            bearing, rng, range_frac = np.asarray(cam.bearing, dtype=float), float(cam.range), cfg.range_sigma_frac
+        elif cam.uv is not None and cam.extent_px is not None and cam.extent_px > 0:
+            intr = cam.intrinsics
+            bearing = bearing_from_pixel(cam.uv, intr.focal_px, intr.center)
+            # apparent height of an upright body seen at elevation e: f * h * cos(e) / range
+            elevation = math.asin(min(max(float((camera_axes(0.0, cam.pitch).T @ bearing)[2]), -1.0), 1.0))
+            rng = intr.focal_px * subject_height(joints) * math.cos(elevation) / float(cam.extent_px)
+            range_frac = cfg.vision_range_sigma_frac
+        else:
+            return None
+        direction = camera_axes(own.yaw, cam.pitch).T @ bearing
+        r = rng * direction
+        s_perp = rng * math.hypot(math.radians(cfg.bearing_sigma_deg), math.radians(cfg.heading_sigma_deg))
+        s_along = rng * range_frac
+        u = direction / np.linalg.norm(direction)
+        cov = np.eye(3) * s_perp**2 + np.outer(u, u) * (s_along**2 - s_perp**2)
+        return r, cov
+
+    def update(self, cam: CameraMeasurement, own: VehicleState, joints: np.ndarray, centroid: np.ndarray,
+               gate: bool = True) -> bool:
+        """Fuse one camera measurement; False when there was none or it was gated out.
+
+        ``gate=False`` (the framed start view) accepts it whatever it says. A run of
+        ``reinit_after`` rejected measurements that agree with each other means the filter,
+        not the camera, is wrong (the drift went beyond the prior): it restarts on them.
+        """
+        if not self.cfg.enabled:
+            return False
+        meas = self.relative_vector(cam, own, joints)
+        if meas is None:
+            return False
+        r, R = meas
+        z = own.position + r - centroid
+        y = z - self.offset
+        S = self.P + R
+        Sinv = np.linalg.inv(S)
+        if gate and float(y @ Sinv @ y) > self.cfg.gate_sigma**2:
+            self.rejected += 1
+            self._outliers.append((z, R))
+            if len(self._outliers) >= self.cfg.reinit_after and self._consistent():
+                zs = np.array([o[0] for o in self._outliers])
+                self.offset = zs.mean(axis=0)
+                self.P = np.mean([o[1] for o in self._outliers], axis=0) / len(zs) + np.cov(zs.T) + 1e-6 * np.eye(3)
+                self._outliers = []
+                self.last_update = self.t
+                self.restarts += 1
+                return True
+            return False
+        self._outliers = []
+        K = self.P @ Sinv
+        self.offset = self.offset + K @ y
+        self.P = (np.eye(3) - K) @ self.P
+        self.last_update = self.t
+        self.accepted += 1
+        return True
+
+    def _consistent(self) -> bool:
+        """The recent outliers agree: each within the gate of their mean, by its own covariance."""
+        recent = self._outliers[-self.cfg.reinit_after:]
+        self._outliers = recent
+        mean = np.mean([z for z, _ in recent], axis=0)
+        return all(float((z - mean) @ np.linalg.inv(R) @ (z - mean)) <= self.cfg.gate_sigma**2 for z, R in recent)

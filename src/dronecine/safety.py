@@ -1,0 +1,152 @@
+"""The safety guard: keep the drone out of the subject's safe disc, by the best estimate of where
+the subject is *relative to the drone*, and acting on the vehicle, not only on setpoints.
+
+Every control step the guard is told the subject (its 13 joints in the drone's navigation frame,
+fused from the camera, and its velocity) and the vehicle's estimated position. It keeps a disc
+around the subject's centroid of radius
+
+    rho = safe_distance + reach + tracking_margin + margin
+
+* ``reach``: the farthest joint from the centroid (horizontally), so that a reference outside
+  the disc is at least ``safe_distance`` from the *nearest joint*;
+* ``tracking_margin``: how much nearer the subject the vehicle is than its reference (the
+  vehicle's tracking error towards the subject), so the disc guards the vehicle, not the setpoint;
+* ``margin``: a fixed allowance for the estimate's residual error.
+
+Two rules act on the reference (:class:`~dronecine.guidance.ReferenceShaper`):
+
+1. **Route around** (:meth:`SafetyGuard.route`): a goal whose straight path enters the disc is
+   replaced by the tangent point on the disc, on the side of the shorter way round, so an orbit
+   to the far side goes around the subject, never through it.
+2. **Stopping distance** (:meth:`SafetyGuard.constrain`): the reference's velocity *relative to
+   the subject* towards the subject is at most the speed from which a jerk-limited stop ends on
+   the disc, ``stopping_speed(d - rho)``; inside the disc the reference moves out. This is a
+   barrier condition: the reference approaches the disc and slows to a stop on it, within the
+   airframe's acceleration and jerk limits, and backs away from a subject walking into it.
+
+:func:`nearest_joint_distance` measures what the stress test and the recording check.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from dronecine.config import AirframeLimits, SafetyConfig
+from dronecine.guidance import BRAKE_FRACTION, stopping_speed
+
+ROUTE_CLEARANCE = 1.1  # the routing circle is this factor outside the disc
+EXIT_GAIN = 2.0  # 1/s: inside the disc, the reference moves out at this rate times the depth
+MAX_TRACKING_MARGIN = 1.0  # m
+REACH_MEMORY_S = 1.0  # s: the disc keeps the body's largest reach this long (an arm swung out comes back)
+
+
+def nearest_joint_distance(point_xy: np.ndarray, joints: np.ndarray) -> float:
+    """Horizontal distance from a point to the nearest of the joints ``(13, 3)``."""
+    return float(np.min(np.hypot(joints[:, 0] - point_xy[0], joints[:, 1] - point_xy[1])))
+
+
+class SafetyGuard:
+    """Keep-out disc around the subject, by the relative estimate; see the module docstring."""
+
+    def __init__(self, airframe: AirframeLimits, safety: SafetyConfig) -> None:
+        self.airframe = airframe
+        self.cfg = safety
+        self.reach_memory: list[tuple[float, float]] = []  # (t, reach): the largest of the last REACH_MEMORY_S
+        self.center = np.zeros(2)
+        self.velocity = np.zeros(2)
+        self.radius = safety.safe_distance
+        self.active = False  # the stopping-distance bound changed the reference this step
+
+    def update(self, joints: np.ndarray, subject_velocity: np.ndarray, vehicle_xy: np.ndarray,
+               reference_xy: np.ndarray, t: float = 0.0) -> None:
+        """The subject (navigation frame) and where the vehicle and its reference are now."""
+        c = joints[:, :2].mean(axis=0)
+        now = float(np.max(np.hypot(joints[:, 0] - c[0], joints[:, 1] - c[1])))
+        self.reach_memory = [(s, r) for s, r in self.reach_memory if s > t - REACH_MEMORY_S] + [(t, now)]
+        reach = max(r for _, r in self.reach_memory)
+        lag = float(np.hypot(*(reference_xy - c)) - np.hypot(*(vehicle_xy - c)))
+        tracking = min(max(lag, 0.0), MAX_TRACKING_MARGIN)
+        self.center = c
+        self.velocity = np.asarray(subject_velocity, dtype=float)[:2]
+        self.radius = self.cfg.safe_distance + reach + tracking + self.cfg.margin
+        self.active = False
+
+    def keep_out(self, point: np.ndarray) -> np.ndarray:
+        """``point`` pushed radially out of the disc (for the planners' targets)."""
+        p = np.array(point, dtype=float)
+        d = p[:2] - self.center
+        n = float(np.hypot(*d))
+        if n >= self.radius:
+            return p
+        direction = d / n if n > 1e-9 else np.array([1.0, 0.0])
+        p[:2] = self.center + direction * self.radius
+        return p
+
+    def route(self, position_xy: np.ndarray, goal_xy: np.ndarray) -> tuple[np.ndarray, float]:
+        """Head for ``goal`` directly if the straight path stays out of the routing circle, else for
+        the tangent point on the side of the shorter way round; and the path length."""
+        c, r = self.center, self.radius * ROUTE_CLEARANCE
+        rel_p, rel_g = position_xy - c, goal_xy - c
+        direct = float(np.hypot(*(goal_xy - position_xy)))
+        if not _segment_enters(rel_p, rel_g, r):
+            return goal_xy, direct
+        d = float(np.hypot(*rel_p))
+        az_p = math.atan2(rel_p[1], rel_p[0])
+        az_g = math.atan2(rel_g[1], rel_g[0])
+        turn = (az_g - az_p + math.pi) % (2 * math.pi) - math.pi  # the shorter way round
+        side = 1.0 if turn >= 0 else -1.0
+        if d <= r:  # on or inside the routing circle: move along it
+            tangent = np.array([-rel_p[1], rel_p[0]]) / max(d, 1e-9) * side
+            head_for = position_xy + tangent * max(r, 0.5)
+            rest = r * abs(turn) + max(float(np.hypot(*rel_g)) - r, 0.0)
+            return head_for, rest
+        alpha = math.acos(r / d)  # tangent point azimuth offset from the drone's azimuth
+        az_t = az_p + side * alpha
+        tangent_point = c + r * np.array([math.cos(az_t), math.sin(az_t)])
+        arc = r * max(abs((az_g - az_t + math.pi) % (2 * math.pi) - math.pi), 0.0)
+        rest = float(np.hypot(*(tangent_point - position_xy))) + arc + max(float(np.hypot(*rel_g)) - r, 0.0)
+        return tangent_point, rest
+
+    def constrain(self, position_xy: np.ndarray, velocity_xy: np.ndarray) -> np.ndarray:
+        """Bound the inward speed relative to the subject by the stopping distance to the disc."""
+        rel = position_xy - self.center
+        d = float(np.hypot(*rel))
+        out = rel / d if d > 1e-9 else np.array([1.0, 0.0])
+        env = self.airframe
+        gap = d - self.radius
+        if gap >= 0:
+            v_min = -stopping_speed(gap, BRAKE_FRACTION * env.max_accel_xy, env.max_jerk_xy)
+        else:
+            v_min = min(EXIT_GAIN * -gap, env.max_speed_xy)
+        v = np.asarray(velocity_xy, dtype=float)
+        radial = float((v - self.velocity) @ out)
+        if radial >= v_min:
+            return v
+        self.active = True
+        v = v + (v_min - radial) * out
+        speed = float(np.hypot(*v))
+        if speed > env.max_speed_xy:  # keep the radial part, give up tangential speed
+            r_part = float(v @ out)
+            t_vec = v - r_part * out
+            r_part = max(min(r_part, env.max_speed_xy), -env.max_speed_xy)
+            t_room = math.sqrt(max(env.max_speed_xy**2 - r_part**2, 0.0))
+            t_norm = float(np.hypot(*t_vec))
+            v = r_part * out + (t_vec / t_norm * min(t_norm, t_room) if t_norm > 1e-12 else 0.0)
+        return v
+
+
+def _segment_enters(a: np.ndarray, b: np.ndarray, r: float) -> bool:
+    """Does the segment a -> b (relative to the centre) pass within ``r`` of the centre, other
+    than by starting inside and heading out?"""
+    ab = b - a
+    L2 = float(ab @ ab)
+    if L2 < 1e-12:
+        return float(np.hypot(*a)) < r
+    s = min(max(-float(a @ ab) / L2, 0.0), 1.0)
+    closest = a + s * ab
+    if float(np.hypot(*closest)) >= r:
+        return False
+    # starting inside and heading straight out is not "entering"
+    return not (float(np.hypot(*a)) < r and float(a @ ab) >= 0 and float(np.hypot(*b)) >= r)

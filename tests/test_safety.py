@@ -1,0 +1,191 @@
+"""Relative sensing, the safety guard and the v2 navigation estimate, against hand-built geometry,
+and every stress-test violation found while building them, replayed by its seed."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from dronecine.camera.pinhole import camera_axes, look_at_angles
+from dronecine.config import AirframeLimits, EstimateErrorConfig, Intrinsics, RelativeSensingConfig, SafetyConfig
+from dronecine.guidance import ReferenceShaper, stopping_speed
+from dronecine.records import CameraMeasurement, VehicleState
+from dronecine.relative import RelativeSubjectEstimator, subject_height
+from dronecine.safety import SafetyGuard, nearest_joint_distance
+from dronecine.vehicles.disturbances import PositionEstimateError
+
+from .conftest import t_pose
+
+DT = 1.0 / 120.0
+
+
+def test_stopping_speed_is_the_root_of_the_jerk_limited_stopping_distance():
+    a, j = 2.4, 12.0
+    for d in (0.05, 0.5, 2.0, 10.0):
+        v = stopping_speed(d, a, j)
+        assert v * v / (2 * a) + v * a / j == pytest.approx(d, rel=1e-12)
+    assert stopping_speed(0.0, a, j) == 0.0 and stopping_speed(-1.0, a, j) == 0.0
+
+
+def _measurement(drone_true, subject_c, yaw, pitch, t=0.0, intr=Intrinsics(), noise=None):
+    """The camera's bearing and range to the centroid, built from the true geometry."""
+    r = camera_axes(yaw, pitch) @ (subject_c - drone_true)
+    bearing = r / np.linalg.norm(r)
+    rng = float(np.linalg.norm(r))
+    if noise is not None:
+        bearing = bearing + noise.normal(0, math.radians(0.5), 3)
+        bearing /= np.linalg.norm(bearing)
+        rng *= 1 + 0.05 * noise.normal()
+    return CameraMeasurement(t, np.array(intr.center), intr, 1 / 30, pitch, bearing, rng)
+
+
+def test_fusion_finds_the_navigation_error_from_the_camera():
+    joints = t_pose()
+    c = joints.mean(axis=0)
+    truth = np.array([2.5, 0.3, 2.2])
+    bias = np.array([0.6, -0.8, 0.2])  # the navigation estimate is off by this
+    own = VehicleState(0.0, truth + bias, np.zeros(3), 0.0)
+    yaw, pitch = (float(a) for a in look_at_angles(truth, c))
+    own.yaw = yaw
+    est = RelativeSubjectEstimator(RelativeSensingConfig())
+    rng = np.random.default_rng(0)
+    assert est.update(_measurement(truth, c, yaw, pitch, noise=rng), own, joints, c, gate=False) is not False
+    for k in range(1, 90):  # 3 s at 30 Hz
+        for _ in range(4):
+            est.predict(k / 30, DT)
+        est.update(_measurement(truth, c, yaw, pitch, k / 30, noise=rng), own, joints, c)
+    # the subject moved into the drone's frame by the bias: relative position right to a few cm
+    np.testing.assert_allclose(est.offset, bias, atol=0.06)
+    assert est.fused
+    # with the subject out of view the offset decays back to the navigation estimate alone
+    for k in range(120 * 30):
+        est.predict(3 + k * DT, DT)
+    assert np.linalg.norm(est.offset) < 0.1 * np.linalg.norm(bias) and not est.fused
+
+
+def test_a_drift_beyond_the_filters_prior_is_reacquired():
+    """Stress seed 1813554835: a 3.3 m navigation error, every measurement gated out, the drone
+    flew blind to 0.21 m of the dancer. Consistent outliers now restart the filter."""
+    joints = t_pose()
+    c = joints.mean(axis=0)
+    truth = np.array([2.5, 0.0, 2.2])
+    bias = np.array([0.0, 3.3, 0.0])
+    own = VehicleState(0.0, truth + bias, np.zeros(3), math.pi)
+    yaw, pitch = (float(a) for a in look_at_angles(truth, c))
+    est = RelativeSubjectEstimator(RelativeSensingConfig())
+    for k in range(30):
+        est.predict(k / 30, 4 * DT)
+        est.update(_measurement(truth, c, yaw, pitch, k / 30), own, joints, c)
+    np.testing.assert_allclose(est.offset, bias, atol=0.05)
+    assert est.restarts == 1
+
+
+def test_vision_range_from_the_silhouette_height():
+    """The director's range from a rendered mask's height and the skeleton's height."""
+    from dronecine.camera.renderer import CameraPose, CameraRenderer, render_size
+
+    joints = t_pose()
+    c = joints.mean(axis=0)
+    intr = render_size(640, 360)
+    renderer = CameraRenderer(intr)
+    for dist in (2.5, 4.0):
+        pos = np.array([dist, 0.0, 2.2])
+        yaw, pitch = (float(a) for a in look_at_angles(pos, c))
+        _, mask = renderer.render(joints, CameraPose(pos, yaw, pitch))
+        rows = np.flatnonzero(mask.any(axis=1))
+        cols = np.flatnonzero(mask.any(axis=0))
+        uv = np.array([cols.mean(), rows.mean()])
+        cam = CameraMeasurement(0.0, uv, intr, 1 / 30, pitch, extent_px=float(rows[-1] - rows[0] + 1))
+        est = RelativeSubjectEstimator(RelativeSensingConfig())
+        r, _ = est.relative_vector(cam, VehicleState(0.0, pos, np.zeros(3), yaw), joints)
+        assert np.linalg.norm(r) == pytest.approx(np.linalg.norm(c - pos), rel=0.15)
+    assert subject_height(joints) == pytest.approx(1.70 - 0.05 + 0.17)
+
+
+def test_the_guard_routes_around_the_subject():
+    guard = SafetyGuard(AirframeLimits(), SafetyConfig())
+    joints = t_pose()
+    guard.update(joints, np.zeros(2), np.array([2.5, 0.0]), np.array([2.5, 0.0]))
+    shaper = ReferenceShaper(AirframeLimits(), np.array([2.5, 0.0, 2.2]), 0.0)
+    goal = np.array([-3.5, 0.05, 2.2])  # straight through the subject to the far side
+    path = []
+    for _ in range(int(8 / DT)):
+        sp = shaper.step(goal, np.zeros(3), 0.0, DT, guard=guard)
+        guard.update(joints, np.zeros(2), sp.position[:2], sp.position[:2])
+        path.append(sp.position.copy())
+    path = np.array(path)
+    d = np.array([nearest_joint_distance(p[:2], joints) for p in path])
+    assert d.min() >= SafetyConfig().safe_distance  # around, never through
+    assert np.linalg.norm(path[-1, :2] - goal[:2]) < 0.05  # and it gets there
+
+
+def test_the_guard_backs_away_from_a_subject_walking_into_the_drone():
+    env, safety = AirframeLimits(), SafetyConfig()
+    guard = SafetyGuard(env, safety)
+    shaper = ReferenceShaper(env, np.array([2.5, 0.0, 2.2]), math.pi)
+    base = t_pose()
+    prev_v = np.zeros(2)
+    for i in range(int(2 / DT)):  # until the subject reaches the hover point
+        t = i * DT
+        joints = base + np.array([1.2 * t, 0.0, 0.0])  # walks at the hovering drone at 1.2 m/s
+        guard.update(joints, np.array([1.2, 0.0]), shaper.p[:2], shaper.p[:2], t)
+        goal = guard.keep_out(np.array([2.5, 0.0, 2.2]))  # the hover point, kept out as the director does
+        sp = shaper.step(goal, np.zeros(3), math.pi, DT, guard=guard)
+        assert nearest_joint_distance(sp.position[:2], joints) >= safety.safe_distance
+        assert math.hypot(*(sp.velocity[:2] - prev_v)) / DT <= env.max_accel_xy + 1e-6
+        prev_v = sp.velocity[:2].copy()
+    assert sp.velocity[0] == pytest.approx(1.2, abs=0.1)  # retreating in front of the subject, at its speed
+    assert abs(sp.position[1]) < 0.1
+
+
+def test_v2_estimate_is_smooth_and_its_velocity_is_its_derivative():
+    e = PositionEstimateError(EstimateErrorConfig(), 600.0, DT, np.random.default_rng(4))
+    pos, vel = e._pos, e._vel
+    fd = np.diff(pos, axis=0) / DT
+    np.testing.assert_allclose(fd, (vel[1:] + vel[:-1]) / 2, atol=0.02)
+    # band-limited: no white steps (v1 jumped by the fast error's sigma every 0.1 s)
+    assert np.abs(np.diff(pos, axis=0)).max() < 0.02
+    v1 = PositionEstimateError(EstimateErrorConfig(fused=False), 600.0, DT, np.random.default_rng(4))
+    assert np.abs(np.diff(v1._pos, axis=0)).max() > 0.1
+    assert not v1._vel.any()
+
+
+# every violation `dronecine stress` found while the guard was built, with what it was
+FOUND_BY_STRESS = {
+    3089648003: "fixed camera, dancer stepping in: the guard saw the subject's velocity through the 1 Hz filter",
+    3098419812: "t = 0 with a 1.4 m navigation error and the first detection dropped",
+    1813554835: "3.3 m drift, every measurement gated out, true clearance 0.21 m",
+    2942714861: "skeleton 0.3 s late: setpoint 1.48 m from a joint by the estimate",
+    4253401181: "27 % dropouts, 0.28 s delay, 5.9 m/s wind",
+    2353627921: "px4-follow lost the subject for 6.9 s",
+}
+
+
+@pytest.mark.parametrize("seed", list(FOUND_BY_STRESS), ids=[str(s) for s in FOUND_BY_STRESS])
+def test_stress_episodes_that_once_failed(seed, embedded_motion):
+    from dronecine.stress import stress
+
+    result = stress([embedded_motion], episodes=1, replay=seed)
+    case = result["cases"][0]
+    assert case["violations"] == [], (FOUND_BY_STRESS[seed], case)
+
+
+def test_stress_checks_its_invariants(embedded_motion):
+    """The checker itself: the 3.3 m drift episode flown without relative sensing and without the
+    guard must be caught."""
+    from dataclasses import replace
+
+    import dronecine.stress as st
+    from dronecine.config import SafetyConfig
+
+    orig = st.case_config
+    try:
+        st.case_config = lambda case, vehicle: replace(
+            orig(case, vehicle), relative=RelativeSensingConfig(enabled=False),
+            safety=SafetyConfig(safe_distance=0.0, margin=0.0, breach_clearance=1.0))
+        out = st.stress([embedded_motion], episodes=1, replay=1813554835)  # the 3.3 m drift
+    finally:
+        st.case_config = orig
+    assert "clearance" in out["cases"][0]["violations"]
