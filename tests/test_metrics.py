@@ -99,7 +99,8 @@ def test_pool_weights_frames_equally():
                 setpoint_clearance_min_m=2.0, viewpoint_error_still_deg=5.0, viewpoint_error_moving_deg=15.0,
                 reference_jerk_sq=1.0, clearance_min_m=1.2, safety_breaches=0, framed_fraction=1.0, fused_fraction=1.0)
     b = dataclasses.replace(a, frames=300, viewpoint_error_deg=30.0, min_distance_m=1.0, viewpoint_error_still_deg=None,
-                            moving_fraction=1.0, viewpoint_error_moving_deg=30.0, clearance_min_m=0.8, safety_breaches=1)
+                            moving_fraction=1.0, viewpoint_error_moving_deg=30.0, clearance_min_m=0.8,
+                            safety_breaches=1)
     p = pool([a, b])
     assert p.clips == 2 and p.frames == 400
     assert p.viewpoint_error_deg == pytest.approx((100 * 10 + 300 * 30) / 400)
