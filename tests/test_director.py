@@ -152,7 +152,7 @@ def test_the_keep_out_respects_the_acceleration_limit():
 
 def test_a_planner_written_outside_the_package_flies_through_run_episode():
     m = walking_motion(duration=5.0, speed=0.0)  # a subject standing still at the origin
-    target = [0.0, -3.0, 2.5]
+    target = [0.0, -4.0, 2.5]
     planner = GoTo(target, period=0.5)
     rec = run_episode(m, EpisodeConfig(vehicle="point-mass", disturbances=CALM), planner=planner)
     assert rec.method == "go-to"
@@ -168,7 +168,7 @@ def test_a_stationary_goal_is_reached_and_held():
     """v1's shaper overshot a stationary goal by 1.2 m and circled it (its braking curve ignored
     the jerk limit); the jerk-aware shaper stops on it."""
     m = walking_motion(duration=6.0, speed=0.0)
-    target = np.array([0.0, -3.0, 2.5])
+    target = np.array([0.0, -4.0, 2.5])
     rec = run_episode(m, EpisodeConfig(vehicle="point-mass", disturbances=CALM), planner=GoTo(target))
     late = rec.t >= 4.0
     assert np.linalg.norm(rec.position[late] - target, axis=1).max() < 0.1

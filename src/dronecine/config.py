@@ -107,6 +107,7 @@ class SafetyConfig:
     safe_distance: float = 1.5  # m
     margin: float = 0.5  # m, for the relative estimate's residual error and the subject's own acceleration
     subject_filter_hz: float = 4.0  # Hz: the guard's own, quicker estimate of the subject's velocity
+    reaction_s: float = 0.4  # s: the disc grows by the subject's approach speed times this
     breach_clearance: float = 1.0  # m
 
 

@@ -35,7 +35,7 @@ from dronecine.guidance import ReferenceShaper, SubjectFilter
 from dronecine.planners.base import Planner, Waypoint, WorldWaypoint
 from dronecine.records import Command, Observation, PlanRecord
 from dronecine.relative import RelativeSubjectEstimator
-from dronecine.safety import SafetyGuard, nearest_joint_distance
+from dronecine.safety import SafetyGuard, nearest_joint_distance, project_out
 
 
 class Director:
@@ -113,6 +113,14 @@ class Director:
         goal = self.guard.keep_out(goal)
         yaw_cmd, pitch_cmd = self.aim.command(obs.own.position, c)
         sp = self.shaper.step(goal, np.asarray(goal_vel), yaw_cmd, dt, guard=self.guard)
+        clearance = nearest_joint_distance(sp.position[:2], joints)
+        projected = 0.0
+        if clearance < self.safety.safe_distance:  # the guard's last resort: move the position only
+            out = project_out(sp.position[:2], joints, self.safety.safe_distance)
+            projected = float(np.hypot(*(out - sp.position[:2])))
+            self.shaper.p[:2] = out
+            sp.position[:2] = out
+            clearance = nearest_joint_distance(out, joints)
         return Command(t, sp, pitch_cmd, yaw_cmd, plan, subject_offset=self.relative.offset.copy(),
-                       fused=self.relative.fused, setpoint_clearance=nearest_joint_distance(sp.position[:2], joints),
-                       guard_active=self.guard.active)
+                       fused=self.relative.fused, setpoint_clearance=clearance, guard_active=self.guard.active,
+                       projected_m=projected)

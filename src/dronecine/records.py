@@ -120,6 +120,7 @@ class Command:
     fused: bool = False  # the subject's relative position is camera-fused (else: navigation estimate alone)
     setpoint_clearance: float = math.inf  # m, horizontal, setpoint to the nearest joint, by the relative estimate
     guard_active: bool = False  # the safety guard bounded the reference at this step
+    projected_m: float = 0.0  # how far the guard's last resort moved the setpoint out (m)
 
 
 @dataclass(frozen=True)
@@ -189,6 +190,7 @@ class Recording:
     finite: bool = True  # every state and command was finite
     guard_steps: int = 0  # steps at which the safety guard bounded the reference
     reference_jerk_sq: float = 0.0  # m^2/s^6, mean squared jerk of the commanded reference
+    projected_max: float = 0.0  # m, the largest last-resort move of a setpoint out of the safe distance
 
 
 class Recorder:
@@ -207,6 +209,7 @@ class Recorder:
         self.steps = 0
         self.finite = True
         self.guard_steps = 0
+        self.projected_max = 0.0
         self._prev: tuple[float, np.ndarray] | None = None
         self.reference_jerk_sq_sum = 0.0
 
@@ -227,6 +230,7 @@ class Recorder:
                                      float(np.min(np.linalg.norm(truth.joints - truth.vehicle.position, axis=1))))
         self.setpoint_clearance_min = min(self.setpoint_clearance_min, cmd.setpoint_clearance)
         self.guard_steps += cmd.guard_active
+        self.projected_max = max(self.projected_max, cmd.projected_m)
         self.finite = self.finite and bool(np.all(np.isfinite(sp.position)) and np.all(np.isfinite(sp.velocity))
                                            and np.all(np.isfinite(truth.vehicle.position)))
         self.peaks.update(sp)
@@ -248,7 +252,7 @@ class Recorder:
                          subject_offset=a["subject_offset"].reshape(-1, 3), clearance_min=self.clearance_min,
                          setpoint_clearance_min=self.setpoint_clearance_min, reference_peaks=self.peaks,
                          plans=self.plans, sim_steps=self.steps, detection=detection, finite=self.finite,
-                         guard_steps=self.guard_steps,
+                         guard_steps=self.guard_steps, projected_max=self.projected_max,
                          reference_jerk_sq=self.reference_jerk_sq_sum / max(self.steps - 1, 1))
 
 

@@ -93,6 +93,8 @@ def print_stress(result: dict) -> None:
                       f"{worst['clip_name']}, {worst['method']}, wind {worst['wind_mps']:.1f} m/s, drift "
                       f"{worst['drift_sigma_m']:.2f} m); longest loss of the subject "
                       f"{max(r['longest_loss_s'] for r in cases):.2f} s")
+        console.print(f"the guard's last resort moved a setpoint out in {result['projected_episodes']} episode(s), "
+                      f"by at most {100 * result['projected_max_m']:.1f} cm")
 
 
 def _num(v: float | None, spec: str) -> str:

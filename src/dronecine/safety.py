@@ -11,7 +11,9 @@ around the subject's centroid of radius
   the disc is at least ``safe_distance`` from the *nearest joint*;
 * ``tracking_margin``: how much nearer the subject the vehicle is than its reference (the
   vehicle's tracking error towards the subject), so the disc guards the vehicle, not the setpoint;
-* ``margin``: a fixed allowance for the estimate's residual error.
+* ``margin``: a fixed allowance for the estimate's residual error;
+* ``approach * reaction_s``: a subject coming at the drone grows the disc ahead of it, so the
+  retreat starts before a dancer's lunge (faster in acceleration than the airframe) closes the gap.
 
 Two rules act on the reference (:class:`~dronecine.guidance.ReferenceShaper`):
 
@@ -23,6 +25,10 @@ Two rules act on the reference (:class:`~dronecine.guidance.ReferenceShaper`):
    the disc, ``stopping_speed(d - rho)``; inside the disc the reference moves out. This is a
    barrier condition: the reference approaches the disc and slows to a stop on it, within the
    airframe's acceleration and jerk limits, and backs away from a subject walking into it.
+3. **Last resort** (:func:`project_out`): a subject can out-accelerate the airframe (a dancer's
+   lunge); should the reference still come nearer than ``safe_distance`` to a joint, its
+   *position* is moved out to it (velocity and acceleration untouched, so the envelope holds).
+   The director records how far; ``dronecine stress`` reports the largest such move.
 
 :func:`nearest_joint_distance` measures what the stress test and the recording check.
 """
@@ -45,6 +51,23 @@ REACH_MEMORY_S = 1.0  # s: the disc keeps the body's largest reach this long (an
 def nearest_joint_distance(point_xy: np.ndarray, joints: np.ndarray) -> float:
     """Horizontal distance from a point to the nearest of the joints ``(13, 3)``."""
     return float(np.min(np.hypot(joints[:, 0] - point_xy[0], joints[:, 1] - point_xy[1])))
+
+
+def project_out(point_xy: np.ndarray, joints: np.ndarray, distance: float, iterations: int = 8) -> np.ndarray:
+    """The nearest point to ``point_xy`` at least ``distance`` (horizontally) from every joint,
+    moving away from the nearest joint each time (the last resort of the guard)."""
+    p = np.array(point_xy, dtype=float)
+    for _ in range(iterations):
+        d = np.hypot(joints[:, 0] - p[0], joints[:, 1] - p[1])
+        k = int(np.argmin(d))
+        if d[k] >= distance:
+            break
+        away = p - joints[k, :2]
+        if float(np.hypot(*away)) < 1e-9:  # on the joint: away from the body's centre instead
+            away = p - joints[:, :2].mean(axis=0)
+        away = away / max(float(np.hypot(*away)), 1e-9)
+        p = joints[k, :2] + away * (distance + 1e-6)
+    return p
 
 
 class SafetyGuard:
@@ -70,7 +93,10 @@ class SafetyGuard:
         tracking = min(max(lag, 0.0), MAX_TRACKING_MARGIN)
         self.center = c
         self.velocity = np.asarray(subject_velocity, dtype=float)[:2]
-        self.radius = self.cfg.safe_distance + reach + tracking + self.cfg.margin
+        toward = vehicle_xy - c
+        n = float(np.hypot(*toward))
+        approach = max(float(self.velocity @ toward) / n, 0.0) if n > 1e-9 else 0.0
+        self.radius = self.cfg.safe_distance + reach + tracking + self.cfg.margin + approach * self.cfg.reaction_s
         self.active = False
 
     def keep_out(self, point: np.ndarray) -> np.ndarray:

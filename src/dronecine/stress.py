@@ -119,7 +119,8 @@ def run_case(args: tuple[StressCase, Motion, str]) -> dict:
         violations.append("not-reacquired")
     return {**asdict(case), "clip_name": clip.name, "vehicle": vehicle, "violations": violations,
             "clearance_min_m": rec.clearance_min, "setpoint_clearance_min_m": rec.setpoint_clearance_min,
-            "longest_loss_s": longest, "peak_speed_xy": p.speed_xy, "peak_accel_xy": p.accel_xy,
+            "longest_loss_s": longest, "projected_max_m": rec.projected_max, "peak_speed_xy": p.speed_xy,
+            "peak_accel_xy": p.accel_xy,
             "peak_jerk_xy": p.jerk_xy, "lost_fraction": float(fm.lost.mean())}
 
 
@@ -156,4 +157,6 @@ def stress(motions: Sequence[Motion], episodes: int, vehicle: str = "point-mass"
     by_kind = {k: [r["seed"] for r in results if k in r["violations"]] for k in KINDS}
     return {"episodes": len(results), "vehicle": vehicle, "seed": seed, "methods": methods,
             "violations": by_kind, "clearance_min_m": min((r["clearance_min_m"] for r in results), default=math.inf),
+            "projected_max_m": max((r["projected_max_m"] for r in results), default=0.0),
+            "projected_episodes": sum(r["projected_max_m"] > 0 for r in results),
             "cases": results}
