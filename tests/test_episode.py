@@ -138,3 +138,28 @@ def test_config_serialises(clip):
     assert d["gimbal"]["pitch_min_deg"] == -90.0 and d["safety"]["safe_distance"] == 1.5
     assert d["disturbances"]["estimate"]["sigma_horizontal"] == 0.7
     assert dataclasses.is_dataclass(EpisodeConfig())
+
+
+def test_kinect_profile_subject_sensor(clip):
+    """30 Hz samples, 0.1 s late, 1.5 cm joint noise, 5 % of the frames dropped (held)."""
+    from dronecine.config import SUBJECT_PROFILES
+    from dronecine.episode import SubjectSensor
+
+    cfg = SUBJECT_PROFILES["kinect"]
+    sensor = SubjectSensor(clip, cfg, np.random.default_rng(0))
+    assert sensor.samples is not None and sensor.rate == 30.0
+    k = 60  # the sample at t = 2 s shows the frame of t = 1.9 s, plus noise
+    t = k / 30.0
+    late = clip.joints[clip.frame_at(t - cfg.delay_s)]
+    held = np.all(sensor.samples[1:] == sensor.samples[:-1], axis=(1, 2))
+    assert 0.02 < held.mean() < 0.09  # about 5 % dropped
+    if not held[k - 1]:
+        assert np.abs(sensor.joints(t, 0) - late).max() < 5 * cfg.joint_noise_m
+    from dronecine.skeleton import frame_index_at
+
+    shown = frame_index_at(clip.t, np.maximum(np.arange(1, len(held) + 1)[~held] / 30.0 - cfg.delay_s, 0.0))
+    noise = sensor.samples[1:][~held] - clip.joints[shown]
+    assert noise.std() == pytest.approx(cfg.joint_noise_m, rel=0.1)
+    rec = run_episode(clip, EpisodeConfig(vehicle="point-mass", subject_sensor=cfg))
+    s = summarize(rec, frame_metrics(rec, clip))
+    assert s.safety_breaches == 0 and s.lost_fraction == 0.0 and rec.finite

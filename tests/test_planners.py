@@ -147,3 +147,38 @@ def test_follow_me_keeps_initial_offset():
     goal, vel = wp.goal(1.0, c[:2] + np.array([3.0, 1.0]), np.array([0.5, 0.0]))
     np.testing.assert_allclose(goal, [c[0] + 4.0, c[1] - 1.0, 2.2])
     np.testing.assert_allclose(vel, [0.5, 0.0, 0.0])
+
+
+def test_px4_target_filter_and_orbit_trajectory_limits():
+    from dronecine.planners.px4_follow import JerkLimitedAngle, SecondOrderReferenceModel
+
+    f = SecondOrderReferenceModel(1.0, 0.707)
+    f.reset(np.zeros(2), np.zeros(2))
+    for _ in range(int(20 / 0.02)):  # a target at rest 1 m away: reached, no more than 5 % overshoot
+        f.update(0.02, np.array([1.0, 0.0]), np.zeros(2))
+    assert f.x == pytest.approx([1.0, 0.0], abs=1e-3)
+    orbit, dt, radius = JerkLimitedAngle(0.0), 0.02, 2.5
+    acc_lim, jerk_lim = 2.0 / radius, 4.0 / radius
+    prev_acc, angles = 0.0, []
+    for _ in range(int(8 / dt)):
+        orbit.step(math.pi, 4.0 / radius, acc_lim, jerk_lim, dt)
+        assert abs(orbit.accel) <= acc_lim + 1e-12 and abs(orbit.accel - prev_acc) <= jerk_lim * dt + 1e-12
+        prev_acc = orbit.accel
+        angles.append(orbit.angle)
+    assert max(angles) <= math.pi + math.radians(1.0)  # stops on the target, overshooting < 1 deg
+    assert angles[-1] == pytest.approx(math.pi, abs=math.radians(0.5))
+
+
+def test_px4_fuses_the_target_at_most_every_500_ms():
+    planner = make_planner("px4-follow")
+    joints = t_pose()
+    pos = np.array([2.5, 0.0, 2.2])
+    planner.reset(_obs(0.0, joints, pos))
+    fused = []
+    for k in range(1, 101):  # 2 s at 50 Hz, the target walking along +y
+        t = 0.02 * k
+        before = planner.last_fusion
+        planner.plan(_obs(t, joints + np.array([0.0, 1.5 * t, 0.0]), pos))
+        if planner.last_fusion != before:
+            fused.append(round(t, 2))
+    assert fused == [0.5, 1.0, 1.5, 2.0]

@@ -30,7 +30,7 @@ import numpy as np
 
 from dronecine.config import AirframeLimits, ViewingCircle
 from dronecine.geometry import wrap_pi
-from dronecine.guidance import VELOCITY_GAIN, stopping_speed
+from dronecine.guidance import POSITION_GAIN, VELOCITY_GAIN, stopping_speed
 from dronecine.planners.base import Observation, WorldWaypoint
 
 
@@ -120,7 +120,12 @@ class JerkLimitedAngle:
 
     def step(self, target: float, max_rate: float, max_accel: float, max_jerk: float, dt: float) -> None:
         remaining = target - self.angle
-        want = math.copysign(min(max_rate, stopping_speed(abs(remaining), max_accel, max_jerk)), remaining)
+        ahead = abs(remaining)
+        if self.accel * remaining > 0:  # still accelerating towards it: the ramp-down covers ground first
+            t0 = abs(self.accel) / max_jerk
+            ahead -= abs(self.rate) * t0 + abs(self.accel) * t0 * t0 / 2 - max_jerk * t0**3 / 6
+        want = math.copysign(min(max_rate, stopping_speed(ahead, max_accel, max_jerk),
+                                 POSITION_GAIN * abs(remaining)), remaining)
         rate_pred = self.rate + self.accel * abs(self.accel) / (2.0 * max_jerk)
         accel_des = float(np.clip(VELOCITY_GAIN * (want - rate_pred), -max_accel, max_accel))
         self.accel += float(np.clip(accel_des - self.accel, -max_jerk * dt, max_jerk * dt))
