@@ -167,3 +167,26 @@ def test_every_format_runs_through_film_and_evaluate_without_flags(tmp_path, cap
     code, _, err = run(["film", src, "--vehicle", "point-mass", "--no-video", "--out", tmp_path / "f"], capsys)
     assert code == 0, err
     assert (tmp_path / "f" / "report.html").exists()
+
+
+def test_stress_runs_reports_and_writes_json(tmp_path, capsys):
+    out = tmp_path / "s.json"
+    code, stdout, _ = run(["stress", "--episodes", "2", "--json", out], capsys)
+    assert code == 0, stdout
+    r = json.loads(out.read_text())
+    assert r["episodes"] == 2 and set(r["violations"]) == {"non-finite", "envelope", "setpoint-clearance",
+                                                           "clearance", "not-reacquired"}
+    assert "invariant" in stdout and "minimum true clearance" in stdout
+    seed = r["cases"][0]["seed"]
+    code, _, _ = run(["stress", "--replay", str(seed)], capsys)
+    assert code == 0
+
+
+@pytest.mark.parametrize("args,fragment", [
+    (["stress", "--episodes", "0"], "must be at least 1"),
+    (["stress", "--vehicle", "blimp"], "invalid choice: 'blimp'"),
+    (["evaluate", "X", "--profile", "lidar"], "invalid choice: 'lidar'"),
+])
+def test_bad_stress_and_profile_options(capsys, args, fragment):
+    code, _, err = run(args, capsys)
+    assert_one_line_error(code, err, fragment)
