@@ -19,7 +19,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dronecine.camera.pinhole import camera_axes, look_at_angles, normalized_coords, to_camera
 from dronecine.config import QualityConfig, ViewingCircle
 from dronecine.geometry import delta180, wrap180
 from dronecine.skeleton import centroid, frame_index_at
@@ -37,22 +36,36 @@ def projection_area(joints: np.ndarray, circle: ViewingCircle = ViewingCircle(),
     """Projection area descriptor ``q_p`` for frames ``(T, 13, 3)`` -> ``(T, n_azimuths)``.
 
     Accepts a single frame ``(13, 3)`` too (returns ``(n_azimuths,)``).
+
+    Closed form: a camera at ``c + (R cos t, R sin t, H - c_z)`` looking at the centroid ``c`` has
+    the same pitch ``p`` at every azimuth, and for a joint at ``a = joint - c`` its camera
+    coordinates are ``x = a_y cos t - a_x sin t`` (right), and with ``u = a_x cos t + a_y sin t``,
+    ``z = cos p (R - u) + sin p (a_z - h)`` (forward) and ``y = sin p (R - u) - cos p (a_z - h)``
+    (down), ``h = H - c_z``: two products with the cosines and sines of the azimuths instead of a
+    rotation per azimuth (``tests/test_viewpoint.py`` checks it against a pinhole written out).
     """
     j = np.asarray(joints, dtype=float)
     single = j.ndim == 2
     if single:
         j = j[None]
     c = centroid(j)  # (T, 3)
+    a = j - c[:, None, :]  # (T, 13, 3)
     th = np.radians(circle.azimuths_deg)
-    ring = np.stack([np.cos(th), np.sin(th)], axis=-1) * circle.radius  # (A, 2)
-    pos = np.empty((j.shape[0], th.size, 3))
-    pos[..., :2] = c[:, None, :2] + ring[None]
-    pos[..., 2] = circle.height
-    yaw, pitch = look_at_angles(pos, c[:, None, :])
-    axes = camera_axes(yaw, pitch)  # (T, A, 3, 3)
-    cam = to_camera(np.broadcast_to(j[:, None], (j.shape[0], th.size) + j.shape[1:]), pos, axes)
-    xy = normalized_coords(cam)  # (T, A, 13, 2)
-    q = np.nanvar(xy[..., 0], axis=-1) + np.nanvar(xy[..., 1], axis=-1)
+    cos, sin = np.cos(th), np.sin(th)
+    h = circle.height - c[:, 2]  # (T,)
+    pitch = np.arctan2(-h, circle.radius)  # the look-down angle, the same at every azimuth
+    cp, sp = np.cos(pitch)[:, None, None], np.sin(pitch)[:, None, None]
+    ax, ay = a[..., 0:1], a[..., 1:2]  # (T, 13, 1)
+    u = ax * cos + ay * sin  # (T, 13, A)
+    x = ay * cos - ax * sin
+    dz = (a[..., 2] - h[:, None])[..., None]
+    z = cp * (circle.radius - u) + sp * dz
+    y = sp * (circle.radius - u) - cp * dz
+    with np.errstate(divide="ignore", invalid="ignore"):
+        front = z > 1e-9
+        xn = np.where(front, x / np.where(front, z, 1.0), np.nan)
+        yn = np.where(front, y / np.where(front, z, 1.0), np.nan)
+        q = np.nanvar(xn, axis=1) + np.nanvar(yn, axis=1)  # (T, A)
     q = np.nan_to_num(q, nan=0.0)
     if normalize:
         q = minmax(q)

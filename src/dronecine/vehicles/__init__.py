@@ -27,6 +27,15 @@ def _point_mass(disturbances: DisturbanceConfig, duration: float, dt: float, see
     return PointMassVehicle(disturbances, duration, dt, seed)
 
 
-VEHICLES: Registry[VehicleFactory] = Registry("vehicle", {"quadrotor": _quadrotor, "point-mass": _point_mass})
+def _quadrotor_rotorpy(disturbances: DisturbanceConfig, duration: float, dt: float, seed: int) -> SimulatedVehicle:
+    from dronecine.vehicles.rotorpy_quad import RotorPyQuadrotor
+
+    return RotorPyQuadrotor(disturbances, duration, dt, seed, integrator="rotorpy")
+
+
+# quadrotor: RotorPy's model and controller on a fixed-step integrator (fast); quadrotor-rotorpy:
+# the same with RotorPy's own adaptive solve_ivp (the reference the fast path is checked against)
+VEHICLES: Registry[VehicleFactory] = Registry("vehicle", {"quadrotor": _quadrotor, "quadrotor-rotorpy": _quadrotor_rotorpy,
+                                                          "point-mass": _point_mass})
 
 __all__ = ["VEHICLES", "SimulatedVehicle", "VehicleFactory"]

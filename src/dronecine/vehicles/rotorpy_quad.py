@@ -15,6 +15,7 @@ from scipy.spatial.transform import Rotation
 from dronecine.config import DisturbanceConfig
 from dronecine.records import Setpoint, VehicleState
 from dronecine.vehicles.base import SimulatedVehicle
+from dronecine.vehicles.fast_quad import RotorPyModel, SE3Gains, quat_to_matrix, se3_motor_speeds
 
 
 class RotorPyQuadrotor(SimulatedVehicle):
@@ -23,7 +24,7 @@ class RotorPyQuadrotor(SimulatedVehicle):
     name = "quadrotor"
 
     def __init__(self, disturbances: DisturbanceConfig, duration: float, dt: float = 0.01,
-                 seed: int = 0, params: dict | None = None) -> None:
+                 seed: int = 0, params: dict | None = None, integrator: str = "rk4") -> None:
         super().__init__(disturbances, duration, dt, seed)
         self.params = dict(HUMMINGBIRD if params is None else params)
         self.model = Multirotor(self.params, control_abstraction="cmd_motor_speeds", aero=True,
@@ -38,6 +39,11 @@ class RotorPyQuadrotor(SimulatedVehicle):
         self.hover_speed = math.sqrt(self.params["mass"] * 9.81 / (4 * self.params["k_eta"]))
         self.state: dict[str, np.ndarray] = {}
         self.integral = np.zeros(3)
+        if integrator not in ("rk4", "rotorpy"):
+            raise ValueError(f"integrator must be 'rk4' or 'rotorpy', got {integrator!r}")
+        self.integrator = integrator
+        self.fast = RotorPyModel(self.params)
+        self.gains = SE3Gains(self.controller)
 
     # Outer-loop integral action on the estimated position error, as every autopilot's position
     # controller has (RotorPy's SE3Control is PD only, so a steady wind would leave an offset).
@@ -62,6 +68,9 @@ class RotorPyQuadrotor(SimulatedVehicle):
         return VehicleState(self.t, s["x"].copy(), s["v"].copy(), _heading(s["q"]))
 
     def _advance(self, setpoint: Setpoint, dt: float) -> None:
+        if self.integrator == "rk4":
+            self._advance_fast(setpoint, dt)
+            return
         s = self.state
         est = {
             "x": s["x"] + self.error.position(self.t),
@@ -85,7 +94,34 @@ class RotorPyQuadrotor(SimulatedVehicle):
         self.state = self.model.step(s, control, dt)
 
 
+    def _advance_fast(self, setpoint: Setpoint, dt: float) -> None:
+        """The same controller and dynamics (``vehicles/fast_quad.py``), without SciPy objects."""
+        s = self.state
+        e_pos = self.error.position(self.t)
+        x_est = s["x"] + e_pos
+        v_est = s["v"] + self.error.velocity(self.t)
+        h = 0.5 * self.error.heading(self.t)
+        qz = np.array([0.0, 0.0, math.sin(h), math.cos(h)])
+        q_est = _quat_mul(qz, s["q"])
+        self.integral = np.clip(self.integral + (setpoint.position - x_est) * dt,
+                                -self.INTEGRAL_LIMIT, self.INTEGRAL_LIMIT)
+        cmd = se3_motor_speeds(self.gains, x_est, v_est, q_est, s["w"], setpoint.position + self.KI * self.integral,
+                               setpoint.velocity, setpoint.acceleration, setpoint.yaw, setpoint.yaw_rate)
+        s["wind"] = self.wind.update(self.t, s["x"])
+        self.state = self.fast.step(s, cmd, dt)
+
+
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product of ``[i, j, k, w]`` quaternions (``a * b``: b first, then a)."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return np.array([aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw,
+                     aw * bw - ax * bx - ay * by - az * bz])
+
+
 def _heading(q: np.ndarray) -> float:
     """Yaw of the body x axis projected on the ground plane."""
-    bx = Rotation.from_quat(q).apply([1.0, 0.0, 0.0])
-    return math.atan2(bx[1], bx[0])
+    R = quat_to_matrix(q)
+    return math.atan2(R[1, 0], R[0, 0])

@@ -1,0 +1,83 @@
+"""The fast quadrotor is RotorPy's model: its derivative and controller against RotorPy's own
+functions on random states, its integration against RotorPy's ``solve_ivp`` in closed loop."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from rotorpy.controllers.quadrotor_control import SE3Control
+from rotorpy.vehicles.hummingbird_params import quad_params
+from rotorpy.vehicles.multirotor import Multirotor
+
+from dronecine.config import DisturbanceConfig, EpisodeConfig
+from dronecine.episode import run_episode
+from dronecine.metrics import frame_metrics, summarize
+from dronecine.skeleton import Motion
+from dronecine.vehicles.fast_quad import RotorPyModel, SE3Gains, cross, cross_rows, quat_to_matrix, se3_motor_speeds
+from dronecine.vehicles.rotorpy_quad import RotorPyQuadrotor
+
+
+def _random_state(rng):
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    return {"x": rng.normal(size=3), "v": rng.normal(scale=3, size=3), "q": q, "w": rng.normal(scale=2, size=3),
+            "wind": rng.normal(scale=4, size=3), "rotor_speeds": rng.uniform(300, 900, 4)}
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_derivative_is_rotorpys(seed):
+    rng = np.random.default_rng(seed)
+    ref = Multirotor(quad_params, control_abstraction="cmd_motor_speeds", aero=True)
+    fast = RotorPyModel(quad_params)
+    s = _random_state(rng)
+    s["q"] = s["q"] * rng.uniform(0.9, 1.1)  # mid-step, RotorPy's quaternion is not unit either
+    cmd = rng.uniform(300, 900, 4)
+    expected = ref._s_dot_fn(0.0, Multirotor._pack_state(s), cmd)
+    v_dot, q_dot, w_dot = fast.derivative(s["v"], s["q"], s["w"], s["wind"], s["rotor_speeds"])
+    np.testing.assert_allclose(v_dot, expected[3:6], rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(q_dot, expected[6:10], rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(w_dot, expected[10:13], rtol=1e-10, atol=1e-9)
+    np.testing.assert_allclose((cmd - s["rotor_speeds"]) / fast.tau_m, expected[16:], rtol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_controller_is_rotorpys(seed):
+    rng = np.random.default_rng(100 + seed)
+    ctrl = SE3Control(quad_params)
+    ctrl.kp_att = np.array([ctrl.kp_att, ctrl.kp_att, RotorPyQuadrotor.KP_YAW])  # as dronecine configures it
+    ctrl.kd_att = np.array([ctrl.kd_att, ctrl.kd_att, RotorPyQuadrotor.KD_YAW])
+    s = _random_state(rng)
+    flat = {"x": rng.normal(size=3), "x_dot": rng.normal(size=3), "x_ddot": rng.normal(size=3),
+            "x_dddot": np.zeros(3), "x_ddddot": np.zeros(3), "yaw": rng.uniform(-3, 3), "yaw_dot": rng.normal()}
+    expected = ctrl.update(0.0, s, flat)["cmd_motor_speeds"]
+    got = se3_motor_speeds(SE3Gains(ctrl), s["x"], s["v"], s["q"], s["w"], flat["x"], flat["x_dot"], flat["x_ddot"],
+                           flat["yaw"], flat["yaw_dot"])
+    np.testing.assert_allclose(got, expected, rtol=1e-10)
+
+
+def test_helpers():
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=(4, 3)), rng.normal(size=(4, 3))
+    np.testing.assert_allclose(cross_rows(a, b), np.cross(a, b))
+    np.testing.assert_allclose(cross_rows(a[0], b), np.cross(a[0], b))
+    np.testing.assert_allclose(cross(a[0], b[0]), np.cross(a[0], b[0]))
+    from scipy.spatial.transform import Rotation
+
+    q = rng.normal(size=4) * 1.3
+    np.testing.assert_allclose(quat_to_matrix(q), Rotation.from_quat(q).as_matrix(), atol=1e-12)
+
+
+def test_closed_loop_agrees_with_rotorpys_integration(embedded_motion):
+    """Same commands, no wind: the fixed-step path against RotorPy's adaptive solve_ivp."""
+    from dronecine.config import EstimateErrorConfig, WindConfig
+
+    m = embedded_motion
+    n = int(3.0 * m.fps)
+    clip = Motion(t=m.t[:n], joints=m.joints[:n], fps=m.fps, name="05_02")
+    calm = DisturbanceConfig(WindConfig(enabled=False), EstimateErrorConfig())
+    recs = {v: run_episode(clip, EpisodeConfig(vehicle=v, disturbances=calm)) for v in ("quadrotor", "quadrotor-rotorpy")}
+    d = recs["quadrotor"].position - recs["quadrotor-rotorpy"].position
+    assert np.sqrt((d**2).sum(axis=1).mean()) < 0.01  # 1 cm RMS (measured: well under 1 mm)
+    a, b = (summarize(r, frame_metrics(r, clip)) for r in recs.values())
+    assert a.viewpoint_error_deg == pytest.approx(b.viewpoint_error_deg, abs=0.1)
+    assert a.screen_error_ratio == pytest.approx(b.screen_error_ratio, abs=0.002)
