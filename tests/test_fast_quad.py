@@ -75,7 +75,8 @@ def test_closed_loop_agrees_with_rotorpys_integration(embedded_motion):
     n = int(3.0 * m.fps)
     clip = Motion(t=m.t[:n], joints=m.joints[:n], fps=m.fps, name="05_02")
     calm = DisturbanceConfig(WindConfig(enabled=False), EstimateErrorConfig())
-    recs = {v: run_episode(clip, EpisodeConfig(vehicle=v, disturbances=calm)) for v in ("quadrotor", "quadrotor-rotorpy")}
+    recs = {v: run_episode(clip, EpisodeConfig(vehicle=v, disturbances=calm))
+            for v in ("quadrotor", "quadrotor-rotorpy")}
     d = recs["quadrotor"].position - recs["quadrotor-rotorpy"].position
     assert np.sqrt((d**2).sum(axis=1).mean()) < 0.01  # 1 cm RMS (measured: well under 1 mm)
     a, b = (summarize(r, frame_metrics(r, clip)) for r in recs.values())

@@ -35,7 +35,8 @@ def _quadrotor_rotorpy(disturbances: DisturbanceConfig, duration: float, dt: flo
 
 # quadrotor: RotorPy's model and controller on a fixed-step integrator (fast); quadrotor-rotorpy:
 # the same with RotorPy's own adaptive solve_ivp (the reference the fast path is checked against)
-VEHICLES: Registry[VehicleFactory] = Registry("vehicle", {"quadrotor": _quadrotor, "quadrotor-rotorpy": _quadrotor_rotorpy,
-                                                          "point-mass": _point_mass})
+VEHICLES: Registry[VehicleFactory] = Registry("vehicle", {
+    "quadrotor": _quadrotor, "quadrotor-rotorpy": _quadrotor_rotorpy, "point-mass": _point_mass,
+})
 
 __all__ = ["VEHICLES", "SimulatedVehicle", "VehicleFactory"]
