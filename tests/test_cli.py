@@ -135,7 +135,7 @@ def test_film_writes_everything(tmp_path, capsys):
     code, stdout, _ = run(["film", EMBEDDED / "05_02.amc", "--out", out, "--vehicle", "point-mass"], capsys)
     assert code == 0
     for name in ("metrics.json", "trajectory.csv", "topview.png", "quality_curves.png", "quality_map.png",
-                 "error_distributions.png"):
+                 "error_distributions.png", "safety.png"):
         assert (out / name).stat().st_size > 0
     header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
     assert header[:4] == ["t", "x", "y", "z"] and "optimal_viewpoints_deg" in header

@@ -18,7 +18,7 @@ from dronecine.skeleton import Motion
 def film(motion: Motion, cfg: EpisodeConfig, out_dir: str | Path, instant: float | None = None,
          video: bool = True, video_size: tuple[int, int] = (640, 360),
          progress: Callable[[float], None] | None = None) -> dict:
-    """Fly, measure and write metrics.json, trajectory.csv, the four figures, report.html (and
+    """Fly, measure and write metrics.json, trajectory.csv, the five figures, report.html (and
     footage.mp4 and overview.mp4 unless ``video`` is False) into ``out_dir``; returns the summary."""
     rec = run_episode(motion, cfg, progress=progress)
     fm = frame_metrics(rec, motion)
@@ -30,6 +30,7 @@ def film(motion: Motion, cfg: EpisodeConfig, out_dir: str | Path, instant: float
     figures.quality_curves(fm, k, out / "quality_curves.png")
     figures.quality_map(rec, fm, out / "quality_map.png")
     figures.error_distributions(fm, out / "error_distributions.png", label=f"{motion.name} — {cfg.method}")
+    figures.safety(rec, fm, out / "safety.png")
     write_trajectory_csv(rec, fm, out / "trajectory.csv")
     if video:
         from dronecine.render.footage import write_films

@@ -32,6 +32,7 @@ class FrameMetrics:
     distance_xy: np.ndarray
     maps: QualityMaps
     framed: np.ndarray  # (N,) bool, all 13 joints inside the image
+    clearance: np.ndarray  # (N,) m, true 3D distance from the drone to the nearest true joint
 
 
 def screen_error(joints: np.ndarray, position: np.ndarray, yaw: np.ndarray, pitch: np.ndarray,
@@ -62,7 +63,8 @@ def frame_metrics(rec: Recording, motion: Motion, circle: ViewingCircle | None =
     q = read_map(maps.active, theta, maps.azimuths_deg)
     r, lost, uv = screen_error(joints, rec.position, rec.yaw, rec.pitch, intr)
     return FrameMetrics(rec.t, theta, err, r, lost, q, uv, np.hypot(rel[:, 0], rel[:, 1]), maps,
-                        framed(joints, rec.position, rec.yaw, rec.pitch, intr))
+                        framed(joints, rec.position, rec.yaw, rec.pitch, intr),
+                        np.linalg.norm(joints - rec.position[:, None, :], axis=2).min(axis=1))
 
 
 def framed(joints: np.ndarray, position: np.ndarray, yaw: np.ndarray, pitch: np.ndarray,

@@ -112,3 +112,36 @@ def error_distributions(fm: FrameMetrics, path: str | Path, label: str = "") -> 
         fig.suptitle(label)
     fig.tight_layout()
     _save(fig, path)
+
+
+def safety(rec: Recording, fm: FrameMetrics, path: str | Path) -> None:
+    """Clearance to the nearest joint by truth over time, against the safe distance and the
+    breach line; and how far the drone's idea of the subject's relative position was off (the
+    camera-fused estimate) against the navigation estimate alone."""
+    safety_cfg = rec.config.safety
+    fig, axes = plt.subplots(2, 1, figsize=(9, 5.2), sharex=True)
+    ax = axes[0]
+    ax.plot(rec.t, fm.clearance, color="black", lw=1.2, label="clearance to the nearest joint (truth, 3D)")
+    ax.axhline(safety_cfg.safe_distance, color="tab:orange", ls="--", lw=1,
+               label=f"safe distance {safety_cfg.safe_distance:g} m")
+    ax.axhline(safety_cfg.breach_clearance, color="tab:red", lw=1, label=f"breach {safety_cfg.breach_clearance:g} m")
+    ax.set_ylim(0, max(3.5, float(fm.clearance.max()) + 0.2))
+    ax.set_ylabel("m")
+    ax.set_title(f"Safety — {rec.clip}, method {rec.method}: minimum clearance {rec.clearance_min:.2f} m")
+    ax.legend(fontsize=8, loc="lower right")
+    ax.grid(alpha=0.3)
+    ax = axes[1]
+    nav = rec.position_est - rec.position  # the navigation error: where the drone thinks it is, less the truth
+    ax.plot(rec.t, np.hypot(nav[:, 0], nav[:, 1]), color="tab:gray", lw=1, label="navigation estimate alone")
+    rel = rec.subject_offset - nav
+    ax.plot(rec.t, np.hypot(rel[:, 0], rel[:, 1]), color="tab:blue", lw=1.2, label="with the camera fused in")
+    lost = ~rec.fused
+    if lost.any():
+        ax.fill_between(rec.t, 0, 1, where=lost, transform=ax.get_xaxis_transform(), color="tab:red", alpha=0.15,
+                        label="not camera-fused")
+    ax.set_ylabel("relative error (m)")
+    ax.set_xlabel("t (s)")
+    ax.legend(fontsize=8, loc="upper right")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    _save(fig, path)

@@ -19,6 +19,7 @@ FIGURES = (
     ("quality_curves.png", "Viewpoint quality over the camera azimuth at one instant (paper Fig. 5)"),
     ("quality_map.png", "Active quality over time with the action regions and the waypoints (paper Fig. 7)"),
     ("error_distributions.png", "Distributions of the screen-space and viewpoint errors (paper Figs. 11-12)"),
+    ("safety.png", "Safety by truth: clearance to the nearest joint, and where the drone believed the subject was"),
 )
 
 _CHECK = """
