@@ -41,8 +41,8 @@ def test_report_in_headless_chromium(tmp_path, capsys):
     attrs = dict(re.findall(r'data-([a-z-]+)="([^"]*)"', body.group(1)))
     assert attrs.get("checked") == "1", attrs
     assert attrs.get("videos-ok") == "2/2", attrs  # both MP4s decoded by the browser
-    assert attrs.get("figures-ok") == "4/4", attrs  # no blank figure
+    assert attrs.get("figures-ok") == "5/5", attrs  # no blank figure
     assert "video-error" not in attrs
     console = [line for line in r.stderr.splitlines() if "CONSOLE" in line]
     assert not [line for line in console if "rror" in line or "Uncaught" in line], console
-    assert "self-check: videos 2/2, figures 4/4" in r.stdout
+    assert "self-check: videos 2/2, figures 5/5" in r.stdout
