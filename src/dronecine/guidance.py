@@ -74,8 +74,13 @@ class SubjectFilter:
         return self.p.copy(), self.v.copy()
 
 
+def clamp(x: float, lo: float, hi: float) -> float:
+    """``x`` limited to ``[lo, hi]`` (for scalars; ``np.clip`` costs microseconds a call)."""
+    return lo if x < lo else hi if x > hi else x
+
+
 def _limit(v: np.ndarray, m: float) -> np.ndarray:
-    n = float(np.linalg.norm(v))
+    n = math.hypot(float(v[0]), float(v[1])) if len(v) == 2 else float(np.linalg.norm(v))
     return v if n <= m or n == 0.0 else v * (m / n)
 
 
@@ -133,8 +138,8 @@ class ReferenceShaper:
         ez = goal[2] - self.p[2]
         vz_des = math.copysign(min(env.max_speed_z, math.sqrt(2 * 0.7 * env.max_accel_z * abs(ez)),
                                    2.0 * abs(ez)), ez)
-        az = float(np.clip((vz_des - self.v[2]) / dt, -env.max_accel_z, env.max_accel_z))
-        vz = float(np.clip(self.v[2] + az * dt, -env.max_speed_z, env.max_speed_z))
+        az = clamp(float(vz_des - self.v[2]) / dt, -env.max_accel_z, env.max_accel_z)
+        vz = clamp(float(self.v[2]) + az * dt, -env.max_speed_z, env.max_speed_z)
         az = (vz - self.v[2]) / dt
 
         self.a = np.array([a_new[0], a_new[1], az])
@@ -143,7 +148,7 @@ class ReferenceShaper:
         # yaw: rate-limited turn towards the goal heading
         max_rate = math.radians(env.max_yaw_rate_deg)
         err = wrap_pi(yaw_goal - self.yaw)
-        rate = float(np.clip(YAW_GAIN * err, -max_rate, max_rate))
+        rate = clamp(YAW_GAIN * err, -max_rate, max_rate)
         self.yaw = self.yaw + rate * dt
         self.yaw_rate = rate
         return Setpoint(self.p.copy(), self.v.copy(), self.a.copy(), self.yaw, self.yaw_rate)

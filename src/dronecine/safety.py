@@ -36,6 +36,7 @@ Two rules act on the reference (:class:`~dronecine.guidance.ReferenceShaper`):
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
 
@@ -76,7 +77,8 @@ class SafetyGuard:
     def __init__(self, airframe: AirframeLimits, safety: SafetyConfig) -> None:
         self.airframe = airframe
         self.cfg = safety
-        self.reach_memory: list[tuple[float, float]] = []  # (t, reach): the largest of the last REACH_MEMORY_S
+        # (t, reach), reaches decreasing: the front is the largest of the last REACH_MEMORY_S
+        self.reach_memory: deque[tuple[float, float]] = deque()
         self.center = np.zeros(2)
         self.velocity = np.zeros(2)
         self.radius = safety.safe_distance
@@ -87,8 +89,13 @@ class SafetyGuard:
         """The subject (navigation frame) and where the vehicle and its reference are now."""
         c = joints[:, :2].mean(axis=0)
         now = float(np.max(np.hypot(joints[:, 0] - c[0], joints[:, 1] - c[1])))
-        self.reach_memory = [(s, r) for s, r in self.reach_memory if s > t - REACH_MEMORY_S] + [(t, now)]
-        reach = max(r for _, r in self.reach_memory)
+        memory = self.reach_memory  # a monotonic queue: the running maximum over the window
+        while memory and memory[-1][1] <= now:
+            memory.pop()
+        memory.append((t, now))
+        while memory[0][0] <= t - REACH_MEMORY_S:
+            memory.popleft()
+        reach = memory[0][1]
         lag = float(np.hypot(*(reference_xy - c)) - np.hypot(*(vehicle_xy - c)))
         tracking = min(max(lag, 0.0), MAX_TRACKING_MARGIN)
         self.center = c

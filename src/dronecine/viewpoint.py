@@ -61,12 +61,15 @@ def projection_area(joints: np.ndarray, circle: ViewingCircle = ViewingCircle(),
     dz = (a[..., 2] - h[:, None])[..., None]
     z = cp * (circle.radius - u) + sp * dz
     y = sp * (circle.radius - u) - cp * dz
-    with np.errstate(divide="ignore", invalid="ignore"):
-        front = z > 1e-9
-        xn = np.where(front, x / np.where(front, z, 1.0), np.nan)
-        yn = np.where(front, y / np.where(front, z, 1.0), np.nan)
-        q = np.nanvar(xn, axis=1) + np.nanvar(yn, axis=1)  # (T, A)
-    q = np.nan_to_num(q, nan=0.0)
+    front = z > 1e-9
+    if front.all():  # every joint in front of every camera (the usual case): no NaN to skip
+        q = (x / z).var(axis=1) + (y / z).var(axis=1)  # (T, A)
+    else:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xn = np.where(front, x / np.where(front, z, 1.0), np.nan)
+            yn = np.where(front, y / np.where(front, z, 1.0), np.nan)
+            q = np.nanvar(xn, axis=1) + np.nanvar(yn, axis=1)
+        q = np.nan_to_num(q, nan=0.0)
     if normalize:
         q = minmax(q)
     return q[0] if single else q

@@ -20,6 +20,7 @@ class Gimbal:
 
     def step(self, command: float, dt: float) -> float:
         """Move towards ``command`` (rad, clamped to the limits) for ``dt`` seconds."""
-        target = float(np.clip(command, self.lo, self.hi))
-        self.pitch += float(np.clip(target - self.pitch, -self.rate * dt, self.rate * dt))
+        target = min(max(float(command), self.lo), self.hi)
+        step = self.rate * dt
+        self.pitch += min(max(target - self.pitch, -step), step)
         return self.pitch

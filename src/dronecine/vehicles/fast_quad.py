@@ -85,61 +85,107 @@ class RotorPyModel:
         self.speed_min = float(params["rotor_speed_min"])
         self.speed_max = float(params["rotor_speed_max"])
         self.weight = np.array([0.0, 0.0, -self.mass * G])
+        self._rotor_rows = [tuple(map(float, r)) for r in self.rotors]
+        self._dirs = tuple(map(float, self.rotor_dir))
+        self._drag = tuple(map(float, self.drag))
+        self._I = tuple(tuple(map(float, row)) for row in self.inertia)
+        self._Iinv = tuple(tuple(map(float, row)) for row in self.inv_inertia)
 
     def wrench(self, w: np.ndarray, speeds: np.ndarray, airspeed_body: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """RotorPy's ``compute_body_wrench``: body-frame force and moment."""
-        local = airspeed_body[None, :] + cross_rows(w, self.rotors)  # (4, 3): each rotor's airspeed
-        thrust = self.k_eta * speeds**2 + self.k_h * (local[:, 0] ** 2 + local[:, 1] ** 2)
-        forces = np.zeros((4, 3))
-        forces[:, 0] = -speeds * self.k_d * local[:, 0]  # rotor drag
-        forces[:, 1] = -speeds * self.k_d * local[:, 1]
-        forces[:, 2] = thrust - speeds * self.k_z * local[:, 2]
-        drag = -math.sqrt(float(airspeed_body @ airspeed_body)) * self.drag * airspeed_body
-        moment = cross_rows(self.rotors, forces).sum(axis=0)
-        flap = -self.k_flap * speeds  # blade flapping: -k_flap w_i (local_i x e3)
-        moment[0] += float(flap @ local[:, 1])
-        moment[1] -= float(flap @ local[:, 0])
-        moment[2] += float(self.rotor_dir @ (self.k_m * speeds**2))
-        return forces.sum(axis=0) + drag, moment
+        f, m = self._wrench(tuple(map(float, w)), tuple(map(float, speeds)), tuple(map(float, airspeed_body)))
+        return np.array(f), np.array(m)
+
+    def _wrench(self, w: tuple, speeds: tuple, vb: tuple) -> tuple[tuple, tuple]:
+        # scalar arithmetic: for 3-vectors and 4 rotors NumPy's per-call overhead is most of the cost
+        w0, w1, w2 = w
+        b0, b1, b2 = vb
+        kd, kz, kh, keta, km, kflap = self.k_d, self.k_z, self.k_h, self.k_eta, self.k_m, self.k_flap
+        fx = fy = fz = mx = my = mz = 0.0
+        for (rx, ry, rz), d, sp in zip(self._rotor_rows, self._dirs, speeds, strict=True):
+            lx = b0 + w1 * rz - w2 * ry  # the rotor's airspeed: body airspeed + w x r
+            ly = b1 + w2 * rx - w0 * rz
+            lz = b2 + w0 * ry - w1 * rx
+            Fx = -sp * kd * lx  # rotor drag
+            Fy = -sp * kd * ly
+            Fz = keta * sp * sp + kh * (lx * lx + ly * ly) - sp * kz * lz  # thrust, lift, induced drag
+            fx += Fx
+            fy += Fy
+            fz += Fz
+            mx += ry * Fz - rz * Fy - kflap * sp * ly  # r x F, and blade flapping -k_flap w (l x e3)
+            my += rz * Fx - rx * Fz + kflap * sp * lx
+            mz += rx * Fy - ry * Fx + d * km * sp * sp
+        nb = math.sqrt(b0 * b0 + b1 * b1 + b2 * b2)
+        cx, cy, cz = self._drag
+        return (fx - nb * cx * b0, fy - nb * cy * b1, fz - nb * cz * b2), (mx, my, mz)
 
     def derivative(self, v: np.ndarray, q: np.ndarray, w: np.ndarray, wind: np.ndarray,
                    speeds: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(v_dot, q_dot, w_dot)`` (the position's derivative is ``v``)."""
-        R = quat_to_matrix(q)
-        force_b, moment_b = self.wrench(w, speeds, R.T @ (v - wind))
-        v_dot = (self.weight + R @ force_b) / self.mass
-        w_dot = self.inv_inertia @ (moment_b - cross(w, self.inertia @ w))
-        return v_dot, quat_dot(q, w), w_dot
+        vd, qd, wd = self._derivative(tuple(map(float, v)), tuple(map(float, q)), tuple(map(float, w)),
+                                      tuple(map(float, wind)), tuple(map(float, speeds)))
+        return np.array(vd), np.array(qd), np.array(wd)
+
+    def _derivative(self, v: tuple, q: tuple, w: tuple, wind: tuple, speeds: tuple) -> tuple[tuple, tuple, tuple]:
+        n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        x, y, z, s = q[0] / n, q[1] / n, q[2] / n, q[3] / n  # the rotation of the normalized quaternion
+        r00, r01, r02 = 1 - 2 * (y * y + z * z), 2 * (x * y - z * s), 2 * (x * z + y * s)
+        r10, r11, r12 = 2 * (x * y + z * s), 1 - 2 * (x * x + z * z), 2 * (y * z - x * s)
+        r20, r21, r22 = 2 * (x * z - y * s), 2 * (y * z + x * s), 1 - 2 * (x * x + y * y)
+        d0, d1, d2 = v[0] - wind[0], v[1] - wind[1], v[2] - wind[2]
+        vb = (r00 * d0 + r10 * d1 + r20 * d2, r01 * d0 + r11 * d1 + r21 * d2, r02 * d0 + r12 * d1 + r22 * d2)
+        (f0, f1, f2), (m0, m1, m2) = self._wrench(w, speeds, vb)
+        mass = self.mass
+        vdot = ((r00 * f0 + r01 * f1 + r02 * f2) / mass, (r10 * f0 + r11 * f1 + r12 * f2) / mass,
+                (r20 * f0 + r21 * f1 + r22 * f2) / mass - G)
+        (i00, i01, i02), (i10, i11, i12), (i20, i21, i22) = self._I
+        w0, w1, w2 = w
+        h0, h1, h2 = i00 * w0 + i01 * w1 + i02 * w2, i10 * w0 + i11 * w1 + i12 * w2, i20 * w0 + i21 * w1 + i22 * w2
+        t0, t1, t2 = m0 - (w1 * h2 - w2 * h1), m1 - (w2 * h0 - w0 * h2), m2 - (w0 * h1 - w1 * h0)
+        (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = self._Iinv
+        wdot = (j00 * t0 + j01 * t1 + j02 * t2, j10 * t0 + j11 * t1 + j12 * t2, j20 * t0 + j21 * t1 + j22 * t2)
+        q0, q1, q2, q3 = q
+        qdot = (0.5 * (q3 * w0 - q2 * w1 + q1 * w2), 0.5 * (q2 * w0 + q3 * w1 - q0 * w2),
+                0.5 * (-q1 * w0 + q0 * w1 + q3 * w2), 0.5 * (-q0 * w0 - q1 * w1 - q2 * w2))
+        return vdot, qdot, wdot
 
     def step(self, state: dict, cmd_speeds: np.ndarray, dt: float) -> dict:
         """One RK4 step of ``dt`` with the motor speeds commanded (clipped, held) over it."""
-        cmd = np.clip(cmd_speeds, self.speed_min, self.speed_max)
-        s0 = state["rotor_speeds"]
-        x, v, q, w, wind = state["x"], state["v"], state["q"], state["w"], state["wind"]
+        lo, hi = self.speed_min, self.speed_max
+        cmd = tuple(min(max(float(c), lo), hi) for c in cmd_speeds)
+        s0 = tuple(map(float, state["rotor_speeds"]))
 
-        def speeds(t: float) -> np.ndarray:
-            return cmd + (s0 - cmd) * math.exp(-t / self.tau_m)
+        def speeds(t: float) -> tuple:
+            e = math.exp(-t / self.tau_m)
+            return tuple(c + (a - c) * e for c, a in zip(cmd, s0, strict=True))
+
+        def add(a: tuple, b: tuple, k: float) -> tuple:
+            return tuple(ai + k * bi for ai, bi in zip(a, b, strict=True))
 
         h = dt
-        k1v, k1q, k1w = self.derivative(v, q, w, wind, speeds(0.0))
-        k1x = v
-        v2, q2, w2 = v + 0.5 * h * k1v, q + 0.5 * h * k1q, w + 0.5 * h * k1w
-        k2v, k2q, k2w = self.derivative(v2, q2, w2, wind, speeds(0.5 * h))
-        k2x = v2
-        v3, q3, w3 = v + 0.5 * h * k2v, q + 0.5 * h * k2q, w + 0.5 * h * k2w
-        k3v, k3q, k3w = self.derivative(v3, q3, w3, wind, speeds(0.5 * h))
-        k3x = v3
-        v4, q4, w4 = v + h * k3v, q + h * k3q, w + h * k3w
-        k4v, k4q, k4w = self.derivative(v4, q4, w4, wind, speeds(h))
-        k4x = v4
-        q_new = q + h / 6.0 * (k1q + 2 * k2q + 2 * k3q + k4q)
+        x, v, q, w = (tuple(map(float, state[k])) for k in ("x", "v", "q", "w"))
+        wind = tuple(map(float, state["wind"]))
+        mid, end = speeds(0.5 * h), speeds(h)
+        k1v, k1q, k1w = self._derivative(v, q, w, wind, s0)
+        v2, q2, w2 = add(v, k1v, 0.5 * h), add(q, k1q, 0.5 * h), add(w, k1w, 0.5 * h)
+        k2v, k2q, k2w = self._derivative(v2, q2, w2, wind, mid)
+        v3, q3, w3 = add(v, k2v, 0.5 * h), add(q, k2q, 0.5 * h), add(w, k2w, 0.5 * h)
+        k3v, k3q, k3w = self._derivative(v3, q3, w3, wind, mid)
+        v4, q4, w4 = add(v, k3v, h), add(q, k3q, h), add(w, k3w, h)
+        k4v, k4q, k4w = self._derivative(v4, q4, w4, wind, end)
+
+        def rk(y: tuple, a: tuple, b: tuple, c: tuple, d: tuple) -> np.ndarray:
+            return np.array([yi + h / 6.0 * (ai + 2 * bi + 2 * ci + di) for yi, ai, bi, ci, di in zip(y, a, b, c, d,
+                                                                                                     strict=True)])
+
+        q_new = rk(q, k1q, k2q, k3q, k4q)
         return {
-            "x": x + h / 6.0 * (k1x + 2 * k2x + 2 * k3x + k4x),
-            "v": v + h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v),
+            "x": rk(x, v, v2, v3, v4),
+            "v": rk(v, k1v, k2v, k3v, k4v),
             "q": q_new / math.sqrt(float(q_new @ q_new)),
-            "w": w + h / 6.0 * (k1w + 2 * k2w + 2 * k3w + k4w),
-            "wind": wind,
-            "rotor_speeds": np.clip(speeds(h), self.speed_min, self.speed_max),
+            "w": rk(w, k1w, k2w, k3w, k4w),
+            "wind": state["wind"],
+            "rotor_speeds": np.clip(np.array(end), lo, hi),
         }
 
 
@@ -155,24 +201,56 @@ class SE3Gains:
         self.kd_att = np.asarray(controller.kd_att, dtype=float)
         self.TM_to_f = np.asarray(controller.TM_to_f, dtype=float)
         self.k_eta = float(controller.k_eta)
+        # the same as tuples, for scalar arithmetic
+        self._kp_pos = tuple(np.broadcast_to(self.kp_pos, 3).tolist())
+        self._kd_pos = tuple(np.broadcast_to(self.kd_pos, 3).tolist())
+        self._kp_att = tuple(np.broadcast_to(self.kp_att, 3).tolist())
+        self._kd_att = tuple(np.broadcast_to(self.kd_att, 3).tolist())
+        self._I = tuple(tuple(row) for row in self.inertia.tolist())
+        self._TM_to_f = tuple(tuple(row) for row in self.TM_to_f.tolist())
 
 
 def se3_motor_speeds(g: SE3Gains, x: np.ndarray, v: np.ndarray, q: np.ndarray, w: np.ndarray,
                      x_des: np.ndarray, v_des: np.ndarray, a_des: np.ndarray, yaw: float, yaw_dot: float) -> np.ndarray:
-    """``SE3Control.update(...)["cmd_motor_speeds"]`` for the given (estimated) state."""
-    F_des = g.mass * (-g.kp_pos * (x - x_des) - g.kd_pos * (v - v_des) + a_des + np.array([0.0, 0.0, G]))
+    """``SE3Control.update(...)["cmd_motor_speeds"]`` for the given (estimated) state (scalar
+    arithmetic; ``tests/test_fast_quad.py`` checks it against RotorPy's on random states)."""
+    kp, kd, m = g._kp_pos, g._kd_pos, g.mass
+    F = [m * (-kp[i] * (float(x[i]) - float(x_des[i])) - kd[i] * (float(v[i]) - float(v_des[i])) + float(a_des[i]))
+         for i in range(3)]
+    F[2] += m * G
     R = quat_to_matrix(q)
-    u1 = float(F_des @ R[:, 2])
-    b3 = F_des / math.sqrt(float(F_des @ F_des))
-    c1 = np.array([math.cos(yaw), math.sin(yaw), 0.0])
-    b2 = cross(b3, c1)
-    b2 = b2 / math.sqrt(float(b2 @ b2))
-    b1 = cross(b2, b3)
-    R_des = np.stack([b1, b2, b3]).T
-    S = 0.5 * (R_des.T @ R - R.T @ R_des)
-    att_err = np.array([-S[1, 2], S[0, 2], -S[0, 1]])
-    w_err = w - np.array([0.0, 0.0, yaw_dot])
-    u2 = g.inertia @ (-g.kp_att * att_err - g.kd_att * w_err) + cross(w, g.inertia @ w)
-    thrusts = g.TM_to_f @ np.array([u1, u2[0], u2[1], u2[2]])
-    speeds = thrusts / g.k_eta
-    return np.sign(speeds) * np.sqrt(np.abs(speeds))
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+    u1 = F[0] * r02 + F[1] * r12 + F[2] * r22
+    nF = math.sqrt(F[0] * F[0] + F[1] * F[1] + F[2] * F[2])
+    b3 = (F[0] / nF, F[1] / nF, F[2] / nF)
+    c1 = (math.cos(yaw), math.sin(yaw), 0.0)
+    b2 = (b3[1] * c1[2] - b3[2] * c1[1], b3[2] * c1[0] - b3[0] * c1[2], b3[0] * c1[1] - b3[1] * c1[0])
+    n2 = math.sqrt(b2[0] * b2[0] + b2[1] * b2[1] + b2[2] * b2[2])
+    b2 = (b2[0] / n2, b2[1] / n2, b2[2] / n2)
+    b1 = (b2[1] * b3[2] - b2[2] * b3[1], b2[2] * b3[0] - b2[0] * b3[2], b2[0] * b3[1] - b2[1] * b3[0])
+    D = ((b1[0], b2[0], b3[0]), (b1[1], b2[1], b3[1]), (b1[2], b2[2], b3[2]))  # R_des, columns b1 b2 b3
+    Rm = ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22))
+
+    def dt_r(i: int, j: int) -> float:  # (R_des^T R)[i, j]
+        return D[0][i] * Rm[0][j] + D[1][i] * Rm[1][j] + D[2][i] * Rm[2][j]
+
+    # S = 0.5 (R_des^T R - R^T R_des); att_err = vee(S) = (-S[1,2], S[0,2], -S[0,1])
+    e0 = -0.5 * (dt_r(1, 2) - dt_r(2, 1))
+    e1 = 0.5 * (dt_r(0, 2) - dt_r(2, 0))
+    e2 = -0.5 * (dt_r(0, 1) - dt_r(1, 0))
+    w0, w1, w2 = float(w[0]), float(w[1]), float(w[2])
+    kpa, kda = g._kp_att, g._kd_att
+    a0 = -kpa[0] * e0 - kda[0] * w0
+    a1 = -kpa[1] * e1 - kda[1] * w1
+    a2 = -kpa[2] * e2 - kda[2] * (w2 - yaw_dot)
+    (i00, i01, i02), (i10, i11, i12), (i20, i21, i22) = g._I
+    h0, h1, h2 = i00 * w0 + i01 * w1 + i02 * w2, i10 * w0 + i11 * w1 + i12 * w2, i20 * w0 + i21 * w1 + i22 * w2
+    u2 = (i00 * a0 + i01 * a1 + i02 * a2 + (w1 * h2 - w2 * h1),
+          i10 * a0 + i11 * a1 + i12 * a2 + (w2 * h0 - w0 * h2),
+          i20 * a0 + i21 * a1 + i22 * a2 + (w0 * h1 - w1 * h0))
+    TM = (u1, u2[0], u2[1], u2[2])
+    out = np.empty(4)
+    for k, row in enumerate(g._TM_to_f):
+        f = (row[0] * TM[0] + row[1] * TM[1] + row[2] * TM[2] + row[3] * TM[3]) / g.k_eta
+        out[k] = math.copysign(math.sqrt(abs(f)), f) if f != 0 else 0.0
+    return out
