@@ -26,6 +26,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("director",),
     ("world",),
     ("episode",),
+    ("cluster",),
     ("evaluate", "output", "render", "report"),
     ("film", "bench", "stress"),
     ("cli", "__init__"),

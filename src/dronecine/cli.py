@@ -103,6 +103,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"repeatable (default: {', '.join(DEFAULT_METHODS)})")
     e.add_argument("--json", metavar="FILE", help="write the full result as JSON")
     e.add_argument("--workers", type=_positive_int, default=1, help="parallel worker processes (default 1)")
+    e.add_argument("--scheduler", metavar="local[:N]|tcp://HOST:PORT",
+                   help="run the episodes on Dask: a local cluster of N processes (default 2) or an existing "
+                        "scheduler (needs pip install 'dronecine[dask]')")
     motion_options(e)
     sim_options(e)
 
@@ -205,6 +208,10 @@ def _evaluate(args: argparse.Namespace) -> int:
     from dronecine.report import print_table, progress_bar
 
     methods = list(dict.fromkeys(args.method or DEFAULT_METHODS))
+    if args.scheduler is not None:
+        from dronecine.cluster import parse_scheduler
+
+        parse_scheduler(args.scheduler)  # a bad address fails before any file is read
     files = find_motion_files(args.paths)
     base = _episode_config(args)
     options = _load_options(args)
@@ -216,13 +223,19 @@ def _evaluate(args: argparse.Namespace) -> int:
             def done(row: dict, feedback: str = cfg.feedback) -> None:
                 advance(f"{row['clip']} {row['method']} ({feedback})")
 
-            results.append(evaluate_motions(motions, methods, cfg, workers=args.workers, on_done=done))
+            results.append(evaluate_motions(motions, methods, cfg, workers=args.workers, on_done=done,
+                                            scheduler=args.scheduler))
     result = results[0]
     if len(results) > 1:
         # Table I with vision feedback next to the geometric rows
         result["methods_vision"] = results[1]["methods"]
         result["clips_vision"] = results[1]["clips"]
     print_table(result)
+    if "cluster" in result:
+        c = result["cluster"]
+        lost = f", {len(c['workers_lost'])} lost and replaced (their tasks rerun): {' '.join(c['workers_lost'])}" \
+            if c["workers_lost"] else ""
+        print(f"Dask: {c['tasks']} episodes on {c['workers']} workers{lost}")
     if args.json:
         write_json(result, args.json)
         print(f"wrote {args.json}")

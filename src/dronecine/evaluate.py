@@ -37,6 +37,11 @@ def _job(args: tuple[Motion, EpisodeConfig]) -> Summary:
     return evaluate_motion(motion, cfg)
 
 
+def _task(motion: Motion, cfg: EpisodeConfig) -> Summary:
+    """One episode as a Dask task (the motion is scattered to the workers once)."""
+    return evaluate_motion(motion, cfg)
+
+
 def evaluate(paths: Sequence[str | Path], methods: Sequence[str], base: EpisodeConfig = EpisodeConfig(),
              workers: int = 1, load_options: dict | None = None,
              on_done: Callable[[dict], None] | None = None) -> dict:
@@ -50,8 +55,10 @@ def evaluate(paths: Sequence[str | Path], methods: Sequence[str], base: EpisodeC
 
 
 def evaluate_motions(motions: Sequence[Motion], methods: Sequence[str], base: EpisodeConfig = EpisodeConfig(),
-                     workers: int = 1, on_done: Callable[[dict], None] | None = None) -> dict:
-    """:func:`evaluate` for motions already loaded."""
+                     workers: int = 1, on_done: Callable[[dict], None] | None = None,
+                     scheduler: str | None = None) -> dict:
+    """:func:`evaluate` for motions already loaded; ``scheduler`` (``local[:N]`` or
+    ``tcp://HOST:PORT``) runs the episodes on a Dask cluster instead of ``workers`` processes."""
     jobs = [(motion, replace(base, method=m)) for motion in motions for m in methods]
     rows: list[dict] = []
     summaries: list[Summary] = []
@@ -63,7 +70,21 @@ def evaluate_motions(motions: Sequence[Motion], methods: Sequence[str], base: Ep
         if on_done:
             on_done(rows[-1])
 
-    if workers <= 1:
+    cluster_report = None
+    if scheduler is not None:
+        from dronecine.cluster import dask_client, run_tasks
+
+        order = {id(m): i for i, m in enumerate(motions)}
+        ready: dict[int, Summary] = {}
+
+        def arrived(k: int, summary: Summary) -> None:  # report in job order, as a serial run would
+            ready[k] = summary
+            while len(rows) in ready:
+                done(jobs[len(rows)], ready.pop(len(rows)))
+
+        with dask_client(scheduler) as client:
+            _, cluster_report = run_tasks(client, _task, motions, [(order[id(m)], c) for m, c in jobs], arrived)
+    elif workers <= 1:
         for job in jobs:
             done(job, _job(job))
     else:
@@ -74,4 +95,7 @@ def evaluate_motions(motions: Sequence[Motion], methods: Sequence[str], base: Ep
                  for m in methods}
     config = base.to_dict()
     config.pop("method")
-    return {"methods": by_method, "clips": rows, "config": config, "paper_table_i": PAPER_TABLE_I}
+    result = {"methods": by_method, "clips": rows, "config": config, "paper_table_i": PAPER_TABLE_I}
+    if cluster_report is not None:
+        result["cluster"] = cluster_report
+    return result

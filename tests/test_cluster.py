@@ -1,0 +1,66 @@
+"""Episodes on a Dask LocalCluster (loopback only): identical to the serial run, bit for bit,
+even when a worker is killed in the middle of it."""
+
+from __future__ import annotations
+
+import os
+import signal
+
+import pytest
+
+from dronecine.cluster import dask_client, parse_scheduler, run_tasks
+from dronecine.config import EpisodeConfig
+from dronecine.errors import OptionError
+from dronecine.evaluate import _task, evaluate_motions
+from dronecine.skeleton import Motion
+
+pytest.importorskip("distributed")
+
+
+@pytest.fixture(scope="module")
+def clips(embedded_motion):
+    m = embedded_motion
+    n = int(3.0 * m.fps)
+    return [Motion(t=m.t[k:k + n] - m.t[k], joints=m.joints[k:k + n], fps=m.fps, name=f"05_02@{k}")
+            for k in (0, 360, 720)]
+
+
+def test_scheduler_addresses():
+    assert parse_scheduler("local") == ("local", 2, None)
+    assert parse_scheduler("local:3") == ("local", 3, None)
+    assert parse_scheduler("tcp://127.0.0.1:8786") == ("tcp", None, "tcp://127.0.0.1:8786")
+    for bad in ("local:0", "lokal", "tcp://host", "tcp://h:99999", "http://h:1"):
+        with pytest.raises(OptionError, match="--scheduler"):
+            parse_scheduler(bad)
+
+
+def test_an_unreachable_scheduler_is_one_line():
+    with pytest.raises(OptionError, match="cannot reach the Dask scheduler"), dask_client("tcp://127.0.0.1:9"):
+        pass
+
+
+def test_local_cluster_equals_serial(clips):
+    cfg = EpisodeConfig(vehicle="point-mass")
+    serial = evaluate_motions(clips, ["paper", "follow-me"], cfg, workers=1)
+    dask = evaluate_motions(clips, ["paper", "follow-me"], cfg, scheduler="local:2")
+    assert dask.pop("cluster")["tasks"] == 6
+    assert dask == serial  # every metric of every clip, bit for bit
+
+
+def test_a_killed_worker_is_replaced_and_the_result_is_complete(clips):
+    cfg = EpisodeConfig(vehicle="point-mass")
+    jobs = [(i, cfg) for i in range(len(clips)) for _ in range(4)]
+    expected = [_task(clips[i], c) for i, c in jobs]
+    killed: list[int] = []
+    with dask_client("local:2") as client:
+        pids = client.run(os.getpid)
+
+        def kill_one(k: int, _result) -> None:
+            if not killed:
+                pid = next(iter(pids.values()))
+                os.kill(pid, signal.SIGKILL)
+                killed.append(pid)
+
+        results, report = run_tasks(client, _task, clips, jobs, kill_one)
+    assert killed and report["workers_lost"]  # reported
+    assert results == expected  # complete and identical
