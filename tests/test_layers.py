@@ -28,7 +28,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("episode",),
     ("cluster",),
     ("evaluate", "output", "render", "report"),
-    ("film", "bench", "stress"),
+    ("film", "bench", "stress", "sweep"),
     ("cli", "__init__"),
     ("__main__",),
 )

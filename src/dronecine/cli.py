@@ -125,6 +125,18 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("--compare", metavar="MOTION2", help="per-joint distance to another motion of the same take")
     motion_options(i)
 
+    w = sub.add_parser("sweep", help="the method's settings over a grid x clips x seeds, cached; table and Pareto plot")
+    w.add_argument("paths", nargs="+", metavar="PATH", help="motion files or folders of them")
+    w.add_argument("--grid", required=True, metavar='"NAME=V1,V2 ..."',
+                   help='fields of the method\'s config, e.g. "period=0.25,0.5,1 alpha=0.3,0.6,0.9"')
+    w.add_argument("--method", action="append", choices=PLANNERS.names, help="repeatable (default paper)")
+    w.add_argument("--seeds", default="0", metavar="A-B|A,B", help="seeds (default 0)")
+    w.add_argument("--out", metavar="DIR", default="out/sweep", help="results and cache (default out/sweep)")
+    w.add_argument("--workers", type=_positive_int, default=1, help="parallel worker processes (default 1)")
+    w.add_argument("--scheduler", metavar="local[:N]|tcp://HOST:PORT", help="run the episodes on Dask")
+    w.add_argument("--vehicle", choices=VEHICLES.names, default="quadrotor", help="vehicle model (default quadrotor)")
+    motion_options(w)
+
     s = sub.add_parser("stress", help="randomized episodes (wind, drift, dropouts, delay) with the safety "
                                       "invariants checked at every step; exit 1 on any violation")
     s.add_argument("paths", nargs="*", metavar="PATH", help="motion files or folders (default: the embedded clip)")
@@ -148,7 +160,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         commands = {"convert": _convert, "evaluate": _evaluate, "film": _film, "bench": _bench, "info": _info,
-                    "stress": _stress}
+                    "stress": _stress, "sweep": _sweep}
         return commands[args.command](args)
     except DronecineError as exc:
         print(f"dronecine: {exc}", file=sys.stderr)
@@ -255,6 +267,32 @@ def _film(args: argparse.Namespace) -> int:
     from dronecine.report import print_summary
 
     print_summary(summary, args.out)
+    return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from dronecine.config import EpisodeConfig
+    from dronecine.motion import find_motion_files, load_motion
+    from dronecine.render.figures import pareto_plot
+    from dronecine.report import print_sweep, progress_bar
+    from dronecine.sweep import parse_grid, parse_seeds, settings, sweep
+
+    grid = parse_grid(args.grid)
+    seeds = parse_seeds(args.seeds)
+    methods = list(dict.fromkeys(args.method or ["paper"]))
+    if args.scheduler is not None:
+        from dronecine.cluster import parse_scheduler
+
+        parse_scheduler(args.scheduler)
+    motions = [load_motion(p, **_load_options(args)) for p in find_motion_files(args.paths)]
+    total = len(methods) * len(settings(grid)) * len(seeds) * len(motions)
+    with progress_bar(total, "sweep episodes") as advance:
+        result = sweep(motions, methods, grid, seeds, args.out, EpisodeConfig(vehicle=args.vehicle), args.workers,
+                       args.scheduler, on_done=lambda cached: advance("cached" if cached else "flown"))
+    pareto_plot(result, Path(args.out) / "pareto.png")
+    print_sweep(result)
+    print(f"wrote {args.out}/sweep.json, {args.out}/pareto.png ({result['cached']} of {result['episodes']} "
+          f"episodes from the cache)")
     return 0
 
 

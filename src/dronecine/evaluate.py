@@ -54,6 +54,47 @@ def evaluate(paths: Sequence[str | Path], methods: Sequence[str], base: EpisodeC
     return evaluate_motions(motions, methods, base, workers, on_done)
 
 
+def run_episodes(jobs: Sequence[tuple[Motion, EpisodeConfig]], workers: int = 1, scheduler: str | None = None,
+                 on_done: Callable[[int, Summary], None] | None = None) -> tuple[list[Summary], dict | None]:
+    """Every ``(motion, config)`` episode's summary, in job order: serially, on ``workers``
+    processes, or on a Dask cluster (``scheduler``); ``on_done(k, summary)`` in job order too.
+    The second value is the cluster's report (None off a cluster)."""
+    results: list[Summary] = []
+    if scheduler is not None:
+        from dronecine.cluster import dask_client, run_tasks
+
+        motions: list[Motion] = []
+        index: dict[int, int] = {}
+        for m, _ in jobs:
+            if id(m) not in index:
+                index[id(m)] = len(motions)
+                motions.append(m)
+        ready: dict[int, Summary] = {}
+
+        def arrived(k: int, summary: Summary) -> None:  # report in job order, as a serial run would
+            ready[k] = summary
+            while len(results) in ready:
+                results.append(ready.pop(len(results)))
+                if on_done:
+                    on_done(len(results) - 1, results[-1])
+
+        with dask_client(scheduler) as client:
+            _, report = run_tasks(client, _task, motions, [(index[id(m)], c) for m, c in jobs], arrived)
+        return results, report
+    if workers <= 1:
+        for k, job in enumerate(jobs):
+            results.append(_job(job))
+            if on_done:
+                on_done(k, results[-1])
+        return results, None
+    with ProcessPoolExecutor(max_workers=workers) as ex:
+        for k, res in enumerate(ex.map(_job, jobs)):
+            results.append(res)
+            if on_done:
+                on_done(k, res)
+    return results, None
+
+
 def evaluate_motions(motions: Sequence[Motion], methods: Sequence[str], base: EpisodeConfig = EpisodeConfig(),
                      workers: int = 1, on_done: Callable[[dict], None] | None = None,
                      scheduler: str | None = None) -> dict:
@@ -61,36 +102,14 @@ def evaluate_motions(motions: Sequence[Motion], methods: Sequence[str], base: Ep
     ``tcp://HOST:PORT``) runs the episodes on a Dask cluster instead of ``workers`` processes."""
     jobs = [(motion, replace(base, method=m)) for motion in motions for m in methods]
     rows: list[dict] = []
-    summaries: list[Summary] = []
 
-    def done(job: tuple[Motion, EpisodeConfig], summary: Summary) -> None:
-        motion, cfg = job
-        summaries.append(summary)
+    def done(k: int, summary: Summary) -> None:
+        motion, cfg = jobs[k]
         rows.append({"clip": motion.name, "source": motion.source, "method": cfg.method, **summary.to_dict()})
         if on_done:
             on_done(rows[-1])
 
-    cluster_report = None
-    if scheduler is not None:
-        from dronecine.cluster import dask_client, run_tasks
-
-        order = {id(m): i for i, m in enumerate(motions)}
-        ready: dict[int, Summary] = {}
-
-        def arrived(k: int, summary: Summary) -> None:  # report in job order, as a serial run would
-            ready[k] = summary
-            while len(rows) in ready:
-                done(jobs[len(rows)], ready.pop(len(rows)))
-
-        with dask_client(scheduler) as client:
-            _, cluster_report = run_tasks(client, _task, motions, [(order[id(m)], c) for m, c in jobs], arrived)
-    elif workers <= 1:
-        for job in jobs:
-            done(job, _job(job))
-    else:
-        with ProcessPoolExecutor(max_workers=workers) as ex:
-            for job, res in zip(jobs, ex.map(_job, jobs), strict=True):
-                done(job, res)
+    summaries, cluster_report = run_episodes(jobs, workers, scheduler, done)
     by_method = {m: pool([s for s, r in zip(summaries, rows, strict=True) if r["method"] == m]).to_dict(with_clips=True)
                  for m in methods}
     config = base.to_dict()

@@ -78,6 +78,21 @@ def print_table(result: dict) -> None:
         console.print(d)
 
 
+def print_sweep(result: dict) -> None:
+    """One row per method x setting, pooled over clips and seeds; * marks a Pareto front."""
+    t = Table(title=f"dronecine sweep — {len(result['clips'])} clips, seeds {result['seeds']}")
+    for col in ("method", "settings", "viewpoint error", "screen error ratio", "jerk² true / ref", "clearance min (m)",
+                "breaches", "Pareto (jerk / screen)"):
+        t.add_column(col, justify="left" if col in ("method", "settings") else "right")
+    for r in result["rows"]:
+        setting = " ".join(f"{k}={v:g}" for k, v in r["settings"].items())
+        t.add_row(r["method"], setting, f"{r['viewpoint_error_deg']:.1f}°",
+                  f"{r['screen_error_ratio']:.3f}", f"{r['jerk_sq']:.0f} / {r['reference_jerk_sq']:.0f}",
+                  f"{r['clearance_min_m']:.2f}", str(r["safety_breaches"]),
+                  f"{'*' if r['pareto_reference_jerk_sq'] else ''} / {'*' if r['pareto_screen_error_ratio'] else ''}")
+    console.print(t)
+
+
 def print_stress(result: dict) -> None:
     """Violations by kind, with the seeds that reproduce them (``--replay SEED``)."""
     t = Table(title=f"dronecine stress — {result['episodes']} episodes, {result['vehicle']}, seed {result['seed']}")

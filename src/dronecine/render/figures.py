@@ -145,3 +145,33 @@ def safety(rec: Recording, fm: FrameMetrics, path: str | Path) -> None:
     ax.grid(alpha=0.3)
     fig.tight_layout()
     _save(fig, path)
+
+
+def pareto_plot(result: dict, path: str | Path) -> None:
+    """``dronecine sweep``: every setting's viewpoint error against its reference jerk and its screen
+    error, the Pareto-optimal ones ringed and joined."""
+    rows = result["rows"]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.6))
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    colours = dict(zip(methods, plt.rcParams["axes.prop_cycle"].by_key()["color"], strict=False))
+    for ax, key, label in ((axes[0], "reference_jerk_sq", "reference jerk² (m²/s⁶): the method's own smoothness"),
+                           (axes[1], "screen_error_ratio", "screen-space error ratio")):
+        for method in methods:
+            pts = [r for r in rows if r["method"] == method]
+            ax.scatter([r[key] for r in pts], [r["viewpoint_error_deg"] for r in pts], s=28, color=colours[method],
+                       label=method)
+            for r in pts:
+                text = " ".join(f"{k}={v:g}" for k, v in r["settings"].items())
+                ax.annotate(text, (r[key], r["viewpoint_error_deg"]), fontsize=6, xytext=(3, 3),
+                            textcoords="offset points")
+        front = sorted((r for r in rows if r[f"pareto_{key}"]), key=lambda r: r[key])
+        ax.plot([r[key] for r in front], [r["viewpoint_error_deg"] for r in front], color="black", lw=0.8, ls="--")
+        ax.scatter([r[key] for r in front], [r["viewpoint_error_deg"] for r in front], s=90, facecolors="none",
+                   edgecolors="black", lw=1, label="Pareto front")
+        ax.set_xlabel(label)
+        ax.set_ylabel("viewpoint error (deg)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, loc="best")
+    fig.suptitle(f"dronecine sweep — {len(result['clips'])} clips × seeds {result['seeds']}")
+    fig.tight_layout()
+    _save(fig, path)

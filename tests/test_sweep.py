@@ -1,0 +1,48 @@
+"""``dronecine sweep``: the grid, the cache (an interrupted sweep resumes), the Pareto fronts."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from dronecine.cli import main
+from dronecine.errors import OptionError
+from dronecine.sweep import pareto, parse_grid, parse_seeds, settings
+
+from .conftest import EMBEDDED
+
+
+def test_grid_and_seeds():
+    assert parse_grid("period=0.25,0.5 alpha=0.6") == {"period": [0.25, 0.5], "alpha": [0.6]}
+    assert settings({"a": [1.0, 2.0], "b": [3.0]}) == [{"a": 1.0, "b": 3.0}, {"a": 2.0, "b": 3.0}]
+    assert parse_seeds("0-2") == [0, 1, 2] and parse_seeds("4,7") == [4, 7]
+    for bad in ("period", "period=", "period=a", "1x=2", ""):
+        with pytest.raises(OptionError, match="--grid"):
+            parse_grid(bad)
+    with pytest.raises(OptionError, match="--seeds"):
+        parse_seeds("x")
+
+
+def test_pareto_front():
+    pts = np.array([[1.0, 5.0], [2.0, 2.0], [3.0, 3.0], [5.0, 1.0], [2.0, 2.0]])
+    assert pareto(pts).tolist() == [True, True, False, True, True]
+
+
+def test_sweep_caches_and_resumes(tmp_path, capsys):
+    out = tmp_path / "sweep"
+    args = ["sweep", str(EMBEDDED / "05_02.amc"), "--grid", "alpha=0.3,0.9", "--vehicle", "point-mass",
+            "--out", str(out)]
+    assert main(args) == 0
+    first = json.loads((out / "sweep.json").read_text())
+    assert first["episodes"] == 2 and first["cached"] == 0 and (out / "pareto.png").stat().st_size > 0
+    cached = sorted(p.name for p in (out / "cache").iterdir())
+    assert len(cached) == 2
+    (out / "cache" / cached[0]).unlink()  # as if interrupted after one episode
+    assert main(args) == 0
+    second = json.loads((out / "sweep.json").read_text())
+    assert second["cached"] == 1
+    assert second["rows"] == first["rows"]  # the cached and the re-flown episodes give the same table
+    assert "Pareto" in capsys.readouterr().out
+    assert main(args[:3] + ["--grid", "nope=1", "--out", str(out)]) == 2  # not an option of the method
