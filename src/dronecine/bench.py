@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
@@ -78,6 +79,43 @@ def vision_stage_times(motion: Motion, size: tuple[int, int] = (640, 360), frame
     return {**ms, "frames": n, "size": f"{size[0]}x{size[1]}"}
 
 
+def agreement(motion: Motion, path: str | None = None) -> dict[str, Any]:
+    """The fast quadrotor against RotorPy's own integration on the whole clip: same seed, no wind
+    (the estimate error on), closed loop. Position difference over time (and a figure)."""
+    from dronecine.config import DisturbanceConfig, EstimateErrorConfig, WindConfig
+    from dronecine.metrics import frame_metrics, summarize
+
+    calm = DisturbanceConfig(WindConfig(enabled=False), EstimateErrorConfig())
+    recs = {v: run_episode(motion, replace(EpisodeConfig(), vehicle=v, disturbances=calm))
+            for v in ("quadrotor", "quadrotor-rotorpy")}
+    d = np.linalg.norm(recs["quadrotor"].position - recs["quadrotor-rotorpy"].position, axis=1)
+    s = {v: summarize(r, frame_metrics(r, motion)) for v, r in recs.items()}
+    rms = float(np.sqrt((d**2).mean()))
+    out: dict[str, Any] = {"position_rms_m": rms, "position_max_m": float(d.max()),
+           "viewpoint_error_deg": {v: x.viewpoint_error_deg for v, x in s.items()},
+           "screen_error_ratio": {v: x.screen_error_ratio for v, x in s.items()}}
+    if path is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        from dronecine.files import atomic_path
+
+        fig, ax = plt.subplots(figsize=(8, 3.4))
+        ax.plot(recs["quadrotor"].t, d * 1000, color="tab:blue")
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("position difference (mm)")
+        ax.set_title(f"Fast RK4 path vs RotorPy's solve_ivp, {motion.name}, closed loop, no wind: "
+                     f"RMS {rms * 1000:.2f} mm")
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=110, format="png")
+        plt.close(fig)
+    return out
+
+
 def run_benchmark(motion: Motion) -> dict:
     result: dict = {"clip": motion.name, "duration_s": motion.duration, "planning_cycle_ms": {}, "episode": {}}
     for method in PLANNERS:
@@ -92,6 +130,7 @@ def run_benchmark(motion: Motion) -> dict:
         wall = time.perf_counter() - t0
         result["episode"][vehicle] = {"wall_s": wall, "x_real_time": motion.duration / wall,
                                       "sim_steps": rec.sim_steps, "us_per_step": wall / rec.sim_steps * 1e6}
+    result["agreement"] = agreement(motion)
     _print(result)
     return result
 
@@ -120,3 +159,7 @@ def _print(result: dict) -> None:
     for v, r in result["episode"].items():
         t.add_row(v, f"{r['wall_s']:.2f}", f"{r['x_real_time']:.1f}", f"{r['us_per_step']:.0f}")
     console.print(t)
+    a = result["agreement"]
+    console.print(f"fast quadrotor vs RotorPy's integration (same commands, no wind): position RMS "
+                  f"{a['position_rms_m'] * 1000:.2f} mm, max {a['position_max_m'] * 1000:.2f} mm; viewpoint error "
+                  + " vs ".join(f"{v:.2f}°" for v in a["viewpoint_error_deg"].values()))

@@ -152,6 +152,7 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="measure planning-cycle time and simulation speed per vehicle")
     b.add_argument("motion", nargs="?", metavar="MOTION", help="default: the embedded clip")
     b.add_argument("--json", metavar="FILE", help="write the measurements as JSON")
+    b.add_argument("--figure", metavar="FILE.png", help="also draw the fast-vs-RotorPy agreement on the clip")
     motion_options(b)
     return p
 
@@ -338,6 +339,11 @@ def _bench(args: argparse.Namespace) -> int:
 
     motion = _load(args.motion, args)
     result = run_benchmark(motion)
+    if args.figure:
+        from dronecine.bench import agreement
+
+        agreement(motion, args.figure)
+        print(f"wrote {args.figure}")
     if args.json:
         write_json(result, args.json)
         print(f"wrote {args.json}")
