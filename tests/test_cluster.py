@@ -39,6 +39,23 @@ def test_an_unreachable_scheduler_is_one_line():
         pass
 
 
+def test_no_jobs_start_no_cluster():
+    from dronecine.evaluate import run_episodes
+
+    assert run_episodes([], scheduler="tcp://127.0.0.1:9") == ([], None)  # not even a connection attempt
+
+
+def test_a_warm_sweep_on_a_cluster(tmp_path, capsys):
+    from dronecine.cli import main
+
+    from .conftest import EMBEDDED
+
+    args = ["sweep", str(EMBEDDED / "05_02.amc"), "--grid", "alpha=0.6", "--vehicle", "point-mass",
+            "--scheduler", "local:1", "--out", str(tmp_path)]
+    assert main(args) == 0 and main(args) == 0  # the second: every episode from the cache
+    assert "1 of 1 episodes from the cache" in capsys.readouterr().out
+
+
 def test_local_cluster_equals_serial(clips):
     cfg = EpisodeConfig(vehicle="point-mass")
     serial = evaluate_motions(clips, ["paper", "follow-me"], cfg, workers=1)
@@ -64,3 +81,14 @@ def test_a_killed_worker_is_replaced_and_the_result_is_complete(clips):
         results, report = run_tasks(client, _task, clips, jobs, kill_one)
     assert killed and report["workers_lost"]  # reported
     assert results == expected  # complete and identical
+
+
+def test_an_existing_scheduler_by_its_address(clips):
+    import distributed
+
+    cfg = EpisodeConfig(vehicle="point-mass")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        remote = evaluate_motions(clips[:1], ["fixed"], cfg, scheduler=cluster.scheduler_address)
+    assert remote.pop("cluster")["workers"] == 1
+    assert remote == evaluate_motions(clips[:1], ["fixed"], cfg)

@@ -60,6 +60,8 @@ def run_episodes(jobs: Sequence[tuple[Motion, EpisodeConfig]], workers: int = 1,
     processes, or on a Dask cluster (``scheduler``); ``on_done(k, summary)`` in job order too.
     The second value is the cluster's report (None off a cluster)."""
     results: list[Summary] = []
+    if not jobs:  # e.g. a sweep whose every episode is cached: no cluster to start
+        return results, None
     if scheduler is not None:
         from dronecine.cluster import dask_client, run_tasks
 
