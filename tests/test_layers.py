@@ -28,7 +28,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("episode",),
     ("cluster",),
     ("evaluate", "output", "render", "report"),
-    ("film", "bench", "stress", "sweep"),
+    ("film", "bench", "stress", "sweep", "stream"),
     ("cli", "__init__"),
     ("__main__",),
 )

@@ -53,6 +53,16 @@ def _time(text: str) -> float:
     return v
 
 
+def _rate(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(v) or v <= 0 or v > 1000:
+        raise argparse.ArgumentTypeError(f"must be > 0 and at most 1000, got {text!r}")
+    return v
+
+
 def _size(text: str) -> tuple[int, int]:
     try:
         w, h = (int(v) for v in text.lower().split("x"))
@@ -137,6 +147,18 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--vehicle", choices=VEHICLES.names, default="quadrotor", help="vehicle model (default quadrotor)")
     motion_options(w)
 
+    st = sub.add_parser("stream", help="replay a motion file as a live skeleton stream (JSON lines or OSC over UDP)")
+    st.add_argument("motion", metavar="MOTION")
+    st.add_argument("--to", required=True, metavar="udp://HOST:PORT|osc://HOST:PORT",
+                    help="udp:// sends JSON lines, osc:// OSC messages (evaluation spec section 8)")
+    st.add_argument("--rate", type=_rate, default=30.0, metavar="HZ", help="frames per second (default 30)")
+    st.add_argument("--speed", type=_rate, default=1.0, metavar="X", help="play the clip X times as fast (default 1)")
+    st.add_argument("--loop", action="store_true", help="start again at the end")
+    st.add_argument("--stop-after", type=_time, metavar="S", help="stop after S seconds")
+    st.add_argument("--profile", choices=tuple(SUBJECT_PROFILES), default="truth",
+                    help="kinect: 30 Hz, 0.1 s late, 1.5 cm noise, 5 %% of the frames not sent")
+    motion_options(st)
+
     s = sub.add_parser("stress", help="randomized episodes (wind, drift, dropouts, delay) with the safety "
                                       "invariants checked at every step; exit 1 on any violation")
     s.add_argument("paths", nargs="*", metavar="PATH", help="motion files or folders (default: the embedded clip)")
@@ -161,7 +183,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         commands = {"convert": _convert, "evaluate": _evaluate, "film": _film, "bench": _bench, "info": _info,
-                    "stress": _stress, "sweep": _sweep}
+                    "stress": _stress, "sweep": _sweep, "stream": _stream}
         return commands[args.command](args)
     except DronecineError as exc:
         print(f"dronecine: {exc}", file=sys.stderr)
@@ -268,6 +290,24 @@ def _film(args: argparse.Namespace) -> int:
     from dronecine.report import print_summary
 
     print_summary(summary, args.out)
+    return 0
+
+
+def _stream(args: argparse.Namespace) -> int:
+    from dronecine.config import SUBJECT_PROFILES
+    from dronecine.motion.live import parse_url
+    from dronecine.report import err_console
+    from dronecine.stream import stream
+
+    parse_url(args.to)  # a bad address fails before the file is read
+    motion = _load(args.motion, args)
+    profile = SUBJECT_PROFILES[args.profile] if args.profile != "truth" else None
+    err_console.print(f"streaming {motion.name} ({motion.duration:.1f} s) to {args.to} at "
+                      f"{profile.rate_hz if profile and profile.rate_hz else args.rate:g} Hz" +
+                      (", looping" if args.loop else "") + " — Ctrl-C stops")
+    r = stream(motion, args.to, args.rate, args.speed, args.loop, args.stop_after, profile)
+    print(f"sent {r.sent} frames in {r.seconds:.1f} s" + (f", {r.skipped} dropped by the profile" if r.skipped else "")
+          + (f", {r.loops} loops" if r.loops else ""))
     return 0
 
 

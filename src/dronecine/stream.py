@@ -1,0 +1,91 @@
+"""``dronecine stream``: replay a motion file as a live skeleton stream, in real time.
+
+For rehearsals, demos and tests of the live path: one UDP datagram per frame at ``rate`` Hz, in
+the spec's JSON-lines or OSC form (:mod:`dronecine.motion.live`), stamped with this process's
+monotonic clock. ``speed`` plays the clip faster or slower, ``loop`` starts it again at the end,
+``stop_after`` ends after so many seconds of wall time. ``--profile kinect`` sends what a Kinect
+would: 30 Hz samples 0.1 s late (stamped with their capture time), 1.5 cm joint noise, 5 % of the
+frames not sent at all.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from dronecine.config import SubjectSensorConfig
+from dronecine.motion.live import OSC_ADDRESS, parse_url
+from dronecine.skeleton import Motion
+
+
+@dataclass(frozen=True)
+class StreamReport:
+    sent: int
+    skipped: int  # dropped by the profile
+    seconds: float
+    loops: int
+
+
+def encode(kind: str, t: float, joints: np.ndarray) -> bytes:
+    """One datagram in the spec's form (``kind`` is ``udp`` for JSON lines or ``osc``)."""
+    if kind == "osc":
+        from pythonosc.osc_message_builder import OscMessageBuilder
+
+        b = OscMessageBuilder(address=OSC_ADDRESS)
+        b.add_arg(float(t), "d")  # a double: a float32 would round a monotonic clock to 10 ms
+        for v in np.asarray(joints, dtype=float).ravel():
+            b.add_arg(float(v), "f")
+        return b.build().dgram
+    return json.dumps({"t": round(float(t), 6), "joints": np.round(joints, 5).tolist()}).encode("utf-8")
+
+
+def stream(motion: Motion, url: str, rate: float = 30.0, speed: float = 1.0, loop: bool = False,
+           stop_after: float | None = None, profile: SubjectSensorConfig | None = None, seed: int = 0,
+           clock: Callable[[], float] = time.monotonic, sleep: Callable[[float], None] = time.sleep,
+           on_frame: Callable[[int], None] | None = None) -> StreamReport:
+    """Send ``motion`` to ``url`` in real time; returns what was sent."""
+    kind, host, port = parse_url(url)
+    if profile is not None and profile.rate_hz:
+        rate = profile.rate_hz
+    rng = np.random.default_rng(seed)
+    delay = profile.delay_s if profile is not None else 0.0
+    noise = profile.joint_noise_m if profile is not None else 0.0
+    drop = profile.drop_fraction if profile is not None else 0.0
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    start = clock()
+    sent = skipped = k = loops = 0
+    try:
+        while True:
+            due = start + k / rate
+            now = clock()
+            if due > now:
+                sleep(due - now)
+            now = clock()
+            elapsed = now - start
+            if stop_after is not None and elapsed > stop_after:
+                break
+            clip_t = (elapsed - delay) * speed
+            if clip_t > motion.duration:
+                if not loop:
+                    break
+                loops = int(clip_t // motion.duration)
+                clip_t = clip_t % motion.duration
+            joints = motion.joints[motion.frame_at(max(clip_t, 0.0))]
+            if noise > 0:
+                joints = joints + rng.normal(0.0, noise, joints.shape)
+            k += 1
+            if drop > 0 and rng.random() < drop:
+                skipped += 1
+                continue
+            sock.sendto(encode(kind, now - delay, joints), (host, port))
+            sent += 1
+            if on_frame is not None:
+                on_frame(sent)
+    finally:
+        sock.close()
+    return StreamReport(sent, skipped, clock() - start, loops)

@@ -1,0 +1,141 @@
+"""Live skeleton streams on loopback (spec section 8): what passes, what is dropped and counted,
+the stale state, and `dronecine stream` end to end in both forms."""
+
+from __future__ import annotations
+
+import json
+import socket
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from dronecine.errors import OptionError
+from dronecine.motion.kinect import KINECT_JOINTS
+from dronecine.motion.live import (
+    FrameError,
+    FrameValidator,
+    SkeletonReceiver,
+    parse_json_frame,
+    parse_osc_frame,
+    parse_url,
+)
+from dronecine.stream import encode, stream
+
+from .conftest import t_pose
+
+
+def test_urls():
+    assert parse_url("udp://127.0.0.1:9000") == ("udp", "127.0.0.1", 9000)
+    assert parse_url("osc://localhost:57120") == ("osc", "localhost", 57120)
+    for bad in ("udp://h", "tcp://h:1", "osc://h:0", "udp://h:70000", "127.0.0.1:9000"):
+        with pytest.raises(OptionError):
+            parse_url(bad)
+
+
+def test_json_frames_and_the_kinect_form():
+    j = t_pose()
+    t, got = parse_json_frame(json.dumps({"t": 1.5, "joints": j.tolist()}).encode())
+    assert t == 1.5 and np.array_equal(got, j)
+    cam = np.zeros((25, 3))
+    cam[KINECT_JOINTS.index("ShoulderLeft")] = (-0.2, 1.4, 2.5)  # camera space: x to the sensor's left
+    _, w = parse_json_frame(json.dumps({"t": 2.0, "kinect": cam.tolist()}).encode())
+    assert w[3] == pytest.approx([0.2, 2.5, 1.4])  # world = (-x, z, y)
+    for bad in (b"\xff", b"[1, 2]", b'{"t": "x", "joints": []}', b'{"t": 1}', b'{"t": 1, "joints": [[1, 2, 3]]}',
+                b'{"t": true, "joints": []}'):
+        with pytest.raises(FrameError) as e:
+            parse_json_frame(bad)
+        assert e.value.reason == "malformed"
+
+
+def test_osc_frames():
+    j = t_pose()
+    t, got = parse_osc_frame("/dronecine/skeleton", (3.0, *j.ravel()))
+    assert t == 3.0 and np.allclose(got, j)
+    with pytest.raises(FrameError):
+        parse_osc_frame("/other", (3.0, *j.ravel()))
+    with pytest.raises(FrameError):
+        parse_osc_frame("/dronecine/skeleton", (3.0, 1.0))
+
+
+def test_the_rules_for_what_passes():
+    v, j = FrameValidator(), t_pose()
+    assert v.accept(10.0, j, received=100.0) is not None
+    assert v.accept(10.0, j, received=100.1) is None  # not newer
+    assert v.accept(9.0, j, received=100.1) is None  # older
+    bad = j.copy()
+    bad[0, 0] = np.nan
+    assert v.accept(10.1, bad, received=100.1) is None  # non-finite
+    assert v.accept(20.0, j, received=100.2) is None  # 9.8 s ahead of the sender's clock: from the future
+    assert v.accept(10.2, j, received=100.2) is not None
+    assert v.dropped == {"malformed": 0, "non-finite": 1, "not newer": 2, "from the future": 1}
+    assert v.accepted == 2
+
+
+def _send(port: int, data: bytes) -> None:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.sendto(data, ("127.0.0.1", port))
+    s.close()
+
+
+def _wait(pred, timeout=3.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end and not pred():
+        time.sleep(0.02)
+    return pred()
+
+
+@pytest.mark.parametrize("kind", ["udp", "osc"])
+def test_a_streamed_clip_arrives_and_then_goes_stale(kind, embedded_motion):
+    with SkeletonReceiver(f"{kind}://127.0.0.1:0") as rx:
+        port = rx.address[1]
+        assert rx.stale(0.5)  # nothing yet
+        report = stream(embedded_motion, f"{kind}://127.0.0.1:{port}", rate=50.0, stop_after=1.0)
+        assert report.sent >= 45
+        assert _wait(lambda: rx.counts["accepted"] == report.sent)
+        f = rx.latest()
+        k = embedded_motion.frame_at(report.seconds)
+        assert np.abs(f.joints - embedded_motion.joints[k]).max() < 0.05  # about the last frame sent
+        assert not rx.stale(0.5)
+        _send(port, b"garbage")  # dropped, counted, never passed on
+        assert _wait(lambda: rx.counts["malformed"] == 1)
+        assert rx.latest() is f
+        time.sleep(0.6)
+        assert rx.stale(0.5)
+
+
+def test_a_port_in_use_is_one_line():
+    with SkeletonReceiver("udp://127.0.0.1:0") as rx, pytest.raises(OptionError, match="cannot listen"):
+        SkeletonReceiver(f"udp://127.0.0.1:{rx.address[1]}")
+
+
+def test_the_kinect_profile_drops_and_delays(embedded_motion):
+    from dronecine.config import SUBJECT_PROFILES
+
+    with SkeletonReceiver("udp://127.0.0.1:0") as rx:
+        url = f"udp://127.0.0.1:{rx.address[1]}"
+        r = stream(embedded_motion, url, stop_after=2.0, profile=SUBJECT_PROFILES["kinect"])
+        assert 0 < r.skipped < 0.2 * (r.sent + r.skipped)  # about 5 % not sent
+        assert _wait(lambda: rx.counts["accepted"] == r.sent)
+        f = rx.latest()
+        assert f.received - f.t > 0.09  # stamped with the capture time, 0.1 s before sending
+
+
+def test_stream_command_and_bad_input(capsys, embedded_motion, tmp_path):
+    from dronecine.cli import main
+
+    from .conftest import EMBEDDED
+
+    with SkeletonReceiver("osc://127.0.0.1:0") as rx:
+        url = f"osc://127.0.0.1:{rx.address[1]}"
+        t = threading.Thread(target=main, args=(["stream", str(EMBEDDED / "05_02.amc"), "--to", url,
+                                                  "--stop-after", "0.5", "--speed", "2"],))
+        t.start()
+        t.join(10)
+        assert _wait(lambda: rx.counts["accepted"] > 10)
+    assert "sent" in capsys.readouterr().out
+    assert main(["stream", str(EMBEDDED / "05_02.amc"), "--to", "tcp://x:1"]) == 2
+    assert main(["stream", str(EMBEDDED / "05_02.amc"), "--to", "udp://127.0.0.1:9", "--rate", "0"]) == 2
+    assert "dronecine:" in capsys.readouterr().err
+    assert encode("udp", 1.0, t_pose())[:1] == b"{"
