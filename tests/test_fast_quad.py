@@ -13,7 +13,7 @@ from dronecine.config import DisturbanceConfig, EpisodeConfig
 from dronecine.episode import run_episode
 from dronecine.metrics import frame_metrics, summarize
 from dronecine.skeleton import Motion
-from dronecine.vehicles.fast_quad import RotorPyModel, SE3Gains, cross, cross_rows, quat_to_matrix, se3_motor_speeds
+from dronecine.vehicles.fast_quad import RotorPyModel, SE3Gains, quat_to_matrix, se3_motor_speeds
 from dronecine.vehicles.rotorpy_quad import RotorPyQuadrotor
 
 
@@ -55,12 +55,8 @@ def test_controller_is_rotorpys(seed):
     np.testing.assert_allclose(got, expected, rtol=1e-10)
 
 
-def test_helpers():
+def test_quaternion_to_matrix_is_scipys():
     rng = np.random.default_rng(0)
-    a, b = rng.normal(size=(4, 3)), rng.normal(size=(4, 3))
-    np.testing.assert_allclose(cross_rows(a, b), np.cross(a, b))
-    np.testing.assert_allclose(cross_rows(a[0], b), np.cross(a[0], b))
-    np.testing.assert_allclose(cross(a[0], b[0]), np.cross(a[0], b[0]))
     from scipy.spatial.transform import Rotation
 
     q = rng.normal(size=4) * 1.3

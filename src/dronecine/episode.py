@@ -120,10 +120,8 @@ class SimulatedWorld:
         self.i = 0
         # the operator framed the shot: the camera sees the subject at the start (no dropout)
         self._k, self._true = 0, self.vehicle.truth()
-        dropout, self.cfg = self.cfg.detection_dropout, replace(self.cfg, detection_dropout=0.0)
-        camera = self._measure(0.0, self.motion.joints[0])
-        self.cfg = replace(self.cfg, detection_dropout=dropout)
-        return Observation(0.0, self.subject.joints(0.0, 0), self.vehicle.estimate(), camera), yaw0, pitch0
+        camera = self._measure(0.0, self.motion.joints[0], dropout=False)
+        return Observation(0.0, self.subject.joints(0.0, 0), self.vehicle.estimate(self._true), camera), yaw0, pitch0
 
     def observe(self) -> Observation | None:
         if self.i >= self.n_steps:
@@ -131,8 +129,8 @@ class SimulatedWorld:
         t = self.i * self.dt
         self._k = self.motion.frame_at(t)
         joints = self.motion.joints[self._k]
-        est = self.vehicle.estimate()
         self._true = self.vehicle.truth()
+        est = self.vehicle.estimate(self._true)
         camera = None
         if self.i % self.cam_every == 0:
             camera = self._measure(t, joints)
@@ -152,9 +150,9 @@ class SimulatedWorld:
         return self.i / self.n_steps
 
     # -- the camera
-    def _measure(self, t: float, joints: np.ndarray) -> CameraMeasurement:
+    def _measure(self, t: float, joints: np.ndarray, dropout: bool = True) -> CameraMeasurement:
         uv = self._detect(t, joints)
-        if self.cfg.detection_dropout > 0 and self.rng.random() < self.cfg.detection_dropout:
+        if dropout and self.cfg.detection_dropout > 0 and self.rng.random() < self.cfg.detection_dropout:
             uv = None
         pitch = self.gimbal.pitch
         base = CameraMeasurement(t, uv, self.camera_intrinsics, self.cam_every * self.dt, pitch)

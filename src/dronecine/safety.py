@@ -41,7 +41,8 @@ from collections import deque
 import numpy as np
 
 from dronecine.config import AirframeLimits, SafetyConfig
-from dronecine.guidance import BRAKE_FRACTION, stopping_speed
+from dronecine.geometry import wrap_pi
+from dronecine.guidance import BRAKE_FRACTION, keep_out, stopping_speed
 
 ROUTE_CLEARANCE = 1.1  # the routing circle is this factor outside the disc
 EXIT_GAIN = 2.0  # 1/s: inside the disc, the reference moves out at this rate times the depth
@@ -108,14 +109,7 @@ class SafetyGuard:
 
     def keep_out(self, point: np.ndarray) -> np.ndarray:
         """``point`` pushed radially out of the disc (for the planners' targets)."""
-        p = np.array(point, dtype=float)
-        d = p[:2] - self.center
-        n = float(np.hypot(*d))
-        if n >= self.radius:
-            return p
-        direction = d / n if n > 1e-9 else np.array([1.0, 0.0])
-        p[:2] = self.center + direction * self.radius
-        return p
+        return keep_out(point, self.center, self.radius)
 
     def route(self, position_xy: np.ndarray, goal_xy: np.ndarray) -> tuple[np.ndarray, float]:
         """Head for ``goal`` directly if the straight path stays out of the routing circle, else for
@@ -128,7 +122,7 @@ class SafetyGuard:
         d = float(np.hypot(*rel_p))
         az_p = math.atan2(rel_p[1], rel_p[0])
         az_g = math.atan2(rel_g[1], rel_g[0])
-        turn = (az_g - az_p + math.pi) % (2 * math.pi) - math.pi  # the shorter way round
+        turn = wrap_pi(az_g - az_p)  # the shorter way round
         side = 1.0 if turn >= 0 else -1.0
         if d <= r:  # on or inside the routing circle: move along it
             tangent = np.array([-rel_p[1], rel_p[0]]) / max(d, 1e-9) * side
@@ -138,7 +132,7 @@ class SafetyGuard:
         alpha = math.acos(r / d)  # tangent point azimuth offset from the drone's azimuth
         az_t = az_p + side * alpha
         tangent_point = c + r * np.array([math.cos(az_t), math.sin(az_t)])
-        arc = r * max(abs((az_g - az_t + math.pi) % (2 * math.pi) - math.pi), 0.0)
+        arc = r * abs(wrap_pi(az_g - az_t))
         rest = float(np.hypot(*(tangent_point - position_xy))) + arc + max(float(np.hypot(*rel_g)) - r, 0.0)
         return tangent_point, rest
 

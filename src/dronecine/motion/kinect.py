@@ -40,6 +40,11 @@ KINECT_MAP: dict[str, str] = {
 TICKS_PER_S = 1e7
 
 
+def kinect_to_world(cam: np.ndarray) -> np.ndarray:
+    """Kinect v2 camera space (x to the sensor's left, y up, z away) to the world: ``(-x, z, y)``."""
+    return np.stack([-cam[..., 0], cam[..., 2], cam[..., 1]], axis=-1)
+
+
 def _to_motion(path: Path, t: np.ndarray, cam: np.ndarray, state: np.ndarray, fps: float | None) -> Motion:
     """``cam (T, 13, 3)`` in camera space with ``state (T, 13)`` -> resampled world motion."""
     src = str(path)
@@ -56,7 +61,7 @@ def _to_motion(path: Path, t: np.ndarray, cam: np.ndarray, state: np.ndarray, fp
     inferred = int((state == 1).sum())
     if inferred:
         notes.append(f"{inferred} inferred joint samples kept")
-    world = np.stack([-cam[..., 0], cam[..., 2], cam[..., 1]], axis=-1)
+    world = kinect_to_world(cam)
     world, filled = fill_gaps(t, world, MAX_GAP_S, src, JOINT_NAMES)
     notes += filled
     step = float(np.median(np.diff(t))) if fps is None else 1.0 / fps

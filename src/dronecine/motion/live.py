@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dronecine.errors import OptionError
-from dronecine.motion.kinect import KINECT_JOINTS, KINECT_MAP
+from dronecine.motion.kinect import KINECT_JOINTS, KINECT_MAP, kinect_to_world
 from dronecine.skeleton import JOINT_NAMES
 
 OSC_ADDRESS = "/dronecine/skeleton"
@@ -83,7 +83,7 @@ def parse_json_frame(data: bytes) -> tuple[float, np.ndarray]:
         joints = _joints(frame["joints"], len(JOINT_NAMES), "joints")
     elif "kinect" in frame:
         cam = _joints(frame["kinect"], len(KINECT_JOINTS), "kinect")[_KINECT_INDEX]
-        joints = np.stack([-cam[:, 0], cam[:, 2], cam[:, 1]], axis=-1)  # spec section 1
+        joints = kinect_to_world(cam)  # spec section 1
     else:
         raise FrameError("malformed", 'no "joints" and no "kinect"')
     return float(frame["t"]), joints

@@ -38,8 +38,9 @@ class SimulatedVehicle(ABC):
         self.t = 0.0
         self._reset_truth(np.asarray(position, dtype=float), float(yaw))
 
-    def estimate(self) -> VehicleState:
-        true = self.truth()
+    def estimate(self, true: VehicleState | None = None) -> VehicleState:
+        """What the flight controller believes; ``true`` is :meth:`truth` when the caller has it."""
+        true = self.truth() if true is None else true
         return VehicleState(true.t, true.position + self.error.position(true.t),
                             true.velocity + self.error.velocity(true.t),
                             wrap_pi(true.yaw + self.error.heading(true.t)))

@@ -39,30 +39,6 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     ])
 
 
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a x b`` for 3-vectors (``np.cross`` costs tens of microseconds in its axis handling)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
-
-
-def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise ``a x b``; ``a`` and ``b`` are ``(n, 3)`` or ``(3,)`` (broadcast over rows)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
-
-
-def quat_dot(q: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """RotorPy's ``quat_dot``: ``0.5 G(q)^T w`` for ``[i, j, k, w]`` quaternions."""
-    q0, q1, q2, q3 = q
-    wx, wy, wz = w
-    return 0.5 * np.array([
-        q3 * wx - q2 * wy + q1 * wz,
-        q2 * wx + q3 * wy - q0 * wz,
-        -q1 * wx + q0 * wy + q3 * wz,
-        -q0 * wx - q1 * wy - q2 * wz,
-    ])
-
-
 class RotorPyModel:
     """``Multirotor``'s state derivative with ``aero=True`` and no ground, from its parameters."""
 
@@ -90,11 +66,6 @@ class RotorPyModel:
         self._drag = tuple(map(float, self.drag))
         self._I = tuple(tuple(map(float, row)) for row in self.inertia)
         self._Iinv = tuple(tuple(map(float, row)) for row in self.inv_inertia)
-
-    def wrench(self, w: np.ndarray, speeds: np.ndarray, airspeed_body: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """RotorPy's ``compute_body_wrench``: body-frame force and moment."""
-        f, m = self._wrench(tuple(map(float, w)), tuple(map(float, speeds)), tuple(map(float, airspeed_body)))
-        return np.array(f), np.array(m)
 
     def _wrench(self, w: tuple, speeds: tuple, vb: tuple) -> tuple[tuple, tuple]:
         # scalar arithmetic: for 3-vectors and 4 rotors NumPy's per-call overhead is most of the cost
