@@ -18,9 +18,10 @@ err_console = Console(stderr=True)
 
 @contextlib.contextmanager
 def progress_bar(total: int, what: str) -> Iterator[Callable[[str], None]]:
-    """A progress bar on stderr; yields ``advance(description)``."""
+    """A progress bar on stderr, shown on a terminal only (elsewhere it would print nothing but a
+    stray blank line, for instance before an error message); yields ``advance(description)``."""
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TimeElapsedColumn(), console=err_console, transient=not sys.stderr.isatty()) as prog:
+                  TimeElapsedColumn(), console=err_console, disable=not sys.stderr.isatty()) as prog:
         task = prog.add_task(what, total=total)
 
         def advance(desc: str) -> None:
@@ -33,7 +34,7 @@ def progress_bar(total: int, what: str) -> Iterator[Callable[[str], None]]:
 def progress_fraction(what: str) -> Iterator[Callable[[float], None]]:
     """A progress bar on stderr driven by a fraction in [0, 1]."""
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(), TimeElapsedColumn(),
-                  console=err_console, transient=not sys.stderr.isatty()) as prog:
+                  console=err_console, disable=not sys.stderr.isatty()) as prog:
         task = prog.add_task(what, total=1.0)
         yield lambda f: prog.update(task, completed=f)
 
