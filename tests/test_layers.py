@@ -20,21 +20,22 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("errors",),
     ("geometry", "files", "registry", "config"),
     ("skeleton", "camera.pinhole"),
-    ("records", "motion", "viewpoint", "camera"),
+    ("records",),
+    ("flightlog", "motion", "viewpoint", "camera"),
     ("guidance",),
     ("metrics", "planners", "vehicles", "safety", "relative"),
     ("director",),
     ("world",),
-    ("episode",),
+    ("episode", "live"),
     ("cluster",),
     ("evaluate", "output", "render", "report"),
-    ("film", "bench", "stress", "sweep", "stream"),
+    ("film", "bench", "stress", "sweep", "stream", "review"),
     ("cli", "__init__"),
     ("__main__",),
 )
 # the consumers of records: they read what an episode left, never the loop or its parts
-RECORD_READERS = ("metrics", "output", "render", "report")
-LOOP = ("planners", "guidance", "vehicles", "safety", "relative", "director", "world", "episode")
+RECORD_READERS = ("metrics", "output", "render", "report", "flightlog")
+LOOP = ("planners", "guidance", "vehicles", "safety", "relative", "director", "world", "episode", "live")
 
 
 def _module_name(path: Path) -> str:

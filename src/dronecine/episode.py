@@ -15,19 +15,18 @@ from __future__ import annotations
 import math
 import zlib
 from collections.abc import Callable
-from dataclasses import replace
 
 import numpy as np
 
 from dronecine.camera.aim import CameraAim
-from dronecine.camera.detectors import FEEDBACKS, CameraView, Detector
+from dronecine.camera.detectors import FEEDBACKS, Detector
 from dronecine.camera.gimbal import Gimbal
-from dronecine.camera.pinhole import camera_axes
-from dronecine.config import EpisodeConfig, Intrinsics, SubjectSensorConfig, ViewingCircle
+from dronecine.camera.sensor import ModelledCamera
+from dronecine.config import EpisodeConfig, SubjectSensorConfig, ViewingCircle
 from dronecine.director import Director
 from dronecine.errors import InputError, OptionError
 from dronecine.planners import PLANNERS, Planner
-from dronecine.records import CameraMeasurement, DetectionRecord, GroundTruth, Observation, Recorder, Recording
+from dronecine.records import DetectionRecord, GroundTruth, Observation, Recorder, Recording
 from dronecine.skeleton import Motion, centroid, facing, frame_index_at
 from dronecine.vehicles import VEHICLES, SimulatedVehicle
 from dronecine.world import fly
@@ -98,18 +97,12 @@ class SimulatedWorld:
         self.dt = cfg.sim_dt
         self.n_steps = int(math.floor(motion.duration / self.dt + 1e-9)) + 1
         self.cam_every = int(round(1.0 / (cfg.camera_rate * self.dt)))
+        self._interval = self.cam_every * self.dt
         if self.cam_every < 1 or abs(self.cam_every * self.dt * cfg.camera_rate - 1.0) > 1e-6:
             raise OptionError(f"the camera period 1/{cfg.camera_rate:g} s must be a whole number of "
                               f"simulation steps of {self.dt:g} s")
-        self.renderer = None
-        self.camera_intrinsics: Intrinsics = cfg.intrinsics
-        if detector.needs_image:
-            from dronecine.camera.renderer import CameraRenderer, render_size
-
-            self.camera_intrinsics = render_size(*cfg.render_size, cfg.intrinsics.hfov_deg)
-            self.renderer = CameraRenderer(self.camera_intrinsics)
-        self._iou: list[float] = []
-        self._center_error: list[float] = []
+        self.camera = ModelledCamera(detector, cfg.intrinsics, cfg.relative, self.rng, cfg.detection_dropout,
+                                     cfg.render_size)
         self.i = 0
 
     # -- World
@@ -120,7 +113,8 @@ class SimulatedWorld:
         self.i = 0
         # the operator framed the shot: the camera sees the subject at the start (no dropout)
         self._k, self._true = 0, self.vehicle.truth()
-        camera = self._measure(0.0, self.motion.joints[0], dropout=False)
+        camera = self.camera.measure(0.0, self._true, self.gimbal.pitch, self.motion.joints[0], self._interval,
+                                     dropout=False)
         return Observation(0.0, self.subject.joints(0.0, 0), self.vehicle.estimate(self._true), camera), yaw0, pitch0
 
     def observe(self) -> Observation | None:
@@ -133,7 +127,7 @@ class SimulatedWorld:
         est = self.vehicle.estimate(self._true)
         camera = None
         if self.i % self.cam_every == 0:
-            camera = self._measure(t, joints)
+            camera = self.camera.measure(t, self._true, self.gimbal.pitch, joints, self._interval)
         return Observation(t, self.subject.joints(t, self._k), est, camera)
 
     def truth(self) -> GroundTruth:
@@ -149,62 +143,8 @@ class SimulatedWorld:
     def progress(self) -> float:
         return self.i / self.n_steps
 
-    # -- the camera
-    def _measure(self, t: float, joints: np.ndarray, dropout: bool = True) -> CameraMeasurement:
-        uv = self._detect(t, joints)
-        if dropout and self.cfg.detection_dropout > 0 and self.rng.random() < self.cfg.detection_dropout:
-            uv = None
-        pitch = self.gimbal.pitch
-        base = CameraMeasurement(t, uv, self.camera_intrinsics, self.cam_every * self.dt, pitch)
-        rel = self.cfg.relative
-        if uv is None or not rel.enabled:
-            return base
-        if self.renderer is not None:  # vision: the director derives the range from the mask's height
-            mask = self.detector.mask
-            rows = np.flatnonzero(mask.any(axis=1)) if mask is not None else np.array([])
-            return replace(base, extent_px=float(rows[-1] - rows[0] + 1) if rows.size else None)
-        # geometric feedback's model: the true bearing and range to the centroid, with noise
-        true = self._true
-        r = camera_axes(true.yaw, pitch) @ (centroid(joints) - true.position)
-        rng_true = float(np.linalg.norm(r))
-        az = math.atan2(r[0], r[2]) + math.radians(rel.bearing_sigma_deg) * self.rng.standard_normal()
-        el = math.atan2(r[1], math.hypot(r[0], r[2])) + math.radians(rel.bearing_sigma_deg) * self.rng.standard_normal()
-        bearing = np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
-        measured_range = rng_true * (1.0 + rel.range_sigma_frac * self.rng.standard_normal())
-        return replace(base, bearing=bearing, range=measured_range)
-
-    def _detect(self, t: float, joints: np.ndarray) -> np.ndarray | None:
-        true = self._true
-        if self.renderer is None:
-            view = CameraView(t, true.position, true.yaw, self.gimbal.pitch, self.camera_intrinsics, joints)
-            return self.detector.locate(view)
-        from dronecine.camera.renderer import CameraPose
-
-        image, truth_mask = self.renderer.render(joints, CameraPose(true.position, true.yaw, self.gimbal.pitch))
-        view = CameraView(t, true.position, true.yaw, self.gimbal.pitch, self.camera_intrinsics, joints, image)
-        uv = self.detector.locate(view)
-        self._score_mask(self.detector.mask if uv is not None else None, truth_mask, uv)
-        return uv
-
-    def _score_mask(self, mask: np.ndarray | None, truth: np.ndarray, uv: np.ndarray | None) -> None:
-        """IoU and centre error (px) of a detector mask against the renderer's silhouette (NaN: none)."""
-        from dronecine.camera.renderer import silhouette_center
-
-        if mask is None or uv is None:
-            self._iou.append(np.nan)
-            self._center_error.append(np.nan)
-            return
-        a, b = mask > 0, truth > 0
-        union = np.logical_or(a, b).sum()
-        self._iou.append(float(np.logical_and(a, b).sum() / union) if union else np.nan)
-        c = silhouette_center(truth)
-        self._center_error.append(float(np.linalg.norm(np.asarray(uv) - c)) if c is not None else np.nan)
-
     def detection_record(self) -> DetectionRecord | None:
-        if self.renderer is None:
-            return None
-        return DetectionRecord(np.asarray(self._iou, dtype=float), np.asarray(self._center_error, dtype=float),
-                               int(self.detector.held))
+        return self.camera.detection_record()
 
 
 def build_director(cfg: EpisodeConfig, planner: Planner) -> Director:

@@ -57,3 +57,40 @@ def ned_to_zup(points: np.ndarray) -> np.ndarray:
 def yaw_zup_to_ned(yaw: float) -> float:
     """A heading in the world (counter-clockwise from x) as a NED yaw (clockwise from north)."""
     return wrap_pi(-yaw)
+
+
+EARTH_RADIUS_M = 6_371_000.0  # the sphere PX4's local projection uses
+
+
+def geodetic_to_ned(lat_deg: float, lon_deg: float, origin: tuple[float, float]) -> tuple[float, float]:
+    """North and east (m) of a point from a reference ``origin`` (lat, lon in degrees): the
+    azimuthal equidistant projection on a sphere, which is how PX4 maps its global position
+    into the local frame (so HIL_STATE_QUATERNION's truth lands in LOCAL_POSITION_NED's frame)."""
+    lat, lon = math.radians(lat_deg), math.radians(lon_deg)
+    lat0, lon0 = math.radians(origin[0]), math.radians(origin[1])
+    cos_dlon = math.cos(lon - lon0)
+    arg = min(max(math.sin(lat0) * math.sin(lat) + math.cos(lat0) * math.cos(lat) * cos_dlon, -1.0), 1.0)
+    c = math.acos(arg)
+    k = c / math.sin(c) if abs(c) > 0 else 1.0
+    north = k * (math.cos(lat0) * math.sin(lat) - math.sin(lat0) * math.cos(lat) * cos_dlon) * EARTH_RADIUS_M
+    east = k * math.cos(lat) * math.sin(lon - lon0) * EARTH_RADIUS_M
+    return north, east
+
+
+def ned_to_geodetic(north: float, east: float, origin: tuple[float, float]) -> tuple[float, float]:
+    """The inverse of :func:`geodetic_to_ned`: (lat, lon) in degrees."""
+    lat0, lon0 = math.radians(origin[0]), math.radians(origin[1])
+    x, y = north / EARTH_RADIUS_M, east / EARTH_RADIUS_M
+    c = math.hypot(x, y)
+    if c == 0:
+        return origin
+    sin_c, cos_c = math.sin(c), math.cos(c)
+    lat = math.asin(cos_c * math.sin(lat0) + x * sin_c * math.cos(lat0) / c)
+    lon = lon0 + math.atan2(y * sin_c, c * math.cos(lat0) * cos_c - x * math.sin(lat0) * sin_c)
+    return math.degrees(lat), math.degrees(lon)
+
+
+def quaternion_yaw(q: tuple[float, float, float, float]) -> float:
+    """Heading (rad, about the down axis, from north) of a NED attitude quaternion ``(w, x, y, z)``."""
+    w, x, y, z = q
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
