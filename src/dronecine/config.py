@@ -227,6 +227,7 @@ class EpisodeConfig:
     render_size: tuple[int, int] = (640, 360)  # frames rendered for the vision detector
     detection_dropout: float = 0.0  # fraction of camera frames whose detection is lost (stress tests)
     subject_filter_hz: float = 1.0  # Hz, natural frequency of the guidance's subject filter (inf: raw)
+    px4_speed: float = 1.0  # --vehicle px4: PX4_SIM_SPEED_FACTOR of the SITL instance
 
     def to_dict(self) -> dict:
         return asdict(self)

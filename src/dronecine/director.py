@@ -21,6 +21,10 @@ Per step, in this order:
    goal, kept out of the guard's disc, goes through the reference shaper (routed around the
    subject, inward speed bounded by the stopping distance) with the yaw the camera aim asks
    for; the aim's pitch is the gimbal command.
+
+A gap in the observations longer than :data:`GAP_S` (a live world that held the vehicle while
+its skeleton stream was stale) starts the reference again from the vehicle's estimate and plans
+at once, rather than chasing a reference that stood still meanwhile.
 """
 
 from __future__ import annotations
@@ -36,6 +40,8 @@ from dronecine.planners.base import Planner, Waypoint, WorldWaypoint
 from dronecine.records import Command, Observation, PlanRecord
 from dronecine.relative import RelativeSubjectEstimator
 from dronecine.safety import SafetyGuard, nearest_joint_distance, project_out
+
+GAP_S = 0.25  # s: observations further apart than this re-seed the reference at the vehicle's estimate
 
 
 class Director:
@@ -75,6 +81,7 @@ class Director:
         self.subject = SubjectFilter(self.subject_filter_hz * 2 * math.pi, c)
         self.guard_subject = SubjectFilter(self.safety.subject_filter_hz * 2 * math.pi, c)
         self.next_plan = obs.t
+        self._last_t = obs.t
         self._started = True
 
     def in_navigation_frame(self, obs: Observation) -> Observation:
@@ -88,6 +95,10 @@ class Director:
             raise RuntimeError("Director.step before Director.reset")
         dt = self.period
         t = obs.t
+        if t - self._last_t > GAP_S:  # the world paused us (a live stream stalled): start again from here
+            self.shaper = ReferenceShaper(self.airframe, obs.own.position, obs.own.yaw)
+            self.next_plan = t
+        self._last_t = t
         self.relative.predict(t, dt)
         if obs.camera is not None:
             self.relative.update(obs.camera, obs.own, obs.joints, obs.centroid)

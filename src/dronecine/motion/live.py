@@ -47,8 +47,9 @@ class FrameError(ValueError):
 @dataclass(frozen=True)
 class SkeletonFrame:
     t: float  # sender's clock, s
-    received: float  # receiver's monotonic clock, s
+    received: float  # receiver's clock (monotonic, or the autopilot's), s
     joints: np.ndarray  # (13, 3) world metres
+    received_wall: float = 0.0  # time.monotonic() at arrival (latencies)
 
 
 def parse_url(url: str, listen: bool = False) -> tuple[str, str, int]:
@@ -107,7 +108,7 @@ class FrameValidator:
     dropped: dict[str, int] = field(default_factory=lambda: dict.fromkeys(DROP_REASONS, 0))
     accepted: int = 0
 
-    def accept(self, t: float, joints: np.ndarray, received: float) -> SkeletonFrame | None:
+    def accept(self, t: float, joints: np.ndarray, received: float, wall: float = 0.0) -> SkeletonFrame | None:
         if not (math.isfinite(t) and np.all(np.isfinite(joints))):
             self.drop("non-finite")
             return None
@@ -122,7 +123,7 @@ class FrameValidator:
         self.clock_offset = offset if self.clock_offset is None else min(self.clock_offset, offset)
         self.last_t = t
         self.accepted += 1
-        return SkeletonFrame(t, received, joints)
+        return SkeletonFrame(t, received, joints, wall)
 
     def drop(self, reason: str) -> None:
         self.dropped[reason] += 1
@@ -159,7 +160,7 @@ class SkeletonReceiver:
                 continue
             except OSError:
                 break
-            received = self.clock()
+            received, wall = self.clock(), time.monotonic()
             try:
                 if self.kind == "osc":
                     try:
@@ -174,7 +175,7 @@ class SkeletonReceiver:
                     self.validator.drop(err.reason)
                 continue
             with self._lock:
-                frame = self.validator.accept(t, joints, received)
+                frame = self.validator.accept(t, joints, received, wall)
                 if frame is not None:
                     self._latest = frame
 

@@ -46,7 +46,7 @@ os.environ.setdefault("MAVLINK20", "1")
 _URL = re.compile(r"^(?P<kind>udpin|udpout|udp|tcp|tcpin):(?P<host>[A-Za-z0-9_.\-]+):(?P<port>[0-9]{1,5})$")
 _SERIAL = re.compile(r"^(?P<dev>(/dev/|COM)[^,\s]+)(,(?P<baud>[0-9]+))?$")
 HEARTBEAT_PERIOD = 1.0  # s, our own heartbeat
-TYPE_MASK_POS_VEL_YAW = 0b100111000000  # SET_POSITION_TARGET_LOCAL_NED: use x y z, vx vy vz, yaw
+TYPE_MASK = 0b000111000000  # SET_POSITION_TARGET_LOCAL_NED: use x y z, vx vy vz, yaw, yaw rate
 FOLLOW_CAPABILITIES = 0b11  # FOLLOW_TARGET.est_capabilities: position and velocity
 
 
@@ -430,17 +430,18 @@ class MavlinkAutopilot:
         if result != M.MAV_RESULT_ACCEPTED or not self.wait_for(lambda: self.state.gimbal is True, 1.0):
             self.state.gimbal = False
 
-    def send_setpoint(self, position: np.ndarray, velocity: np.ndarray, yaw: float) -> None:
-        """SET_POSITION_TARGET_LOCAL_NED from a world-frame (Z up) position, velocity and heading."""
+    def send_setpoint(self, position: np.ndarray, velocity: np.ndarray, yaw: float, yaw_rate: float = 0.0) -> None:
+        """SET_POSITION_TARGET_LOCAL_NED from a world-frame (Z up) position, velocity, heading and
+        heading rate (the rate as feed-forward to the autopilot's heading control)."""
         M = self.M
         p, v = zup_to_ned(position), zup_to_ned(velocity)
         yaw_ned = wrap_pi(-yaw)
         t_ms = int((self.autopilot_time() or 0.0) * 1000) & 0xFFFFFFFF
         with self._send:
             self.conn.mav.set_position_target_local_ned_send(
-                t_ms, self.target[0], self.target[1], M.MAV_FRAME_LOCAL_NED, TYPE_MASK_POS_VEL_YAW,
+                t_ms, self.target[0], self.target[1], M.MAV_FRAME_LOCAL_NED, TYPE_MASK,
                 float(p[0]), float(p[1]), float(p[2]), float(v[0]), float(v[1]), float(v[2]),
-                0.0, 0.0, 0.0, float(yaw_ned), 0.0)
+                0.0, 0.0, 0.0, float(yaw_ned), float(-yaw_rate))
         self.sent_setpoints += 1
 
     def send_gimbal_pitch(self, pitch: float) -> None:

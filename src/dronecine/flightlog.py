@@ -1,0 +1,143 @@
+"""The flight log of a live flight: JSON lines, written as the flight goes.
+
+One object per line, each with a ``kind``:
+
+* ``header`` (first line): format ``version``, the ``config`` (EpisodeConfig.to_dict()), the
+  flight settings, the autopilot (``flavour``, URL), the clock (``wall`` or ``autopilot``), the
+  sensor pose and the camera source;
+* ``step`` (one per control tick): ``t`` (the loop's clock, s from the start of filming; negative
+  during the approach), ``wall`` (monotonic wall clock), ``phase`` (``approach``, ``film``,
+  ``hold``), the observation (``joints`` as the director saw them in the local frame, ``frame_t``
+  and ``frame_received`` of the newest skeleton frame, ``own`` = the autopilot's estimate
+  ``[x, y, z, vx, vy, vz, yaw]``, ``camera`` = ``{uv, pitch, bearing, range, extent_px, interval}``
+  or null), the command (``setpoint`` ``[x, y, z, vx, vy, vz, ax, ay, az, yaw, yaw_rate]`` as the
+  director made it, ``sent`` = what went to the autopilot after the geofence ``[x, y, z, vx, vy,
+  vz, yaw]`` or null, ``sent_wall``, ``gimbal_pitch``, ``aim_yaw``, ``fused``, ``offset``,
+  ``clearance``, ``guard``, ``projected``, ``plan``), the autopilot's ``mode``, and where the
+  world knows it the ``truth`` (``[x, y, z, vx, vy, vz, yaw]``, SITL's HIL_STATE_QUATERNION),
+  the true ``subject`` joints and the gimbal's ``pitch``;
+* ``event``: ``t``, ``wall``, ``what`` (one line a person reads: "stream stale: holding");
+* ``end`` (last line): ``t``, ``reason``.
+
+World frame throughout (Z up, x north, y west), metres, radians.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from dronecine.errors import InputError
+
+VERSION = 1
+
+
+def _r(a: Any, nd: int = 4) -> Any:
+    """JSON-ready, rounded: arrays and floats to ``nd`` decimals, non-finite as null."""
+    if a is None:
+        return None
+    if isinstance(a, np.ndarray):
+        return [_r(v, nd) for v in a.tolist()]
+    if isinstance(a, list | tuple):
+        return [_r(v, nd) for v in a]
+    if isinstance(a, bool | int | str):
+        return a
+    if isinstance(a, float | np.floating):
+        return round(float(a), nd) if math.isfinite(a) else None
+    if isinstance(a, dict):
+        return {k: _r(v, nd) for k, v in a.items()}
+    return a
+
+
+class FlightLogWriter:
+    """Appends records to ``DIR/flight.jsonl``; flushed every ``flush_every`` lines and at events."""
+
+    def __init__(self, folder: str | Path, header: dict, flush_every: int = 25) -> None:
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.path = self.folder / "flight.jsonl"
+        self._fh: IO[str] | None = open(self.path, "w", encoding="utf-8")
+        self._n = 0
+        self.flush_every = flush_every
+        self._write({"kind": "header", "version": VERSION, **header}, flush=True)
+
+    def _write(self, record: dict, flush: bool = False) -> None:
+        if self._fh is None:
+            return
+        self._fh.write(json.dumps(_r(record), separators=(",", ":")) + "\n")
+        self._n += 1
+        if flush or self._n % self.flush_every == 0:
+            self._fh.flush()
+
+    def step(self, record: dict) -> None:
+        self._write({"kind": "step", **record})
+
+    def event(self, t: float, wall: float, what: str) -> None:
+        self._write({"kind": "event", "t": t, "wall": wall, "what": what}, flush=True)
+
+    def end(self, t: float, reason: str) -> None:
+        self._write({"kind": "end", "t": t, "reason": reason}, flush=True)
+        self.close()
+
+    def close(self) -> None:
+        if self._fh is not None:
+            self._fh.close()
+            self._fh = None
+
+
+@dataclass
+class FlightLog:
+    path: Path
+    header: dict
+    steps: list[dict] = field(default_factory=list)
+    events: list[dict] = field(default_factory=list)
+    end: dict | None = None  # None: the log stops without its end record (the flight was cut short)
+
+
+def read_flight_log(path: str | Path) -> FlightLog:
+    """Parse a flight log (a ``flight.jsonl`` file, or the folder holding one)."""
+    p = Path(path)
+    if p.is_dir():
+        p = p / "flight.jsonl"
+    if not p.is_file():
+        raise InputError(p, "no such flight log")
+    log: FlightLog | None = None
+    with open(p, encoding="utf-8") as fh:
+        lines = fh.readlines()
+    for n, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError as exc:
+            if n == len(lines) and not line.endswith("\n"):
+                break  # the last line of a flight cut short
+            raise InputError(p, f"not a JSON record ({exc.msg})", line=n) from None
+        if not isinstance(rec, dict) or "kind" not in rec:
+            raise InputError(p, "record without a 'kind'", line=n)
+        kind = rec["kind"]
+        if log is None:
+            if kind != "header":
+                raise InputError(p, "the first record is not the flight log's header", line=n)
+            if rec.get("version") != VERSION:
+                raise InputError(p, f"flight log version {rec.get('version')!r}, expected {VERSION}", line=n)
+            log = FlightLog(p, rec)
+        elif kind == "step":
+            for key in ("t", "wall", "phase", "joints", "own", "setpoint"):
+                if key not in rec:
+                    raise InputError(p, f"step record without {key!r}", line=n)
+            log.steps.append(rec)
+        elif kind == "event":
+            log.events.append(rec)
+        elif kind == "end":
+            log.end = rec
+        else:
+            raise InputError(p, f"unknown record kind {kind!r}", line=n)
+    if log is None:
+        raise InputError(p, "empty flight log")
+    return log

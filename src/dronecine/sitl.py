@@ -1,0 +1,187 @@
+"""An episode flown by PX4 SITL through the live path (``--vehicle px4``).
+
+Per episode: a fresh SITL instance (:class:`~dronecine.vehicles.px4_sitl.Px4Sitl`), the clip
+replayed as a live JSON-lines stream over UDP loopback into the same receiver ``dronecine fly``
+uses, the same :class:`~dronecine.live.LiveWorld` and Director, then the instance stopped. The
+clip's sensor frame is placed so that the spec's start pose (in front of the subject at t = 0)
+is where the vehicle hovers after take-off; the stream holds the first frame until filming
+begins, so every method starts from the same state. Time is the autopilot's (SITL may run
+faster than real time). Metrics come from SIH's ground truth (HIL_STATE_QUATERNION).
+
+With method ``px4-follow`` (``px4-follow-90``) the vehicle is PX4's own Follow Target flight
+task: after the approach it is switched to AUTO.FOLLOW_TARGET with FLW_TGT_DST = R, FLW_TGT_HT
+= H and FLW_TGT_FA = 180 deg (90 deg) and fed FOLLOW_TARGET messages at ``FOLLOW_RATE_HZ`` (a
+phone's GPS rate), the subject's centroid and velocity; the director then only aims the camera.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import replace
+
+import numpy as np
+
+from dronecine.config import EpisodeConfig
+from dronecine.episode import MIN_DURATION_S, start_pose
+from dronecine.errors import DronecineError, InputError
+from dronecine.geometry import ned_to_geodetic, zup_to_ned
+from dronecine.live import FlightConfig, LiveWorld, SensorPose, connect, run_flight
+from dronecine.planners import PLANNERS, Planner
+from dronecine.records import Observation, PlanRecord, Recording
+from dronecine.skeleton import Motion
+from dronecine.stream import encode
+from dronecine.vehicles.px4_sitl import Px4Sitl
+
+FOLLOW_RATE_HZ = 5.0
+FOLLOW_ANGLE_DEG = {"px4-follow": 180.0, "px4-follow-90": 90.0}
+STREAM_RATE_HZ = 30.0
+
+
+class Px4FollowTarget:
+    """PX4's own Follow Target, fed FOLLOW_TARGET messages of the subject's centroid."""
+
+    mode = "AUTO.FOLLOW_TARGET"
+
+    def __init__(self, follow_angle_deg: float, rate_hz: float = FOLLOW_RATE_HZ) -> None:
+        self.angle = follow_angle_deg
+        self.period = 1.0 / rate_hz
+        self.active = False
+        self._next = 0.0
+        self._last: tuple[float, np.ndarray] | None = None
+
+    def begin(self, world: LiveWorld) -> None:
+        ap = world.ap
+        circle = world.cfg.circle
+        for name, value in (("FLW_TGT_DST", circle.radius), ("FLW_TGT_HT", circle.height),
+                            ("FLW_TGT_FA", self.angle)):
+            if not ap.param_set(name, float(value)):
+                raise DronecineError(f"PX4 did not confirm parameter {name}")
+        frame = world.rx.latest()
+        assert frame is not None
+        self._send(world, 0.0, world._joints(frame).mean(axis=0))
+        if not ap.set_mode(self.mode):
+            raise DronecineError(f"PX4 refused {self.mode} (mode {ap.mode})")
+        self.active = True
+        self._next = self.period
+
+    def step(self, world: LiveWorld, obs: Observation) -> None:
+        if obs.t + 1e-9 >= self._next:
+            self._send(world, obs.t, obs.sensor_centroid)
+            self._next += self.period
+
+    def _send(self, world: LiveWorld, t: float, c: np.ndarray) -> None:
+        origin = world.ap.state.origin
+        if origin is None:
+            raise DronecineError("PX4 sent no EKF origin (GPS_GLOBAL_ORIGIN): cannot place the target")
+        vel = np.zeros(3) if self._last is None or t <= self._last[0] else (c - self._last[1]) / (t - self._last[0])
+        vel[2] = 0.0
+        self._last = (t, c.copy())
+        ned = zup_to_ned(c)
+        lat, lon = ned_to_geodetic(float(ned[0]), float(ned[1]), origin[:2])
+        world.ap.send_follow_target(lat, lon, origin[2], zup_to_ned(vel))
+
+
+class _ClipFeed:
+    """The clip as a live stream: the first frame until ``go()``, then the clip in (autopilot)
+    time, one JSON-lines datagram per 1/30 s."""
+
+    def __init__(self, motion: Motion, clock: Callable[[], float], speed: float) -> None:
+        self.motion = motion
+        self.clock = clock
+        self.speed = speed
+        self.address: tuple | None = None
+        self._start: float | None = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="clip-feed", daemon=True)
+
+    def listening(self, address: tuple) -> None:
+        self.address = address
+        self._thread.start()
+
+    def go(self) -> None:
+        self._start = self.clock()
+
+    def _run(self) -> None:
+        import socket
+
+        assert self.address is not None
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            due = self.clock()
+            while not self._stop.is_set():
+                now = self.clock()
+                if now < due:
+                    time.sleep(min((due - now) / self.speed, 0.01))
+                    continue
+                clip_t = 0.0 if self._start is None else now - self._start
+                joints = self.motion.joints[self.motion.frame_at(min(max(clip_t, 0.0), self.motion.duration))]
+                sock.sendto(encode("udp", now, joints), (self.address[0], self.address[1]))
+                due += 1.0 / STREAM_RATE_HZ
+        finally:
+            sock.close()
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=1.0)
+
+
+def run_px4_episode(motion: Motion, cfg: EpisodeConfig, planner: Planner | None = None,
+                    progress: Callable[[float], None] | None = None, log_dir: str | None = None,
+                    flight: FlightConfig | None = None) -> Recording:
+    """Fly ``motion`` with PX4 SITL (speed ``cfg.px4_speed``) and record it from ground truth."""
+    if motion.duration < MIN_DURATION_S:
+        raise InputError(motion.source or motion.name,
+                         f"clip lasts {motion.duration:.2f} s; at least {MIN_DURATION_S:g} s is needed")
+    method = cfg.method
+    if planner is None:
+        planner = PLANNERS[method](cfg.planner_options, cfg.airframe, cfg.safety, cfg.circle)
+    follow = Px4FollowTarget(FOLLOW_ANGLE_DEG[method]) if method in FOLLOW_ANGLE_DEG else None
+    speed = cfg.px4_speed
+    flight = flight or FlightConfig(duration_s=motion.duration, takeoff=True, at_end="hold", clock="autopilot")
+    with Px4Sitl(speed=speed) as sitl:
+        ap = connect(sitl.api_url, 60.0 / min(speed, 1.0), speed)
+        try:
+            ap.wait_for(lambda: ap.estimate() is not None, 30.0)
+            home = ap.estimate()
+            if home is None:
+                raise DronecineError(f"PX4 SITL instance {sitl.instance} sends no position estimate")
+            pos0, _, _ = start_pose(motion, cfg.circle)
+            pose = SensorPose(float(home.position[0] - pos0[0]), float(home.position[1] - pos0[1]), 0.0, 0.0)
+            local = pose.apply(motion.joints)
+            feed = _ClipFeed(motion, lambda: ap.autopilot_time() or 0.0, speed)
+
+            def truth(t: float) -> tuple[int, np.ndarray]:
+                k = motion.frame_at(min(max(t, 0.0), motion.duration))
+                return k, local[k]
+
+            def status(s: dict) -> None:
+                if progress is not None and "t" in s and "event" not in s and s.get("phase") == "film":
+                    progress(min(max(s["t"] / motion.duration, 0.0), 1.0))
+
+            try:
+                result = run_flight(ap, "udp://127.0.0.1:0", cfg, flight, planner, log_dir, pose, status,
+                                    subject_truth=truth, follow=follow, on_filming=feed.go,
+                                    on_listening=feed.listening, clip=motion.name)
+            finally:
+                feed.close()
+        finally:
+            ap.close()
+    if result.recording is None or not result.end_reason.startswith("filmed"):
+        raise DronecineError(f"{motion.name}: the PX4 SITL flight ended early: {result.end_reason}")
+    if progress is not None:
+        progress(1.0)
+    return to_clip_frame(result.recording, pose)
+
+
+def to_clip_frame(rec: Recording, pose: SensorPose) -> Recording:
+    """``rec`` moved from the vehicle's local frame into the clip's (the pose is a translation),
+    so that the metrics read it against the clip as it is."""
+    if pose.yaw_deg != 0.0:
+        raise ValueError("to_clip_frame undoes a translation only")
+    d = np.array([pose.x, pose.y, pose.z])
+    plans = [PlanRecord(p.t, p.target - d, p.info) for p in rec.plans]
+    return replace(rec, position=rec.position - d, position_est=rec.position_est - d, centroid=rec.centroid - d,
+                   plans=plans)
