@@ -27,6 +27,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("director",),
     ("world",),
     ("episode", "live"),
+    ("sitl",),
     ("cluster",),
     ("evaluate", "output", "render", "report"),
     ("film", "bench", "stress", "sweep", "stream", "review"),
@@ -35,7 +36,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 )
 # the consumers of records: they read what an episode left, never the loop or its parts
 RECORD_READERS = ("metrics", "output", "render", "report", "flightlog")
-LOOP = ("planners", "guidance", "vehicles", "safety", "relative", "director", "world", "episode", "live")
+LOOP = ("planners", "guidance", "vehicles", "safety", "relative", "director", "world", "episode", "live", "sitl")
 
 
 def _module_name(path: Path) -> str:

@@ -96,8 +96,12 @@ def build_parser() -> argparse.ArgumentParser:
                         help="camera adjustment from the projected skeleton (default) or from motion "
                              "detection on rendered frames")
         sp.add_argument("--seed", type=_seed, default=0, help="random seed of wind and estimate error (default 0)")
-        sp.add_argument("--vehicle", choices=VEHICLES.names, default="quadrotor",
-                        help="vehicle model (default quadrotor)")
+        sp.add_argument("--vehicle", choices=(*VEHICLES.names, "px4"), default="quadrotor",
+                        help="vehicle model (default quadrotor); px4: PX4 SITL per episode, through the live path")
+        sp.add_argument("--px4", metavar="DIR", help="PX4 SITL folder for --vehicle px4 (default: $DRONECINE_PX4 "
+                                                     "or ../shared/px4)")
+        sp.add_argument("--px4-speed", type=_rate, default=1.0, metavar="N",
+                        help="--vehicle px4: run SITL N times faster than real time (default 1)")
         sp.add_argument("--profile", choices=tuple(SUBJECT_PROFILES), default="truth",
                         help="how the planner sees the skeleton: truth (default) or kinect (30 Hz, 0.1 s late, "
                              "1.5 cm noise, 5 %% dropped)")
@@ -171,6 +175,40 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", metavar="FILE", help="write every episode and its figures as JSON")
     motion_options(s)
 
+    fl = sub.add_parser("fly", help="fly a real (or SITL) drone over MAVLink from a live skeleton stream")
+    fl.add_argument("--mavlink", required=True, metavar="URL",
+                    help="pymavlink URL: udpin:127.0.0.1:14540, udpout:HOST:PORT, tcp:HOST:PORT, /dev/ttyACM0,57600")
+    fl.add_argument("--skeleton", dest="skeleton_url", required=True, metavar="udp://HOST:PORT|osc://HOST:PORT",
+                    help="where to listen for the skeleton stream (evaluation spec section 8)")
+    fl.add_argument("--method", choices=[m for m in PLANNERS.names], default="paper", help="default paper")
+    fl.add_argument("--takeoff", action="store_true", help="arm and take off first (else the vehicle must be flying)")
+    fl.add_argument("--duration", type=_time, metavar="S", help="film S seconds, then --at-end (default: until Ctrl-C)")
+    fl.add_argument("--log", metavar="DIR", help="write the flight log DIR/flight.jsonl (for dronecine review)")
+    fl.add_argument("--sensor-pose", default="0,0,0,0", metavar="X,Y,Z,YAW",
+                    help="the skeleton sensor's pose in the drone's local frame (m, m, m, deg; default 0,0,0,0)")
+    fl.add_argument("--geofence", type=_rate, metavar="RADIUS", help="horizontal radius (m) around where filming began")
+    fl.add_argument("--max-alt", type=_rate, metavar="M", help="ceiling (m above the local origin)")
+    fl.add_argument("--on-lost", choices=("hold", "land", "rtl"), default="hold",
+                    help="5 s after the stream went stale: hold (default), land or rtl")
+    fl.add_argument("--lost-timeout", type=_rate, default=1.0, metavar="S",
+                    help="the stream is stale after S s without a good frame (default 1)")
+    fl.add_argument("--at-end", choices=("hold", "land", "rtl"),
+                    help="after --duration: hold, land or rtl (default: land after --takeoff, else hold)")
+    fl.add_argument("--clock", choices=("wall", "autopilot"), default="wall",
+                    help="step on the wall clock (default) or the autopilot's (SITL faster than real time)")
+    fl.add_argument("--speed", type=_rate, default=1.0, metavar="N",
+                    help="with --clock autopilot: how much faster than real time it runs (default 1)")
+    fl.add_argument("--timeout", type=_rate, default=10.0, metavar="S",
+                    help="wait S s for the autopilot's heartbeat and the first skeleton frame (default 10)")
+    fl.add_argument("--video", metavar="SOURCE",
+                    help="camera frames for the vision detector (a file, RTSP/UDP URL or device OpenCV opens)")
+    fl.add_argument("--seed", type=_seed, default=0, help="seed of the modelled camera's noise (default 0)")
+
+    rv = sub.add_parser("review", help="the film outputs (metrics, figures, report, videos) of a flight log")
+    rv.add_argument("log", metavar="LOG", help="a flight log folder or its flight.jsonl")
+    rv.add_argument("--out", metavar="DIR", help="output folder (default: LOG's folder/review)")
+    rv.add_argument("--no-video", action="store_true", help="skip footage.mp4 and overview.mp4")
+
     b = sub.add_parser("bench", help="measure planning-cycle time and simulation speed per vehicle")
     b.add_argument("motion", nargs="?", metavar="MOTION", help="default: the embedded clip")
     b.add_argument("--json", metavar="FILE", help="write the measurements as JSON")
@@ -183,7 +221,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         commands = {"convert": _convert, "evaluate": _evaluate, "film": _film, "bench": _bench, "info": _info,
-                    "stress": _stress, "sweep": _sweep, "stream": _stream}
+                    "stress": _stress, "sweep": _sweep, "stream": _stream, "fly": _fly, "review": _review}
         return commands[args.command](args)
     except DronecineError as exc:
         print(f"dronecine: {exc}", file=sys.stderr)
@@ -221,7 +259,16 @@ def _load(path: str | None, args: argparse.Namespace):
 def _episode_config(args: argparse.Namespace):
     from dronecine.config import SUBJECT_PROFILES, EpisodeConfig
 
-    return EpisodeConfig(seed=args.seed, vehicle=args.vehicle, subject_sensor=SUBJECT_PROFILES[args.profile])
+    if args.vehicle == "px4":
+        import os
+
+        from dronecine.vehicles.px4_sitl import px4_dir
+
+        os.environ["DRONECINE_PX4"] = str(px4_dir(args.px4))  # found once, and the workers inherit it
+        if args.feedback != "geometric":
+            raise OptionError("--vehicle px4 films with geometric feedback only (SITL renders no camera)")
+    return EpisodeConfig(seed=args.seed, vehicle=args.vehicle, subject_sensor=SUBJECT_PROFILES[args.profile],
+                         px4_speed=args.px4_speed)
 
 
 def _convert(args: argparse.Namespace) -> int:
@@ -308,6 +355,51 @@ def _stream(args: argparse.Namespace) -> int:
     r = stream(motion, args.to, args.rate, args.speed, args.loop, args.stop_after, profile)
     print(f"sent {r.sent} frames in {r.seconds:.1f} s" + (f", {r.skipped} dropped by the profile" if r.skipped else "")
           + (f", {r.loops} loops" if r.loops else ""))
+    return 0
+
+
+def _fly(args: argparse.Namespace) -> int:
+    from dronecine.config import EpisodeConfig
+    from dronecine.live import FlightConfig, SensorPose, connect, run_flight
+    from dronecine.motion.live import parse_url
+    from dronecine.planners import PLANNERS
+    from dronecine.report import flight_status, print_flight
+
+    parse_url(args.skeleton_url, listen=True)
+    pose = SensorPose.parse(args.sensor_pose)
+    flight = FlightConfig(duration_s=args.duration, takeoff=args.takeoff,
+                          at_end=args.at_end or ("land" if args.takeoff else "hold"), lost_timeout_s=args.lost_timeout,
+                          on_lost=args.on_lost, geofence_m=args.geofence, max_alt_m=args.max_alt, clock=args.clock,
+                          first_frame_timeout_s=args.timeout)
+    cfg = EpisodeConfig(method=args.method, seed=args.seed)
+    planner = PLANNERS[args.method](cfg.planner_options, cfg.airframe, cfg.safety, cfg.circle)
+    video = None
+    if args.video:
+        from dronecine.camera.video import VideoCamera
+
+        video = VideoCamera(args.video, cfg.intrinsics.hfov_deg)
+    ap = connect(args.mavlink, args.timeout, args.speed if args.clock == "autopilot" else None)
+    try:
+        with flight_status() as status:
+            result = run_flight(ap, args.skeleton_url, cfg, flight, planner, args.log, pose, status, video)
+    finally:
+        ap.close()
+        if video is not None:
+            video.close()
+    print_flight(result)
+    return 0 if result.end_reason.startswith(("filmed", "interrupted")) else 1
+
+
+def _review(args: argparse.Namespace) -> int:
+    from dronecine.report import print_summary
+    from dronecine.review import review
+
+    log = Path(args.log)
+    out = Path(args.out) if args.out else (log if log.is_dir() else log.parent) / "review"
+    summary = review(log, out, video=not args.no_video)
+    print_summary(summary, str(out))
+    if summary["truth_source"] != "ground truth":
+        print("note: this log has no ground truth: every error and the clearance are the drone's own estimate")
     return 0
 
 

@@ -231,3 +231,28 @@ class EpisodeConfig:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> EpisodeConfig:
+        """The inverse of :meth:`to_dict` (a flight log's or a result's ``config``); keys this
+        version does not know are ignored, missing ones take their defaults."""
+        return _from_dict(cls, data)
+
+
+def _from_dict(kind, data: dict):
+    import dataclasses
+    import typing
+
+    hints = typing.get_type_hints(kind)
+    values = {}
+    for f in dataclasses.fields(kind):
+        if f.name not in data:
+            continue
+        v = data[f.name]
+        t = hints[f.name]
+        if dataclasses.is_dataclass(t) and isinstance(v, dict):
+            v = _from_dict(t, v)
+        elif isinstance(v, list) and typing.get_origin(t) is tuple:
+            v = tuple(v)
+        values[f.name] = v
+    return kind(**values)

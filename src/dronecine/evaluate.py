@@ -28,7 +28,12 @@ PAPER_TABLE_I: dict[str, dict[str, float]] = {
 
 def evaluate_motion(motion: Motion, cfg: EpisodeConfig, detector: Detector | None = None) -> Summary:
     """One episode's summary (spec section 4)."""
-    rec = run_episode(motion, cfg, detector=detector)
+    if cfg.vehicle == "px4":
+        from dronecine.sitl import run_px4_episode
+
+        rec = run_px4_episode(motion, cfg)
+    else:
+        rec = run_episode(motion, cfg, detector=detector)
     return summarize(rec, frame_metrics(rec, motion))
 
 

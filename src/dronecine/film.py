@@ -9,8 +9,10 @@ import numpy as np
 
 from dronecine.config import EpisodeConfig
 from dronecine.episode import run_episode
+from dronecine.errors import OptionError
 from dronecine.metrics import frame_metrics, summarize
 from dronecine.output import write_json, write_trajectory_csv
+from dronecine.records import Recording
 from dronecine.render import figures
 from dronecine.skeleton import Motion
 
@@ -20,9 +22,25 @@ def film(motion: Motion, cfg: EpisodeConfig, out_dir: str | Path, instant: float
          progress: Callable[[float], None] | None = None) -> dict:
     """Fly, measure and write metrics.json, trajectory.csv, the five figures, report.html (and
     footage.mp4 and overview.mp4 unless ``video`` is False) into ``out_dir``; returns the summary."""
-    rec = run_episode(motion, cfg, progress=progress)
+    if cfg.vehicle == "px4":
+        if cfg.feedback != "geometric":
+            raise OptionError("--vehicle px4 films with geometric feedback only (SITL renders no camera)")
+        from dronecine.sitl import run_px4_episode
+
+        rec = run_px4_episode(motion, cfg, progress=progress)
+    else:
+        rec = run_episode(motion, cfg, progress=progress)
+    return write_outputs(rec, motion, cfg, out_dir, instant, video, video_size)
+
+
+def write_outputs(rec: Recording, motion: Motion, cfg: EpisodeConfig, out_dir: str | Path,
+                  instant: float | None = None, video: bool = True, video_size: tuple[int, int] = (640, 360),
+                  extra: dict | None = None, source: str | None = None) -> dict:
+    """The film outputs of a recording against ``motion`` (the subject it filmed); ``extra`` keys
+    join the summary. Returns the summary."""
     fm = frame_metrics(rec, motion)
-    summary = {"clip": motion.name, "method": cfg.method, "feedback": cfg.feedback, **summarize(rec, fm).to_dict()}
+    summary = {"clip": motion.name, "method": rec.method, "feedback": cfg.feedback, **summarize(rec, fm).to_dict(),
+               **(extra or {})}
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     k = int(np.argmin(np.abs(rec.t - (rec.t[-1] / 2 if instant is None else instant))))
@@ -36,7 +54,7 @@ def film(motion: Motion, cfg: EpisodeConfig, out_dir: str | Path, instant: float
         from dronecine.render.footage import write_films
 
         write_films(rec, fm, motion, out, video_size)
-    write_json({"summary": summary, "config": cfg.to_dict(), "source": motion.source,
+    write_json({"summary": summary, "config": cfg.to_dict(), "source": source or motion.source,
                 "motion_notes": list(motion.notes), "plans": [p.to_dict() for p in rec.plans]}, out / "metrics.json")
     from dronecine.render.html_report import write_report
 

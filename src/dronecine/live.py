@@ -273,7 +273,8 @@ class LiveWorld:
             return True
         return self.flight.max_alt_m is not None and own.position[2] > self.flight.max_alt_m + margin
 
-    def _send(self, position: np.ndarray, velocity: np.ndarray, yaw: float, yaw_rate: float = 0.0) -> tuple[list, float]:
+    def _send(self, position: np.ndarray, velocity: np.ndarray, yaw: float,
+              yaw_rate: float = 0.0) -> tuple[list, float]:
         p, v, clamped = self._fence(position, velocity)
         if clamped:
             if self.clamped == 0:
@@ -466,7 +467,10 @@ class LiveWorld:
                 c = centroid(self._joints(frame))
                 yaw, pitch = CameraAim.feed_forward(self._hold, c)
                 self._gimbal(pitch)
-                sent, sent_wall = self._send(self._hold, np.zeros(3), yaw) if self.commanding else ([], time.monotonic())
+                sent: list = []
+                sent_wall = time.monotonic()
+                if self.commanding:
+                    sent, sent_wall = self._send(self._hold, np.zeros(3), yaw)
                 self._log_step(t, frame, self._joints(frame), est, None, None, sent, sent_wall)
                 self._report(None)
                 continue

@@ -117,13 +117,57 @@ def _num(v: float | None, spec: str) -> str:
     return "—" if v is None else format(v, spec)
 
 
+@contextlib.contextmanager
+def flight_status() -> Iterator[Callable[[dict], None]]:
+    """A live flight's status: every event as a line on stderr; on a terminal also one status line
+    (phase, mode, link, stream, subject distance, setpoints), refreshed twice a second."""
+    from rich.live import Live
+    from rich.text import Text
+
+    live = Live(Text(""), console=err_console, refresh_per_second=4, transient=True) if err_console.is_terminal \
+        else None
+
+    def update(s: dict) -> None:
+        if "event" in s:
+            err_console.print(f"[{s['t']:8.2f} s] {s['event']}", highlight=False)
+            return
+        if live is None:
+            return
+        f = s["frames"]
+        bad = sum(v for k, v in f.items() if k != "accepted")
+        d = s["subject_distance_m"]
+        live.update(Text(f"{s['phase']:8s} mode {s['mode']}{' armed' if s['armed'] else ''} | link "
+                         f"{s['link_age_s']:.1f} s | frames {f['accepted']} ok, {bad} bad | subject "
+                         f"{'—' if d is None else f'{d:.2f} m'} | setpoints {s['setpoints']}"
+                         + (f", {s['clamped']} clamped" if s["clamped"] else "")))
+
+    if live is None:
+        yield update
+        return
+    with live:
+        yield update
+
+
+def print_flight(result) -> None:
+    """What a live flight did (``dronecine fly``)."""
+    frames = result.frames
+    bad = {k: v for k, v in frames.items() if k != "accepted" and v}
+    console.print(f"flight ended: {result.end_reason}")
+    console.print(f"setpoints sent: {result.setpoints}; skeleton frames: {frames.get('accepted', 0)} accepted"
+                  + (", dropped " + ", ".join(f"{v} {k}" for k, v in bad.items()) if bad else ""))
+    if result.log is not None:
+        console.print(f"wrote {result.log} (dronecine review {Path(result.log).parent})")
+
+
 def print_summary(summary: dict, out: str) -> None:
     t = Table(title=f"{summary['clip']} — method {summary['method']}")
     t.add_column("metric")
     t.add_column("value", justify="right")
     for k, v in summary.items():
-        if k in ("clip", "method"):
+        if k in ("clip", "method", "events"):
             continue
+        if isinstance(v, dict):
+            v = ", ".join(f"{a} {b:.4g}" if isinstance(b, float) else f"{a} {b}" for a, b in v.items())
         t.add_row(k, "—" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v)))
     console.print(t)
     names = sorted(p.name for p in Path(out).iterdir() if p.suffix in (".html", ".json", ".csv", ".png", ".mp4"))

@@ -106,7 +106,8 @@ class Px4Sitl:
             n = INSTANCES[(start + k) % len(INSTANCES)]
             if instance_free(n) and self._launch(n):
                 return self
-        raise OptionError(f"no free PX4 instance in {INSTANCES.start}..{INSTANCES.stop - 1} (all locked or ports in use)")
+        raise OptionError(f"no free PX4 instance in {INSTANCES.start}..{INSTANCES.stop - 1} "
+                          "(all locked or their ports in use)")
 
     def _bin(self) -> Path:
         """A ``bin`` folder whose ``px4-*`` module clients are symlinks to ``px4``, as PX4's rcS

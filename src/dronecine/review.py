@@ -1,0 +1,140 @@
+"""``dronecine review LOG``: a flight log judged like a simulated episode.
+
+The log's filming steps are replayed into a :class:`~dronecine.records.Recorder` (observation,
+command and — where the log has it — ground truth, step by step as the flight recorded them),
+the subject it filmed becomes a :class:`~dronecine.skeleton.Motion` (the true joints when the
+log has them, else the joints the drone observed), and the film outputs are written: metrics.json,
+trajectory.csv, figures, report.html and the videos rendered from the logged poses.
+
+Beside the film keys, ``metrics.json``'s summary carries what only a live flight has:
+
+* ``setpoint_rate_hz``: median rate of the setpoints sent while filming (the flight's clock);
+* ``offboard_fraction``: fraction of the filming steps in the mode filming began in (OFFBOARD,
+  GUIDED, or the autopilot's own follow mode);
+* ``clearance_min_m``: the true 3D distance to the nearest joint, minimum (by the estimate when
+  the log has no truth);
+* ``truth_source``: ``"ground truth"`` or ``"estimate"`` — when it is the estimate, every error
+  and the clearance are the drone's own belief, not a safety result;
+* ``stream_to_setpoint_latency_ms``: from a skeleton frame's arrival to the first setpoint sent
+  after it, median and 95th percentile;
+* ``events``: the flight's events with their times, and its ``end_reason``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from dronecine.config import EpisodeConfig, Intrinsics
+from dronecine.errors import InputError
+from dronecine.film import write_outputs
+from dronecine.flightlog import FlightLog, read_flight_log
+from dronecine.records import (
+    CameraMeasurement,
+    Command,
+    GroundTruth,
+    Observation,
+    PlanRecord,
+    Recorder,
+    Recording,
+    Setpoint,
+    VehicleState,
+)
+from dronecine.skeleton import Motion, centroid
+
+MIN_FILM_STEPS = 10
+
+
+def _state(t: float, v: list) -> VehicleState:
+    return VehicleState(t, np.array(v[:3], dtype=float), np.array(v[3:6], dtype=float), float(v[6]))
+
+
+def _camera(t: float, c: dict | None) -> CameraMeasurement | None:
+    if c is None:
+        return None
+    def arr(x: list | None) -> np.ndarray | None:
+        return None if x is None else np.array(x, dtype=float)
+
+    return CameraMeasurement(t, arr(c["uv"]), Intrinsics(**c["intrinsics"]), float(c["interval"]),
+                             float(c["pitch"]), arr(c.get("bearing")), c.get("range"), c.get("extent_px"))
+
+
+def _nan(x: float | None) -> float:
+    return float("nan") if x is None else float(x)
+
+
+def replay(log: FlightLog) -> tuple[Recording, Motion, dict]:
+    """The recording and the filmed subject of a flight log, and the live-only figures."""
+    cfg = EpisodeConfig.from_dict(log.header.get("config", {}))
+    film = [s for s in log.steps if s["phase"] == "film" and s.get("setpoint") is not None]
+    if len(film) < MIN_FILM_STEPS:
+        raise InputError(log.path, f"{len(film)} filming steps in the log; at least {MIN_FILM_STEPS} are needed "
+                                   f"(did filming begin? end: {(log.end or {}).get('reason', 'none')})")
+    has_truth = all("truth" in s for s in film)
+    subject = [np.array(s.get("subject") or s["joints"], dtype=float) for s in film]
+    recorder = Recorder()
+    for k, s in enumerate(film):
+        tk = float(s["t"])
+        own = _state(tk, s["own"])
+        obs = Observation(tk, np.array(s["joints"], dtype=float), own, _camera(tk, s.get("camera")))
+        sp = s["setpoint"]
+        plan = None
+        if s.get("plan") is not None:
+            p = dict(s["plan"])
+            plan = PlanRecord(float(p.pop("t")), np.array(p.pop("target"), dtype=float), p)
+        cmd = Command(tk, Setpoint(np.array(sp[0:3]), np.array(sp[3:6]), np.array(sp[6:9]), float(sp[9]),
+                                  float(sp[10])),
+                      float(s["gimbal_pitch"]), float(s["aim_yaw"]), plan,
+                      np.array(s.get("offset") or [0.0, 0.0, 0.0], dtype=float), bool(s.get("fused")),
+                      _nan(s.get("clearance")), bool(s.get("guard")), float(s.get("projected") or 0.0))
+        vehicle = _state(tk, s["truth"]) if has_truth else own
+        truth = GroundTruth(tk, vehicle, float(s["pitch"]), k, centroid(subject[k]), subject[k])
+        recorder.record(obs, cmd, truth)
+    method = str(log.header.get("method", cfg.method))
+    clip = str(log.header.get("clip", "live"))
+    rec = recorder.finish(clip, cfg, method=method)
+    t = np.array([s["t"] for s in film], dtype=float)
+    motion = Motion(t - t[0], np.stack(subject), fps=float(1.0 / np.median(np.diff(t))), name=clip,
+                    source=str(log.path))
+    # the recording's times on the motion's clock (frame k at t[k] - t[0])
+    rec.t = rec.t - t[0]
+    return rec, motion, live_figures(log, film, has_truth)
+
+
+def live_figures(log: FlightLog, film: list[dict], has_truth: bool) -> dict:
+    filming = [s for s in log.steps if s["phase"] in ("film", "hold")]
+    sent_t = np.array([s["t"] for s in filming if s.get("sent")], dtype=float)
+    rate = float(1.0 / np.median(np.diff(sent_t))) if len(sent_t) > 2 else 0.0
+    mode0 = film[0]["mode"]
+    offboard = float(np.mean([s["mode"] == mode0 for s in filming])) if filming else 0.0
+    latencies = []
+    last_frame: float | None = None
+    for s in filming:
+        if not s.get("sent"):
+            continue
+        if s["frame_t"] != last_frame:
+            last_frame = s["frame_t"]
+            latencies.append(1000.0 * (float(s["sent_wall"]) - float(s["frame_received_wall"])))
+    lat = np.array(latencies)
+    return {
+        "setpoint_rate_hz": rate,
+        "offboard_fraction": offboard,
+        "control_mode": mode0,
+        "truth_source": "ground truth" if has_truth else "estimate",
+        "stream_to_setpoint_latency_ms": None if not lat.size else {
+            "median": float(np.median(lat)), "p95": float(np.percentile(lat, 95)), "samples": int(lat.size)},
+        "filming_s": float(film[-1]["t"] - film[0]["t"]),
+        "hold_s": float(sum(1 for s in filming if s["phase"] == "hold") / max(rate, 1e-9)) if rate else 0.0,
+        "events": [{"t": e["t"], "what": e["what"]} for e in log.events],
+        "end_reason": None if log.end is None else log.end.get("reason"),
+    }
+
+
+def review(path: str | Path, out_dir: str | Path, video: bool = True,
+           video_size: tuple[int, int] = (640, 360)) -> dict:
+    """Write the film outputs of the flight log at ``path`` into ``out_dir``; returns the summary."""
+    log = read_flight_log(path)
+    rec, motion, extra = replay(log)
+    return write_outputs(rec, motion, rec.config, Path(out_dir), video=video, video_size=video_size, extra=extra,
+                         source=str(log.path))
