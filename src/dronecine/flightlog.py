@@ -7,8 +7,9 @@ One object per line, each with a ``kind``:
   sensor pose and the camera source;
 * ``step`` (one per control tick): ``t`` (the loop's clock, s from the start of filming; negative
   during the approach), ``wall`` (monotonic wall clock), ``phase`` (``approach``, ``film``,
-  ``hold``), the observation (``joints`` as the director saw them in the local frame, ``frame_t``
-  and ``frame_received`` of the newest skeleton frame, ``own`` = the autopilot's estimate
+  ``hold``), the observation (``joints`` as the director saw them in the local frame, ``frame_t``,
+  ``frame_received`` (the loop's clock) and ``frame_received_wall`` of the newest skeleton frame
+  and its ``age`` (s, the loop's clock), ``own`` = the autopilot's estimate
   ``[x, y, z, vx, vy, vz, yaw]``, ``camera`` = ``{uv, pitch, bearing, range, extent_px, interval}``
   or null), the command (``setpoint`` ``[x, y, z, vx, vy, vz, ax, ay, az, yaw, yaw_rate]`` as the
   director made it, ``sent`` = what went to the autopilot after the geofence ``[x, y, z, vx, vy,
@@ -64,12 +65,12 @@ class FlightLogWriter:
         self._fh: IO[str] | None = open(self.path, "w", encoding="utf-8")
         self._n = 0
         self.flush_every = flush_every
-        self._write({"kind": "header", "version": VERSION, **header}, flush=True)
+        self._write({"kind": "header", "version": VERSION, **header}, flush=True, exact=True)  # settings unrounded
 
-    def _write(self, record: dict, flush: bool = False) -> None:
+    def _write(self, record: dict, flush: bool = False, exact: bool = False) -> None:
         if self._fh is None:
             return
-        self._fh.write(json.dumps(_r(record), separators=(",", ":")) + "\n")
+        self._fh.write(json.dumps(record if exact else _r(record), separators=(",", ":")) + "\n")
         self._n += 1
         if flush or self._n % self.flush_every == 0:
             self._fh.flush()
@@ -77,8 +78,8 @@ class FlightLogWriter:
     def step(self, record: dict) -> None:
         self._write({"kind": "step", **record})
 
-    def event(self, t: float, wall: float, what: str) -> None:
-        self._write({"kind": "event", "t": t, "wall": wall, "what": what}, flush=True)
+    def event(self, t: float, wall: float, what: str, **extra: Any) -> None:
+        self._write({"kind": "event", "t": t, "wall": wall, "what": what, **extra}, flush=True)
 
     def end(self, t: float, reason: str) -> None:
         self._write({"kind": "end", "t": t, "reason": reason}, flush=True)

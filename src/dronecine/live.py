@@ -102,7 +102,7 @@ class FlightConfig:
     heartbeat_timeout_s: float = 3.0
     first_frame_timeout_s: float = 10.0
     warmup_s: float = 1.5  # setpoints streamed before asking for external control
-    approach_tolerance_m: float = 0.3
+    approach_tolerance_m: float = 0.4
     approach_timeout_s: float = 60.0
     clock: str = "wall"  # wall | autopilot
 
@@ -168,7 +168,7 @@ class LiveWorld:
         self.end_reason: str | None = None
         self.interrupted = False
         self.commanding = False
-        self.t0 = 0.0  # the clock at the start of filming
+        self.t0 = self.clock()  # the clock at the start of filming (until then: at the start)
         self.k = 0
         self.frames = 0
         self._last_frame_t: float | None = None
@@ -185,10 +185,7 @@ class LiveWorld:
 
     # -- clocks ---------------------------------------------------------------------------
     def clock(self) -> float:
-        if self.flight.clock == "autopilot":
-            t = self.ap.autopilot_time()
-            return time.monotonic() if t is None else t
-        return time.monotonic()
+        return loop_clock(self.ap, self.flight)()
 
     def _sleep_until(self, t: float) -> None:
         speed = (self.ap.speed or 1.0) if self.flight.clock == "autopilot" else 1.0
@@ -203,12 +200,12 @@ class LiveWorld:
         return self.clock() - self.t0
 
     # -- events and status ------------------------------------------------------------------
-    def event(self, what: str) -> None:
+    def event(self, what: str, quiet: bool = False, **extra) -> None:
         t = self.now()
         self.events.append((t, what))
         if self.log is not None:
-            self.log.event(t, time.monotonic(), what)
-        if self.status is not None:
+            self.log.event(t, time.monotonic(), what, **extra)
+        if self.status is not None and not quiet:
             self.status({"event": what, "t": t})
 
     def _report(self, obs: Observation | None) -> None:
@@ -341,7 +338,8 @@ class LiveWorld:
             self.follow.begin(self)
             self.commanding = False
             self.event(f"{self.follow.mode}: the autopilot follows the subject")
-        self.event("filming")
+        self.event("filming", fence_center=self.fence_center.tolist(), geofence_m=self.flight.geofence_m,
+                   max_alt_m=self.flight.max_alt_m)
         if self.on_filming is not None:
             self.on_filming()
         yaw, pitch = CameraAim.feed_forward(est.position, centroid(joints))
@@ -353,10 +351,10 @@ class LiveWorld:
         deadline = time.monotonic() + self.flight.first_frame_timeout_s
         while self.rx.latest() is None:
             if time.monotonic() > deadline:
-                counts = self.rx.counts
-                bad = sum(v for k, v in counts.items() if k != "accepted")
-                raise FlightAborted(f"no valid skeleton frame within {self.flight.first_frame_timeout_s:g} s "
-                                    f"({bad} bad datagrams dropped: {counts})")
+                bad = {k: v for k, v in self.rx.counts.items() if k != "accepted" and v}
+                dropped = ", ".join(f"{v} {k}" for k, v in bad.items()) or "nothing received"
+                raise FlightAborted(f"no valid skeleton frame on {self.rx.url} within "
+                                    f"{self.flight.first_frame_timeout_s:g} s ({dropped})")
             if (why := self._check_link()) is not None:
                 raise FlightAborted(why)
             time.sleep(0.02)
@@ -381,6 +379,9 @@ class LiveWorld:
         subject = SubjectFilter(self.cfg.safety.subject_filter_hz * 2 * math.pi, centroid(self._joints(frame)))
         t_end = self.clock() + f.approach_timeout_s
         tick = self.clock()
+        # the side of the subject to film from is fixed now (a dancer's facing turns all the time);
+        # the pose follows the subject's position
+        _, azimuth = self.start_pose(self._joints(frame))
         self.event("approach: flying to the start pose")
         while True:
             tick += self.period
@@ -396,7 +397,10 @@ class LiveWorld:
             est = self._estimate()
             _, vel = subject.update(centroid(joints), self.period)
             guard.update(joints, vel, est.position[:2], shaper.p[:2], tick)
-            goal, _ = self.start_pose(joints)
+            c = centroid(joints)
+            circle = self.cfg.circle
+            goal = np.array([c[0] + circle.radius * math.cos(azimuth), c[1] + circle.radius * math.sin(azimuth),
+                             circle.height])
             goal = guard.keep_out(goal)
             yaw, pitch = CameraAim.feed_forward(est.position, centroid(joints))
             sp = shaper.step(goal, np.zeros(3), yaw, self.period, guard=guard)
@@ -405,7 +409,7 @@ class LiveWorld:
             self._log_step(tick - self.t0, frame, joints, est, None, None, sent, sent_wall)
             self._report(None)
             near = float(np.linalg.norm(est.position - goal)) < f.approach_tolerance_m
-            if near and float(np.linalg.norm(est.velocity)) < 0.3 and float(np.linalg.norm(sp.velocity)) < 0.05:
+            if near and float(np.linalg.norm(sp.position - goal)) < 0.1 and float(np.linalg.norm(est.velocity)) < 1.0:
                 return
             if self.clock() > t_end:
                 raise FlightAborted(f"the start pose was not reached within {f.approach_timeout_s:g} s")
@@ -519,7 +523,7 @@ class LiveWorld:
         """The flight cannot go on (an error before or during it): hold, log, stop commanding."""
         if self.end_reason is None:
             self.end_reason = reason
-            self.event(reason)
+            self.event(reason, quiet=True)  # the caller reports it
             if self.commanding or (self.follow is not None and self.follow.active):
                 self.commanding = False
                 if self.follow is not None:
@@ -537,6 +541,7 @@ class LiveWorld:
         rec: dict = {"t": t, "wall": time.monotonic(), "phase": self.phase, "mode": self.ap.mode, "joints": joints,
                      "frame_t": frame.t, "frame_received": frame.received, "frame_received_wall": self._wall(frame),
                      "own": [*own.position.tolist(), *own.velocity.tolist(), own.yaw],
+                     "age": self.clock() - frame.received,
                      "sent": sent or None, "sent_wall": sent_wall, "pitch": self.gimbal.pitch}
         if truth is not None:
             rec["truth"] = [*truth.position.tolist(), *truth.velocity.tolist(), truth.yaw]
@@ -601,6 +606,18 @@ class FlightResult:
     log: Path | None
 
 
+def loop_clock(autopilot: MavlinkAutopilot, flight: FlightConfig) -> Callable[[], float]:
+    """The loop's clock: the wall clock, or the autopilot's (which :func:`connect` waited for)."""
+    if flight.clock == "autopilot":
+        def clock() -> float:
+            t = autopilot.autopilot_time()
+            if t is None:
+                raise FlightAborted(f"--mavlink {autopilot.url}: the autopilot sends no time (--clock autopilot)")
+            return t
+        return clock
+    return time.monotonic
+
+
 def connect(url: str, timeout: float, speed: float | None = None) -> MavlinkAutopilot:
     """Open the link and wait for the autopilot's heartbeat and its first timed message."""
     ap = MavlinkAutopilot(url, speed=speed)
@@ -625,8 +642,7 @@ def run_flight(autopilot: MavlinkAutopilot, skeleton_url: str, cfg: EpisodeConfi
     from dronecine.director import Director
     from dronecine.world import fly
 
-    holder: dict = {}
-    rx = SkeletonReceiver(skeleton_url, clock=lambda: holder["world"].clock())
+    rx = SkeletonReceiver(skeleton_url, clock=loop_clock(autopilot, flight))
     log = None
     try:
         if on_listening is not None:
@@ -638,7 +654,6 @@ def run_flight(autopilot: MavlinkAutopilot, skeleton_url: str, cfg: EpisodeConfi
         log = FlightLogWriter(log_dir, header) if log_dir is not None else None
         world = LiveWorld(autopilot, rx, cfg, flight, log, sensor_pose, subject_truth, cfg.seed, status, video,
                           on_filming, follow)
-        holder["world"] = world
         director = Director(planner, world.period, cfg.airframe, cfg.safety, cfg.framing, cfg.subject_filter_hz,
                             cfg.relative)
         recorder = Recorder()

@@ -129,7 +129,7 @@ def flight_status() -> Iterator[Callable[[dict], None]]:
 
     def update(s: dict) -> None:
         if "event" in s:
-            err_console.print(f"[{s['t']:8.2f} s] {s['event']}", highlight=False)
+            err_console.print(f"[{s['t']:8.2f} s] {s['event']}", highlight=False, markup=False, soft_wrap=True)
             return
         if live is None:
             return

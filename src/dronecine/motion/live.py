@@ -133,6 +133,7 @@ class SkeletonReceiver:
     """Listens on a UDP port in a thread; :meth:`latest` is the last good frame."""
 
     def __init__(self, url: str, clock=time.monotonic) -> None:
+        self.url = url
         self.kind, host, port = parse_url(url, listen=True)
         self.clock = clock
         self.validator = FrameValidator()

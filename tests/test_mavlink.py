@@ -1,0 +1,175 @@
+"""The MAVLink side without an autopilot: frames, modes, URLs, the wire format of a setpoint
+(decoded by pymavlink from a real UDP datagram), the flight log, and the CLI's bad input."""
+
+from __future__ import annotations
+
+import math
+import os
+import socket
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from dronecine.config import EpisodeConfig
+from dronecine.errors import InputError, OptionError
+from dronecine.flightlog import FlightLogWriter, read_flight_log
+from dronecine.geometry import geodetic_to_ned, ned_to_geodetic, quaternion_yaw
+from dronecine.live import FlightConfig, SensorPose
+from dronecine.vehicles.mavlink import ARDUPILOT, PX4, MavlinkAutopilot, parse_mavlink_url
+
+os.environ.setdefault("MAVLINK20", "1")
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_geodetic_projection_against_hand_values_and_round_trip():
+    origin = (47.397742, 8.545594)  # PX4's default SITL home
+    # one arc-minute of latitude north is 6371 km * pi / 10800 = 1853.25 m, and no east
+    n, e = geodetic_to_ned(origin[0] + 1 / 60, origin[1], origin)
+    assert n == pytest.approx(6_371_000 * math.pi / 10800, rel=1e-6) and abs(e) < 1e-6
+    # east: the parallel's radius is R cos(lat)
+    n, e = geodetic_to_ned(origin[0], origin[1] + 1e-3, origin)
+    assert e == pytest.approx(6_371_000 * math.cos(math.radians(origin[0])) * math.radians(1e-3), rel=1e-6)
+    for north, east in ((3.0, -4.0), (-120.0, 55.5), (0.0, 0.0)):
+        lat, lon = ned_to_geodetic(north, east, origin)
+        assert geodetic_to_ned(lat, lon, origin) == pytest.approx((north, east), abs=1e-6)
+
+
+def test_quaternion_yaw_of_a_pure_heading():
+    for yaw in (0.0, 0.5, -2.0, 3.0):
+        q = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+        assert quaternion_yaw(q) == pytest.approx(yaw)
+
+
+def test_px4_and_ardupilot_mode_names():
+    assert PX4.mode_name(6 << 16) == "OFFBOARD"
+    assert PX4.mode_name((4 << 16) | (3 << 24)) == "AUTO.LOITER"
+    assert PX4.mode_name((4 << 16) | (8 << 24)) == "AUTO.FOLLOW_TARGET"
+    assert PX4.mode_name((4 << 16) | (6 << 24)) == "AUTO.LAND"
+    assert ARDUPILOT.mode_name(4) == "GUIDED" and ARDUPILOT.mode_name(17) == "BRAKE"
+    assert ARDUPILOT.control_mode == "GUIDED" and PX4.control_mode == "OFFBOARD"
+
+
+@pytest.mark.parametrize("url", ["udpin:127.0.0.1:14540", "udpout:10.0.0.2:14580", "tcp:localhost:5760",
+                                 "/dev/ttyACM0", "/dev/ttyUSB0,921600"])
+def test_mavlink_urls_accepted(url):
+    device, opts = parse_mavlink_url(url)
+    assert device.split(",")[0] == url.split(",")[0]
+    if "," in url:
+        assert opts == {"baud": 921600}
+
+
+@pytest.mark.parametrize("url", ["udp://127.0.0.1:14540", "udpin:127.0.0.1", "udpin:127.0.0.1:99999", "foo", ""])
+def test_malformed_mavlink_urls_named(url):
+    with pytest.raises(OptionError, match="--mavlink"):
+        parse_mavlink_url(url)
+
+
+def test_setpoint_on_the_wire_is_ned():
+    """A setpoint in the world frame (Z up, y west) goes out as NED: x the same, y and z negated,
+    heading clockwise from north; decoded by pymavlink from the datagram itself."""
+    from pymavlink import mavutil
+
+    port = free_udp_port()
+    rx = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", dialect="common")
+    ap = MavlinkAutopilot(f"udpout:127.0.0.1:{port}")
+    try:
+        ap.send_setpoint(np.array([1.0, 2.0, 3.0]), np.array([0.5, -0.25, 1.0]), math.radians(30), math.radians(10))
+        msg = rx.recv_match(type="SET_POSITION_TARGET_LOCAL_NED", blocking=True, timeout=3)
+        assert msg is not None
+        assert (msg.x, msg.y, msg.z) == pytest.approx((1.0, -2.0, -3.0))
+        assert (msg.vx, msg.vy, msg.vz) == pytest.approx((0.5, 0.25, -1.0))
+        assert msg.yaw == pytest.approx(math.radians(-30), abs=1e-6)
+        assert msg.yaw_rate == pytest.approx(math.radians(-10), abs=1e-6)
+        assert msg.coordinate_frame == mavutil.mavlink.MAV_FRAME_LOCAL_NED
+        # position, velocity, yaw and yaw rate used; acceleration ignored
+        assert msg.type_mask == 0b000111000000
+        hb = rx.recv_match(type="HEARTBEAT", blocking=True, timeout=3)
+        assert hb is not None and hb.type == mavutil.mavlink.MAV_TYPE_GCS
+    finally:
+        ap.close()
+        rx.close()
+
+
+def test_no_heartbeat_is_an_option_error():
+    ap = MavlinkAutopilot(f"udpin:127.0.0.1:{free_udp_port()}")
+    try:
+        with pytest.raises(OptionError, match="no autopilot HEARTBEAT within 0.3 s"):
+            ap.wait_heartbeat(0.3)
+    finally:
+        ap.close()
+
+
+def test_flight_log_round_trip_and_errors(tmp_path):
+    w = FlightLogWriter(tmp_path, {"config": EpisodeConfig().to_dict(), "method": "paper"})
+    w.step({"t": 0.02, "wall": 1.0, "phase": "film", "joints": np.zeros((13, 3)), "own": [0] * 7,
+            "setpoint": None, "x": float("nan")})
+    w.event(0.03, 1.01, "stream stale: holding")
+    w.end(0.04, "filmed 0.04 s")
+    log = read_flight_log(tmp_path)
+    assert log.header["method"] == "paper" and len(log.steps) == 1 and log.steps[0]["x"] is None
+    assert log.events[0]["what"] == "stream stale: holding" and log.end["reason"] == "filmed 0.04 s"
+    assert EpisodeConfig.from_dict(log.header["config"]) == EpisodeConfig()
+    bad = tmp_path / "bad.jsonl"
+    lines = (tmp_path / "flight.jsonl").read_text().splitlines()
+    bad.write_text("\n".join([lines[0], "{not json", *lines[1:]]) + "\n")
+    with pytest.raises(InputError, match=r"bad.jsonl:2: not a JSON record"):
+        read_flight_log(bad)
+    # a flight cut short: the last line half written is ignored, the end record is missing
+    cut = tmp_path / "cut.jsonl"
+    cut.write_text("\n".join(lines[:2]) + '\n{"kind":"st')
+    assert read_flight_log(cut).end is None
+
+
+def test_sensor_pose_and_flight_options():
+    p = SensorPose.parse("1,2,0,90")
+    assert p.apply(np.array([[1.0, 0.0, 0.5]])) == pytest.approx(np.array([[1.0, 3.0, 0.5]]))
+    for text in ("1,2,3", "a,b,c,d", "1,2,3,nan"):
+        with pytest.raises(OptionError, match="--sensor-pose"):
+            SensorPose.parse(text)
+    with pytest.raises(OptionError, match="at least 20 Hz"):
+        FlightConfig(control_hz=10)
+    with pytest.raises(OptionError, match="--on-lost"):
+        FlightConfig(on_lost="panic")
+
+
+def _cli(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "dronecine", *args], capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--mavlink", "udp:nowhere", "--skeleton", "udp://127.0.0.1:0"], "--mavlink 'udp:nowhere'"),
+    (["--mavlink", "udpin:127.0.0.1:1", "--skeleton", "tcp://127.0.0.1:5"], "expected udp://HOST:PORT"),
+    (["--mavlink", "udpin:127.0.0.1:1", "--skeleton", "udp://127.0.0.1:0", "--sensor-pose", "1,2"],
+     "--sensor-pose"),
+])
+def test_fly_bad_options_one_line_exit_2(args, message):
+    r = _cli("fly", *args)
+    assert r.returncode == 2, r.stderr
+    assert message in r.stderr and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+
+
+def test_fly_port_in_use_and_no_heartbeat_one_line_exit_2():
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as busy:
+        busy.bind(("127.0.0.1", 0))
+        port = busy.getsockname()[1]
+        r = _cli("fly", "--mavlink", f"udpin:127.0.0.1:{port}", "--skeleton", "udp://127.0.0.1:0")
+        assert r.returncode == 2 and "Address already in use" in r.stderr, r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1
+    r = _cli("fly", "--mavlink", f"udpin:127.0.0.1:{free_udp_port()}", "--skeleton", "udp://127.0.0.1:0",
+             "--timeout", "1")
+    assert r.returncode == 2 and "no autopilot HEARTBEAT within 1 s" in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_review_of_a_log_without_filming_is_one_line(tmp_path):
+    w = FlightLogWriter(tmp_path, {"config": EpisodeConfig().to_dict()})
+    w.end(0.0, "no valid skeleton frame within 10 s")
+    r = _cli("review", str(tmp_path))
+    assert r.returncode == 2 and "0 filming steps" in r.stderr and len(r.stderr.strip().splitlines()) == 1

@@ -1,0 +1,282 @@
+"""``dronecine fly`` against the real PX4 flight stack (v1.16 SITL, SIH physics).
+
+Each test starts its own SITL instance on a free instance number and stops it by the PID it
+started (:class:`~dronecine.vehicles.px4_sitl.Px4Sitl`); ``dronecine fly`` runs as a separate
+process, as a user runs it, fed by a skeleton stream from this process. Judged from the flight
+log and SIH's ground truth. Skipped where ``../shared/px4`` is not there.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dronecine.errors import OptionError
+from dronecine.flightlog import read_flight_log
+from dronecine.motion import default_motion_path, load_motion
+from dronecine.review import replay
+from dronecine.skeleton import centroid, facing
+from dronecine.stream import encode
+from dronecine.vehicles.px4_sitl import Px4Sitl, px4_dir
+
+try:
+    px4_dir()
+except OptionError:
+    pytest.skip("no PX4 SITL build (../shared/px4)", allow_module_level=True)
+
+os.environ.setdefault("MAVLINK20", "1")
+SHARED_CLIP = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu" / "05_01.amc"
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Streamer:
+    """The clip as a live JSON-lines stream (looped), optionally with garbage between the frames,
+    until :meth:`stop`."""
+
+    def __init__(self, motion, port: int, garbage: bool = False) -> None:
+        self.motion, self.port, self.garbage = motion, port, garbage
+        self.stopped = threading.Event()
+        self.sent = self.bad = 0
+        self.thread = threading.Thread(target=self.run, daemon=True)
+        self.thread.start()
+
+    def run(self) -> None:
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        start = time.monotonic()
+        k = 0
+        junk = [b"\x00garbage", b'{"t": "soon", "joints": []}', json.dumps({"t": 1.0, "joints": [[0, 0]] * 13}).encode(),
+                b'{"t": 1e300, "joints": ' + json.dumps([[float("nan")] * 3] * 13).encode() + b"}"]
+        while not self.stopped.is_set():
+            now = time.monotonic()
+            t = (now - start) % self.motion.duration
+            sock.sendto(encode("udp", now, self.motion.joints[self.motion.frame_at(t)]), ("127.0.0.1", self.port))
+            self.sent += 1
+            if self.garbage and k % 3 == 0:
+                sock.sendto(junk[(k // 3) % len(junk)], ("127.0.0.1", self.port))
+                self.bad += 1
+            k += 1
+            time.sleep(max(start + k / 30.0 - time.monotonic(), 0.0))
+        sock.close()
+
+    def stop(self) -> None:
+        self.stopped.set()
+        self.thread.join(timeout=2)
+
+
+def behind_subject_pose(motion) -> str:
+    """A sensor pose that puts the subject 3 m in front of the vehicle's take-off point with its
+    start pose (2.5 m in front of the subject) beyond it: the straight way there runs through the
+    dancer, so the approach must go round."""
+    j0 = motion.joints[0]
+    f = facing(j0)
+    f = f / np.hypot(*f)
+    target = 3.0 * np.array([f[0], f[1]])
+    c = centroid(j0)
+    return f"{target[0] - c[0]:.4f},{target[1] - c[1]:.4f},0,0"
+
+
+def fly(sitl: Px4Sitl, port: int, log: Path, *extra: str, clock: str = "wall") -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "dronecine", "fly", "--mavlink", sitl.api_url, "--skeleton",
+           f"udp://127.0.0.1:{port}", "--log", str(log), "--timeout", "30", "--clock", clock,
+           "--speed", f"{sitl.speed:g}", *extra]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def wait_for_event(log: Path, text: str, timeout: float, proc: subprocess.Popen) -> dict:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        f = log / "flight.jsonl"
+        if f.exists():
+            for line in f.read_text().splitlines():
+                if '"kind":"event"' in line and text in line:
+                    return json.loads(line)
+        if proc.poll() is not None:
+            raise AssertionError(f"dronecine fly ended before {text!r}: {proc.stderr.read() if proc.stderr else ''}")
+        time.sleep(0.1)
+    raise AssertionError(f"no {text!r} event within {timeout} s")
+
+
+def finish(proc: subprocess.Popen, timeout: float) -> tuple[int, str, str]:
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=20)
+        raise AssertionError(f"dronecine fly did not end within {timeout} s: {err}") from None
+    return proc.returncode, out, err
+
+
+def true_clearance(steps: list[dict]) -> float:
+    """Min true 3D distance, vehicle to the nearest joint, over every step with ground truth
+    (the approach included)."""
+    d = [float(np.min(np.linalg.norm(np.array(s.get("subject") or s["joints"]) - np.array(s["truth"][:3]), axis=1)))
+         for s in steps if "truth" in s]
+    assert d, "no ground truth in the log"
+    return min(d)
+
+
+@pytest.fixture
+def motion():
+    return load_motion(SHARED_CLIP) if SHARED_CLIP.exists() else load_motion(default_motion_path())
+
+
+def test_fly_px4_end_to_end(tmp_path, motion):
+    """Take off, reach OFFBOARD, fly round the dancer to the start pose, film 20 s of the streamed
+    clip with the paper's method (garbage datagrams mixed into the stream), land."""
+    port = free_udp_port()
+    with Px4Sitl(speed=1.0) as sitl:
+        stream = Streamer(motion, port, garbage=True)
+        try:
+            proc = fly(sitl, port, tmp_path, "--takeoff", "--duration", "20", "--method", "paper",
+                       "--sensor-pose", behind_subject_pose(motion))
+            code, out, err = finish(proc, 150)
+        finally:
+            stream.stop()
+    assert code == 0, err
+    assert "flight ended: filmed 20 s" in out and "malformed" in out
+    log = read_flight_log(tmp_path)
+    assert log.end is not None and log.end["reason"] == "filmed 20 s"
+    events = [e["what"] for e in log.events]
+    assert "OFFBOARD: commanding" in events and "mode AUTO.LAND set" in events
+    rec, _, live = replay(log)
+    assert live["truth_source"] == "ground truth"
+    assert live["setpoint_rate_hz"] >= 20.0
+    assert live["offboard_fraction"] == 1.0 and live["control_mode"] == "OFFBOARD"
+    assert live["filming_s"] >= 19.9
+    assert rec.clearance_min >= 1.0  # by ground truth, while filming
+    assert true_clearance(log.steps) >= 1.0  # and on the way to the start pose
+    approach = [s for s in log.steps if s["phase"] == "approach"]
+    assert approach, "no approach"
+    # the approach went round the subject: somewhere its ground track left the straight line by > 1 m
+    p = np.array([s["truth"][:2] for s in approach if "truth" in s])
+    a, b = p[0], p[-1]
+    u = (b - a) / np.linalg.norm(b - a)
+    off_line = np.abs((p - a) @ np.array([-u[1], u[0]]))
+    assert off_line.max() > 1.0
+    # the setpoints were streamed without gaps > 0.2 s while filming
+    wall = np.array([s["sent_wall"] for s in log.steps if s["phase"] == "film" and s.get("sent")])
+    assert np.diff(wall).max() < 0.2
+    # every bad datagram was dropped, none passed on
+    assert np.all(np.isfinite(np.array([s["joints"] for s in log.steps])))
+
+
+def test_stream_stopped_holds_within_1s_then_on_lost_and_geofence(tmp_path, motion):
+    port = free_udp_port()
+    with Px4Sitl(speed=2.0) as sitl:
+        stream = Streamer(motion, port)
+        try:
+            proc = fly(sitl, port, tmp_path, "--takeoff", "--geofence", "2.5", "--max-alt", "2.3",
+                       "--on-lost", "land", "--sensor-pose", behind_subject_pose(motion), clock="autopilot")
+            filming = wait_for_event(tmp_path, '"filming"', 120, proc)
+            time.sleep(4.0)  # 8 s of SITL time
+            stream.stop()
+            code, out, err = finish(proc, 60)
+        finally:
+            stream.stop()
+    assert code == 1, err
+    log = read_flight_log(tmp_path)
+    steps = log.steps
+    first_hold = next(k for k, s in enumerate(steps) if s["phase"] == "hold")
+    # hold began within the 1 s lost timeout (plus one control tick) of the last good frame
+    assert steps[first_hold]["age"] <= 1.0 + 0.021 + 1e-6
+    assert steps[first_hold - 1]["phase"] == "film"
+    hold = [s for s in steps[first_hold:] if s["phase"] == "hold" and s.get("sent")]
+    held = np.array([s["sent"][:3] for s in hold])
+    assert np.ptp(held, axis=0).max() < 1e-6 and np.abs(np.array([s["sent"][3:6] for s in hold])).max() == 0.0
+    # 5 s after the stream went stale: the on-lost action (land), and the flight ended
+    assert "skeleton stream lost for 6 s: land" == log.end["reason"]
+    assert "mode AUTO.LAND set" in [e["what"] for e in log.events]
+    hold_s = steps[-1]["t"] - steps[first_hold]["t"]
+    assert 4.9 <= hold_s <= 5.2
+    # geofence: every setpoint sent while filming within 2.5 m of where filming began, none above 2.3 m
+    centre = np.array(filming["fence_center"])
+    sent = np.array([s["sent"][:3] for s in steps if s["phase"] in ("film", "hold") and s.get("sent")])
+    assert np.hypot(*(sent[:, :2] - centre).T).max() <= 2.5 + 1e-3
+    assert sent[:, 2].max() <= 2.3 + 1e-3
+    # and the vehicle itself stayed inside it with its 0.5 m tracking allowance, by ground truth
+    truth = np.array([s["truth"][:2] for s in steps if s["phase"] in ("film", "hold") and "truth" in s])
+    assert np.hypot(*(truth - centre).T).max() < 2.5 + 0.5 + 0.5
+
+
+def test_second_client_switches_mode_dronecine_stops_within_half_a_second(tmp_path, motion):
+    from pymavlink import mavutil
+
+    port = free_udp_port()
+    with Px4Sitl(speed=2.0) as sitl:
+        stream = Streamer(motion, port)
+        try:
+            proc = fly(sitl, port, tmp_path, "--takeoff", "--sensor-pose", behind_subject_pose(motion),
+                       clock="autopilot")
+            wait_for_event(tmp_path, '"filming"', 120, proc)
+            time.sleep(2.0)
+            pilot = mavutil.mavlink_connection(sitl.gcs_url, source_system=254, source_component=191, dialect="common")
+            M = mavutil.mavlink
+            pilot.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            switched = time.monotonic()
+            pilot.mav.command_long_send(sitl.instance + 1, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, 4, 3, 0, 0, 0, 0)
+            code, out, err = finish(proc, 30)
+            pilot.close()
+        finally:
+            stream.stop()
+    assert code == 1, err
+    assert "the mode changed to AUTO.LOITER" in out
+    log = read_flight_log(tmp_path)
+    sent_wall = [s["sent_wall"] for s in log.steps if s.get("sent")]
+    assert sent_wall[-1] - switched <= 0.5
+    # the loop ended at the first tick that saw the new mode, and never asked for OFFBOARD again
+    assert "the mode changed to AUTO.LOITER" in log.end["reason"]
+    assert all(s["mode"] == "OFFBOARD" for s in log.steps if s["phase"] == "film")
+    assert [e["what"] for e in log.events].count("OFFBOARD: commanding") == 1
+
+
+def test_garbage_only_stream_exits_2_and_never_arms(tmp_path):
+    port = free_udp_port()
+    with Px4Sitl(speed=1.0) as sitl:
+        stop = threading.Event()
+
+        def junk() -> None:
+            with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+                while not stop.is_set():
+                    s.sendto(b"\xff\xfenot a frame", ("127.0.0.1", port))
+                    time.sleep(0.05)
+        th = threading.Thread(target=junk, daemon=True)
+        th.start()
+        try:
+            proc = subprocess.run([sys.executable, "-m", "dronecine", "fly", "--mavlink", sitl.api_url, "--skeleton",
+                                   f"udp://127.0.0.1:{port}", "--timeout", "3", "--takeoff", "--log", str(tmp_path)],
+                                  capture_output=True, text=True, timeout=60)
+        finally:
+            stop.set()
+            th.join()
+    assert proc.returncode == 2
+    log = read_flight_log(tmp_path)  # the stream is checked before anything is asked of the vehicle
+    assert not log.steps and "taking off" not in [e["what"] for e in log.events]
+    assert "no valid skeleton frame" in log.end["reason"]
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "no valid skeleton frame on udp://" in lines[0] and "within 3 s (" in lines[0]
+    assert "malformed)" in lines[0]
+    assert "Traceback" not in proc.stderr
+
+
+def test_sitl_leaves_nothing_behind():
+    with Px4Sitl() as sitl:
+        pid, work = sitl.proc.pid, sitl.workdir
+        assert sitl.running and work.exists()
+    assert not work.exists()
+    with pytest.raises(ProcessLookupError):
+        os.kill(pid, 0)
