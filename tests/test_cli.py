@@ -107,7 +107,7 @@ def test_missing_file_missing_skeleton_unknown_format(tmp_path, capsys):
     (["evaluate", "X", "--seed", "abc"], "expected a whole number"),
     (["film", "--instant", "nan"], "must be a time"),
     (["convert", "a.amc", "b.txt"], "OUT must end in .csv or .npz"),
-    (["fly"], "invalid choice: 'fly'"),
+    (["flyy"], "invalid choice: 'flyy'"),
 ])
 def test_bad_options(capsys, args, fragment):
     code, _, err = run(args, capsys)

@@ -30,7 +30,8 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("sitl",),
     ("cluster",),
     ("evaluate", "output", "render", "report"),
-    ("film", "bench", "stress", "sweep", "stream", "review"),
+    ("film", "bench", "stress", "sweep", "stream"),
+    ("review",),
     ("cli", "__init__"),
     ("__main__",),
 )

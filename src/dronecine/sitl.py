@@ -16,6 +16,7 @@ phone's GPS rate), the subject's centroid and velocity; the director then only a
 
 from __future__ import annotations
 
+import json
 import threading
 import time
 from collections.abc import Callable
@@ -31,7 +32,6 @@ from dronecine.live import FlightConfig, LiveWorld, SensorPose, connect, run_fli
 from dronecine.planners import PLANNERS, Planner
 from dronecine.records import Observation, PlanRecord, Recording
 from dronecine.skeleton import Motion
-from dronecine.stream import encode
 from dronecine.vehicles.px4_sitl import Px4Sitl
 
 FOLLOW_RATE_HZ = 5.0
@@ -117,7 +117,8 @@ class _ClipFeed:
                     continue
                 clip_t = 0.0 if self._start is None else now - self._start
                 joints = self.motion.joints[self.motion.frame_at(min(max(clip_t, 0.0), self.motion.duration))]
-                sock.sendto(encode("udp", now, joints), (self.address[0], self.address[1]))
+                frame = {"t": round(float(now), 6), "joints": np.round(joints, 5).tolist()}  # spec section 8
+                sock.sendto(json.dumps(frame).encode("utf-8"), (self.address[0], self.address[1]))
                 due += 1.0 / STREAM_RATE_HZ
         finally:
             sock.close()
