@@ -17,11 +17,12 @@ from dronecine.motion.live import (
     FrameError,
     FrameValidator,
     SkeletonReceiver,
+    encode,
     parse_json_frame,
     parse_osc_frame,
     parse_url,
 )
-from dronecine.stream import encode, stream
+from dronecine.stream import stream
 
 from .conftest import t_pose
 

@@ -24,9 +24,9 @@ import pytest
 from dronecine.errors import OptionError
 from dronecine.flightlog import read_flight_log
 from dronecine.motion import default_motion_path, load_motion
+from dronecine.motion.live import encode
 from dronecine.review import replay
 from dronecine.skeleton import centroid, facing
-from dronecine.stream import encode
 from dronecine.vehicles.px4_sitl import Px4Sitl, px4_dir
 
 try:

@@ -25,9 +25,10 @@ from dronecine.camera.sensor import ModelledCamera
 from dronecine.config import EpisodeConfig, SubjectSensorConfig, ViewingCircle
 from dronecine.director import Director
 from dronecine.errors import InputError, OptionError
+from dronecine.guidance import circle_point, facing_azimuth
 from dronecine.planners import PLANNERS, Planner
 from dronecine.records import DetectionRecord, GroundTruth, Observation, Recorder, Recording
-from dronecine.skeleton import Motion, centroid, facing, frame_index_at
+from dronecine.skeleton import Motion, centroid, frame_index_at
 from dronecine.vehicles import VEHICLES, SimulatedVehicle
 from dronecine.world import fly
 
@@ -45,9 +46,7 @@ def start_pose(motion: Motion, circle: ViewingCircle) -> tuple[np.ndarray, float
     """Spec section 5: on the circle in front of the subject (azimuth = facing at t = 0), at
     height H, camera on ``c_0``. Returns (position, yaw, pitch)."""
     c0 = centroid(motion.joints[0])
-    f = facing(motion.joints[0])
-    az = math.atan2(f[1], f[0]) if np.hypot(*f) > 0 else 0.0
-    pos = np.array([c0[0] + circle.radius * math.cos(az), c0[1] + circle.radius * math.sin(az), circle.height])
+    pos = circle_point(c0, facing_azimuth(motion.joints[0]), circle)
     yaw, pitch = CameraAim.feed_forward(pos, c0)
     return pos, yaw, pitch
 

@@ -16,14 +16,27 @@ from typing import Protocol
 
 import numpy as np
 
-from dronecine.config import AirframeLimits
+from dronecine.config import AirframeLimits, ViewingCircle
 from dronecine.geometry import wrap_pi
 from dronecine.records import Setpoint
+from dronecine.skeleton import facing
 
 POSITION_GAIN = 2.5  # 1/s: near the goal the reference closes the gap with a 0.4 s time constant
 VELOCITY_GAIN = 10.0  # 1/s: the velocity loop, 4x the position gain (critically damped)
 BRAKE_FRACTION = 0.8  # of the acceleration limit used when planning to stop (the rest is margin)
 YAW_GAIN = 8.0  # 1/s: the yaw reference closes a heading error with a 0.125 s time constant
+
+
+def facing_azimuth(joints: np.ndarray) -> float:
+    """The azimuth (rad) the subject faces: the start pose's side (spec section 5)."""
+    f = facing(joints)
+    return math.atan2(f[1], f[0]) if np.hypot(*f) > 0 else 0.0
+
+
+def circle_point(center: np.ndarray, azimuth: float, circle: ViewingCircle) -> np.ndarray:
+    """The viewpoint at ``azimuth`` on the viewing circle around ``center``, at the circle's height."""
+    return np.array([center[0] + circle.radius * math.cos(azimuth), center[1] + circle.radius * math.sin(azimuth),
+                     circle.height])
 
 
 def stopping_speed(distance: float, accel: float, jerk: float) -> float:

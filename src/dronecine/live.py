@@ -47,13 +47,13 @@ from dronecine.camera.sensor import ModelledCamera
 from dronecine.config import EpisodeConfig
 from dronecine.errors import DronecineError, OptionError
 from dronecine.flightlog import FlightLogWriter
-from dronecine.guidance import ReferenceShaper, SubjectFilter
+from dronecine.guidance import ReferenceShaper, SubjectFilter, circle_point, facing_azimuth
 from dronecine.motion.live import SkeletonFrame, SkeletonReceiver
 from dronecine.planners.base import Planner
 from dronecine.records import Command, GroundTruth, Observation, Recorder, Recording, VehicleState
 from dronecine.safety import SafetyGuard
-from dronecine.skeleton import centroid, facing
-from dronecine.vehicles.mavlink import HOLD_MODE, ON_LOST_MODE, MavlinkAutopilot
+from dronecine.skeleton import centroid
+from dronecine.vehicles.mavlink import ON_LOST_MODE, MavlinkAutopilot
 
 ON_LOST = ("hold", "land", "rtl")
 
@@ -170,9 +170,6 @@ class LiveWorld:
         self.commanding = False
         self.t0 = self.clock()  # the clock at the start of filming (until then: at the start)
         self.k = 0
-        self.frames = 0
-        self._last_frame_t: float | None = None
-        self.subject_frame = 0
         self._obs: Observation | None = None
         self._truth: GroundTruth | None = None
         self._holding_since: float | None = None
@@ -359,15 +356,6 @@ class LiveWorld:
                 raise FlightAborted(why)
             time.sleep(0.02)
 
-    def start_pose(self, joints: np.ndarray) -> tuple[np.ndarray, float]:
-        """Spec section 5: on the viewing circle in front of the subject, at the circle's height."""
-        c = centroid(joints)
-        fw = facing(joints)
-        az = math.atan2(fw[1], fw[0]) if np.hypot(*fw) > 0 else 0.0
-        circle = self.cfg.circle
-        pos = np.array([c[0] + circle.radius * math.cos(az), c[1] + circle.radius * math.sin(az), circle.height])
-        return pos, az
-
     def _approach(self) -> None:
         """Fly to the start pose on a path the safety guard keeps out of the subject's disc."""
         f = self.flight
@@ -381,7 +369,7 @@ class LiveWorld:
         tick = self.clock()
         # the side of the subject to film from is fixed now (a dancer's facing turns all the time);
         # the pose follows the subject's position
-        _, azimuth = self.start_pose(self._joints(frame))
+        azimuth = facing_azimuth(self._joints(frame))
         self.event("approach: flying to the start pose")
         while True:
             tick += self.period
@@ -397,11 +385,7 @@ class LiveWorld:
             est = self._estimate()
             _, vel = subject.update(centroid(joints), self.period)
             guard.update(joints, vel, est.position[:2], shaper.p[:2], tick)
-            c = centroid(joints)
-            circle = self.cfg.circle
-            goal = np.array([c[0] + circle.radius * math.cos(azimuth), c[1] + circle.radius * math.sin(azimuth),
-                             circle.height])
-            goal = guard.keep_out(goal)
+            goal = guard.keep_out(circle_point(centroid(joints), azimuth, self.cfg.circle))
             yaw, pitch = CameraAim.feed_forward(est.position, centroid(joints))
             sp = shaper.step(goal, np.zeros(3), yaw, self.period, guard=guard)
             self._gimbal(pitch)
@@ -426,9 +410,6 @@ class LiveWorld:
                                              dropout=not framed)
             elif self.video is not None:
                 camera = self.video.measure(t, est, self.gimbal.pitch, joints, interval)
-        if self._last_frame_t != frame.t:
-            self._last_frame_t = frame.t
-            self.subject_frame += 1
         vehicle = truth_state if truth_state is not None else est
         self._truth = GroundTruth(t, vehicle, self.gimbal.pitch, index, centroid(true_joints), true_joints)
         self._frame = frame
@@ -590,10 +571,6 @@ class Interrupts:
     def __exit__(self, *exc: object) -> None:
         if self._old is not None:
             signal.signal(signal.SIGINT, self._old)
-
-
-def hold_mode(autopilot: MavlinkAutopilot) -> str:
-    return HOLD_MODE[autopilot.flavour.name]
 
 
 @dataclass

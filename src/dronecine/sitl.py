@@ -16,7 +16,6 @@ phone's GPS rate), the subject's centroid and velocity; the director then only a
 
 from __future__ import annotations
 
-import json
 import threading
 import time
 from collections.abc import Callable
@@ -29,9 +28,10 @@ from dronecine.episode import MIN_DURATION_S, start_pose
 from dronecine.errors import DronecineError, InputError
 from dronecine.geometry import ned_to_geodetic, zup_to_ned
 from dronecine.live import FlightConfig, LiveWorld, SensorPose, connect, run_flight
+from dronecine.motion.live import encode
 from dronecine.planners import PLANNERS, Planner
 from dronecine.records import Observation, PlanRecord, Recording
-from dronecine.skeleton import Motion
+from dronecine.skeleton import Motion, centroid
 from dronecine.vehicles.px4_sitl import Px4Sitl
 
 FOLLOW_RATE_HZ = 5.0
@@ -60,7 +60,7 @@ class Px4FollowTarget:
                 raise DronecineError(f"PX4 did not confirm parameter {name}")
         frame = world.rx.latest()
         assert frame is not None
-        self._send(world, 0.0, world._joints(frame).mean(axis=0))
+        self._send(world, 0.0, centroid(world._joints(frame)))
         if not ap.set_mode(self.mode):
             raise DronecineError(f"PX4 refused {self.mode} (mode {ap.mode})")
         self.active = True
@@ -117,8 +117,7 @@ class _ClipFeed:
                     continue
                 clip_t = 0.0 if self._start is None else now - self._start
                 joints = self.motion.joints[self.motion.frame_at(min(max(clip_t, 0.0), self.motion.duration))]
-                frame = {"t": round(float(now), 6), "joints": np.round(joints, 5).tolist()}  # spec section 8
-                sock.sendto(json.dumps(frame).encode("utf-8"), (self.address[0], self.address[1]))
+                sock.sendto(encode("udp", now, joints), (self.address[0], self.address[1]))
                 due += 1.0 / STREAM_RATE_HZ
         finally:
             sock.close()

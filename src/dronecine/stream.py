@@ -10,7 +10,6 @@ frames not sent at all.
 
 from __future__ import annotations
 
-import json
 import socket
 import time
 from collections.abc import Callable
@@ -19,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dronecine.config import SubjectSensorConfig
-from dronecine.motion.live import OSC_ADDRESS, parse_url
+from dronecine.motion.live import encode, parse_url
 from dronecine.skeleton import Motion
 
 
@@ -29,19 +28,6 @@ class StreamReport:
     skipped: int  # dropped by the profile
     seconds: float
     loops: int
-
-
-def encode(kind: str, t: float, joints: np.ndarray) -> bytes:
-    """One datagram in the spec's form (``kind`` is ``udp`` for JSON lines or ``osc``)."""
-    if kind == "osc":
-        from pythonosc.osc_message_builder import OscMessageBuilder
-
-        b = OscMessageBuilder(address=OSC_ADDRESS)
-        b.add_arg(float(t), "d")  # a double: a float32 would round a monotonic clock to 10 ms
-        for v in np.asarray(joints, dtype=float).ravel():
-            b.add_arg(float(v), "f")
-        return b.build().dgram
-    return json.dumps({"t": round(float(t), 6), "joints": np.round(joints, 5).tolist()}).encode("utf-8")
 
 
 def stream(motion: Motion, url: str, rate: float = 30.0, speed: float = 1.0, loop: bool = False,

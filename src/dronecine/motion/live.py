@@ -36,6 +36,19 @@ _KINECT_INDEX = [KINECT_JOINTS.index(KINECT_MAP[name]) for name in JOINT_NAMES]
 _URL = re.compile(r"^(?P<kind>udp|osc)://(?P<host>[^:/\s]+):(?P<port>[0-9]{1,5})$")
 
 
+def encode(kind: str, t: float, joints: np.ndarray) -> bytes:
+    """One datagram in the spec's form (``kind`` is ``udp`` for JSON lines or ``osc``)."""
+    if kind == "osc":
+        from pythonosc.osc_message_builder import OscMessageBuilder
+
+        b = OscMessageBuilder(address=OSC_ADDRESS)
+        b.add_arg(float(t), "d")  # a double: a float32 would round a monotonic clock to 10 ms
+        for v in np.asarray(joints, dtype=float).ravel():
+            b.add_arg(float(v), "f")
+        return b.build().dgram
+    return json.dumps({"t": round(float(t), 6), "joints": np.round(joints, 5).tolist()}).encode("utf-8")
+
+
 class FrameError(ValueError):
     """A datagram that is not a valid frame; ``reason`` is one of :data:`DROP_REASONS`."""
 

@@ -107,7 +107,6 @@ ARDUPILOT = ArduPilotFlavour("ArduPilot", "GUIDED", {
     "LOITER": (_CUSTOM, 5, 0), "RTL": (_CUSTOM, 6, 0), "LAND": (_CUSTOM, 9, 0), "BRAKE": (_CUSTOM, 17, 0),
     "FOLLOW": (_CUSTOM, 23, 0),
 })
-HOLD_MODE = {"PX4": "AUTO.LOITER", "ArduPilot": "BRAKE"}
 ON_LOST_MODE = {"PX4": {"hold": "AUTO.LOITER", "land": "AUTO.LAND", "rtl": "AUTO.RTL"},
                 "ArduPilot": {"hold": "BRAKE", "land": "LAND", "rtl": "RTL"}}
 
