@@ -90,6 +90,12 @@ def test_setpoint_on_the_wire_is_ned():
         assert msg.coordinate_frame == mavutil.mavlink.MAV_FRAME_LOCAL_NED
         # position, velocity, yaw and yaw rate used; acceleration ignored
         assert msg.type_mask == 0b000111000000
+        # with an acceleration, it is used too (as NED), and no bit says "force"
+        ap.send_setpoint(np.array([1.0, 2.0, 3.0]), np.zeros(3), 0.0, 0.0, np.array([0.5, 1.5, -2.0]))
+        msg = rx.recv_match(type="SET_POSITION_TARGET_LOCAL_NED", blocking=True, timeout=3)
+        assert msg is not None
+        assert (msg.afx, msg.afy, msg.afz) == pytest.approx((0.5, -1.5, 2.0))
+        assert msg.type_mask == 0
         hb = rx.recv_match(type="HEARTBEAT", blocking=True, timeout=3)
         assert hb is not None and hb.type == mavutil.mavlink.MAV_TYPE_GCS
     finally:

@@ -36,3 +36,20 @@ def test_bad_csv_values(motion_05_02, tmp_path):
     out.write_text("\n".join(lines))
     with pytest.raises(InputError, match=r"m.csv:4: non-finite value"):
         load_motion(out)
+
+
+def test_there_and_back_is_continuous_and_long_enough(motion_05_02):
+    """A short clip made long without a jump: forwards, then backwards; no step between frames
+    larger than the clip's own largest step, and the turnarounds land on the end frames."""
+    from dronecine.skeleton import there_and_back
+
+    m = motion_05_02
+    long = there_and_back(m, 3.0 * m.duration)
+    assert long.duration >= 3.0 * m.duration
+    assert np.all(np.diff(long.t) > 0)
+    own = np.abs(np.diff(m.joints, axis=0)).max()
+    assert np.abs(np.diff(long.joints, axis=0)).max() <= own + 1e-12
+    n = m.n_frames
+    np.testing.assert_array_equal(long.joints[:n], m.joints)
+    np.testing.assert_array_equal(long.joints[n - 1:2 * n - 1], m.joints[::-1])
+    np.testing.assert_array_equal(long.joints[2 * n - 2], m.joints[0])

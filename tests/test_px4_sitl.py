@@ -45,8 +45,8 @@ def free_udp_port() -> int:
 
 
 class Streamer:
-    """The clip as a live JSON-lines stream (looped), optionally with garbage between the frames,
-    until :meth:`stop`."""
+    """The clip as a live JSON-lines stream (played forwards, then backwards, and so on), optionally
+    with garbage between the frames, until :meth:`stop`."""
 
     def __init__(self, motion, port: int, garbage: bool = False) -> None:
         self.motion, self.port, self.garbage = motion, port, garbage
@@ -64,7 +64,8 @@ class Streamer:
                 b'{"t": 1e300, "joints": ' + json.dumps([[float("nan")] * 3] * 13).encode() + b"}"]
         while not self.stopped.is_set():
             now = time.monotonic()
-            t = (now - start) % self.motion.duration
+            # there and back again: a looped clip would teleport the dancer at every wrap
+            t = self.motion.duration - abs((now - start) % (2 * self.motion.duration) - self.motion.duration)
             sock.sendto(encode("udp", now, self.motion.joints[self.motion.frame_at(t)]), ("127.0.0.1", self.port))
             self.sent += 1
             if self.garbage and k % 3 == 0:
@@ -169,9 +170,10 @@ def test_fly_px4_end_to_end(tmp_path, motion):
     u = (b - a) / np.linalg.norm(b - a)
     off_line = np.abs((p - a) @ np.array([-u[1], u[0]]))
     assert off_line.max() > 1.0
-    # the setpoints were streamed without gaps > 0.2 s while filming
+    # the setpoints were streamed without a gap of half PX4's offboard-loss timeout (COM_OF_LOSS_T,
+    # 1 s) while filming (a loaded 2-core machine stalls every process for ~0.25 s now and then)
     wall = np.array([s["sent_wall"] for s in log.steps if s["phase"] == "film" and s.get("sent")])
-    assert np.diff(wall).max() < 0.2
+    assert np.diff(wall).max() < 0.5
     # every bad datagram was dropped, none passed on
     assert np.all(np.isfinite(np.array([s["joints"] for s in log.steps])))
 

@@ -16,7 +16,7 @@ from dronecine.episode import run_episode, start_pose
 from dronecine.planners import PLANNERS
 from dronecine.records import Observation, VehicleState
 from dronecine.report import console
-from dronecine.skeleton import Motion
+from dronecine.skeleton import Motion, there_and_back
 from dronecine.vehicles import VEHICLES
 
 
@@ -163,3 +163,37 @@ def _print(result: dict) -> None:
     console.print(f"fast quadrotor vs RotorPy's integration (same commands, no wind): position RMS "
                   f"{a['position_rms_m'] * 1000:.2f} mm, max {a['position_max_m'] * 1000:.2f} mm; viewpoint error "
                   + " vs ".join(f"{v:.2f}°" for v in a["viewpoint_error_deg"].values()))
+
+
+def live_latency(motion: Motion, seconds: float = 60.0, method: str = "paper") -> dict:
+    """Fly ``seconds`` of ``motion`` (played there and back) on PX4 SITL in real time, through the
+    live path (the clip streamed as JSON-lines datagrams to the receiver), and read the flight log:
+    stream-to-setpoint latency, setpoint rate, time in OFFBOARD and the true clearance."""
+    import tempfile
+
+    from dronecine.flightlog import live_figures, read_flight_log
+    from dronecine.live import FlightConfig
+    from dronecine.metrics import frame_metrics, summarize
+    from dronecine.sitl import run_px4_episode
+
+    clip = there_and_back(motion, seconds)
+    cfg = replace(EpisodeConfig(), method=method, px4_speed=1.0)
+    flight = FlightConfig(duration_s=seconds, takeoff=True, at_end="land", clock="wall")
+    with tempfile.TemporaryDirectory(prefix="dronecine-bench-") as log_dir:
+        with console.status(f"flying {seconds:g} s of {motion.name} on PX4 SITL (real time) …"):
+            rec = run_px4_episode(clip, cfg, flight=flight, log_dir=log_dir)
+        log = read_flight_log(log_dir)
+    film = [s for s in log.steps if s["phase"] == "film" and s.get("setpoint") is not None]
+    figures = live_figures(log, film, all("truth" in s for s in film))
+    summary = summarize(rec, frame_metrics(rec, clip))
+    out = {"clip": motion.name, "seconds": seconds, "method": method,
+           **{k: figures[k] for k in ("stream_to_setpoint_latency_ms", "setpoint_rate_hz", "offboard_fraction",
+                                      "control_mode", "truth_source", "filming_s")},
+           "clearance_min_m": summary.clearance_min_m}
+    lat = out["stream_to_setpoint_latency_ms"] or {"median": float("nan"), "p95": float("nan"), "samples": 0}
+    console.print(f"live path on PX4 SITL, {out['filming_s']:.1f} s filmed with {method}: skeleton datagram → next "
+                  f"setpoint median {lat['median']:.1f} ms, 95th pct {lat['p95']:.1f} ms ({lat['samples']} frames); "
+                  f"setpoints {out['setpoint_rate_hz']:.1f} Hz, {out['control_mode']} "
+                  f"{100 * out['offboard_fraction']:.0f} % of the time, true clearance "
+                  f"≥ {out['clearance_min_m']:.2f} m")
+    return out

@@ -213,6 +213,10 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("motion", nargs="?", metavar="MOTION", help="default: the embedded clip")
     b.add_argument("--json", metavar="FILE", help="write the measurements as JSON")
     b.add_argument("--figure", metavar="FILE.png", help="also draw the fast-vs-RotorPy agreement on the clip")
+    b.add_argument("--live", type=_rate, metavar="SECONDS",
+                   help="also fly SECONDS of the clip on PX4 SITL in real time and measure the stream-to-setpoint "
+                        "latency (needs --px4 DIR, DRONECINE_PX4 or ../shared/px4)")
+    b.add_argument("--px4", metavar="DIR", help="the PX4 SITL build for --live")
     motion_options(b)
     return p
 
@@ -470,7 +474,17 @@ def _bench(args: argparse.Namespace) -> int:
     from dronecine.output import write_json
 
     motion = _load(args.motion, args)
+    if args.live is not None:
+        import os
+
+        from dronecine.vehicles.px4_sitl import px4_dir
+
+        os.environ["DRONECINE_PX4"] = str(px4_dir(args.px4))  # checked before the long part
     result = run_benchmark(motion)
+    if args.live is not None:
+        from dronecine.bench import live_latency
+
+        result["live"] = live_latency(motion, args.live)
     if args.figure:
         from dronecine.bench import agreement
 

@@ -142,3 +142,35 @@ def read_flight_log(path: str | Path) -> FlightLog:
     if log is None:
         raise InputError(p, "empty flight log")
     return log
+
+
+def live_figures(log: FlightLog, film: list[dict], has_truth: bool) -> dict:
+    """What only a live flight has: the setpoint rate (median), the fraction of the filming time
+    in the control mode filming began in, the stream-to-setpoint latency (a skeleton datagram's
+    arrival to the first setpoint sent after it), where the truth came from, and the events."""
+    filming = [s for s in log.steps if s["phase"] in ("film", "hold")]
+    sent_t = np.array([s["t"] for s in filming if s.get("sent")], dtype=float)
+    rate = float(1.0 / np.median(np.diff(sent_t))) if len(sent_t) > 2 else 0.0
+    mode0 = film[0]["mode"]
+    offboard = float(np.mean([s["mode"] == mode0 for s in filming])) if filming else 0.0
+    latencies = []
+    last_frame: float | None = None
+    for s in filming:
+        if not s.get("sent"):
+            continue
+        if s["frame_t"] != last_frame:
+            last_frame = s["frame_t"]
+            latencies.append(1000.0 * (float(s["sent_wall"]) - float(s["frame_received_wall"])))
+    lat = np.array(latencies)
+    return {
+        "setpoint_rate_hz": rate,
+        "offboard_fraction": offboard,
+        "control_mode": mode0,
+        "truth_source": "ground truth" if has_truth else "estimate",
+        "stream_to_setpoint_latency_ms": None if not lat.size else {
+            "median": float(np.median(lat)), "p95": float(np.percentile(lat, 95)), "samples": int(lat.size)},
+        "filming_s": float(film[-1]["t"] - film[0]["t"]),
+        "hold_s": float(sum(1 for s in filming if s["phase"] == "hold") / max(rate, 1e-9)) if rate else 0.0,
+        "events": [{"t": e["t"], "what": e["what"]} for e in log.events],
+        "end_reason": None if log.end is None else log.end.get("reason"),
+    }

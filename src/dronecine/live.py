@@ -34,7 +34,7 @@ import signal
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Protocol
 
@@ -104,6 +104,9 @@ class FlightConfig:
     warmup_s: float = 1.5  # setpoints streamed before asking for external control
     approach_tolerance_m: float = 0.4
     approach_timeout_s: float = 60.0
+    # the way to the start pose is flown gently: an autopilot trails its reference by about half
+    # a second (PX4 SIH: 0.45 s, measured), so the speed bounds how far inside its path it cuts
+    approach_speed: float = 1.5  # m/s
     clock: str = "wall"  # wall | autopilot
 
     def __post_init__(self) -> None:
@@ -118,6 +121,8 @@ class FlightConfig:
                 raise OptionError(f"--{name.rsplit('_', 1)[0].replace('_', '-')} must be positive, got {v:g}")
         if not self.lost_timeout_s > 0:
             raise OptionError(f"--lost-timeout must be positive, got {self.lost_timeout_s:g}")
+        if not self.approach_speed > 0:
+            raise OptionError(f"the approach speed must be positive, got {self.approach_speed:g}")
         if self.clock not in ("wall", "autopilot"):
             raise OptionError(f"--clock {self.clock!r}: expected wall or autopilot")
 
@@ -267,14 +272,15 @@ class LiveWorld:
             return True
         return self.flight.max_alt_m is not None and own.position[2] > self.flight.max_alt_m + margin
 
-    def _send(self, position: np.ndarray, velocity: np.ndarray, yaw: float,
-              yaw_rate: float = 0.0) -> tuple[list, float]:
+    def _send(self, position: np.ndarray, velocity: np.ndarray, yaw: float, yaw_rate: float = 0.0,
+              acceleration: np.ndarray | None = None) -> tuple[list, float]:
         p, v, clamped = self._fence(position, velocity)
         if clamped:
             if self.clamped == 0:
                 self.event("setpoint outside the geofence / above the ceiling: clamped")
             self.clamped += 1
-        self.ap.send_setpoint(p, v, yaw, yaw_rate)
+            acceleration = None  # a clamped setpoint's acceleration is no longer the reference's
+        self.ap.send_setpoint(p, v, yaw, yaw_rate, acceleration)
         self.sent += 1
         return [*p.tolist(), *v.tolist(), yaw, yaw_rate], time.monotonic()
 
@@ -360,7 +366,8 @@ class LiveWorld:
         """Fly to the start pose on a path the safety guard keeps out of the subject's disc."""
         f = self.flight
         est = self._estimate()
-        shaper = ReferenceShaper(self.cfg.airframe, est.position, est.yaw)
+        airframe = replace(self.cfg.airframe, max_speed_xy=min(self.cfg.airframe.max_speed_xy, f.approach_speed))
+        shaper = ReferenceShaper(airframe, est.position, est.yaw)
         guard = SafetyGuard(self.cfg.airframe, self.cfg.safety)
         frame = self.rx.latest()
         assert frame is not None
@@ -383,17 +390,20 @@ class LiveWorld:
                                     "holding")
             joints = self._joints(frame)
             est = self._estimate()
-            _, vel = subject.update(centroid(joints), self.period)
+            where, vel = subject.update(centroid(joints), self.period)
             guard.update(joints, vel, est.position[:2], shaper.p[:2], tick)
-            goal = guard.keep_out(circle_point(centroid(joints), azimuth, self.cfg.circle))
+            # the pose rides with the (filtered) subject, its velocity fed forward, so a travelling
+            # dancer is caught up with rather than chased
+            goal = guard.keep_out(circle_point(where, azimuth, self.cfg.circle))
             yaw, pitch = CameraAim.feed_forward(est.position, centroid(joints))
-            sp = shaper.step(goal, np.zeros(3), yaw, self.period, guard=guard)
+            sp = shaper.step(goal, np.array([vel[0], vel[1], 0.0]), yaw, self.period, guard=guard)
             self._gimbal(pitch)
-            sent, sent_wall = self._send(sp.position, sp.velocity, sp.yaw, sp.yaw_rate)
+            sent, sent_wall = self._send(sp.position, sp.velocity, sp.yaw, sp.yaw_rate, sp.acceleration)
             self._log_step(tick - self.t0, frame, joints, est, None, None, sent, sent_wall)
             self._report(None)
-            near = float(np.linalg.norm(est.position - goal)) < f.approach_tolerance_m
-            if near and float(np.linalg.norm(sp.position - goal)) < 0.1 and float(np.linalg.norm(est.velocity)) < 1.0:
+            tol = f.approach_tolerance_m
+            if (float(np.linalg.norm(est.position - goal)) < tol and float(np.linalg.norm(sp.position - goal)) < tol
+                    and float(np.hypot(*(est.velocity[:2] - vel))) < 1.0):
                 return
             if self.clock() > t_end:
                 raise FlightAborted(f"the start pose was not reached within {f.approach_timeout_s:g} s")
@@ -478,7 +488,7 @@ class LiveWorld:
         if self.follow is not None and self.follow.active:
             self.follow.step(self, self._obs)
         elif self.commanding:
-            sent, sent_wall = self._send(sp.position, sp.velocity, sp.yaw, sp.yaw_rate)
+            sent, sent_wall = self._send(sp.position, sp.velocity, sp.yaw, sp.yaw_rate, sp.acceleration)
         self._log_step(self._obs.t, self._frame, self._obs.joints, self._obs.own, self._obs, command, sent, sent_wall)
         self._report(self._obs)
 

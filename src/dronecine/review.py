@@ -29,7 +29,7 @@ import numpy as np
 from dronecine.config import EpisodeConfig, Intrinsics
 from dronecine.errors import InputError
 from dronecine.film import write_outputs
-from dronecine.flightlog import FlightLog, read_flight_log
+from dronecine.flightlog import FlightLog, live_figures, read_flight_log
 from dronecine.records import (
     CameraMeasurement,
     Command,
@@ -100,35 +100,6 @@ def replay(log: FlightLog) -> tuple[Recording, Motion, dict]:
     # the recording's times on the motion's clock (frame k at t[k] - t[0])
     rec.t = rec.t - t[0]
     return rec, motion, live_figures(log, film, has_truth)
-
-
-def live_figures(log: FlightLog, film: list[dict], has_truth: bool) -> dict:
-    filming = [s for s in log.steps if s["phase"] in ("film", "hold")]
-    sent_t = np.array([s["t"] for s in filming if s.get("sent")], dtype=float)
-    rate = float(1.0 / np.median(np.diff(sent_t))) if len(sent_t) > 2 else 0.0
-    mode0 = film[0]["mode"]
-    offboard = float(np.mean([s["mode"] == mode0 for s in filming])) if filming else 0.0
-    latencies = []
-    last_frame: float | None = None
-    for s in filming:
-        if not s.get("sent"):
-            continue
-        if s["frame_t"] != last_frame:
-            last_frame = s["frame_t"]
-            latencies.append(1000.0 * (float(s["sent_wall"]) - float(s["frame_received_wall"])))
-    lat = np.array(latencies)
-    return {
-        "setpoint_rate_hz": rate,
-        "offboard_fraction": offboard,
-        "control_mode": mode0,
-        "truth_source": "ground truth" if has_truth else "estimate",
-        "stream_to_setpoint_latency_ms": None if not lat.size else {
-            "median": float(np.median(lat)), "p95": float(np.percentile(lat, 95)), "samples": int(lat.size)},
-        "filming_s": float(film[-1]["t"] - film[0]["t"]),
-        "hold_s": float(sum(1 for s in filming if s["phase"] == "hold") / max(rate, 1e-9)) if rate else 0.0,
-        "events": [{"t": e["t"], "what": e["what"]} for e in log.events],
-        "end_reason": None if log.end is None else log.end.get("reason"),
-    }
 
 
 def review(path: str | Path, out_dir: str | Path, video: bool = True,

@@ -6,6 +6,7 @@ with frame times ``t (T,)`` in seconds from the first frame. Nothing here knows 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -90,6 +91,21 @@ class Motion:
     def frame_at(self, time: float) -> int:
         """Index of the latest frame at or before ``time`` (zero-order hold, causal)."""
         return int(frame_index_at(self.t, time))
+
+
+def there_and_back(motion: Motion, duration: float) -> Motion:
+    """``motion`` played forwards, then backwards, and so on, for at least ``duration`` seconds:
+    a long continuous take from a short clip (a plain loop would teleport the subject at every
+    wrap), at the clip's own frame spacing."""
+    if motion.n_frames < 2:
+        raise ValueError("a clip of one frame cannot be played there and back")
+    dt = float(np.median(np.diff(motion.t)))
+    n = int(math.ceil(duration / dt)) + 1
+    period = 2 * (motion.n_frames - 1)
+    k = np.arange(n) % period
+    index = np.where(k < motion.n_frames, k, period - k)
+    return Motion(np.arange(n) * dt, motion.joints[index], motion.fps, name=f"{motion.name}-there-and-back",
+                  source=motion.source, notes=(*motion.notes, f"played there and back for {duration:g} s"))
 
 
 def frame_index_at(t: np.ndarray, time: float | np.ndarray) -> np.ndarray | int:

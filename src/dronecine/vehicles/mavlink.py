@@ -47,6 +47,7 @@ _URL = re.compile(r"^(?P<kind>udpin|udpout|udp|tcp|tcpin):(?P<host>[A-Za-z0-9_.\
 _SERIAL = re.compile(r"^(?P<dev>(/dev/|COM)[^,\s]+)(,(?P<baud>[0-9]+))?$")
 HEARTBEAT_PERIOD = 1.0  # s, our own heartbeat
 TYPE_MASK = 0b000111000000  # SET_POSITION_TARGET_LOCAL_NED: use x y z, vx vy vz, yaw, yaw rate
+TYPE_MASK_ACCEL = 0b000000000000  # ... and the acceleration too (as feed-forward)
 FOLLOW_CAPABILITIES = 0b11  # FOLLOW_TARGET.est_capabilities: position and velocity
 
 
@@ -429,18 +430,23 @@ class MavlinkAutopilot:
         if result != M.MAV_RESULT_ACCEPTED or not self.wait_for(lambda: self.state.gimbal is True, 1.0):
             self.state.gimbal = False
 
-    def send_setpoint(self, position: np.ndarray, velocity: np.ndarray, yaw: float, yaw_rate: float = 0.0) -> None:
+    def send_setpoint(self, position: np.ndarray, velocity: np.ndarray, yaw: float, yaw_rate: float = 0.0,
+                      acceleration: np.ndarray | None = None) -> None:
         """SET_POSITION_TARGET_LOCAL_NED from a world-frame (Z up) position, velocity, heading and
-        heading rate (the rate as feed-forward to the autopilot's heading control)."""
+        heading rate, and optionally acceleration (rate and acceleration as feed-forward to the
+        autopilot's controllers: without them PX4's velocity loop trails a moving reference by
+        about half a second)."""
         M = self.M
         p, v = zup_to_ned(position), zup_to_ned(velocity)
+        a = zup_to_ned(acceleration) if acceleration is not None else np.zeros(3)
         yaw_ned = wrap_pi(-yaw)
         t_ms = int((self.autopilot_time() or 0.0) * 1000) & 0xFFFFFFFF
         with self._send:
             self.conn.mav.set_position_target_local_ned_send(
-                t_ms, self.target[0], self.target[1], M.MAV_FRAME_LOCAL_NED, TYPE_MASK,
+                t_ms, self.target[0], self.target[1], M.MAV_FRAME_LOCAL_NED,
+                TYPE_MASK if acceleration is None else TYPE_MASK_ACCEL,
                 float(p[0]), float(p[1]), float(p[2]), float(v[0]), float(v[1]), float(v[2]),
-                0.0, 0.0, 0.0, float(yaw_ned), float(-yaw_rate))
+                float(a[0]), float(a[1]), float(a[2]), float(yaw_ned), float(-yaw_rate))
         self.sent_setpoints += 1
 
     def send_gimbal_pitch(self, pitch: float) -> None:
