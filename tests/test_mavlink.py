@@ -179,3 +179,85 @@ def test_review_of_a_log_without_filming_is_one_line(tmp_path):
     w.end(0.0, "no valid skeleton frame within 10 s")
     r = _cli("review", str(tmp_path))
     assert r.returncode == 2 and "0 filming steps" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+class StandIn:
+    """The parts of :class:`MavlinkAutopilot` a LiveWorld uses while filming, with the vehicle
+    wherever the test puts it (the fence is dronecine's logic, not the autopilot's)."""
+
+    url, speed, flavour = "stand-in", None, PX4
+
+    def __init__(self, position: np.ndarray) -> None:
+        from types import SimpleNamespace
+
+        self.position = np.array(position, dtype=float)
+        self.state = SimpleNamespace(armed=True, gimbal=False)
+        self.mode = "OFFBOARD"
+        self.sent: list[np.ndarray] = []
+
+    @property
+    def in_control_mode(self) -> bool:
+        return self.mode == "OFFBOARD"
+
+    def heartbeat_age(self) -> float:
+        return 0.0
+
+    def estimate(self):
+        from dronecine.records import VehicleState
+
+        return VehicleState(0.0, self.position.copy(), np.zeros(3), 0.0)
+
+    def truth(self):
+        return None
+
+    def send_setpoint(self, position, velocity, yaw, yaw_rate=0.0, acceleration=None) -> None:
+        self.sent.append(np.array(position, dtype=float))
+
+    def set_mode(self, name: str) -> bool:
+        self.mode = name
+        return True
+
+
+def test_geofence_clamps_setpoints_and_a_vehicle_outside_holds():
+    """A setpoint outside --geofence (around where filming began) or above --max-alt goes out
+    clamped onto it; a vehicle more than 0.5 m outside it ends the flight holding (AUTO.LOITER)."""
+    from dronecine.live import LiveWorld
+    from dronecine.motion.live import SkeletonReceiver
+
+    ap = StandIn(np.array([0.0, 0.0, 2.0]))
+    rx = SkeletonReceiver(f"udp://127.0.0.1:{free_udp_port()}")
+    try:
+        world = LiveWorld(ap, rx, EpisodeConfig(), FlightConfig(geofence_m=2.0, max_alt_m=3.0))  # type: ignore[arg-type]
+        world.fence_center = np.array([1.0, 0.0])
+        world.commanding, world.phase = True, "film"
+        sent, _ = world._send(np.array([5.0, 3.0, 4.0]), np.array([1.0, 1.0, 1.0]), 0.0)
+        # onto the circle of 2 m round (1, 0), towards the asked-for point; under the ceiling
+        np.testing.assert_allclose(ap.sent[-1], [1.0 + 2.0 * 0.8, 2.0 * 0.6, 3.0])
+        assert sent[3:5] == [0.0, 0.0] and world.clamped == 1
+        world._send(np.array([1.5, 0.5, 2.0]), np.zeros(3), 0.0)
+        np.testing.assert_allclose(ap.sent[-1], [1.5, 0.5, 2.0])  # inside: untouched
+        import time
+
+        from dronecine.motion import default_motion_path, load_motion
+        from dronecine.motion.live import encode
+
+        joints = load_motion(default_motion_path()).joints[0]
+        host, port = rx.url.removeprefix("udp://").rsplit(":", 1)
+
+        def frame() -> None:
+            n = rx.counts["accepted"]
+            with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+                s.sendto(encode("udp", time.monotonic(), joints), (host, int(port)))
+            deadline = time.monotonic() + 2.0
+            while rx.counts["accepted"] == n and time.monotonic() < deadline:
+                time.sleep(0.005)
+
+        frame()
+        assert world.observe() is not None  # the vehicle inside: filming goes on
+        ap.position = np.array([1.0, 2.6, 2.0])  # 2.6 m out: more than the fence + 0.5 m
+        frame()
+        assert world.observe() is None
+        assert world.end_reason == "the vehicle is outside the geofence: holding"
+        assert ap.mode == "AUTO.LOITER" and not world.commanding
+    finally:
+        rx.close()

@@ -182,3 +182,21 @@ def test_px4_fuses_the_target_at_most_every_500_ms():
         if planner.last_fusion != before:
             fused.append(round(t, 2))
     assert fused == [0.5, 1.0, 1.5, 2.0]
+
+
+def test_px4_engages_north_then_orbits_west_to_south():
+    """As measured on PX4 v1.16 SITL (test_px4_sitl.py): with the target still, the orbit
+    setpoint starts north of it (+x) whatever the drone's bearing, and turns through west (+y) to
+    south (-x), behind a target whose course is the initial north."""
+    planner = make_planner("px4-follow")
+    joints = t_pose()
+    c = joints.mean(axis=0)
+    pos = np.array([c[0], c[1] + 2.5, 2.2])  # west of the target
+    planner.reset(_obs(0.0, joints, pos))
+    orbit = [math.radians(planner.plan(_obs(0.02 * k, joints, pos)).info["orbit_deg"]) for k in range(1, 500)]
+    orbit = np.degrees(np.unwrap(orbit))
+    assert orbit[0] == pytest.approx(0.0, abs=1.0)
+    rising = orbit[: int(np.argmax(orbit > 179.0))]
+    assert rising.size and np.all(np.diff(rising) > 0)  # one way round: through west
+    assert orbit.max() <= 181.0
+    assert orbit[-1] == pytest.approx(180.0, abs=1.0)

@@ -279,3 +279,52 @@ def test_sitl_leaves_nothing_behind():
     assert not work.exists()
     with pytest.raises(ProcessLookupError):
         os.kill(pid, 0)
+
+
+def test_px4_follow_target_engages_north_then_orbits_west_to_south():
+    """The fact the ``px4-follow`` emulation is built on (planners/px4_follow.py): PX4 v1.16's
+    Follow Target, engaged with the drone 2.5 m west of a still target (FLW_TGT_FA 180), heads for
+    the point north of it first, then orbits through west to south — not from where the drone is."""
+    import math
+
+    from dronecine.geometry import ned_to_geodetic, zup_to_ned
+    from dronecine.live import connect
+
+    with Px4Sitl(speed=2.0) as sitl:
+        ap = connect(sitl.api_url, 30.0, 2.0)
+        try:
+            ap.request_streams()
+            ap.takeoff(2.5)
+            for name, value in (("FLW_TGT_DST", 2.5), ("FLW_TGT_HT", 2.5), ("FLW_TGT_FA", 180.0)):
+                assert ap.param_set(name, value)
+            est = ap.estimate()
+            assert est is not None and ap.state.origin is not None
+            target = est.position + np.array([0.0, -2.5, 0.0])  # world -y: east; the drone is west of it
+            ned = zup_to_ned(target)
+            lat, lon = ned_to_geodetic(float(ned[0]), float(ned[1]), ap.state.origin[:2])
+
+            def send() -> None:
+                ap.send_follow_target(lat, lon, ap.state.origin[2])
+
+            for _ in range(5):
+                send()
+                time.sleep(0.1)
+            assert ap.set_mode("AUTO.FOLLOW_TARGET")
+            bearings = []
+            t_end = (ap.autopilot_time() or 0.0) + 14.0
+            while (ap.autopilot_time() or 0.0) < t_end:
+                send()
+                time.sleep(0.1)
+                e = ap.estimate()
+                assert e is not None
+                d = e.position[:2] - target[:2]
+                bearings.append((math.degrees(math.atan2(d[1], d[0])) % 360.0, float(np.hypot(*d))))
+            ap.set_mode("AUTO.LAND")
+        finally:
+            ap.close()
+    b = np.array([x for x, _ in bearings])
+    r = np.array([x for _, x in bearings])
+    assert b[: len(b) // 4].min() < 75.0  # first towards north (bearing 0)
+    assert np.all((b > 30.0) & (b < 200.0))  # round by west, never by east
+    assert b[-10:].mean() == pytest.approx(180.0, abs=15.0)  # ends south: behind a course of north
+    assert r.min() < 2.35  # cutting inside the 2.5 m follow distance on the way

@@ -44,8 +44,9 @@ class Px4FollowTarget:
 
     mode = "AUTO.FOLLOW_TARGET"
 
-    def __init__(self, follow_angle_deg: float, rate_hz: float = FOLLOW_RATE_HZ) -> None:
+    def __init__(self, follow_angle_deg: float, rate_hz: float = FOLLOW_RATE_HZ, velocity: bool = False) -> None:
         self.angle = follow_angle_deg
+        self.velocity = velocity
         self.period = 1.0 / rate_hz
         self.active = False
         self._next = 0.0
@@ -80,7 +81,7 @@ class Px4FollowTarget:
         self._last = (t, c.copy())
         ned = zup_to_ned(c)
         lat, lon = ned_to_geodetic(float(ned[0]), float(ned[1]), origin[:2])
-        world.ap.send_follow_target(lat, lon, origin[2], zup_to_ned(vel))
+        world.ap.send_follow_target(lat, lon, origin[2], zup_to_ned(vel) if self.velocity else None)
 
 
 class _ClipFeed:

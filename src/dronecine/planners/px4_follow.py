@@ -17,8 +17,15 @@
 * **Setpoint**: the filtered target plus the follow distance (R) along the orbit angle, at height
   H, with the target's filtered velocity plus the orbit's tangential velocity fed forward.
 
-Before the target first moves faster than the dead-band its course is unknown; it is initialised
-so that the orbit setpoint is the drone's start azimuth (PX4 holds its position then too).
+**Engaging.** PX4 starts the orbit angle *and* the target's course at 0 — north, whatever the
+drone's bearing from the target — so on engaging it heads for the point R north of the target and,
+while the target stays inside the dead-band, orbits from there to ``course + FA`` (FA 180: south),
+the way PX4's ``wrap_pi`` (onto ``[-pi, pi)``) and ``unwrap_pi`` pick it: for FA 180, through
+west (clockwise seen from above, in NED). Measured on PX4 v1.16 SITL (``tests/test_px4_sitl.py``,
+``test_px4_follow_target_engages_north_then_orbits_west_to_south``): engaged with the drone 2.5 m
+west of a still target, it first moved towards the point north of it, then orbited through west to
+south, cutting inside the follow distance (to 1.8 m) on the way. The world frame's +x is north here, as in SITL,
+where the clip is placed in PX4's local frame by a translation.
 """
 
 from __future__ import annotations
@@ -168,10 +175,8 @@ class PX4FollowPlanner:
         self.estimator.correct(c, self.cfg.fusion_period)
         self.target.reset(c, np.zeros(2))
         self.last_fusion = obs.t
-        d = obs.own.position[:2] - c
-        self.orbit = JerkLimitedAngle(math.atan2(d[1], d[0]))
-        # FA is clockwise-positive from the course; in the Z-up world that is a negative angle
-        self.course = wrap_pi(self.orbit.angle + math.radians(self.cfg.follow_angle_deg))
+        self.orbit = JerkLimitedAngle(0.0)  # north, as PX4 v1.16 starts it (see the module docstring)
+        self.course = 0.0
         self.last_t = obs.t
 
     def observe(self, obs: Observation) -> None:
@@ -194,8 +199,11 @@ class PX4FollowPlanner:
             raise RuntimeError("PX4FollowPlanner.plan before reset")
         self.course = update_course(self.course, v, cfg.course_deadband, self.estimator.v)
         radius = self.circle.radius
-        raw = self.course - math.radians(cfg.follow_angle_deg)
-        target = self.orbit.angle + wrap_pi(raw - self.orbit.angle)  # unwrapped next to the current angle
+        # PX4 works in NED (angles clockwise from north, the world's negated): its raw orbit angle
+        # wrap_pi(course + wrap_pi(FA)), unwrapped next to the current one, in [-pi, pi) as PX4 wraps
+        ned = -self.orbit.angle
+        raw = wrap_pi(-self.course + wrap_pi(math.radians(cfg.follow_angle_deg)))
+        target = -(ned + wrap_pi(raw - ned))
         max_rate = min(cfg.max_tangential_speed, self.env.max_speed_xy) / radius
         self.orbit.step(target, max_rate, cfg.orbit_max_accel / radius, cfg.orbit_max_jerk / radius, dt)
         a = self.orbit.angle

@@ -455,11 +455,14 @@ class MavlinkAutopilot:
             self.conn.mav.gimbal_manager_set_pitchyaw_send(self.target[0], self.target[1], 0, 0,
                                                            float(pitch), float("nan"), float("nan"), float("nan"))
 
-    def send_follow_target(self, lat: float, lon: float, alt: float, vel_ned: np.ndarray) -> None:
-        """FOLLOW_TARGET (#144): position (deg, m AMSL) and NED velocity of the target."""
+    def send_follow_target(self, lat: float, lon: float, alt: float, vel_ned: np.ndarray | None = None) -> None:
+        """FOLLOW_TARGET (#144): position (deg, m AMSL) and, if given, NED velocity of the target
+        (otherwise NaN and ``est_capabilities`` says position only: PX4 then estimates the
+        velocity from the positions itself)."""
         nan4 = [0.0] * 4
+        vel = [float("nan")] * 3 if vel_ned is None else [float(v) for v in vel_ned]
         with self._send:
             self.conn.mav.follow_target_send(
-                int((self.autopilot_time() or 0.0) * 1000), FOLLOW_CAPABILITIES, int(round(lat * 1e7)),
-                int(round(lon * 1e7)), float(alt), [float(v) for v in vel_ned], [0.0, 0.0, 0.0], nan4,
+                int((self.autopilot_time() or 0.0) * 1000), FOLLOW_CAPABILITIES if vel_ned is not None else 0b1,
+                int(round(lat * 1e7)), int(round(lon * 1e7)), float(alt), vel, [0.0, 0.0, 0.0], nan4,
                 [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], 0)
