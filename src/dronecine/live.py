@@ -107,6 +107,9 @@ class FlightConfig:
     # the way to the start pose is flown gently: an autopilot trails its reference by about half
     # a second (PX4 SIH: 0.45 s, measured), so the speed bounds how far inside its path it cuts
     approach_speed: float = 1.5  # m/s
+    # the reference's acceleration as feed-forward too: PX4 SIH then tracks a 1.5 m/s circle with
+    # 0.85 m instead of 1.1 m error, but framed worse (05_02 on SITL: screen error 0.178 vs 0.098)
+    acceleration_ff: bool = False
     clock: str = "wall"  # wall | autopilot
 
     def __post_init__(self) -> None:
@@ -280,7 +283,7 @@ class LiveWorld:
                 self.event("setpoint outside the geofence / above the ceiling: clamped")
             self.clamped += 1
             acceleration = None  # a clamped setpoint's acceleration is no longer the reference's
-        self.ap.send_setpoint(p, v, yaw, yaw_rate, acceleration)
+        self.ap.send_setpoint(p, v, yaw, yaw_rate, acceleration if self.flight.acceleration_ff else None)
         self.sent += 1
         return [*p.tolist(), *v.tolist(), yaw, yaw_rate], time.monotonic()
 
