@@ -47,6 +47,7 @@ from dronecine.camera.sensor import ModelledCamera
 from dronecine.config import EpisodeConfig
 from dronecine.errors import DronecineError, OptionError
 from dronecine.flightlog import FlightLogWriter
+from dronecine.geometry import wrap_pi
 from dronecine.guidance import ReferenceShaper, SubjectFilter, circle_point, facing_azimuth
 from dronecine.motion.live import SkeletonFrame, SkeletonReceiver
 from dronecine.planners.base import Planner
@@ -140,6 +141,9 @@ class AutopilotFollow(Protocol):
     def begin(self, world: LiveWorld) -> None: ...
 
     def step(self, world: LiveWorld, obs: Observation) -> None: ...
+
+
+APPROACH_HEADING_TOLERANCE_DEG = 10.0  # the start pose is reached facing the subject
 
 
 class FlightAborted(DronecineError):
@@ -406,7 +410,8 @@ class LiveWorld:
             self._report(None)
             tol = f.approach_tolerance_m
             if (float(np.linalg.norm(est.position - goal)) < tol and float(np.linalg.norm(sp.position - goal)) < tol
-                    and float(np.hypot(*(est.velocity[:2] - vel))) < 1.0):
+                    and float(np.hypot(*(est.velocity[:2] - vel))) < 1.0
+                    and abs(wrap_pi(est.yaw - yaw)) < math.radians(APPROACH_HEADING_TOLERANCE_DEG)):
                 return
             if self.clock() > t_end:
                 raise FlightAborted(f"the start pose was not reached within {f.approach_timeout_s:g} s")
