@@ -261,3 +261,9 @@ def test_geofence_clamps_setpoints_and_a_vehicle_outside_holds():
         assert ap.mode == "AUTO.LOITER" and not world.commanding
     finally:
         rx.close()
+
+
+def test_sitl_bad_instance_one_line_exit_2():
+    r = _cli("sitl", "--instance", "150")
+    assert r.returncode == 2 and r.stderr.strip().count("\n") == 0
+    assert "--instance must be 0..99, got 150" in r.stderr

@@ -328,3 +328,31 @@ def test_px4_follow_target_engages_north_then_orbits_west_to_south():
     assert np.all((b > 30.0) & (b < 200.0))  # round by west, never by east
     assert b[-10:].mean() == pytest.approx(180.0, abs=15.0)  # ends south: behind a course of north
     assert r.min() < 2.35  # cutting inside the 2.5 m follow distance on the way
+
+
+def test_sitl_command_runs_px4_until_ctrl_c():
+    """``dronecine sitl``: PX4 answers on the URL it prints; Ctrl-C stops it and its folder goes."""
+    from dronecine.live import connect
+
+    proc = subprocess.Popen([sys.executable, "-m", "dronecine", "sitl"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None
+        first = proc.stdout.readline()
+        assert first.startswith("PX4 SITL instance "), first + (proc.stderr.read() if proc.poll() is not None else "")
+        instance = int(first.split()[3])
+        pid = int(first.rsplit(" ", 1)[1])
+        url = proc.stdout.readline().split("--mavlink ", 1)[1].split()[0]
+        ap = connect(url, 30.0)
+        ap.close()
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, err
+    assert "PX4 SITL stopped" in out
+    with pytest.raises(ProcessLookupError):
+        os.kill(pid, 0)
+    assert not list(Path("/tmp").glob(f"dronecine-px4-{instance}-*"))

@@ -209,6 +209,11 @@ def build_parser() -> argparse.ArgumentParser:
     rv.add_argument("--out", metavar="DIR", help="output folder (default: LOG's folder/review)")
     rv.add_argument("--no-video", action="store_true", help="skip footage.mp4 and overview.mp4")
 
+    si = sub.add_parser("sitl", help="run PX4 SITL (SIH physics) in the foreground for dronecine fly, until Ctrl-C")
+    si.add_argument("--px4", metavar="DIR", help="the PX4 SITL build (default: $DRONECINE_PX4, else ../shared/px4)")
+    si.add_argument("--instance", type=int, metavar="N", help="instance number 0..99 (default: a free one from 10)")
+    si.add_argument("--speed", type=_rate, default=1.0, help="simulation speed factor (default 1: real time)")
+
     b = sub.add_parser("bench", help="measure planning-cycle time and simulation speed per vehicle")
     b.add_argument("motion", nargs="?", metavar="MOTION", help="default: the embedded clip")
     b.add_argument("--json", metavar="FILE", help="write the measurements as JSON")
@@ -225,7 +230,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         commands = {"convert": _convert, "evaluate": _evaluate, "film": _film, "bench": _bench, "info": _info,
-                    "stress": _stress, "sweep": _sweep, "stream": _stream, "fly": _fly, "review": _review}
+                    "sitl": _sitl, "stress": _stress, "sweep": _sweep, "stream": _stream, "fly": _fly,
+                    "review": _review}
         return commands[args.command](args)
     except DronecineError as exc:
         print(f"dronecine: {exc}", file=sys.stderr)
@@ -466,6 +472,33 @@ def _info(args: argparse.Namespace) -> int:
 
         other = load_motion(args.compare, bvh_map=_load_options(args)["bvh_map"])
     print_motion_info(motion, other)
+    return 0
+
+
+def _sitl(args: argparse.Namespace) -> int:
+    import signal
+    import time
+
+    from dronecine.vehicles.px4_sitl import Px4Sitl
+
+    sitl = Px4Sitl(args.px4, speed=args.speed, instance=args.instance)
+    stop = {"now": False}
+    signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
+    with sitl:
+        pid = sitl.proc.pid if sitl.proc else "?"
+        print(f"PX4 SITL instance {sitl.instance} (SIH, speed {args.speed:g}) is running, pid {pid}")
+        print(f"  fly it:          dronecine fly --mavlink {sitl.api_url} --skeleton udp://127.0.0.1:9870 --takeoff"
+              + (f" --clock autopilot --speed {args.speed:g}" if args.speed != 1.0 else ""))
+        print(f"  ground station:  {sitl.gcs_url}")
+        print("Ctrl-C stops it.", flush=True)
+        try:
+            while sitl.running and not stop["now"]:
+                time.sleep(0.2)
+        except KeyboardInterrupt:
+            pass
+        if not sitl.running and not stop["now"]:
+            raise DronecineError(f"PX4 SITL instance {sitl.instance} stopped by itself: {sitl.log_tail()}")
+    print("PX4 SITL stopped")
     return 0
 
 

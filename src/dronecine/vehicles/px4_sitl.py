@@ -75,9 +75,12 @@ class Px4Sitl:
 
     def __init__(self, root: str | Path | None = None, speed: float = 1.0, model: str = "sihsim_quadx",
                  params: dict[str, float | int] | None = None, home: tuple[float, float, float] | None = None,
-                 keep_log: bool = False) -> None:
+                 keep_log: bool = False, instance: int | None = None) -> None:
         if not speed > 0:
             raise OptionError(f"--px4-speed must be positive, got {speed:g}")
+        if instance is not None and not 0 <= instance <= 99:
+            raise OptionError(f"--instance must be 0..99, got {instance}")
+        self.requested = instance
         self.root = px4_dir(root)
         self.speed = speed
         self.model = model
@@ -101,6 +104,12 @@ class Px4Sitl:
         return f"udpout:127.0.0.1:{GCS_LISTEN_PORT + self.instance}"
 
     def start(self) -> Px4Sitl:
+        if self.requested is not None:
+            n = self.requested
+            if not (instance_free(n) and self._launch(n)):
+                raise OptionError(f"PX4 instance {n} is in use (its lock /tmp/px4_lock-{n} is held or a port of "
+                                  f"{', '.join(str(p + n) for p in LISTEN_PORTS)} is taken)")
+            return self
         start = int.from_bytes(os.urandom(2), "little") % len(INSTANCES)  # spread concurrent test runs
         for k in range(len(INSTANCES)):
             n = INSTANCES[(start + k) % len(INSTANCES)]
