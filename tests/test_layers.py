@@ -21,7 +21,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("geometry", "files", "registry", "config"),
     ("skeleton", "camera.pinhole"),
     ("records",),
-    ("flightlog", "motion", "viewpoint", "camera"),
+    ("flightlog", "plans", "motion", "viewpoint", "camera"),
     ("guidance",),
     ("metrics", "planners", "vehicles", "safety", "relative"),
     ("director",),

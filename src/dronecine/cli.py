@@ -102,6 +102,8 @@ def build_parser() -> argparse.ArgumentParser:
                                                      "or ../shared/px4)")
         sp.add_argument("--px4-speed", type=_rate, default=1.0, metavar="N",
                         help="--vehicle px4: run SITL N times faster than real time (default 1)")
+        sp.add_argument("--plan", metavar="PLAN.json",
+                        help="method rehearsed: fly this plan (dronecine plan-offline); default: plan from the clip")
         sp.add_argument("--profile", choices=tuple(SUBJECT_PROFILES), default="truth",
                         help="how the planner sees the skeleton: truth (default) or kinect (30 Hz, 0.1 s late, "
                              "1.5 cm noise, 5 %% dropped)")
@@ -209,6 +211,12 @@ def build_parser() -> argparse.ArgumentParser:
     rv.add_argument("--out", metavar="DIR", help="output folder (default: LOG's folder/review)")
     rv.add_argument("--no-video", action="store_true", help="skip footage.mp4 and overview.mp4")
 
+    po = sub.add_parser("plan-offline", help="the best camera path for a known choreography -> PLAN.json")
+    po.add_argument("motion", metavar="MOTION")
+    po.add_argument("-o", "--out", metavar="PLAN.json", required=True, help="the plan file to write")
+    po.add_argument("--figure", metavar="FILE.png", help="also draw the plan over the quality map")
+    motion_options(po)
+
     si = sub.add_parser("sitl", help="run PX4 SITL (SIH physics) in the foreground for dronecine fly, until Ctrl-C")
     si.add_argument("--px4", metavar="DIR", help="the PX4 SITL build (default: $DRONECINE_PX4, else ../shared/px4)")
     si.add_argument("--instance", type=int, metavar="N", help="instance number 0..99 (default: a free one from 10)")
@@ -230,8 +238,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         commands = {"convert": _convert, "evaluate": _evaluate, "film": _film, "bench": _bench, "info": _info,
-                    "sitl": _sitl, "stress": _stress, "sweep": _sweep, "stream": _stream, "fly": _fly,
-                    "review": _review}
+                    "plan-offline": _plan_offline, "sitl": _sitl, "stress": _stress, "sweep": _sweep,
+                    "stream": _stream, "fly": _fly, "review": _review}
         return commands[args.command](args)
     except DronecineError as exc:
         print(f"dronecine: {exc}", file=sys.stderr)
@@ -277,8 +285,15 @@ def _episode_config(args: argparse.Namespace):
         os.environ["DRONECINE_PX4"] = str(px4_dir(args.px4))  # found once, and the workers inherit it
         if args.feedback != "geometric":
             raise OptionError("--vehicle px4 films with geometric feedback only (SITL renders no camera)")
+    if args.plan is not None:
+        from dronecine.plans import read_plan
+
+        methods = args.method if isinstance(args.method, list) else [args.method]
+        if "rehearsed" not in (methods or []):
+            raise OptionError("--plan is for --method rehearsed")
+        read_plan(args.plan)  # a bad file is one line now, not after the other episodes
     return EpisodeConfig(seed=args.seed, vehicle=args.vehicle, subject_sensor=SUBJECT_PROFILES[args.profile],
-                         px4_speed=args.px4_speed)
+                         px4_speed=args.px4_speed, plan=args.plan)
 
 
 def _convert(args: argparse.Namespace) -> int:
@@ -472,6 +487,36 @@ def _info(args: argparse.Namespace) -> int:
 
         other = load_motion(args.compare, bvh_map=_load_options(args)["bvh_map"])
     print_motion_info(motion, other)
+    return 0
+
+
+def _plan_offline(args: argparse.Namespace) -> int:
+    import time
+
+    from dronecine.config import EpisodeConfig
+    from dronecine.guidance import facing_azimuth
+    from dronecine.planners.offline import plan_offline
+
+    motion = _load(args.motion, args)
+    cfg = EpisodeConfig()
+    t0 = time.perf_counter()
+    start = math.degrees(facing_azimuth(motion.joints[0]))  # the spec's start pose
+    plan = plan_offline(motion, start, cfg.circle, cfg.airframe, cfg.quality)
+    wall = time.perf_counter() - t0
+    plan.write(args.out)
+    print(f"{motion.name}: {motion.duration:.1f} s planned in {wall:.2f} s; planned viewpoint error "
+          f"{plan.cost_deg:.1f}° (the path itself, no dynamics); wrote {args.out}")
+    if args.figure:
+        import numpy as np
+
+        from dronecine.render.figures import azimuth_tracks
+        from dronecine.viewpoint import quality_maps
+
+        times = np.arange(0.0, motion.duration, 1.0 / 30.0)
+        maps = quality_maps(times, motion.t, motion.joints, cfg.circle, cfg.quality)
+        azimuth_tracks(maps, {"offline plan": (plan.t, plan.azimuth_deg)}, args.figure,
+                       f"{motion.name}: the offline plan over the quality map")
+        print(f"wrote {args.figure}")
     return 0
 
 

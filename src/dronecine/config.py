@@ -228,6 +228,7 @@ class EpisodeConfig:
     detection_dropout: float = 0.0  # fraction of camera frames whose detection is lost (stress tests)
     subject_filter_hz: float = 1.0  # Hz, natural frequency of the guidance's subject filter (inf: raw)
     px4_speed: float = 1.0  # --vehicle px4: PX4_SIM_SPEED_FACTOR of the SITL instance
+    plan: str | None = None  # method rehearsed: a plan file (dronecine plan-offline); None: plan from the clip
 
     def to_dict(self) -> dict:
         return asdict(self)

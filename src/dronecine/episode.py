@@ -27,6 +27,7 @@ from dronecine.director import Director
 from dronecine.errors import InputError, OptionError
 from dronecine.guidance import circle_point, facing_azimuth
 from dronecine.planners import PLANNERS, Planner
+from dronecine.planners.base import Rehearsal
 from dronecine.records import DetectionRecord, GroundTruth, Observation, Recorder, Recording
 from dronecine.skeleton import Motion, centroid, frame_index_at
 from dronecine.vehicles import VEHICLES, SimulatedVehicle
@@ -166,6 +167,8 @@ def run_episode(motion: Motion, cfg: EpisodeConfig = EpisodeConfig(), planner: P
                          f"clip lasts {motion.duration:.2f} s; at least {MIN_DURATION_S:g} s is needed")
     if planner is None:
         planner = PLANNERS[cfg.method](cfg.planner_options, cfg.airframe, cfg.safety, cfg.circle)
+    if isinstance(planner, Rehearsal):
+        planner.rehearse(motion, cfg.plan)  # without a plan file the performance is its own rehearsal
     seed = episode_seed(cfg.seed, motion.name)
     if vehicle is None:
         vehicle = VEHICLES[cfg.vehicle](cfg.disturbances, motion.duration, cfg.sim_dt, seed)

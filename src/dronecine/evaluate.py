@@ -7,10 +7,13 @@ parallel worker processes when asked and the result is identical to a serial run
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
+
+import numpy as np
 
 from dronecine.camera.detectors import Detector
 from dronecine.config import EpisodeConfig
@@ -102,6 +105,23 @@ def run_episodes(jobs: Sequence[tuple[Motion, EpisodeConfig]], workers: int = 1,
     return results, None
 
 
+def offline_limit(motions: Sequence[Motion], cfg: EpisodeConfig) -> dict:
+    """The offline limit of every clip: the viewpoint error of the best azimuth path within the
+    orbit envelope when the whole clip is known (``planners/offline.py``; the path itself, no
+    dynamics), pooled over the clips' camera frames like a Table I row."""
+    from dronecine.guidance import facing_azimuth
+    from dronecine.planners.offline import ERROR_SAMPLE_HZ, plan_offline
+
+    clips, errors, frames = {}, [], []
+    for m in motions:
+        plan = plan_offline(m, math.degrees(facing_azimuth(m.joints[0])), cfg.circle, cfg.airframe, cfg.quality)
+        clips[m.name] = plan.cost_deg
+        errors.append(plan.cost_deg)
+        frames.append(int(m.duration * ERROR_SAMPLE_HZ) + 1)
+    w = np.asarray(frames, dtype=float)
+    return {"viewpoint_error_deg": float(np.dot(errors, w) / w.sum()) if w.size else float("nan"), "clips": clips}
+
+
 def evaluate_motions(motions: Sequence[Motion], methods: Sequence[str], base: EpisodeConfig = EpisodeConfig(),
                      workers: int = 1, on_done: Callable[[dict], None] | None = None,
                      scheduler: str | None = None) -> dict:
@@ -121,7 +141,8 @@ def evaluate_motions(motions: Sequence[Motion], methods: Sequence[str], base: Ep
                  for m in methods}
     config = base.to_dict()
     config.pop("method")
-    result = {"methods": by_method, "clips": rows, "config": config, "paper_table_i": PAPER_TABLE_I}
+    result = {"methods": by_method, "clips": rows, "config": config, "paper_table_i": PAPER_TABLE_I,
+              "offline_limit": offline_limit(motions, base)}
     if cluster_report is not None:
         result["cluster"] = cluster_report
     return result

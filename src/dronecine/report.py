@@ -63,6 +63,9 @@ def print_table(result: dict) -> None:
                   f"{_deg(s['viewpoint_error_still_deg'])} / {_deg(s['viewpoint_error_moving_deg'])}",
                   f"{s['quality_ratio']:.3f}", f"{100 * s['lost_fraction']:.1f}", f"{100 * s['framed_fraction']:.1f}",
                   f"{s['jerk_sq']:.0f} / {s['reference_jerk_sq']:.0f}", f"{s['clearance_min_m']:.2f}", breaches)
+    if "offline_limit" in result:
+        t.add_row("[dim]offline limit (the plan itself)[/dim]", "",
+                  f"[dim]{result['offline_limit']['viewpoint_error_deg']:.1f}°[/dim]", "", "", "", "", "", "", "")
     for name, s in result["paper_table_i"].items():
         t.add_row(f"[dim]{name}[/dim]", f"[dim]{s['screen_error_ratio']:.3f}[/dim]",
                   f"[dim]{s['viewpoint_error_deg']:.1f}°[/dim]", "", "", "", "", "", "", "")

@@ -52,15 +52,30 @@ def _paper_no_fold(options: dict, airframe: AirframeLimits, safety: SafetyConfig
     return planner
 
 
+def _reactive_10hz(options: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
+    """The honest competitor of a predictive planner: the paper's planner re-planned at 10 Hz
+    without Eq. 2's smoothing (alpha = 1), its action region scaled with the shorter cycle."""
+    planner = _paper({"period": 0.1, "alpha": 1.0, **options}, airframe, safety, circle)
+    planner.name = "reactive-10hz"
+    return planner
+
+
 def _fixed(options: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
     from dronecine.planners.fixed import FixedPlanner
 
     return FixedPlanner(**options)
 
 
+def _rehearsed(options: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
+    from dronecine.planners.rehearsed import RehearsedConfig, RehearsedPlanner
+
+    return RehearsedPlanner(RehearsedConfig(**options), airframe, circle, safety)
+
+
 PLANNERS: Registry[PlannerFactory] = Registry("method", {
     "paper": _paper, "follow-me": _follow_me, "px4-follow": _px4_follow, "px4-follow-90": _px4_follow_90,
-    "fixed": _fixed, "paper-nofold": _paper_no_fold,
+    "fixed": _fixed, "paper-nofold": _paper_no_fold, "reactive-10hz": _reactive_10hz,
+    "rehearsed": _rehearsed,
 })
 # what `evaluate` runs when no --method is given: the paper's Table I and the v2 baselines
 DEFAULT_METHODS: tuple[str, ...] = ("paper", "follow-me", "px4-follow", "px4-follow-90", "fixed")

@@ -12,11 +12,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from dronecine.records import Observation
+from dronecine.skeleton import Motion
 
 
 class Waypoint(Protocol):
@@ -102,6 +103,15 @@ class Planner(Protocol):
         """The next waypoint (called every ``period`` seconds)."""
 
 
+@runtime_checkable
+class Rehearsal(Protocol):
+    """A planner that knows the choreography in advance: before :meth:`Planner.reset` the world
+    gives it a plan file made from a rehearsal, or else the performance itself (in simulation
+    ``run_episode`` gives the clip: the offline limit)."""
+
+    def rehearse(self, motion: Motion | None, plan_file: str | None) -> None: ...
+
+
 class CentroidHistory:
     """Causal buffer of observed horizontal centroids, for displacements over a window."""
 
@@ -125,5 +135,5 @@ class CentroidHistory:
         return self.c[-1] - self.at(max(now - window, self.t[0]))
 
 
-__all__ = ["CentroidHistory", "Observation", "OffsetWaypoint", "OrbitWaypoint", "Planner", "Waypoint",
+__all__ = ["CentroidHistory", "Observation", "OffsetWaypoint", "OrbitWaypoint", "Planner", "Rehearsal", "Waypoint",
            "WorldWaypoint"]

@@ -5,6 +5,8 @@
 * :func:`quality_map` — Fig. 7: the active quality map over time and azimuth with the action
   regions and the chosen waypoints.
 * :func:`error_distributions` — Figs. 11-12: histograms of screen-space and viewpoint errors.
+* :func:`azimuth_tracks` — Fig. 7 style: the quality map with several azimuth tracks over it
+  (methods, the offline limit).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import numpy as np  # noqa: E402
 from dronecine.files import atomic_path  # noqa: E402
 from dronecine.metrics import FrameMetrics  # noqa: E402
 from dronecine.records import Recording  # noqa: E402
+from dronecine.viewpoint import QualityMaps  # noqa: E402
 
 
 def _save(fig, path: str | Path) -> None:
@@ -93,6 +96,27 @@ def quality_map(rec: Recording, fm: FrameMetrics, path: str | Path) -> None:
     ax.set_ylim(0, 360)
     ax.set_title("Active viewpoint quality over time (yellow = high)")
     ax.legend(fontsize=8, loc="upper right")
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def azimuth_tracks(maps: QualityMaps, tracks: dict[str, tuple[np.ndarray, np.ndarray]], path: str | Path,
+                   title: str = "") -> None:
+    """The active quality map over time and azimuth, with each ``name: (t, azimuth_deg)`` track
+    drawn over it (wrapped to 0..360, broken where it wraps)."""
+    fig, ax = plt.subplots(figsize=(10, 4.2))
+    ax.imshow(maps.active.T, origin="lower", aspect="auto", cmap="viridis",
+              extent=(maps.times[0], maps.times[-1], 0, 360))
+    colours = ["white", "tab:red", "tab:orange", "magenta", "cyan", "black"]
+    for k, (name, (t, az)) in enumerate(tracks.items()):
+        a = np.asarray(az, dtype=float) % 360.0
+        a = np.where(np.abs(np.diff(a, prepend=a[0])) > 180.0, np.nan, a)  # no line across the wrap
+        ax.plot(t, a, lw=1.6 if k == 0 else 1.1, color=colours[k % len(colours)], label=name)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("azimuth (deg)")
+    ax.set_ylim(0, 360)
+    ax.set_title(title or "Active viewpoint quality over time (yellow = high)")
+    ax.legend(fontsize=8, loc="upper right", framealpha=0.6)
     fig.tight_layout()
     _save(fig, path)
 

@@ -1,0 +1,99 @@
+"""A camera plan: the azimuth around the subject over a choreography's time (the record
+``dronecine plan-offline`` writes and method ``rehearsed`` flies)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from dronecine.errors import InputError
+from dronecine.files import atomic_output
+
+PLAN_VERSION = 1
+
+
+@dataclass
+class AzimuthPlan:
+    """Planned camera azimuth around the subject (degrees, unwrapped) on a time grid."""
+
+    t: np.ndarray
+    azimuth_deg: np.ndarray
+    clip: str = ""
+    cost_deg: float = float("nan")  # mean planned viewpoint error (the path itself, no dynamics)
+    info: dict = field(default_factory=dict)
+    centroid_xy: np.ndarray | None = None  # (N, 2) the rehearsal's horizontal centroid on the same grid
+
+    def centroid_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """The rehearsal's horizontal centroid and its velocity at ``t`` (linear between grid
+        points, held outside)."""
+        if self.centroid_xy is None:
+            raise ValueError("this plan has no centroid track")
+        ts, c = self.t, self.centroid_xy
+        if t <= ts[0]:
+            return c[0].copy(), np.zeros(2)
+        if t >= ts[-1]:
+            return c[-1].copy(), np.zeros(2)
+        k = int(np.searchsorted(ts, t, side="right")) - 1
+        f = (t - ts[k]) / (ts[k + 1] - ts[k])
+        return c[k] + f * (c[k + 1] - c[k]), (c[k + 1] - c[k]) / (ts[k + 1] - ts[k])
+
+    def at(self, t: float) -> tuple[float, float]:
+        """Azimuth (deg) and its rate (deg/s) at time ``t`` (linear between grid points, held
+        outside the plan)."""
+        ts, az = self.t, self.azimuth_deg
+        if t <= ts[0]:
+            return float(az[0]), 0.0
+        if t >= ts[-1]:
+            return float(az[-1]), 0.0
+        k = int(np.searchsorted(ts, t, side="right")) - 1
+        f = (t - ts[k]) / (ts[k + 1] - ts[k])
+        rate = (az[k + 1] - az[k]) / (ts[k + 1] - ts[k])
+        return float(az[k] + f * (az[k + 1] - az[k])), float(rate)
+
+    def to_dict(self) -> dict:
+        return {"version": PLAN_VERSION, "clip": self.clip, "cost_deg": self.cost_deg, "info": self.info,
+                "t": [round(float(x), 4) for x in self.t],
+                "azimuth_deg": [round(float(x), 3) for x in self.azimuth_deg],
+                **({} if self.centroid_xy is None else
+                   {"centroid_xy": [[round(float(a), 4), round(float(b), 4)] for a, b in self.centroid_xy]})}
+
+    def write(self, path: str | Path) -> None:
+        with atomic_output(path) as f:
+            f.write(json.dumps(self.to_dict(), indent=1) + "\n")
+
+
+def read_plan(path: str | Path) -> AzimuthPlan:
+    """A plan file written by :meth:`AzimuthPlan.write` (``dronecine plan-offline``)."""
+    p = Path(path)
+    try:
+        d = json.loads(p.read_text())
+    except FileNotFoundError:
+        raise InputError(p, "no such plan file") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(p, f"not a plan file ({exc})") from None
+    if not isinstance(d, dict) or d.get("version") != PLAN_VERSION:
+        raise InputError(p, f"not a version {PLAN_VERSION} plan file")
+    try:
+        t = np.asarray(d["t"], dtype=float)
+        az = np.asarray(d["azimuth_deg"], dtype=float)
+    except (KeyError, TypeError, ValueError):
+        raise InputError(p, "a plan needs numeric 't' and 'azimuth_deg' lists") from None
+    if t.ndim != 1 or t.shape != az.shape or t.size < 2 or not np.all(np.isfinite(t)) \
+            or not np.all(np.isfinite(az)) or not np.all(np.diff(t) > 0):
+        raise InputError(p, "'t' must increase, with one finite azimuth per time (at least two)")
+    c = None
+    if "centroid_xy" in d:
+        try:
+            c = np.asarray(d["centroid_xy"], dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(p, "'centroid_xy' must be a list of [x, y] pairs") from None
+        if c.shape != (t.size, 2) or not np.all(np.isfinite(c)):
+            raise InputError(p, f"'centroid_xy' needs {t.size} finite [x, y] pairs, one per time")
+    return AzimuthPlan(t, az, str(d.get("clip", "")), float(d.get("cost_deg", float("nan"))), dict(d.get("info", {})),
+                       c)
+
+
+__all__ = ["PLAN_VERSION", "AzimuthPlan", "read_plan"]
