@@ -60,6 +60,12 @@ def _reactive_10hz(options: dict, airframe: AirframeLimits, safety: SafetyConfig
     return planner
 
 
+def _predictive(options: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
+    from dronecine.planners.predictive import PredictiveConfig, PredictivePlanner
+
+    return PredictivePlanner(PredictiveConfig(**options), airframe, circle, safety)
+
+
 def _fixed(options: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
     from dronecine.planners.fixed import FixedPlanner
 
@@ -75,7 +81,7 @@ def _rehearsed(options: dict, airframe: AirframeLimits, safety: SafetyConfig, ci
 PLANNERS: Registry[PlannerFactory] = Registry("method", {
     "paper": _paper, "follow-me": _follow_me, "px4-follow": _px4_follow, "px4-follow-90": _px4_follow_90,
     "fixed": _fixed, "paper-nofold": _paper_no_fold, "reactive-10hz": _reactive_10hz,
-    "rehearsed": _rehearsed,
+    "predictive": _predictive, "rehearsed": _rehearsed,
 })
 # what `evaluate` runs when no --method is given: the paper's Table I and the v2 baselines
 DEFAULT_METHODS: tuple[str, ...] = ("paper", "follow-me", "px4-follow", "px4-follow-90", "fixed")

@@ -63,17 +63,18 @@ def error_table(motion: Motion, times: np.ndarray, circle: ViewingCircle, qualit
     return out
 
 
-def dp_azimuth(cost: np.ndarray, i0: int, big_j: int, effort: np.ndarray, allowed: np.ndarray,
-               weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The least-cost path over ``cost`` (steps × azimuth cells, periodic) from cell ``i0`` at
-    rest, moving ``j`` cells a step with ``|j| <= big_j`` and ``j`` changing by at most one a
-    step; ``effort[j + big_j] * weights[k]`` is added for moving ``j`` at step ``k``, and
-    ``allowed`` (steps × cells × speeds) bars states. Returns the cells and the moves per step."""
+def dp_azimuth(cost: np.ndarray, i0: int, big_j: int, effort: np.ndarray, allowed: np.ndarray | None,
+               weights: np.ndarray, j0: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """The least-cost path over ``cost`` (steps × azimuth cells, periodic) from cell ``i0``
+    moving ``j0`` cells a step (0: at rest), moving ``j`` cells a step with ``|j| <= big_j`` and
+    ``j`` changing by at most one a step; ``effort[j + big_j] * weights[k]`` is added for moving
+    ``j`` at step ``k``, and ``allowed`` (steps × cells × speeds; None: all) bars states.
+    Returns the cells and the moves per step."""
     n_steps, n_az = cost.shape[0] - 1, cost.shape[1]
     speeds = np.arange(-big_j, big_j + 1)
     inf = np.inf
     value = np.full((n_az, speeds.size), inf)
-    value[i0, big_j] = cost[0, i0]
+    value[i0, big_j + max(-big_j, min(big_j, j0))] = cost[0, i0]
     back = np.zeros((n_steps + 1, n_az, speeds.size), dtype=np.int8)
     for k in range(1, n_steps + 1):
         new = np.full_like(value, inf)
@@ -88,7 +89,8 @@ def dp_azimuth(cost: np.ndarray, i0: int, big_j: int, effort: np.ndarray, allowe
                     better = cand < best
                     best = np.where(better, cand, best)
                     best_d = np.where(better, dj, best_d).astype(np.int8)
-            new[:, jn] = np.where(allowed[k, :, jn], best + cost[k] + effort[jn] * weights[k], inf)
+            step_cost = best + cost[k] + effort[jn] * weights[k]
+            new[:, jn] = step_cost if allowed is None else np.where(allowed[k, :, jn], step_cost, inf)
             arg[:, jn] = best_d
         value, back[k] = new, arg
     i, j = (int(x) for x in np.unravel_index(int(np.argmin(value)), value.shape))

@@ -1,0 +1,109 @@
+"""Predicting the subject from its causal history: where the centroid goes, and whether the
+metric's still/moving rule (spec section 3) will call it moving ``tau`` seconds from now.
+
+**Still/moving as a two-state Markov chain.** The rule's indicator ``m(t)`` (horizontal centroid
+speed over the 0.5 s window at least 0.3 m/s) switches often in dance (about 1.5 times a second
+in salsa). Modelled as a stationary two-state chain with moving fraction ``p`` and correlation
+time ``T``, the probability of *moving* at ``t + tau`` given the state now is
+
+    P(tau) = p + (P(0) - p) exp(-tau / T),
+
+because the chain's autocorrelation decays as ``exp(-tau / T)``. ``P(0)`` is not a hard 0 or 1:
+the speed's distance to the threshold says how firm the present state is (a logistic of
+``(speed - threshold) / softness``). ``p`` and ``T`` are learnt from recordings by
+:func:`fit_switching` (the defaults: ``../shared/data/cmu``, see docs/method.md); judged on other
+recordings.
+
+**The moving direction** persists: the metric's moving optimum is perpendicular to the current
+window displacement, predicted constant over the horizon.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from dronecine.config import QualityConfig
+from dronecine.skeleton import Motion
+from dronecine.viewpoint import displacement
+
+
+@dataclass(frozen=True)
+class SwitchingPrior:
+    moving_fraction: float = 0.601  # p: fitted on ../shared/data/cmu (fit_switching, 15 clips)
+    correlation_time_s: float = 0.676  # T: fitted on ../shared/data/cmu
+    softness_m_s: float = 0.08  # how sharply the present speed decides the present state
+
+
+def moving_probability(speed: float, tau: np.ndarray, prior: SwitchingPrior = SwitchingPrior(),
+                       threshold: float = QualityConfig().speed_threshold) -> np.ndarray:
+    """``P(moving at t + tau)`` for the window speed ``speed`` (m/s) now; ``tau (K,)`` seconds."""
+    x = (speed - threshold) / prior.softness_m_s
+    p_now = 1.0 / (1.0 + math.exp(-max(min(x, 50.0), -50.0)))
+    p = prior.moving_fraction
+    return p + (p_now - p) * np.exp(-np.asarray(tau, dtype=float) / prior.correlation_time_s)
+
+
+def moving_series(motion: Motion, rate_hz: float = 30.0, cfg: QualityConfig = QualityConfig()) -> np.ndarray:
+    """The metric's still/moving indicator of ``motion`` sampled at ``rate_hz``."""
+    times = np.arange(0.0, motion.duration, 1.0 / rate_hz)
+    d = displacement(times, motion.t, motion.joints, cfg.window_s)
+    return np.hypot(d[:, 0], d[:, 1]) / cfg.window_s >= cfg.speed_threshold
+
+
+def fit_switching(motions: Sequence[Motion], rate_hz: float = 30.0, max_lag_s: float = 1.0,
+                  cfg: QualityConfig = QualityConfig()) -> SwitchingPrior:
+    """``p`` (moving fraction) and ``T`` (correlation time) of the still/moving indicator over
+    ``motions``: ``T`` by least squares of ``log`` of the pooled normalized autocovariance over
+    lags up to ``max_lag_s`` (where it is positive)."""
+    series = [moving_series(m, rate_hz, cfg).astype(float) for m in motions]
+    allv = np.concatenate(series)
+    p = float(allv.mean())
+    var = p * (1 - p)
+    lags = np.arange(1, int(max_lag_s * rate_hz) + 1)
+    acf = []
+    for lag in lags:
+        num, n = 0.0, 0
+        for s in series:
+            if s.size > lag:
+                num += float(np.sum((s[:-lag] - p) * (s[lag:] - p)))
+                n += int(s.size - lag)
+        acf.append(num / max(n, 1) / var)
+    acf_a = np.array(acf)
+    ok = acf_a > 0.05
+    tau = lags[ok] / rate_hz
+    slope = float(np.sum(tau * np.log(acf_a[ok])) / np.sum(tau * tau))  # log acf = -tau / T through 0
+    return SwitchingPrior(p, -1.0 / slope if slope < 0 else math.inf)
+
+
+def brier_scores(motions: Sequence[Motion], taus: Sequence[float], prior: SwitchingPrior,
+                 rate_hz: float = 30.0, cfg: QualityConfig = QualityConfig()) -> dict[str, list[float]]:
+    """How far ahead the prediction is right: the Brier score (mean squared error of the
+    probability) of ``P(moving at t + tau)`` over ``motions``, against persistence (the present
+    state held) and the base rate (``p`` always)."""
+    out: dict[str, list[float]] = {"prior": [], "persistence": [], "base rate": []}
+    for tau in taus:
+        lag = int(round(tau * rate_hz))
+        errs: dict[str, list[np.ndarray]] = {k: [] for k in out}
+        for m in motions:
+            times = np.arange(0.0, m.duration, 1.0 / rate_hz)
+            d = displacement(times, m.t, m.joints, cfg.window_s)
+            speed = np.hypot(d[:, 0], d[:, 1]) / cfg.window_s
+            moving = speed >= cfg.speed_threshold
+            if moving.size <= lag:
+                continue
+            now, later = speed[:-lag] if lag else speed, moving[lag:].astype(float)
+            pred = np.array([moving_probability(float(s), np.array([tau]), prior, cfg.speed_threshold)[0]
+                             for s in now])
+            errs["prior"].append((pred - later) ** 2)
+            errs["persistence"].append(((now >= cfg.speed_threshold).astype(float) - later) ** 2)
+            errs["base rate"].append((prior.moving_fraction - later) ** 2)
+        for k in out:
+            out[k].append(float(np.mean(np.concatenate(errs[k]))))
+    return out
+
+
+__all__ = ["SwitchingPrior", "brier_scores", "fit_switching", "moving_probability", "moving_series"]

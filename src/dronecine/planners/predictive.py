@@ -1,0 +1,128 @@
+"""``predictive``: a receding-horizon planner on a prediction of the subject.
+
+Every ``period`` (0.1 s) it plans the camera azimuth over the next ``horizon_s`` seconds by the
+dynamic program of ``planners/offline.py`` (azimuth × time, within the same orbit envelope),
+starting from where the drone is and how fast it orbits now, on the *expected* viewpoint error
+of the metric (spec section 3) under the prediction of ``planners/prediction.py``:
+
+    E[e_k(θ)] = P_k · e_moving(θ) + (1 - P_k) · e_still(θ),
+
+``P_k`` the probability that the rule calls the subject moving ``k`` steps ahead, ``e_moving``
+the error against the optimum perpendicular to the current window displacement (trusted as far
+as the subject moves now: a still dancer's displacement points anywhere, and a direction drawn
+uniformly costs 45° at every azimuth), ``e_still`` against the projection area's optimum of the
+present pose (both held over the horizon). Then it
+flies the first part of that path: an orbit waypoint from the path's azimuth at ``t + lead`` to
+``t + lead + period``, with the same guidance, safety guard and camera aim as every method.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from dronecine.config import AirframeLimits, QualityConfig, SafetyConfig, ViewingCircle
+from dronecine.geometry import delta180, wrap180
+from dronecine.planners.base import CentroidHistory, Observation, OrbitWaypoint
+from dronecine.planners.offline import dp_azimuth
+from dronecine.planners.paper import fold_180
+from dronecine.planners.prediction import SwitchingPrior, moving_probability
+from dronecine.viewpoint import projection_area
+
+SUBJECT_VELOCITY_WINDOW_S = 0.25  # s
+REANCHOR_DEG = 45.0  # the plan restarts from the vehicle when its reference is this far away
+UNKNOWN_DIRECTION_ERROR_DEG = 45.0  # the mean of delta180 over a uniform direction
+
+
+@dataclass(frozen=True)
+class PredictiveConfig:
+    period: float = 0.1  # s, re-planned at 10 Hz
+    horizon_s: float = 1.5  # s
+    lead_s: float = 0.3  # s, as rehearsed: the vehicle trails its reference
+    envelope_fraction: float = 0.7  # of the airframe's speed and acceleration, as the offline plan
+    step_deg: float = 2.0  # azimuth grid (the offline plan's 1 deg costs 4x the time)
+    effort: float = 0.002  # weight of (deg per step)^2
+    prior: SwitchingPrior = SwitchingPrior()
+
+
+class PredictivePlanner:
+    name = "predictive"
+
+    def __init__(self, cfg: PredictiveConfig = PredictiveConfig(), airframe: AirframeLimits = AirframeLimits(),
+                 circle: ViewingCircle = ViewingCircle(), safety: SafetyConfig = SafetyConfig(),
+                 quality: QualityConfig = QualityConfig()) -> None:
+        self.cfg = cfg
+        self.period = cfg.period
+        self.circle = circle
+        self.safety = safety
+        self.quality = quality
+        step = cfg.step_deg
+        self.n_az = int(round(360.0 / step))
+        alpha = cfg.envelope_fraction * airframe.max_accel_xy / circle.radius
+        omega = cfg.envelope_fraction * airframe.max_speed_xy / circle.radius
+        self.dt = math.sqrt(math.radians(step) / alpha)  # one speed cell per step = the acceleration bound
+        self.big_j = max(1, int(math.floor(math.degrees(omega) * self.dt / step)))
+        self.n_steps = max(1, int(math.ceil(cfg.horizon_s / self.dt)))
+        self.taus = np.arange(self.n_steps + 1) * self.dt
+        self.grid = np.arange(self.n_az) * step
+        self.effort = cfg.effort * (np.arange(-self.big_j, self.big_j + 1) * step) ** 2
+        self.weights = np.full(self.n_steps + 1, 1.0 / (self.n_steps + 1))
+        self.history = CentroidHistory()
+        self.ref: tuple[float, float] | None = None  # the reference's azimuth (deg) and rate (deg/s) now
+
+    def reset(self, obs: Observation) -> None:
+        self.history = CentroidHistory()
+        self.history.add(obs.t, obs.sensor_centroid)
+        self.ref = None
+
+    def observe(self, obs: Observation) -> None:
+        self.history.add(obs.t, obs.sensor_centroid)
+
+    def expected_error(self, obs: Observation) -> tuple[np.ndarray, float]:
+        """``(K + 1, A)`` expected viewpoint error over the horizon, and the moving probability now."""
+        d = self.history.displacement(self.quality.window_s)
+        speed = float(np.hypot(*d)) / self.quality.window_s
+        q = fold_180(projection_area(obs.joints, self.circle))
+        best = self.circle.azimuths_deg[q >= q.max() - 1e-9]
+        e_still = delta180(self.grid[:, None], best[None, :]).min(axis=1)
+        p = moving_probability(speed, self.taus, self.cfg.prior, self.quality.speed_threshold)
+        # the moving optimum is perpendicular to the displacement; its direction is known only
+        # as far as the subject moves now (a still dancer's displacement points anywhere): else
+        # uniform, whose expected error is 45 deg at every azimuth
+        phi = math.degrees(math.atan2(d[1], d[0])) + 90.0
+        known = float(p[0])
+        e_moving = known * delta180(self.grid, phi) + (1.0 - known) * UNKNOWN_DIRECTION_ERROR_DEG
+        return p[:, None] * e_moving[None, :] + (1.0 - p[:, None]) * e_still[None, :], known
+
+    def plan(self, obs: Observation) -> OrbitWaypoint:
+        self.history.add(obs.t, obs.sensor_centroid)
+        rel = obs.own.position[:2] - obs.centroid[:2]
+        measured = math.degrees(math.atan2(rel[1], rel[0]))
+        step = self.cfg.step_deg
+        # plan on from the reference's own state (where the last plan put it now), not the
+        # vehicle's: a plan that starts from the lagging vehicle chases its own lag and
+        # oscillates. Re-anchored on the vehicle when the two part by more than REANCHOR_DEG.
+        if self.ref is not None and abs(float(wrap180(self.ref[0] - measured))) <= REANCHOR_DEG:
+            theta0, rate = measured + float(wrap180(self.ref[0] - measured)), self.ref[1]
+        else:
+            subject_v = self.history.displacement(SUBJECT_VELOCITY_WINDOW_S) / SUBJECT_VELOCITY_WINDOW_S
+            r = max(float(np.hypot(*rel)), 1e-6)
+            tangent = np.array([-rel[1], rel[0]]) / r
+            theta0 = measured
+            rate = math.degrees(float((obs.own.velocity[:2] - subject_v) @ tangent) / r)
+        j0 = int(round(rate * self.dt / step))
+        cost, p_now = self.expected_error(obs)
+        i0 = int(round((theta0 % 360.0) / step)) % self.n_az
+        path, moves = dp_azimuth(cost * self.weights[:, None], i0, self.big_j, self.effort, None, self.weights, j0)
+        az = theta0 + np.concatenate([[0.0], np.cumsum(moves[1:] * step)])
+        self.ref = (float(np.interp(self.period, self.taus, az)), float(moves[1] * step / self.dt))
+        start = float(np.interp(self.cfg.lead_s, self.taus, az))
+        end = float(np.interp(self.cfg.lead_s + self.period, self.taus, az))
+        radius = max(self.circle.radius, self.safety.safe_distance)
+        return OrbitWaypoint(obs.t, start, end, self.period, radius, self.circle.height, info={
+            "theta0_deg": theta0, "waypoint_deg": end, "p_moving": p_now, "horizon_end_deg": float(az[-1])})
+
+
+__all__ = ["PredictiveConfig", "PredictivePlanner"]
