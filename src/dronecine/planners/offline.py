@@ -16,8 +16,11 @@ orbiting), starting from the spec's start azimuth at rest.
 per time step, ``ω = j · step / dt`` with ``|j| <= J``; the time step is chosen so that one
 grid step of speed change is exactly the acceleration bound, ``dt = sqrt(step / α_max)``, so a
 change of ``j`` by one is the largest the envelope allows. With the defaults (``v_max`` 4 m/s,
-``a_max`` 3 m/s², R = 2.5 m, ``envelope_fraction`` 0.7 leaving the rest for following the
-subject's own motion): α_max = 48°/s², dt = 0.144 s, ω_max = 64°/s, J = 9.
+``a_max`` 3 m/s², R = 2.5 m, ``envelope_fraction`` 0.5 and ``centripetal_fraction`` 0.5, the
+rest left for following the subject's own motion): α_max = 34°/s², dt = 0.171 s,
+ω_max = min(46°/s, sqrt(0.5 a_max / R) = 44°/s), J = 7. Both fractions were chosen by flying
+``rehearsed`` on ``../shared/data/cmu`` (docs/results.md): a flown plan loses least when the
+vehicle can follow it.
 
 **Recursion.** ``V_k(i, j)`` is the least cost of reaching azimuth index i with speed j at step
 k; ``V_{k+1}(i + j', j') = e_{k+1}(i + j') + effort · (j' step)² + min over j in {j'-1, j', j'+1}
@@ -44,9 +47,10 @@ ERROR_SAMPLE_HZ = 30.0  # the camera rate of the evaluation (spec section 4)
 @dataclass(frozen=True)
 class OfflinePlanConfig:
     step_deg: float = 1.0  # azimuth grid
-    envelope_fraction: float = 0.7  # of the airframe's speed and acceleration, spent on the orbit
+    envelope_fraction: float = 0.5  # of the airframe's speed and acceleration, spent on the orbit
     effort: float = 0.002  # weight of (deg per step)^2 against degrees of viewpoint error
     speed_margin: float = 0.9  # of the airframe's speed, for orbit plus the subject's motion together
+    centripetal_fraction: float = 0.5  # of the airframe's acceleration, for R omega^2
 
 
 def error_table(motion: Motion, times: np.ndarray, circle: ViewingCircle, quality: QualityConfig,
@@ -61,6 +65,16 @@ def error_table(motion: Motion, times: np.ndarray, circle: ViewingCircle, qualit
     for k in range(len(times)):
         out[k] = d[:, optimal[k]].min(axis=1)
     return out
+
+
+def orbit_envelope(airframe: AirframeLimits, radius: float, cfg: OfflinePlanConfig) -> tuple[float, float]:
+    """The orbit's angular acceleration and speed bounds (rad/s², rad/s): ``envelope_fraction``
+    of the airframe's tangential acceleration and speed, and a speed whose centripetal
+    acceleration ``R ω²`` stays within ``centripetal_fraction`` of the airframe's."""
+    alpha = cfg.envelope_fraction * airframe.max_accel_xy / radius
+    omega = min(cfg.envelope_fraction * airframe.max_speed_xy / radius,
+                math.sqrt(cfg.centripetal_fraction * airframe.max_accel_xy / radius))
+    return alpha, omega
 
 
 def dp_azimuth(cost: np.ndarray, i0: int, big_j: int, effort: np.ndarray, allowed: np.ndarray | None,
@@ -114,8 +128,7 @@ def plan_offline(motion: Motion, start_azimuth_deg: float, circle: ViewingCircle
     if abs(n_az * step - 360.0) > 1e-9:
         raise ValueError(f"step_deg must divide 360, got {step}")
     radius = circle.radius
-    alpha = cfg.envelope_fraction * airframe.max_accel_xy / radius  # rad/s^2
-    omega = cfg.envelope_fraction * airframe.max_speed_xy / radius  # rad/s
+    alpha, omega = orbit_envelope(airframe, radius, cfg)
     dt = math.sqrt(math.radians(step) / alpha)
     big_j = max(1, int(math.floor(math.degrees(omega) * dt / step)))
     n_steps = max(1, int(math.ceil(motion.duration / dt)))
@@ -151,4 +164,4 @@ def plan_offline(motion: Motion, start_azimuth_deg: float, circle: ViewingCircle
         "max_accel_deg_s2": step / dt / dt, "envelope_fraction": cfg.envelope_fraction, "effort": cfg.effort})
 
 
-__all__ = ["OfflinePlanConfig", "dp_azimuth", "error_table", "plan_offline"]
+__all__ = ["OfflinePlanConfig", "dp_azimuth", "error_table", "orbit_envelope", "plan_offline"]

@@ -107,3 +107,63 @@ def brier_scores(motions: Sequence[Motion], taus: Sequence[float], prior: Switch
 
 
 __all__ = ["SwitchingPrior", "brier_scores", "fit_switching", "moving_probability", "moving_series"]
+
+
+VELOCITY_WINDOW_S = 0.2  # s, the "instantaneous" centroid velocity the window prediction extends
+
+
+def predicted_window(times: np.ndarray, centroids: np.ndarray, taus: np.ndarray,
+                     cfg: QualityConfig = QualityConfig()) -> np.ndarray:
+    """The metric's window displacement ``c(t + tau) - c(t + tau - w)`` predicted at the last of
+    ``times`` (``centroids (N, 2)`` the causal history): the part of the window already seen is
+    read from the history, the rest extends the recent velocity (over ``VELOCITY_WINDOW_S``).
+    Returns ``(K, 2)``."""
+    t_now = float(times[-1])
+    c_now = centroids[-1]
+
+    def at(t: float) -> np.ndarray:
+        k = int(np.searchsorted(times, t + 1e-9, side="right")) - 1
+        return centroids[max(k, 0)]
+
+    v = (c_now - at(t_now - VELOCITY_WINDOW_S)) / VELOCITY_WINDOW_S
+    out = np.empty((len(taus), 2))
+    for k, tau in enumerate(taus):
+        start = t_now + tau - cfg.window_s
+        c_start = at(start) if start <= t_now else c_now + v * (start - t_now)
+        out[k] = c_now + v * tau - c_start
+    return out
+
+
+def window_moving_probability(d: np.ndarray, taus: np.ndarray, prior: SwitchingPrior = SwitchingPrior(),
+                              cfg: QualityConfig = QualityConfig()) -> np.ndarray:
+    """``P(moving at t + tau)`` from the predicted window displacements ``d (K, 2)``: the rule
+    applied to the prediction (softly), trusted less the further ahead, towards the base rate
+    with the chain's correlation time."""
+    speed = np.hypot(d[:, 0], d[:, 1]) / cfg.window_s
+    x = np.clip((speed - cfg.speed_threshold) / prior.softness_m_s, -50.0, 50.0)
+    p_rule = 1.0 / (1.0 + np.exp(-x))
+    p = prior.moving_fraction
+    return p + (p_rule - p) * np.exp(-np.asarray(taus, dtype=float) / prior.correlation_time_s)
+
+
+def brier_window(motions: Sequence[Motion], taus: Sequence[float], prior: SwitchingPrior,
+                 rate_hz: float = 30.0, cfg: QualityConfig = QualityConfig()) -> list[float]:
+    """The Brier score of :func:`window_moving_probability` at each ``tau`` over ``motions``."""
+    scores = []
+    for tau in taus:
+        lag = int(round(tau * rate_hz))
+        errs = []
+        for m in motions:
+            times = np.arange(0.0, m.duration, 1.0 / rate_hz)
+            c = np.stack([np.interp(times, m.t, x) for x in centroid_xy(m).T], axis=1)
+            moving = moving_series(m, rate_hz, cfg)
+            for i in range(int(cfg.window_s * rate_hz), len(times) - lag):
+                d = predicted_window(times[: i + 1], c[: i + 1], np.array([tau]), cfg)
+                p = window_moving_probability(d, np.array([tau]), prior, cfg)[0]
+                errs.append((p - float(moving[i + lag])) ** 2)
+        scores.append(float(np.mean(errs)))
+    return scores
+
+
+def centroid_xy(motion: Motion) -> np.ndarray:
+    return motion.joints.mean(axis=1)[:, :2]

@@ -7,11 +7,11 @@ of the metric (spec section 3) under the prediction of ``planners/prediction.py`
 
     E[e_k(θ)] = P_k · e_moving(θ) + (1 - P_k) · e_still(θ),
 
-``P_k`` the probability that the rule calls the subject moving ``k`` steps ahead, ``e_moving``
-the error against the optimum perpendicular to the current window displacement (trusted as far
-as the subject moves now: a still dancer's displacement points anywhere, and a direction drawn
-uniformly costs 45° at every azimuth), ``e_still`` against the projection area's optimum of the
-present pose (both held over the horizon). Then it
+``P_k`` the probability that the rule calls the subject moving ``k`` steps ahead and ``e_moving``
+the error against the optimum perpendicular to the *predicted* window displacement (the part of
+the metric's 0.5 s window already seen, plus the recent velocity extended; its direction trusted
+less the further ahead, a direction drawn uniformly costing 45° at every azimuth), ``e_still``
+against the projection area's optimum of the present pose (held over the horizon). Then it
 flies the first part of that path: an orbit waypoint from the path's azimuth at ``t + lead`` to
 ``t + lead + period``, with the same guidance, safety guard and camera aim as every method.
 """
@@ -26,9 +26,9 @@ import numpy as np
 from dronecine.config import AirframeLimits, QualityConfig, SafetyConfig, ViewingCircle
 from dronecine.geometry import delta180, wrap180
 from dronecine.planners.base import CentroidHistory, Observation, OrbitWaypoint
-from dronecine.planners.offline import dp_azimuth
+from dronecine.planners.offline import OfflinePlanConfig, dp_azimuth, orbit_envelope
 from dronecine.planners.paper import fold_180
-from dronecine.planners.prediction import SwitchingPrior, moving_probability
+from dronecine.planners.prediction import SwitchingPrior, predicted_window, window_moving_probability
 from dronecine.viewpoint import projection_area
 
 SUBJECT_VELOCITY_WINDOW_S = 0.25  # s
@@ -41,7 +41,7 @@ class PredictiveConfig:
     period: float = 0.1  # s, re-planned at 10 Hz
     horizon_s: float = 1.5  # s
     lead_s: float = 0.3  # s, as rehearsed: the vehicle trails its reference
-    envelope_fraction: float = 0.7  # of the airframe's speed and acceleration, as the offline plan
+    envelope: OfflinePlanConfig = OfflinePlanConfig()  # the orbit envelope, as the offline plan's
     step_deg: float = 2.0  # azimuth grid (the offline plan's 1 deg costs 4x the time)
     effort: float = 0.002  # weight of (deg per step)^2
     prior: SwitchingPrior = SwitchingPrior()
@@ -60,8 +60,7 @@ class PredictivePlanner:
         self.quality = quality
         step = cfg.step_deg
         self.n_az = int(round(360.0 / step))
-        alpha = cfg.envelope_fraction * airframe.max_accel_xy / circle.radius
-        omega = cfg.envelope_fraction * airframe.max_speed_xy / circle.radius
+        alpha, omega = orbit_envelope(airframe, circle.radius, cfg.envelope)
         self.dt = math.sqrt(math.radians(step) / alpha)  # one speed cell per step = the acceleration bound
         self.big_j = max(1, int(math.floor(math.degrees(omega) * self.dt / step)))
         self.n_steps = max(1, int(math.ceil(cfg.horizon_s / self.dt)))
@@ -82,19 +81,19 @@ class PredictivePlanner:
 
     def expected_error(self, obs: Observation) -> tuple[np.ndarray, float]:
         """``(K + 1, A)`` expected viewpoint error over the horizon, and the moving probability now."""
-        d = self.history.displacement(self.quality.window_s)
-        speed = float(np.hypot(*d)) / self.quality.window_s
         q = fold_180(projection_area(obs.joints, self.circle))
         best = self.circle.azimuths_deg[q >= q.max() - 1e-9]
         e_still = delta180(self.grid[:, None], best[None, :]).min(axis=1)
-        p = moving_probability(speed, self.taus, self.cfg.prior, self.quality.speed_threshold)
-        # the moving optimum is perpendicular to the displacement; its direction is known only
-        # as far as the subject moves now (a still dancer's displacement points anywhere): else
-        # uniform, whose expected error is 45 deg at every azimuth
-        phi = math.degrees(math.atan2(d[1], d[0])) + 90.0
+        times = np.asarray(self.history.t)
+        d = predicted_window(times, np.asarray(self.history.c), self.taus, self.quality)
+        p = window_moving_probability(d, self.taus, self.cfg.prior, self.quality)
+        # the moving optimum is perpendicular to the predicted window displacement; the further
+        # ahead, the less its direction is known (a direction drawn uniformly costs 45 deg at
+        # every azimuth)
+        phi = math.degrees(math.atan2(d[0, 1], d[0, 0])) + 90.0  # the window now: the velocity's direction is noise
         known = float(p[0])
-        e_moving = known * delta180(self.grid, phi) + (1.0 - known) * UNKNOWN_DIRECTION_ERROR_DEG
-        return p[:, None] * e_moving[None, :] + (1.0 - p[:, None]) * e_still[None, :], known
+        e_moving = known * delta180(self.grid, phi)[None, :] + (1.0 - known) * UNKNOWN_DIRECTION_ERROR_DEG
+        return p[:, None] * e_moving + (1.0 - p[:, None]) * e_still[None, :], float(p[0])
 
     def plan(self, obs: Observation) -> OrbitWaypoint:
         self.history.add(obs.t, obs.sensor_centroid)
