@@ -14,6 +14,7 @@ import numpy as np
 from dronecine.config import EpisodeConfig
 from dronecine.episode import run_episode, start_pose
 from dronecine.planners import PLANNERS
+from dronecine.planners.base import Rehearsal
 from dronecine.records import Observation, VehicleState
 from dronecine.report import console
 from dronecine.skeleton import Motion, there_and_back
@@ -24,6 +25,8 @@ def planning_cycle_times(motion: Motion, method: str, cycles: int = 200) -> np.n
     """Seconds per ``plan()`` call over ``cycles`` calls spread across the clip."""
     cfg = EpisodeConfig()
     planner = PLANNERS[method](cfg.planner_options, cfg.airframe, cfg.safety, cfg.circle)
+    if isinstance(planner, Rehearsal):
+        planner.rehearse(motion, None)
     pos, yaw, _ = start_pose(motion, cfg.circle)
     own = VehicleState(0.0, pos, np.zeros(3), yaw)
     planner.reset(Observation(0.0, motion.joints[0], own))
@@ -36,6 +39,20 @@ def planning_cycle_times(motion: Motion, method: str, cycles: int = 200) -> np.n
         planner.plan(obs)
         out[i] = time.perf_counter() - t0
     return out
+
+
+def plan_offline_time(motion: Motion, seconds: float = 30.0) -> dict[str, float]:
+    """Wall time of ``plan-offline`` on a ``seconds``-long take (the clip played there and back)."""
+    import math
+
+    from dronecine.guidance import facing_azimuth
+    from dronecine.planners.offline import plan_offline
+
+    clip = there_and_back(motion, seconds)
+    cfg = EpisodeConfig()
+    t0 = time.perf_counter()
+    plan = plan_offline(clip, math.degrees(facing_azimuth(clip.joints[0])), cfg.circle, cfg.airframe, cfg.quality)
+    return {"clip_s": clip.duration, "wall_s": time.perf_counter() - t0, "cost_deg": plan.cost_deg}
 
 
 def vision_stage_times(motion: Motion, size: tuple[int, int] = (640, 360), frames: int = 150) -> dict[str, object]:
@@ -122,6 +139,7 @@ def run_benchmark(motion: Motion) -> dict:
         dt = planning_cycle_times(motion, method)
         result["planning_cycle_ms"][method] = {"median": float(np.median(dt) * 1e3),
                                                "p95": float(np.percentile(dt, 95) * 1e3)}
+    result["plan_offline"] = plan_offline_time(motion)
     result["vision"] = vision_stage_times(motion)
     for vehicle in VEHICLES:
         cfg = replace(EpisodeConfig(), vehicle=vehicle, method="paper")
@@ -145,6 +163,8 @@ def _print(result: dict) -> None:
     for m, v in result["planning_cycle_ms"].items():
         t.add_row(m, f"{v['median']:.3f}", f"{v['p95']:.3f}")
     console.print(t)
+    po = result["plan_offline"]
+    console.print(f"plan-offline of a {po['clip_s']:.1f} s take: {po['wall_s']:.2f} s")
     v = result["vision"]
     t = Table(title=f"Rendering and vision detection, {v['size']}, one thread, {v['frames']} frames")
     t.add_column("stage")

@@ -118,6 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--method", action="append", choices=PLANNERS.names,
                    help=f"repeatable (default: {', '.join(DEFAULT_METHODS)})")
     e.add_argument("--json", metavar="FILE", help="write the full result as JSON")
+    e.add_argument("--plane", metavar="FILE.png", help="draw every method on the viewpoint-error / jerk plane")
     e.add_argument("--workers", type=_positive_int, default=1, help="parallel worker processes (default 1)")
     e.add_argument("--scheduler", metavar="local[:N]|tcp://HOST:PORT",
                    help="run the episodes on Dask: a local cluster of N processes (default 2) or an existing "
@@ -343,6 +344,11 @@ def _evaluate(args: argparse.Namespace) -> int:
         lost = f", {len(c['workers_lost'])} lost and replaced (their tasks rerun): {' '.join(c['workers_lost'])}" \
             if c["workers_lost"] else ""
         print(f"Dask: {c['tasks']} episodes on {c['workers']} workers{lost}")
+    if args.plane:
+        from dronecine.render.figures import methods_plane
+
+        methods_plane(result, args.plane)
+        print(f"wrote {args.plane}")
     if args.json:
         write_json(result, args.json)
         print(f"wrote {args.json}")

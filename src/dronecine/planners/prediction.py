@@ -59,7 +59,12 @@ def fit_switching(motions: Sequence[Motion], rate_hz: float = 30.0, max_lag_s: f
     """``p`` (moving fraction) and ``T`` (correlation time) of the still/moving indicator over
     ``motions``: ``T`` by least squares of ``log`` of the pooled normalized autocovariance over
     lags up to ``max_lag_s`` (where it is positive)."""
-    series = [moving_series(m, rate_hz, cfg).astype(float) for m in motions]
+    return fit_switching_series([moving_series(m, rate_hz, cfg) for m in motions], rate_hz, max_lag_s)
+
+
+def fit_switching_series(indicators: Sequence[np.ndarray], rate_hz: float, max_lag_s: float = 1.0) -> SwitchingPrior:
+    """:func:`fit_switching` on still/moving indicator series sampled at ``rate_hz``."""
+    series = [np.asarray(s, dtype=float) for s in indicators]
     allv = np.concatenate(series)
     p = float(allv.mean())
     var = p * (1 - p)
@@ -106,7 +111,7 @@ def brier_scores(motions: Sequence[Motion], taus: Sequence[float], prior: Switch
     return out
 
 
-__all__ = ["SwitchingPrior", "brier_scores", "fit_switching", "moving_probability", "moving_series"]
+
 
 
 VELOCITY_WINDOW_S = 0.2  # s, the "instantaneous" centroid velocity the window prediction extends
@@ -167,3 +172,7 @@ def brier_window(motions: Sequence[Motion], taus: Sequence[float], prior: Switch
 
 def centroid_xy(motion: Motion) -> np.ndarray:
     return motion.joints.mean(axis=1)[:, :2]
+
+
+__all__ = ["SwitchingPrior", "brier_scores", "brier_window", "fit_switching", "fit_switching_series",
+           "moving_probability", "moving_series", "predicted_window", "window_moving_probability"]

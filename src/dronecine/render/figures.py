@@ -121,6 +121,26 @@ def azimuth_tracks(maps: QualityMaps, tracks: dict[str, tuple[np.ndarray, np.nda
     _save(fig, path)
 
 
+def methods_plane(result: dict, path: str | Path) -> None:
+    """Every method of an evaluation on the plane of viewpoint error against the reference's
+    mean squared jerk (lower left is better), with the offline limit's viewpoint error."""
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for name, s in result["methods"].items():
+        ax.scatter(s["viewpoint_error_deg"], s["reference_jerk_sq"], s=40, zorder=3)
+        ax.annotate(name, (s["viewpoint_error_deg"], s["reference_jerk_sq"]), textcoords="offset points",
+                    xytext=(5, 4), fontsize=8)
+    if "offline_limit" in result:
+        ax.axvline(result["offline_limit"]["viewpoint_error_deg"], color="tab:green", ls="--", lw=1,
+                   label=f"offline limit {result['offline_limit']['viewpoint_error_deg']:.1f}°")
+        ax.legend(fontsize=8, loc="upper right")
+    ax.set_xlabel("viewpoint error (deg)")
+    ax.set_ylabel("reference jerk² (m²/s⁶)")
+    ax.set_title(f"Methods on {len({r['clip'] for r in result['clips']})} clips, seed {result['config']['seed']}")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    _save(fig, path)
+
+
 def error_distributions(fm: FrameMetrics, path: str | Path, label: str = "") -> None:
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
     axes[0].hist(fm.screen_error_ratio, bins=np.linspace(0, 0.5, 26), color="tab:blue")

@@ -1,0 +1,108 @@
+"""The subject prediction (``planners/prediction.py``) and the predictive planner on it."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dronecine.planners import make_planner
+from dronecine.planners.base import Observation
+from dronecine.planners.prediction import (
+    SwitchingPrior,
+    brier_scores,
+    brier_window,
+    fit_switching,
+    fit_switching_series,
+    moving_probability,
+    predicted_window,
+)
+from dronecine.records import VehicleState
+
+from .conftest import t_pose
+
+CMU = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu"
+
+
+def markov_chain(p: float, T: float, rate: float, n: int, seed: int) -> np.ndarray:
+    """A two-state chain with moving fraction p and correlation time T (rates a = p/T, b = (1-p)/T)."""
+    rng = np.random.default_rng(seed)
+    up, down = p / T / rate, (1 - p) / T / rate
+    x = np.empty(n, dtype=bool)
+    x[0] = rng.random() < p
+    u = rng.random(n)
+    for k in range(1, n):
+        x[k] = (u[k] >= down) if x[k - 1] else (u[k] < up)
+    return x
+
+
+def test_the_fit_recovers_a_known_chain():
+    series = [markov_chain(0.6, 0.7, 30.0, 30_000, s) for s in range(4)]
+    prior = fit_switching_series(series, 30.0)
+    assert prior.moving_fraction == pytest.approx(0.6, abs=0.02)
+    assert prior.correlation_time_s == pytest.approx(0.7, rel=0.1)
+
+
+def test_moving_probability_from_now_to_the_base_rate():
+    prior = SwitchingPrior(0.6, 0.7, 0.08)
+    tau = np.array([0.0, 0.7, 50.0])
+    fast, still = moving_probability(1.0, tau, prior), moving_probability(0.0, tau, prior)
+    assert fast[0] > 0.99 and still[0] < 0.03
+    assert fast[-1] == pytest.approx(0.6) and still[-1] == pytest.approx(0.6)
+    # one correlation time: the way to the base rate 1/e covered... 1 - 1/e of it
+    assert (fast[1] - 0.6) == pytest.approx((fast[0] - 0.6) / math.e, rel=1e-9)
+
+
+def test_the_window_prediction_reads_what_it_has_seen():
+    """A centroid walking at 1 m/s along x: the 0.5 s window displacement is 0.5 m now and at
+    every horizon (seen part from the history, the rest extended at the same velocity)."""
+    t = np.arange(0.0, 2.0, 1 / 30)
+    c = np.stack([1.0 * t, np.zeros_like(t)], axis=1)
+    d = predicted_window(t, c, np.array([0.0, 0.2, 0.5, 1.0]))
+    np.testing.assert_allclose(d, [[0.5, 0.0]] * 4, atol=1e-9)
+    # stopped 0.2 s ago: the window still holds 0.3 m of walking now, none 0.5 s from now
+    c2 = np.stack([np.minimum(t, t[-1] - 0.2), np.zeros_like(t)], axis=1)
+    d2 = predicted_window(t, c2, np.array([0.0, 0.5]))
+    assert d2[0, 0] == pytest.approx(0.3, abs=1 / 30 + 1e-9) and d2[1, 0] == pytest.approx(0.0, abs=1e-9)
+
+
+@pytest.mark.skipif(not CMU.exists(), reason="needs ../shared/data/cmu")
+def test_the_defaults_are_the_fit_on_the_cmu_clips_and_beat_persistence():
+    from dronecine.motion import find_motion_files, load_motion
+
+    motions = [load_motion(f) for f in find_motion_files([str(CMU)])]
+    fitted = fit_switching(motions)
+    prior = SwitchingPrior()
+    assert prior.moving_fraction == pytest.approx(fitted.moving_fraction, abs=0.001)
+    assert prior.correlation_time_s == pytest.approx(fitted.correlation_time_s, abs=0.001)
+    b = brier_scores(motions, [0.3, 1.0], prior)
+    assert b["prior"][0] < b["persistence"][0] and b["prior"][1] < b["persistence"][1]
+    assert b["prior"][1] < b["base rate"][1]
+    assert brier_window(motions[:3], [0.3], prior)[0] < brier_scores(motions[:3], [0.3], prior)["prior"][0]
+
+
+def test_predictive_turns_to_a_still_subjects_best_side_within_the_envelope():
+    planner = make_planner("predictive")
+    joints = t_pose()
+    c = joints.mean(axis=0)
+    az0 = math.radians(40.0)  # 40 deg off the T-pose's best side (front, 0 deg)
+    pos = np.array([c[0] + 2.5 * math.cos(az0), c[1] + 2.5 * math.sin(az0), 2.2])
+    obs = Observation(0.0, joints, VehicleState(0.0, pos, np.zeros(3), 0.0))
+    planner.reset(obs)
+    ends, waypoints = [], []
+    for k in range(30):
+        obs = Observation(0.1 * k, joints, VehicleState(0.1 * k, pos, np.zeros(3), 0.0))
+        wp = planner.plan(obs)
+        ends.append(wp.info["horizon_end_deg"])
+        waypoints.append(wp.end_deg)
+        assert np.isfinite(wp.end_deg)
+        a = math.radians(wp.end_deg)  # a vehicle that follows its reference
+        pos = np.array([c[0] + 2.5 * math.cos(a), c[1] + 2.5 * math.sin(a), 2.2])
+    assert abs(ends[0]) <= 10.0  # heading for the best side from the first plan
+    assert abs(waypoints[-1]) <= 2.0 and abs(ends[-1]) <= 2.0  # and there after 3 s
+    rate = np.diff(waypoints) / 0.1
+    # the grid's top speed, plus the speed cell a re-plan may round to and the one it may add
+    cell = planner.cfg.step_deg / planner.dt
+    assert np.abs(rate).max() <= (planner.big_j + 2) * cell + 1e-9
