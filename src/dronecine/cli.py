@@ -216,6 +216,8 @@ def build_parser() -> argparse.ArgumentParser:
     po.add_argument("motion", metavar="MOTION")
     po.add_argument("-o", "--out", metavar="PLAN.json", required=True, help="the plan file to write")
     po.add_argument("--figure", metavar="FILE.png", help="also draw the plan over the quality map")
+    po.add_argument("--method", action="append", choices=PLANNERS.names,
+                    help="with --figure: also fly these methods on the clip and draw their camera azimuth (repeatable)")
     motion_options(po)
 
     si = sub.add_parser("sitl", help="run PX4 SITL (SIH physics) in the foreground for dronecine fly, until Ctrl-C")
@@ -520,8 +522,19 @@ def _plan_offline(args: argparse.Namespace) -> int:
 
         times = np.arange(0.0, motion.duration, 1.0 / 30.0)
         maps = quality_maps(times, motion.t, motion.joints, cfg.circle, cfg.quality)
-        azimuth_tracks(maps, {"offline plan": (plan.t, plan.azimuth_deg)}, args.figure,
-                       f"{motion.name}: the offline plan over the quality map")
+        tracks = {f"offline plan ({plan.cost_deg:.1f}°)": (plan.t, plan.azimuth_deg)}
+        if args.method:
+            from dataclasses import replace
+
+            from dronecine.episode import run_episode
+            from dronecine.metrics import frame_metrics
+
+            for method in args.method:
+                rec = run_episode(motion, replace(cfg, method=method))
+                fm = frame_metrics(rec, motion)
+                tracks[f"{method} ({fm.viewpoint_error_deg.mean():.1f}°)"] = (rec.t, fm.theta_deg)
+        azimuth_tracks(maps, tracks, args.figure,
+                       f"{motion.name}: camera azimuth over the active quality map (errors are modulo 180°)")
         print(f"wrote {args.figure}")
     return 0
 
