@@ -30,7 +30,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("sitl",),
     ("cluster",),
     ("evaluate", "output", "render", "report"),
-    ("film", "bench", "stress", "sweep", "stream"),
+    ("film", "bench", "stress", "sweep", "stream", "rehearsal_check"),
     ("review",),
     ("cli", "__init__"),
     ("__main__",),

@@ -220,6 +220,14 @@ def build_parser() -> argparse.ArgumentParser:
                     help="with --figure: also fly these methods on the clip and draw their camera azimuth (repeatable)")
     motion_options(po)
 
+    rc = sub.add_parser("rehearsal-check", help="rehearsed on time-warped performances: alignment and viewpoint error")
+    rc.add_argument("paths", nargs="+", metavar="PATH", help="motion files or folders of them")
+    rc.add_argument("--json", metavar="FILE", help="write the result as JSON")
+    rc.add_argument("--seed", type=_seed, default=0, help="random seed of wind and estimate error (default 0)")
+    rc.add_argument("--profile", choices=("truth", "kinect"), default="kinect",
+                    help="how the planner sees the skeleton (default kinect)")
+    motion_options(rc)
+
     si = sub.add_parser("sitl", help="run PX4 SITL (SIH physics) in the foreground for dronecine fly, until Ctrl-C")
     si.add_argument("--px4", metavar="DIR", help="the PX4 SITL build (default: $DRONECINE_PX4, else ../shared/px4)")
     si.add_argument("--instance", type=int, metavar="N", help="instance number 0..99 (default: a free one from 10)")
@@ -241,8 +249,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         commands = {"convert": _convert, "evaluate": _evaluate, "film": _film, "bench": _bench, "info": _info,
-                    "plan-offline": _plan_offline, "sitl": _sitl, "stress": _stress, "sweep": _sweep,
-                    "stream": _stream, "fly": _fly, "review": _review}
+                    "plan-offline": _plan_offline, "rehearsal-check": _rehearsal_check, "sitl": _sitl,
+                    "stress": _stress, "sweep": _sweep, "stream": _stream, "fly": _fly, "review": _review}
         return commands[args.command](args)
     except DronecineError as exc:
         print(f"dronecine: {exc}", file=sys.stderr)
@@ -536,6 +544,22 @@ def _plan_offline(args: argparse.Namespace) -> int:
         azimuth_tracks(maps, tracks, args.figure,
                        f"{motion.name}: camera azimuth over the active quality map (errors are modulo 180°)")
         print(f"wrote {args.figure}")
+    return 0
+
+
+def _rehearsal_check(args: argparse.Namespace) -> int:
+    from dronecine.config import SUBJECT_PROFILES, EpisodeConfig
+    from dronecine.motion import find_motion_files, load_motion
+    from dronecine.output import write_json
+    from dronecine.rehearsal_check import check, print_check
+
+    options = _load_options(args)
+    motions = [load_motion(f, **options) for f in find_motion_files(args.paths)]
+    result = check(motions, EpisodeConfig(seed=args.seed, subject_sensor=SUBJECT_PROFILES[args.profile]))
+    print_check(result)
+    if args.json:
+        write_json(result, args.json)
+        print(f"wrote {args.json}")
     return 0
 
 

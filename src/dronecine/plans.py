@@ -25,6 +25,9 @@ class AzimuthPlan:
     cost_deg: float = float("nan")  # mean planned viewpoint error (the path itself, no dynamics)
     info: dict = field(default_factory=dict)
     centroid_xy: np.ndarray | None = None  # (N, 2) the rehearsal's horizontal centroid on the same grid
+    # the rehearsal itself for online alignment: frame times (M,) and joints (M, 13, 3), finer than ``t``
+    rehearsal_t: np.ndarray | None = None
+    rehearsal_joints: np.ndarray | None = None
 
     def centroid_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """The rehearsal's horizontal centroid and its velocity at ``t`` (linear between grid
@@ -58,7 +61,10 @@ class AzimuthPlan:
                 "t": [round(float(x), 4) for x in self.t],
                 "azimuth_deg": [round(float(x), 3) for x in self.azimuth_deg],
                 **({} if self.centroid_xy is None else
-                   {"centroid_xy": [[round(float(a), 4), round(float(b), 4)] for a, b in self.centroid_xy]})}
+                   {"centroid_xy": [[round(float(a), 4), round(float(b), 4)] for a, b in self.centroid_xy]}),
+                **({} if self.rehearsal_t is None or self.rehearsal_joints is None else
+                   {"rehearsal": {"t": [round(float(x), 4) for x in self.rehearsal_t],
+                                  "joints": np.round(self.rehearsal_joints, 4).tolist()}})}
 
     def write(self, path: str | Path) -> None:
         with atomic_output(path) as f:
@@ -92,8 +98,17 @@ def read_plan(path: str | Path) -> AzimuthPlan:
             raise InputError(p, "'centroid_xy' must be a list of [x, y] pairs") from None
         if c.shape != (t.size, 2) or not np.all(np.isfinite(c)):
             raise InputError(p, f"'centroid_xy' needs {t.size} finite [x, y] pairs, one per time")
+    rt = rj = None
+    if "rehearsal" in d:
+        try:
+            rt = np.asarray(d["rehearsal"]["t"], dtype=float)
+            rj = np.asarray(d["rehearsal"]["joints"], dtype=float)
+        except (KeyError, TypeError, ValueError):
+            raise InputError(p, "'rehearsal' needs numeric 't' and 'joints'") from None
+        if rt.ndim != 1 or rj.shape != (rt.size, 13, 3) or not np.all(np.isfinite(rj)) or not np.all(np.diff(rt) > 0):
+            raise InputError(p, f"'rehearsal' needs increasing 't' and {rt.size} finite 13 x 3 joint frames")
     return AzimuthPlan(t, az, str(d.get("clip", "")), float(d.get("cost_deg", float("nan"))), dict(d.get("info", {})),
-                       c)
+                       c, rt, rj)
 
 
 __all__ = ["PLAN_VERSION", "AzimuthPlan", "read_plan"]

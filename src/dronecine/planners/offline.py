@@ -38,7 +38,7 @@ import numpy as np
 from dronecine.config import AirframeLimits, QualityConfig, ViewingCircle
 from dronecine.geometry import delta180
 from dronecine.plans import AzimuthPlan
-from dronecine.skeleton import Motion, centroid
+from dronecine.skeleton import Motion, centroid, frame_index_at
 from dronecine.viewpoint import quality_maps
 
 ERROR_SAMPLE_HZ = 30.0  # the camera rate of the evaluation (spec section 4)
@@ -159,7 +159,10 @@ def plan_offline(motion: Motion, start_azimuth_deg: float, circle: ViewingCircle
     # unwrapped azimuths: the start azimuth plus the accumulated moves
     unwrapped = start_azimuth_deg + np.concatenate([[0.0], np.cumsum(moves[1:] * step)])
     cost = float(np.sum(e[np.arange(n_steps + 1), path] * weights))
-    return AzimuthPlan(t_grid, unwrapped, motion.name, cost, centroid_xy=track, info={
+    rt = np.arange(0.0, motion.duration + 1e-9, 1.0 / ERROR_SAMPLE_HZ)
+    rj = motion.joints[frame_index_at(motion.t, rt)]
+    return AzimuthPlan(t_grid, unwrapped, motion.name, cost, centroid_xy=track, rehearsal_t=rt, rehearsal_joints=rj,
+                       info={
         "dt_s": dt, "step_deg": step, "max_rate_deg_s": big_j * step / dt,
         "max_accel_deg_s2": step / dt / dt, "envelope_fraction": cfg.envelope_fraction, "effort": cfg.effort})
 

@@ -7,8 +7,11 @@ guidance, safety guard and camera aim act on it exactly as on any other method: 
 the side to film from, the feedback keeps distance, height and framing. ``lead`` makes up for the
 vehicle's lag behind its reference (measured, see docs/method.md).
 
-Without a plan file the planner plans from the performance itself (``rehearse(motion, None)``,
-which ``run_episode`` calls): the rehearsal *is* the performance, the offline limit of the spec.
+With a plan file (made from a rehearsal recording) the performance is aligned online against the
+rehearsal (``planners/alignment.py``: tempo changes, a late start, pauses), and while the
+alignment is lost the planner hands over to ``predictive``. Without a plan file it plans from
+the performance itself (``rehearse(motion, None)``, which ``run_episode`` calls): the rehearsal
+*is* the performance, no alignment, the offline limit of the spec.
 """
 
 from __future__ import annotations
@@ -19,8 +22,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dronecine.config import AirframeLimits, QualityConfig, SafetyConfig, ViewingCircle
+from dronecine.planners.alignment import AlignmentConfig, RehearsalAligner
 from dronecine.planners.base import Observation, OrbitWaypoint, Waypoint
 from dronecine.planners.offline import OfflinePlanConfig, plan_offline
+from dronecine.planners.predictive import PredictiveConfig, PredictivePlanner
 from dronecine.plans import AzimuthPlan, read_plan
 from dronecine.skeleton import Motion
 
@@ -37,55 +42,94 @@ class RehearsedPlanner:
 
     def __init__(self, cfg: RehearsedConfig = RehearsedConfig(), airframe: AirframeLimits = AirframeLimits(),
                  circle: ViewingCircle = ViewingCircle(), safety: SafetyConfig = SafetyConfig(),
-                 quality: QualityConfig = QualityConfig()) -> None:
+                 quality: QualityConfig = QualityConfig(), plan: AzimuthPlan | None = None) -> None:
         self.cfg = cfg
         self.period = cfg.period
         self.airframe = airframe
         self.circle = circle
         self.safety = safety
         self.quality = quality
-        self.plan_data: AzimuthPlan | None = None
+        self.given = plan  # a plan from a rehearsal: the performance is aligned against it
+        self.plan_data: AzimuthPlan | None = plan
         self.motion: Motion | None = None
         self.offset: np.ndarray | None = None
+        self.aligner: RehearsalAligner | None = None
+        self.fallback = PredictivePlanner(PredictiveConfig(), airframe, circle, safety, quality)
 
     def rehearse(self, motion: Motion | None, plan_file: str | None) -> None:
-        """The plan file to fly, or else the choreography to plan for at :meth:`reset`."""
-        self.plan_data = read_plan(plan_file) if plan_file else None
+        """A plan file from a rehearsal to fly (aligned against the performance), or else the
+        choreography itself to plan for at :meth:`reset` (no alignment: the offline limit)."""
+        if plan_file:
+            self.given = read_plan(plan_file)
         self.motion = motion
+
+    @property
+    def aligned(self) -> bool:
+        """Whether the performance is aligned against a rehearsal (else it is its own)."""
+        return self.given is not None
 
     def reset(self, obs: Observation) -> None:
         self.offset = None
-        if self.plan_data is None:
-            if self.motion is None:
-                raise RuntimeError("rehearsed: no plan and no rehearsal (rehearse() before reset())")
-            d = obs.own.position[:2] - obs.centroid[:2]
-            self.plan_data = plan_offline(self.motion, math.degrees(math.atan2(d[1], d[0])), self.circle,
-                                          self.airframe, self.quality, OfflinePlanConfig())
+        self.fallback.reset(obs)
+        if self.given is not None:
+            self.plan_data = self.given
+            if self.given.rehearsal_t is None or self.given.rehearsal_joints is None:
+                raise ValueError("rehearsed: this plan file has no rehearsal poses to align against "
+                                 "(written by an older dronecine plan-offline)")
+            poses = self.given.rehearsal_joints
+            c = poses.mean(axis=1)[:, :2]
+            vel = np.gradient(c, self.given.rehearsal_t, axis=0)
+            self.aligner = RehearsalAligner(self.given.rehearsal_t, poses, vel, AlignmentConfig())
+            self.aligner.start_at(0.0)
+            self.aligner.update(obs.t, obs.joints)
+            return
+        if self.motion is None:
+            raise RuntimeError("rehearsed: no plan and no rehearsal (rehearse() before reset())")
+        d = obs.own.position[:2] - obs.centroid[:2]
+        self.plan_data = plan_offline(self.motion, math.degrees(math.atan2(d[1], d[0])), self.circle,
+                                      self.airframe, self.quality, OfflinePlanConfig())
 
     def observe(self, obs: Observation) -> None:
-        pass
+        self.fallback.observe(obs)
+        if self.aligner is not None:
+            self.aligner.update(obs.t, obs.joints)
+
+    def choreography_time(self, t: float) -> float | None:
+        """Where in the choreography the performance is at ``t`` (None: alignment lost)."""
+        if self.aligner is None:
+            return t
+        return self.aligner.estimate if self.aligner.held else None
 
     def plan(self, obs: Observation) -> Waypoint:
         assert self.plan_data is not None
-        t = obs.t + self.cfg.lead_s
+        if self.aligner is not None:
+            self.aligner.update(obs.t, obs.joints)
+        tau = self.choreography_time(obs.t)
+        if tau is None:  # lost: a planner that needs no rehearsal, until the alignment holds again
+            wp = self.fallback.plan(obs)
+            wp.info = {**wp.info, "aligned": False}
+            self.offset = None
+            return wp
+        self.fallback.plan(obs)  # keeps its reference state current for a hand-over
+        t = tau + self.cfg.lead_s
         radius = max(self.circle.radius, self.safety.safe_distance)
         if self.plan_data.centroid_xy is None:  # an azimuth-only plan: orbit the subject as observed
             start, _ = self.plan_data.at(t)
             end, _ = self.plan_data.at(t + self.period)
             return OrbitWaypoint(obs.t, start, end, self.period, radius, self.circle.height,
-                                 info={"waypoint_deg": end, "plan_t": t})
+                                 info={"waypoint_deg": end, "plan_t": tau, "aligned": True})
         # where the rehearsal's subject is in the drone's frame: the offset between the observed
         # centroid and the rehearsal's, low-passed (it is the navigation drift, or the dancer
         # being off their rehearsed marks: both slow)
-        c_plan, _ = self.plan_data.centroid_at(obs.t)
+        c_plan, _ = self.plan_data.centroid_at(tau)
         raw = obs.centroid[:2] - c_plan
         if self.offset is None:
             self.offset = raw
         else:
             self.offset = self.offset + (raw - self.offset) * (1.0 - math.exp(-self.period / self.cfg.offset_tau_s))
-        return RehearsalWaypoint(obs.t, self.plan_data, self.offset.copy(), self.cfg.lead_s, radius,
+        return RehearsalWaypoint(obs.t, self.plan_data, self.offset.copy(), self.cfg.lead_s + tau - obs.t, radius,
                                  self.circle.height, info={"waypoint_deg": self.plan_data.at(t + self.period)[0],
-                                                           "plan_t": t})
+                                                           "plan_t": tau, "aligned": True})
 
 
 @dataclass

@@ -1,0 +1,130 @@
+"""``dronecine rehearsal-check``: does ``rehearsed`` find its place in a performance that does not
+keep the rehearsal's time?
+
+For every clip: the plan is made from the clip (the rehearsal); the performance is the clip
+time-warped four ways — played 15 % faster, 15 % slower, started 1.5 s late (the first pose held),
+held still for 1.5 s half way — and flown by ``rehearsed`` with that plan, aligned online
+(``planners/alignment.py``), under the chosen subject sensor profile. Reported: the alignment
+error (the choreography time the planner used against the true one, at every plan while
+aligned: median and 95th percentile), the fraction of plans aligned, and the viewpoint error,
+beside the unwarped performance flown the same way and flown without alignment (the offline
+limit's own flight).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import replace
+
+import numpy as np
+
+from dronecine.config import EpisodeConfig
+from dronecine.episode import run_episode
+from dronecine.guidance import facing_azimuth
+from dronecine.metrics import frame_metrics, summarize
+from dronecine.planners.offline import plan_offline
+from dronecine.planners.rehearsed import RehearsedConfig, RehearsedPlanner
+from dronecine.report import console
+from dronecine.skeleton import Motion
+
+RATE_HZ = 60.0
+HOLD_S = 1.5
+
+
+def _warps(duration: float) -> dict[str, tuple[float, Callable[[float], float]]]:
+    """name -> (performance duration, performance time -> choreography time)."""
+    half = duration / 2
+    return {
+        "as rehearsed": (duration, lambda t: t),
+        "tempo +15 %": (duration / 1.15, lambda t: 1.15 * t),
+        "tempo -15 %": (duration / 0.85, lambda t: 0.85 * t),
+        "late start 1.5 s": (duration + HOLD_S, lambda t: max(t - HOLD_S, 0.0)),
+        "pause 1.5 s": (duration + HOLD_S, lambda t: t if t < half else max(half, t - HOLD_S)),
+    }
+
+
+def warped(motion: Motion, duration: float, warp: Callable[[float], float], name: str) -> Motion:
+    t = np.arange(0.0, duration, 1.0 / RATE_HZ)
+    tau = np.clip([warp(x) for x in t], 0.0, motion.duration)
+    idx = [motion.frame_at(x) for x in tau]
+    return Motion(t, motion.joints[idx], RATE_HZ, name=f"{motion.name} {name}", source=motion.source)
+
+
+def check(motions: Sequence[Motion], base: EpisodeConfig = EpisodeConfig()) -> dict:
+    rows = []
+    with console.status("flying the warped performances …") as status:
+        for motion in motions:
+            import math
+
+            plan = plan_offline(motion, math.degrees(facing_azimuth(motion.joints[0])), base.circle, base.airframe,
+                                base.quality)
+            for name, (duration, warp) in _warps(motion.duration).items():
+                status.update(f"{motion.name}: {name}")
+                perf = warped(motion, duration, warp, name)
+                cfg = replace(base, method="rehearsed")
+                planner = RehearsedPlanner(RehearsedConfig(), cfg.airframe, cfg.circle, cfg.safety, cfg.quality,
+                                           plan=plan)
+                rec = run_episode(perf, cfg, planner=planner)
+                s = summarize(rec, frame_metrics(rec, perf))
+                aligned = [p for p in rec.plans if p.info.get("aligned")]
+                err = np.array([abs(p.info["plan_t"] - min(warp(p.t), motion.duration)) for p in aligned])
+                rows.append({"clip": motion.name, "warp": name, "viewpoint_error_deg": s.viewpoint_error_deg,
+                             "screen_error_ratio": s.screen_error_ratio, "safety_breaches": s.safety_breaches,
+                             "aligned_fraction": len(aligned) / max(len(rec.plans), 1),
+                             "alignment_error_median_s": float(np.median(err)) if err.size else float("nan"),
+                             "alignment_error_p95_s": float(np.percentile(err, 95)) if err.size else float("nan"),
+                             "frames": int(rec.t.size)})
+            status.update(f"{motion.name}: the plan flown on the clip itself, no alignment")
+            rec = run_episode(motion, replace(base, method="rehearsed"))
+            s = summarize(rec, frame_metrics(rec, motion))
+            rows.append({"clip": motion.name, "warp": "own plan, no alignment", "viewpoint_error_deg":
+                         s.viewpoint_error_deg, "screen_error_ratio": s.screen_error_ratio,
+                         "safety_breaches": s.safety_breaches, "aligned_fraction": float("nan"),
+                         "alignment_error_median_s": float("nan"), "alignment_error_p95_s": float("nan"),
+                         "frames": int(rec.t.size)})
+    return {"rows": rows, "summary": summary(rows), "config": base.to_dict()}
+
+
+def summary(rows: list[dict]) -> dict:
+    """Per warp, pooled over clips: frame-weighted viewpoint error; alignment errors pooled as
+    the median / 95th percentile of the per-clip ones (weighted by frames)."""
+    out = {}
+    for warp in dict.fromkeys(r["warp"] for r in rows):
+        rs = [r for r in rows if r["warp"] == warp]
+        w = np.array([r["frames"] for r in rs], dtype=float)
+        out[warp] = {
+            "viewpoint_error_deg": float(np.dot([r["viewpoint_error_deg"] for r in rs], w) / w.sum()),
+            "screen_error_ratio": float(np.dot([r["screen_error_ratio"] for r in rs], w) / w.sum()),
+            "safety_breaches": int(sum(r["safety_breaches"] for r in rs)),
+            "aligned_fraction": _nanmedian([r["aligned_fraction"] for r in rs], mean=True),
+            "alignment_error_median_s": _nanmedian([r["alignment_error_median_s"] for r in rs]),
+            "alignment_error_p95_s": _nanmedian([r["alignment_error_p95_s"] for r in rs]),
+        }
+    return out
+
+
+def _nanmedian(values: list[float], mean: bool = False) -> float:
+    v = np.array(values, dtype=float)
+    v = v[np.isfinite(v)]
+    if not v.size:
+        return float("nan")
+    return float(v.mean() if mean else np.median(v))
+
+
+def print_check(result: dict) -> None:
+    from rich.table import Table
+
+    t = Table(title=f"rehearsed on time-warped performances — {len({r['clip'] for r in result['rows']})} clips")
+    for col in ("performance", "viewpoint error", "screen error", "aligned %", "alignment error median / p95 (s)",
+                "breaches"):
+        t.add_column(col, justify="right" if col != "performance" else "left")
+    for warp, s in result["summary"].items():
+        al = "—" if np.isnan(s["aligned_fraction"]) else f"{100 * s['aligned_fraction']:.0f}"
+        err = "—" if np.isnan(s["alignment_error_median_s"]) else \
+            f"{s['alignment_error_median_s']:.3f} / {s['alignment_error_p95_s']:.3f}"
+        t.add_row(warp, f"{s['viewpoint_error_deg']:.1f}°", f"{s['screen_error_ratio']:.3f}", al, err,
+                  str(s["safety_breaches"]))
+    console.print(t)
+
+
+__all__ = ["check", "print_check", "summary", "warped"]
