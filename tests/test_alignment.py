@@ -1,0 +1,79 @@
+"""Online alignment against a rehearsal (``planners/alignment.py``) on replays of a real clip
+warped in time, and ``rehearsed`` handing over to ``predictive`` when it is lost."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dronecine.motion import default_motion_path, load_motion
+from dronecine.planners.alignment import RehearsalAligner
+from dronecine.skeleton import centroid
+
+RATE = 30.0
+
+
+@pytest.fixture(scope="module")
+def clip():
+    return load_motion(default_motion_path())
+
+
+def _aligner(m):
+    tau = np.arange(0.0, m.duration, 1 / RATE)
+    poses = m.joints[[m.frame_at(x) for x in tau]]
+    vel = np.gradient(centroid(poses)[:, :2], 1 / RATE, axis=0)
+    a = RehearsalAligner(tau, poses, vel)
+    a.start_at(0.0)
+    return a
+
+
+@pytest.mark.parametrize("name, rate", [("faster", 1.15), ("slower", 0.85)])
+def test_a_tempo_change_is_followed(clip, name, rate):
+    a = _aligner(clip)
+    rng = np.random.default_rng(1)
+    errors = []
+    for t in np.arange(0.0, clip.duration / rate, 1 / RATE):
+        tau = min(rate * t, clip.duration)
+        est = a.update(t, clip.joints[clip.frame_at(tau)] + rng.normal(0, 0.015, (13, 3)))
+        errors.append(abs(est - tau))
+    e = np.array(errors[int(2 * RATE):])  # after 2 s to lock on
+    assert np.median(e) <= 0.15 and np.percentile(e, 95) <= 0.5
+    assert a.held
+
+
+def test_a_held_pause_stops_the_choreography_clock(clip):
+    a = _aligner(clip)
+    half = clip.duration / 2
+    held_at = []
+    for t in np.arange(0.0, clip.duration + 1.5, 1 / RATE):
+        tau = t if t < half else max(half, t - 1.5)
+        est = a.update(t, clip.joints[clip.frame_at(tau)])
+        if half + 0.5 <= t <= half + 1.4:
+            held_at.append(est)
+    assert np.ptp(held_at) <= 0.2  # the estimate stands still through the pause
+    assert np.mean(held_at) == pytest.approx(half, abs=0.2)
+
+
+def test_a_stranger_is_lost_and_rehearsed_hands_over_to_predictive(clip):
+    """A performance that is not the rehearsal (another clip's poses): the alignment is lost and
+    the planner flies predictive's waypoints instead."""
+    from dataclasses import replace
+
+    from dronecine.config import EpisodeConfig
+    from dronecine.episode import run_episode
+    from dronecine.planners.offline import plan_offline
+    from dronecine.planners.rehearsed import RehearsedConfig, RehearsedPlanner
+    from dronecine.skeleton import Motion
+
+    plan = plan_offline(clip, 0.0)
+    # the rehearsal upside down: no pose of it is near the performance's
+    flipped = clip.joints.copy()
+    c = centroid(flipped)[:, None, :]
+    flipped[..., 2] = 2 * c[..., 2] - flipped[..., 2]
+    stranger = Motion(clip.t, flipped, clip.fps, name="stranger")
+    cfg = replace(EpisodeConfig(), method="rehearsed")
+    rec = run_episode(stranger, cfg, planner=RehearsedPlanner(RehearsedConfig(), plan=plan))
+    aligned = [p.info.get("aligned") for p in rec.plans]
+    assert aligned.count(False) >= 0.8 * len(aligned)
+    assert any("p_moving" in p.info for p in rec.plans)  # predictive's waypoints
+    assert rec.finite
