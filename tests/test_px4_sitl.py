@@ -356,3 +356,76 @@ def test_sitl_command_runs_px4_until_ctrl_c():
     with pytest.raises(ProcessLookupError):
         os.kill(pid, 0)
     assert not list(Path("/tmp").glob(f"dronecine-px4-{instance}-*"))
+
+
+class PerformanceStreamer(Streamer):
+    """The rehearsal's first pose until :meth:`go`, then the rehearsal once, then a pose that is
+    in no rehearsal (arms straight out, standing where the dance ended)."""
+
+    def __init__(self, motion, port: int) -> None:
+        from .conftest import t_pose
+
+        self.went: float | None = None
+        pose = t_pose()
+        end = centroid(motion.joints[-1])
+        self.stranger = pose - centroid(pose) + np.array([end[0], end[1], centroid(pose)[2]])
+        super().__init__(motion, port)
+
+    def go(self) -> None:
+        self.went = time.monotonic()
+
+    def run(self) -> None:
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        k = 0
+        start = time.monotonic()
+        while not self.stopped.is_set():
+            now = time.monotonic()
+            if self.went is None:
+                joints = self.motion.joints[0]
+            elif now - self.went <= self.motion.duration:
+                joints = self.motion.joints[self.motion.frame_at(now - self.went)]
+            else:
+                joints = self.stranger
+            sock.sendto(encode("udp", now, joints), ("127.0.0.1", self.port))
+            k += 1
+            time.sleep(max(start + k / 30.0 - time.monotonic(), 0.0))
+        sock.close()
+
+
+def test_fly_rehearsed_live_aligns_then_hands_over(tmp_path, motion):
+    """``dronecine fly --method rehearsed --plan`` on PX4: the dancer performs the rehearsal from
+    when filming begins (aligned: the plan is flown), then stands in a pose no rehearsal has (lost:
+    predictive flies); 12 s filmed, safe by truth throughout."""
+    plan = tmp_path / "plan.json"
+    clip = tmp_path / "clip.npz"
+    from dronecine.motion.normalized import write_motion
+
+    write_motion(motion, clip)
+    r = subprocess.run([sys.executable, "-m", "dronecine", "plan-offline", str(clip), "-o", str(plan)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    port = free_udp_port()
+    log = tmp_path / "log"
+    with Px4Sitl(speed=1.0) as sitl:
+        stream = PerformanceStreamer(motion, port)
+        try:
+            proc = fly(sitl, port, log, "--takeoff", "--duration", str(motion.duration + 4.0), "--method",
+                       "rehearsed", "--plan", str(plan), "--sensor-pose", behind_subject_pose(motion))
+            wait_for_event(log, '"filming"', 120, proc)
+            stream.go()
+            code, out, err = finish(proc, 150)
+        finally:
+            stream.stop()
+    assert code == 0, err
+    flight = read_flight_log(log)
+    assert flight.end is not None and flight.end["reason"].startswith("filmed")
+    plans = [s["plan"] for s in flight.steps if s["phase"] == "film" and s.get("plan")]
+    during = [p for p in plans if p["t"] < motion.duration - 0.5]
+    after = [p for p in plans if p["t"] > motion.duration + 1.5]
+    assert sum(bool(p.get("aligned")) for p in during) >= 0.8 * len(during)
+    # while aligned it knew where in the dance it was (within 0.5 s, the poll for "filming" included)
+    err = [abs(p["plan_t"] - p["t"]) for p in during if p.get("aligned")]
+    assert np.median(err) <= 0.5
+    assert sum(p.get("aligned") is False for p in after) >= 0.8 * len(after)
+    assert all("p_moving" in p for p in after if p.get("aligned") is False)  # predictive's waypoints
+    assert true_clearance(flight.steps) >= 1.0

@@ -184,6 +184,9 @@ def build_parser() -> argparse.ArgumentParser:
     fl.add_argument("--skeleton", dest="skeleton_url", required=True, metavar="udp://HOST:PORT|osc://HOST:PORT",
                     help="where to listen for the skeleton stream (evaluation spec section 8)")
     fl.add_argument("--method", choices=[m for m in PLANNERS.names], default="paper", help="default paper")
+    fl.add_argument("--plan", metavar="PLAN.json",
+                    help="method rehearsed: the rehearsal's plan (dronecine plan-offline); the performance is aligned "
+                         "against it, predictive flies while the alignment is lost")
     fl.add_argument("--takeoff", action="store_true", help="arm and take off first (else the vehicle must be flying)")
     fl.add_argument("--duration", type=_time, metavar="S", help="film S seconds, then --at-end (default: until Ctrl-C)")
     fl.add_argument("--log", metavar="DIR", help="write the flight log DIR/flight.jsonl (for dronecine review)")
@@ -404,6 +407,7 @@ def _fly(args: argparse.Namespace) -> int:
     from dronecine.live import FlightConfig, SensorPose, connect, run_flight
     from dronecine.motion.live import parse_url
     from dronecine.planners import PLANNERS
+    from dronecine.planners.base import Rehearsal
     from dronecine.report import flight_status, print_flight
 
     parse_url(args.skeleton_url, listen=True)
@@ -412,8 +416,14 @@ def _fly(args: argparse.Namespace) -> int:
                           at_end=args.at_end or ("land" if args.takeoff else "hold"), lost_timeout_s=args.lost_timeout,
                           on_lost=args.on_lost, geofence_m=args.geofence, max_alt_m=args.max_alt, clock=args.clock,
                           first_frame_timeout_s=args.timeout)
-    cfg = EpisodeConfig(method=args.method, seed=args.seed)
+    cfg = EpisodeConfig(method=args.method, seed=args.seed, plan=args.plan)
     planner = PLANNERS[args.method](cfg.planner_options, cfg.airframe, cfg.safety, cfg.circle)
+    if isinstance(planner, Rehearsal):
+        if args.plan is None:
+            raise OptionError("--method rehearsed needs --plan PLAN.json live (plan-offline of the rehearsal)")
+        planner.rehearse(None, args.plan)  # the performance is aligned against it as it comes
+    elif args.plan is not None:
+        raise OptionError("--plan is for --method rehearsed")
     video = None
     if args.video:
         from dronecine.camera.video import VideoCamera
