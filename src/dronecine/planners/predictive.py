@@ -45,6 +45,7 @@ class PredictiveConfig:
     step_deg: float = 2.0  # azimuth grid (the offline plan's 1 deg costs 4x the time)
     effort: float = 0.002  # weight of (deg per step)^2
     prior: SwitchingPrior = SwitchingPrior()
+    still_map_s: float = 0.5  # s, the still map's averaging time (the metric's own window)
 
 
 class PredictivePlanner:
@@ -70,18 +71,33 @@ class PredictivePlanner:
         self.weights = np.full(self.n_steps + 1, 1.0 / (self.n_steps + 1))
         self.history = CentroidHistory()
         self.ref: tuple[float, float] | None = None  # the reference's azimuth (deg) and rate (deg/s) now
+        self.q_still: np.ndarray | None = None
+        self.q_t: float | None = None
 
     def reset(self, obs: Observation) -> None:
         self.history = CentroidHistory()
         self.history.add(obs.t, obs.sensor_centroid)
         self.ref = None
+        self.q_still = self.q_t = None
 
     def observe(self, obs: Observation) -> None:
         self.history.add(obs.t, obs.sensor_centroid)
 
+    def _still_map(self, obs: Observation) -> np.ndarray:
+        """The folded projection-area map, averaged over the last ``still_map_s`` (exponentially):
+        the present pose's own optimum wobbles with every breath and sway of the arms."""
+        q = fold_180(projection_area(obs.joints, self.circle))
+        if self.q_still is None or self.q_t is None:
+            self.q_still = q
+        else:
+            w = 1.0 - math.exp(-max(obs.t - self.q_t, 0.0) / self.cfg.still_map_s)
+            self.q_still = self.q_still + w * (q - self.q_still)
+        self.q_t = obs.t
+        return self.q_still
+
     def expected_error(self, obs: Observation) -> tuple[np.ndarray, float]:
         """``(K + 1, A)`` expected viewpoint error over the horizon, and the moving probability now."""
-        q = fold_180(projection_area(obs.joints, self.circle))
+        q = self._still_map(obs)
         best = self.circle.azimuths_deg[q >= q.max() - 1e-9]
         e_still = delta180(self.grid[:, None], best[None, :]).min(axis=1)
         times = np.asarray(self.history.t)
