@@ -119,7 +119,7 @@ def test_rehearsed_flies_close_to_its_plan_on_the_embedded_clip():
     cfg = EpisodeConfig(method="rehearsed")
     rec = run_episode(m, cfg)
     s = summarize(rec, frame_metrics(rec, m))
-    plan = plan_offline(m, math.degrees(facing_azimuth(m.joints[0])), cfg.circle, cfg.airframe, cfg.quality)
+    plan = plan_offline(m, None, cfg.circle, cfg.airframe, cfg.quality)
     assert rec.finite and s.safety_breaches == 0
     assert s.viewpoint_error_deg <= 1.5 * plan.cost_deg
     paper = run_episode(m, EpisodeConfig(method="paper"))

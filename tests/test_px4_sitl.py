@@ -64,9 +64,7 @@ class Streamer:
                 b'{"t": 1e300, "joints": ' + json.dumps([[float("nan")] * 3] * 13).encode() + b"}"]
         while not self.stopped.is_set():
             now = time.monotonic()
-            # there and back again: a looped clip would teleport the dancer at every wrap
-            t = self.motion.duration - abs((now - start) % (2 * self.motion.duration) - self.motion.duration)
-            sock.sendto(encode("udp", now, self.motion.joints[self.motion.frame_at(t)]), ("127.0.0.1", self.port))
+            sock.sendto(encode("udp", now, self.joints(now, start)), ("127.0.0.1", self.port))
             self.sent += 1
             if self.garbage and k % 3 == 0:
                 sock.sendto(junk[(k // 3) % len(junk)], ("127.0.0.1", self.port))
@@ -74,6 +72,12 @@ class Streamer:
             k += 1
             time.sleep(max(start + k / 30.0 - time.monotonic(), 0.0))
         sock.close()
+
+    def joints(self, now: float, start: float) -> np.ndarray:
+        """The pose sent at ``now``: there and back again (a looped clip would teleport the dancer
+        at every wrap)."""
+        d = self.motion.duration
+        return self.motion.joints[self.motion.frame_at(d - abs((now - start) % (2 * d) - d))]
 
     def stop(self) -> None:
         self.stopped.set()
@@ -374,22 +378,12 @@ class PerformanceStreamer(Streamer):
     def go(self) -> None:
         self.went = time.monotonic()
 
-    def run(self) -> None:
-        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        k = 0
-        start = time.monotonic()
-        while not self.stopped.is_set():
-            now = time.monotonic()
-            if self.went is None:
-                joints = self.motion.joints[0]
-            elif now - self.went <= self.motion.duration:
-                joints = self.motion.joints[self.motion.frame_at(now - self.went)]
-            else:
-                joints = self.stranger
-            sock.sendto(encode("udp", now, joints), ("127.0.0.1", self.port))
-            k += 1
-            time.sleep(max(start + k / 30.0 - time.monotonic(), 0.0))
-        sock.close()
+    def joints(self, now: float, start: float) -> np.ndarray:
+        if self.went is None:
+            return self.motion.joints[0]
+        if now - self.went <= self.motion.duration:
+            return self.motion.joints[self.motion.frame_at(now - self.went)]
+        return self.stranger
 
 
 def test_fly_rehearsed_live_aligns_then_hands_over(tmp_path, motion):

@@ -43,15 +43,12 @@ def planning_cycle_times(motion: Motion, method: str, cycles: int = 200) -> np.n
 
 def plan_offline_time(motion: Motion, seconds: float = 30.0) -> dict[str, float]:
     """Wall time of ``plan-offline`` on a ``seconds``-long take (the clip played there and back)."""
-    import math
-
-    from dronecine.guidance import facing_azimuth
     from dronecine.planners.offline import plan_offline
 
     clip = there_and_back(motion, seconds)
     cfg = EpisodeConfig()
     t0 = time.perf_counter()
-    plan = plan_offline(clip, math.degrees(facing_azimuth(clip.joints[0])), cfg.circle, cfg.airframe, cfg.quality)
+    plan = plan_offline(clip, None, cfg.circle, cfg.airframe, cfg.quality)
     return {"clip_s": clip.duration, "wall_s": time.perf_counter() - t0, "cost_deg": plan.cost_deg}
 
 
@@ -203,8 +200,7 @@ def live_latency(motion: Motion, seconds: float = 60.0, method: str = "paper") -
         with console.status(f"flying {seconds:g} s of {motion.name} on PX4 SITL (real time) …"):
             rec = run_px4_episode(clip, cfg, flight=flight, log_dir=log_dir)
         log = read_flight_log(log_dir)
-    film = [s for s in log.steps if s["phase"] == "film" and s.get("setpoint") is not None]
-    figures = live_figures(log, film, all("truth" in s for s in film))
+    figures = live_figures(log)
     summary = summarize(rec, frame_metrics(rec, clip))
     out = {"clip": motion.name, "seconds": seconds, "method": method,
            **{k: figures[k] for k in ("stream_to_setpoint_latency_ms", "setpoint_rate_hz", "offboard_fraction",

@@ -520,14 +520,12 @@ def _plan_offline(args: argparse.Namespace) -> int:
     import time
 
     from dronecine.config import EpisodeConfig
-    from dronecine.guidance import facing_azimuth
     from dronecine.planners.offline import plan_offline
 
     motion = _load(args.motion, args)
     cfg = EpisodeConfig()
     t0 = time.perf_counter()
-    start = math.degrees(facing_azimuth(motion.joints[0]))  # the spec's start pose
-    plan = plan_offline(motion, start, cfg.circle, cfg.airframe, cfg.quality)
+    plan = plan_offline(motion, None, cfg.circle, cfg.airframe, cfg.quality)  # from the spec's start pose
     wall = time.perf_counter() - t0
     plan.write(args.out)
     print(f"{motion.name}: {motion.duration:.1f} s planned in {wall:.2f} s; planned viewpoint error "

@@ -7,7 +7,6 @@ parallel worker processes when asked and the result is identical to a serial run
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
@@ -109,12 +108,11 @@ def offline_limit(motions: Sequence[Motion], cfg: EpisodeConfig) -> dict:
     """The offline limit of every clip: the viewpoint error of the best azimuth path within the
     orbit envelope when the whole clip is known (``planners/offline.py``; the path itself, no
     dynamics), pooled over the clips' camera frames like a Table I row."""
-    from dronecine.guidance import facing_azimuth
     from dronecine.planners.offline import ERROR_SAMPLE_HZ, plan_offline
 
     clips, errors, frames = {}, [], []
     for m in motions:
-        plan = plan_offline(m, math.degrees(facing_azimuth(m.joints[0])), cfg.circle, cfg.airframe, cfg.quality)
+        plan = plan_offline(m, None, cfg.circle, cfg.airframe, cfg.quality)
         clips[m.name] = plan.cost_deg
         errors.append(plan.cost_deg)
         frames.append(int(m.duration * ERROR_SAMPLE_HZ) + 1)

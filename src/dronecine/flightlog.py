@@ -99,6 +99,16 @@ class FlightLog:
     events: list[dict] = field(default_factory=list)
     end: dict | None = None  # None: the log stops without its end record (the flight was cut short)
 
+    @property
+    def film_steps(self) -> list[dict]:
+        """The filming steps with a director's command: what a review judges."""
+        return [s for s in self.steps if s["phase"] == "film" and s.get("setpoint") is not None]
+
+    @property
+    def has_truth(self) -> bool:
+        """Every filming step has ground truth (SITL), so metrics need not fall back to the estimate."""
+        return all("truth" in s for s in self.film_steps)
+
 
 def read_flight_log(path: str | Path) -> FlightLog:
     """Parse a flight log (a ``flight.jsonl`` file, or the folder holding one)."""
@@ -144,10 +154,11 @@ def read_flight_log(path: str | Path) -> FlightLog:
     return log
 
 
-def live_figures(log: FlightLog, film: list[dict], has_truth: bool) -> dict:
+def live_figures(log: FlightLog) -> dict:
     """What only a live flight has: the setpoint rate (median), the fraction of the filming time
     in the control mode filming began in, the stream-to-setpoint latency (a skeleton datagram's
     arrival to the first setpoint sent after it), where the truth came from, and the events."""
+    film = log.film_steps
     filming = [s for s in log.steps if s["phase"] in ("film", "hold")]
     sent_t = np.array([s["t"] for s in filming if s.get("sent")], dtype=float)
     rate = float(1.0 / np.median(np.diff(sent_t))) if len(sent_t) > 2 else 0.0
@@ -166,7 +177,7 @@ def live_figures(log: FlightLog, film: list[dict], has_truth: bool) -> dict:
         "setpoint_rate_hz": rate,
         "offboard_fraction": offboard,
         "control_mode": mode0,
-        "truth_source": "ground truth" if has_truth else "estimate",
+        "truth_source": "ground truth" if log.has_truth else "estimate",
         "stream_to_setpoint_latency_ms": None if not lat.size else {
             "median": float(np.median(lat)), "p95": float(np.percentile(lat, 95)), "samples": int(lat.size)},
         "filming_s": float(film[-1]["t"] - film[0]["t"]),

@@ -34,27 +34,13 @@ class AzimuthPlan:
         points, held outside)."""
         if self.centroid_xy is None:
             raise ValueError("this plan has no centroid track")
-        ts, c = self.t, self.centroid_xy
-        if t <= ts[0]:
-            return c[0].copy(), np.zeros(2)
-        if t >= ts[-1]:
-            return c[-1].copy(), np.zeros(2)
-        k = int(np.searchsorted(ts, t, side="right")) - 1
-        f = (t - ts[k]) / (ts[k + 1] - ts[k])
-        return c[k] + f * (c[k + 1] - c[k]), (c[k + 1] - c[k]) / (ts[k + 1] - ts[k])
+        return _linear(self.t, self.centroid_xy, t)
 
     def at(self, t: float) -> tuple[float, float]:
         """Azimuth (deg) and its rate (deg/s) at time ``t`` (linear between grid points, held
         outside the plan)."""
-        ts, az = self.t, self.azimuth_deg
-        if t <= ts[0]:
-            return float(az[0]), 0.0
-        if t >= ts[-1]:
-            return float(az[-1]), 0.0
-        k = int(np.searchsorted(ts, t, side="right")) - 1
-        f = (t - ts[k]) / (ts[k + 1] - ts[k])
-        rate = (az[k + 1] - az[k]) / (ts[k + 1] - ts[k])
-        return float(az[k] + f * (az[k + 1] - az[k])), float(rate)
+        az, rate = _linear(self.t, self.azimuth_deg, t)
+        return float(az), float(rate)
 
     def to_dict(self) -> dict:
         return {"version": PLAN_VERSION, "clip": self.clip, "cost_deg": self.cost_deg, "info": self.info,
@@ -69,6 +55,19 @@ class AzimuthPlan:
     def write(self, path: str | Path) -> None:
         with atomic_output(path) as f:
             f.write(json.dumps(self.to_dict(), indent=1) + "\n")
+
+
+def _linear(ts: np.ndarray, values: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+    """``values`` (on the grid ``ts``) at ``t`` by linear interpolation, and its rate; held, at
+    rate zero, outside the grid."""
+    if t <= ts[0]:
+        return np.array(values[0], dtype=float), np.zeros_like(values[0], dtype=float)
+    if t >= ts[-1]:
+        return np.array(values[-1], dtype=float), np.zeros_like(values[-1], dtype=float)
+    k = int(np.searchsorted(ts, t, side="right")) - 1
+    h = ts[k + 1] - ts[k]
+    rate = (values[k + 1] - values[k]) / h
+    return values[k] + (t - ts[k]) * rate, rate
 
 
 def read_plan(path: str | Path) -> AzimuthPlan:

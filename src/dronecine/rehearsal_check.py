@@ -20,7 +20,6 @@ import numpy as np
 
 from dronecine.config import EpisodeConfig
 from dronecine.episode import run_episode
-from dronecine.guidance import facing_azimuth
 from dronecine.metrics import frame_metrics, summarize
 from dronecine.planners.offline import plan_offline
 from dronecine.planners.rehearsed import RehearsedConfig, RehearsedPlanner
@@ -54,10 +53,7 @@ def check(motions: Sequence[Motion], base: EpisodeConfig = EpisodeConfig()) -> d
     rows = []
     with console.status("flying the warped performances …") as status:
         for motion in motions:
-            import math
-
-            plan = plan_offline(motion, math.degrees(facing_azimuth(motion.joints[0])), base.circle, base.airframe,
-                                base.quality)
+            plan = plan_offline(motion, None, base.circle, base.airframe, base.quality)
             for name, (duration, warp) in _warps(motion.duration).items():
                 status.update(f"{motion.name}: {name}")
                 perf = warped(motion, duration, warp, name)

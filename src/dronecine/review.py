@@ -67,11 +67,11 @@ def _nan(x: float | None) -> float:
 def replay(log: FlightLog) -> tuple[Recording, Motion, dict]:
     """The recording and the filmed subject of a flight log, and the live-only figures."""
     cfg = EpisodeConfig.from_dict(log.header.get("config", {}))
-    film = [s for s in log.steps if s["phase"] == "film" and s.get("setpoint") is not None]
+    film = log.film_steps
     if len(film) < MIN_FILM_STEPS:
         raise InputError(log.path, f"{len(film)} filming steps in the log; at least {MIN_FILM_STEPS} are needed "
                                    f"(did filming begin? end: {(log.end or {}).get('reason', 'none')})")
-    has_truth = all("truth" in s for s in film)
+    has_truth = log.has_truth
     subject = [np.array(s.get("subject") or s["joints"], dtype=float) for s in film]
     recorder = Recorder()
     for k, s in enumerate(film):
@@ -99,7 +99,7 @@ def replay(log: FlightLog) -> tuple[Recording, Motion, dict]:
                     source=str(log.path))
     # the recording's times on the motion's clock (frame k at t[k] - t[0])
     rec.t = rec.t - t[0]
-    return rec, motion, live_figures(log, film, has_truth)
+    return rec, motion, live_figures(log)
 
 
 def review(path: str | Path, out_dir: str | Path, video: bool = True,

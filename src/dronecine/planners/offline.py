@@ -37,6 +37,7 @@ import numpy as np
 
 from dronecine.config import AirframeLimits, QualityConfig, ViewingCircle
 from dronecine.geometry import delta180
+from dronecine.guidance import facing_azimuth
 from dronecine.plans import AzimuthPlan
 from dronecine.skeleton import Motion, centroid, frame_index_at
 from dronecine.viewpoint import quality_maps
@@ -75,6 +76,14 @@ def orbit_envelope(airframe: AirframeLimits, radius: float, cfg: OfflinePlanConf
     omega = min(cfg.envelope_fraction * airframe.max_speed_xy / radius,
                 math.sqrt(cfg.centripetal_fraction * airframe.max_accel_xy / radius))
     return alpha, omega
+
+
+def speed_grid(airframe: AirframeLimits, radius: float, cfg: OfflinePlanConfig, step_deg: float) -> tuple[float, int]:
+    """The dynamic program's time step and top speed (in grid cells per step) on an azimuth grid
+    of ``step_deg``: one cell of speed change per step is exactly the acceleration bound."""
+    alpha, omega = orbit_envelope(airframe, radius, cfg)
+    dt = math.sqrt(math.radians(step_deg) / alpha)
+    return dt, max(1, int(math.floor(math.degrees(omega) * dt / step_deg)))
 
 
 def dp_azimuth(cost: np.ndarray, i0: int, big_j: int, effort: np.ndarray, allowed: np.ndarray | None,
@@ -119,18 +128,19 @@ def dp_azimuth(cost: np.ndarray, i0: int, big_j: int, effort: np.ndarray, allowe
     return path, moves
 
 
-def plan_offline(motion: Motion, start_azimuth_deg: float, circle: ViewingCircle = ViewingCircle(),
+def plan_offline(motion: Motion, start_azimuth_deg: float | None = None, circle: ViewingCircle = ViewingCircle(),
                  airframe: AirframeLimits = AirframeLimits(), quality: QualityConfig = QualityConfig(),
                  cfg: OfflinePlanConfig = OfflinePlanConfig()) -> AzimuthPlan:
-    """The optimal azimuth path for ``motion`` (see the module docstring)."""
+    """The optimal azimuth path for ``motion`` (see the module docstring), from
+    ``start_azimuth_deg`` (default: the spec's start pose, the side the subject faces at t = 0)."""
+    if start_azimuth_deg is None:
+        start_azimuth_deg = math.degrees(facing_azimuth(motion.joints[0]))
     step = cfg.step_deg
     n_az = int(round(360.0 / step))
     if abs(n_az * step - 360.0) > 1e-9:
         raise ValueError(f"step_deg must divide 360, got {step}")
     radius = circle.radius
-    alpha, omega = orbit_envelope(airframe, radius, cfg)
-    dt = math.sqrt(math.radians(step) / alpha)
-    big_j = max(1, int(math.floor(math.degrees(omega) * dt / step)))
+    dt, big_j = speed_grid(airframe, radius, cfg, step)
     n_steps = max(1, int(math.ceil(motion.duration / dt)))
     t_grid = np.arange(n_steps + 1) * dt
     # the mean error over the camera frames within each step (frame times on the evaluation grid)
@@ -167,4 +177,4 @@ def plan_offline(motion: Motion, start_azimuth_deg: float, circle: ViewingCircle
         "max_accel_deg_s2": step / dt / dt, "envelope_fraction": cfg.envelope_fraction, "effort": cfg.effort})
 
 
-__all__ = ["OfflinePlanConfig", "dp_azimuth", "error_table", "orbit_envelope", "plan_offline"]
+__all__ = ["OfflinePlanConfig", "dp_azimuth", "error_table", "orbit_envelope", "plan_offline", "speed_grid"]

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dronecine.config import QualityConfig
-from dronecine.skeleton import Motion
+from dronecine.skeleton import Motion, centroid
 from dronecine.viewpoint import displacement
 
 
@@ -38,11 +38,12 @@ class SwitchingPrior:
     softness_m_s: float = 0.08  # how sharply the present speed decides the present state
 
 
-def moving_probability(speed: float, tau: np.ndarray, prior: SwitchingPrior = SwitchingPrior(),
+def moving_probability(speed: float | np.ndarray, tau: np.ndarray, prior: SwitchingPrior = SwitchingPrior(),
                        threshold: float = QualityConfig().speed_threshold) -> np.ndarray:
-    """``P(moving at t + tau)`` for the window speed ``speed`` (m/s) now; ``tau (K,)`` seconds."""
-    x = (speed - threshold) / prior.softness_m_s
-    p_now = 1.0 / (1.0 + math.exp(-max(min(x, 50.0), -50.0)))
+    """``P(moving at t + tau)`` for the window speed ``speed`` (m/s), now or as predicted for
+    each ``tau`` (seconds; the arrays broadcast)."""
+    x = np.clip((np.asarray(speed, dtype=float) - threshold) / prior.softness_m_s, -50.0, 50.0)
+    p_now = 1.0 / (1.0 + np.exp(-x))
     p = prior.moving_fraction
     return p + (p_now - p) * np.exp(-np.asarray(tau, dtype=float) / prior.correlation_time_s)
 
@@ -101,8 +102,7 @@ def brier_scores(motions: Sequence[Motion], taus: Sequence[float], prior: Switch
             if moving.size <= lag:
                 continue
             now, later = speed[:-lag] if lag else speed, moving[lag:].astype(float)
-            pred = np.array([moving_probability(float(s), np.array([tau]), prior, cfg.speed_threshold)[0]
-                             for s in now])
+            pred = moving_probability(now, np.full(now.size, tau), prior, cfg.speed_threshold)
             errs["prior"].append((pred - later) ** 2)
             errs["persistence"].append(((now >= cfg.speed_threshold).astype(float) - later) ** 2)
             errs["base rate"].append((prior.moving_fraction - later) ** 2)
@@ -144,11 +144,7 @@ def window_moving_probability(d: np.ndarray, taus: np.ndarray, prior: SwitchingP
     """``P(moving at t + tau)`` from the predicted window displacements ``d (K, 2)``: the rule
     applied to the prediction (softly), trusted less the further ahead, towards the base rate
     with the chain's correlation time."""
-    speed = np.hypot(d[:, 0], d[:, 1]) / cfg.window_s
-    x = np.clip((speed - cfg.speed_threshold) / prior.softness_m_s, -50.0, 50.0)
-    p_rule = 1.0 / (1.0 + np.exp(-x))
-    p = prior.moving_fraction
-    return p + (p_rule - p) * np.exp(-np.asarray(taus, dtype=float) / prior.correlation_time_s)
+    return moving_probability(np.hypot(d[:, 0], d[:, 1]) / cfg.window_s, taus, prior, cfg.speed_threshold)
 
 
 def brier_window(motions: Sequence[Motion], taus: Sequence[float], prior: SwitchingPrior,
@@ -160,7 +156,7 @@ def brier_window(motions: Sequence[Motion], taus: Sequence[float], prior: Switch
         errs = []
         for m in motions:
             times = np.arange(0.0, m.duration, 1.0 / rate_hz)
-            c = np.stack([np.interp(times, m.t, x) for x in centroid_xy(m).T], axis=1)
+            c = np.stack([np.interp(times, m.t, x) for x in centroid(m.joints)[:, :2].T], axis=1)
             moving = moving_series(m, rate_hz, cfg)
             for i in range(int(cfg.window_s * rate_hz), len(times) - lag):
                 d = predicted_window(times[: i + 1], c[: i + 1], np.array([tau]), cfg)
@@ -168,10 +164,6 @@ def brier_window(motions: Sequence[Motion], taus: Sequence[float], prior: Switch
                 errs.append((p - float(moving[i + lag])) ** 2)
         scores.append(float(np.mean(errs)))
     return scores
-
-
-def centroid_xy(motion: Motion) -> np.ndarray:
-    return motion.joints.mean(axis=1)[:, :2]
 
 
 __all__ = ["SwitchingPrior", "brier_scores", "brier_window", "fit_switching", "fit_switching_series",

@@ -26,7 +26,7 @@ import numpy as np
 from dronecine.config import AirframeLimits, QualityConfig, SafetyConfig, ViewingCircle
 from dronecine.geometry import delta180, wrap180
 from dronecine.planners.base import CentroidHistory, Observation, OrbitWaypoint
-from dronecine.planners.offline import OfflinePlanConfig, dp_azimuth, orbit_envelope
+from dronecine.planners.offline import OfflinePlanConfig, dp_azimuth, speed_grid
 from dronecine.planners.paper import fold_180
 from dronecine.planners.prediction import SwitchingPrior, predicted_window, window_moving_probability
 from dronecine.viewpoint import projection_area
@@ -61,9 +61,7 @@ class PredictivePlanner:
         self.quality = quality
         step = cfg.step_deg
         self.n_az = int(round(360.0 / step))
-        alpha, omega = orbit_envelope(airframe, circle.radius, cfg.envelope)
-        self.dt = math.sqrt(math.radians(step) / alpha)  # one speed cell per step = the acceleration bound
-        self.big_j = max(1, int(math.floor(math.degrees(omega) * self.dt / step)))
+        self.dt, self.big_j = speed_grid(airframe, circle.radius, cfg.envelope, step)
         self.n_steps = max(1, int(math.ceil(cfg.horizon_s / self.dt)))
         self.taus = np.arange(self.n_steps + 1) * self.dt
         self.grid = np.arange(self.n_az) * step
