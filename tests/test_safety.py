@@ -10,10 +10,11 @@ import pytest
 
 from dronecine.camera.pinhole import camera_axes, look_at_angles
 from dronecine.config import AirframeLimits, EstimateErrorConfig, Intrinsics, RelativeSensingConfig, SafetyConfig
+from dronecine.geometry import wrap_pi
 from dronecine.guidance import ReferenceShaper, stopping_speed
 from dronecine.records import CameraMeasurement, VehicleState
 from dronecine.relative import RelativeSubjectEstimator, subject_height
-from dronecine.safety import SafetyGuard, nearest_joint_distance
+from dronecine.safety import ROUTE_CLEARANCE, SafetyGuard, nearest_joint_distance
 from dronecine.vehicles.disturbances import PositionEstimateError
 
 from .conftest import t_pose
@@ -119,6 +120,35 @@ def test_the_guard_routes_around_the_subject():
     d = np.array([nearest_joint_distance(p[:2], joints) for p in path])
     assert d.min() >= SafetyConfig().safe_distance  # around, never through
     assert np.linalg.norm(path[-1, :2] - goal[:2]) < 0.05  # and it gets there
+
+
+def test_an_orbit_inside_the_disc_is_flown_on_the_routing_circle():
+    """A planner's orbit at 2.5 m around a still subject whose disc is larger: the goal is kept
+    out onto the routing circle and the reference follows that circle round (not straight
+    tangents flying off it), close behind the goal, never inside the disc."""
+    env, safety = AirframeLimits(), SafetyConfig()
+    guard = SafetyGuard(env, safety)
+    joints = t_pose()
+    c = joints[:, :2].mean(axis=0)
+    shaper = ReferenceShaper(env, np.array([2.5, 0.0, 2.2]), math.pi)
+    omega = math.radians(30.0)  # rad/s, 1.6 m/s round the routing circle
+    dist, lag = [], []
+    for i in range(int(12 / DT)):
+        t = i * DT
+        guard.update(joints, np.zeros(2), shaper.p[:2], shaper.p[:2], t)
+        a = omega * t
+        goal = np.array([2.5 * math.cos(a), 2.5 * math.sin(a), 2.2])
+        goal_v = np.array([-2.5 * omega * math.sin(a), 2.5 * omega * math.cos(a), 0.0])
+        goal = guard.keep_out(goal)
+        sp = shaper.step(goal, goal_v, math.pi, DT, guard=guard)
+        rel = sp.position[:2] - c
+        if t > 1.0:  # out of the disc it started in (the start pose at 2.5 m), never back in
+            assert np.hypot(*rel) >= guard.radius
+        if t > 4.0:  # settled
+            dist.append(np.hypot(*rel) / (guard.radius * ROUTE_CLEARANCE))
+            lag.append(math.degrees(wrap_pi(a - math.atan2(rel[1], rel[0]))))
+    assert 0.97 < min(dist) and max(dist) < 1.05  # on the routing circle
+    assert max(np.abs(lag)) < 10.0  # degrees behind the goal
 
 
 def test_the_guard_backs_away_from_a_subject_walking_into_the_drone():

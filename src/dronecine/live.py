@@ -190,6 +190,7 @@ class LiveWorld:
         self.clamped = 0
         self.sent = 0
         self.phase = "approach"
+        self._tick_mode = ""  # the autopilot mode the current tick acts under (set by _check_link)
         self._status_at = -math.inf
 
     # -- clocks ---------------------------------------------------------------------------
@@ -234,6 +235,8 @@ class LiveWorld:
 
     # -- the checks that end or pause a flight ---------------------------------------------
     def _check_link(self) -> str | None:
+        # the mode this tick acts under (and logs): the link's reader may see a change mid-tick
+        self._tick_mode = self.ap.mode
         if self.interrupted:
             return "interrupted (Ctrl-C)"
         if self.ap.heartbeat_age() > self.flight.heartbeat_timeout_s:
@@ -537,7 +540,7 @@ class LiveWorld:
         if self.log is None:
             return
         truth = self.ap.truth()
-        rec: dict = {"t": t, "wall": time.monotonic(), "phase": self.phase, "mode": self.ap.mode, "joints": joints,
+        rec: dict = {"t": t, "wall": time.monotonic(), "phase": self.phase, "mode": self._tick_mode, "joints": joints,
                      "frame_t": frame.t, "frame_received": frame.received, "frame_received_wall": self._wall(frame),
                      "own": [*own.position.tolist(), *own.velocity.tolist(), own.yaw],
                      "age": self.clock() - frame.received,

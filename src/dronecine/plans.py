@@ -24,7 +24,8 @@ class AzimuthPlan:
     clip: str = ""
     cost_deg: float = float("nan")  # mean planned viewpoint error (the path itself, no dynamics)
     info: dict = field(default_factory=dict)
-    centroid_xy: np.ndarray | None = None  # (N, 2) the rehearsal's horizontal centroid on the same grid
+    # (N, 2) the centre to orbit, on the same grid: the rehearsal's horizontal centroid, smoothed
+    centroid_xy: np.ndarray | None = None
     # the rehearsal itself for online alignment: frame times (M,) and joints (M, 13, 3), finer than ``t``
     rehearsal_t: np.ndarray | None = None
     rehearsal_joints: np.ndarray | None = None

@@ -17,9 +17,13 @@ around the subject's centroid of radius
 
 Two rules act on the reference (:class:`~dronecine.guidance.ReferenceShaper`):
 
-1. **Route around** (:meth:`SafetyGuard.route`): a goal whose straight path enters the disc is
-   replaced by the tangent point on the disc, on the side of the shorter way round, so an orbit
-   to the far side goes around the subject, never through it.
+1. **Route around** (:meth:`SafetyGuard.route`): a goal whose straight path enters the routing
+   circle (the disc × ``ROUTE_CLEARANCE``) is replaced, on the side of the shorter way round, by
+   the tangent point on that circle, or, for a reference already near it, by the point
+   ``ARC_LOOKAHEAD`` further along its arc: an orbit to the far side goes around the subject,
+   never through it, and an orbit *on* the circle follows the circle rather than flying off it
+   along straight tangents. The planners' goals are kept out onto the routing circle
+   (:meth:`SafetyGuard.keep_out`), where the route leaves them.
 2. **Stopping distance** (:meth:`SafetyGuard.constrain`): the reference's velocity *relative to
    the subject* towards the subject is at most the speed from which a jerk-limited stop ends on
    the disc, ``stopping_speed(d - rho)``; inside the disc the reference moves out. This is a
@@ -45,6 +49,9 @@ from dronecine.geometry import wrap_pi
 from dronecine.guidance import BRAKE_FRACTION, keep_out, stopping_speed
 
 ROUTE_CLEARANCE = 1.1  # the routing circle is this factor outside the disc
+ARC_BAND = 1.1  # nearer the centre than this factor of the routing circle, the route follows its arc
+ARC_LOOKAHEAD = math.radians(20.0)  # how far ahead along the arc the route heads (a chord of 20 deg
+# stays within 1.5 % of the circle's radius, outside the disc)
 EXIT_GAIN = 2.0  # 1/s: inside the disc, the reference moves out at this rate times the depth
 MAX_TRACKING_MARGIN = 1.0  # m
 REACH_MEMORY_S = 1.0  # s: the disc keeps the body's largest reach this long (an arm swung out comes back)
@@ -108,8 +115,8 @@ class SafetyGuard:
         self.active = False
 
     def keep_out(self, point: np.ndarray) -> np.ndarray:
-        """``point`` pushed radially out of the disc (for the planners' targets)."""
-        return keep_out(point, self.center, self.radius)
+        """``point`` pushed radially out onto the routing circle (for the planners' targets)."""
+        return keep_out(point, self.center, self.radius * ROUTE_CLEARANCE)
 
     def route(self, position_xy: np.ndarray, goal_xy: np.ndarray) -> tuple[np.ndarray, float]:
         """Head for ``goal`` directly if the straight path stays out of the routing circle, else for
@@ -124,10 +131,10 @@ class SafetyGuard:
         az_g = math.atan2(rel_g[1], rel_g[0])
         turn = wrap_pi(az_g - az_p)  # the shorter way round
         side = 1.0 if turn >= 0 else -1.0
-        if d <= r:  # on or inside the routing circle: move along it
-            tangent = np.array([-rel_p[1], rel_p[0]]) / max(d, 1e-9) * side
-            head_for = position_xy + tangent * max(r, 0.5)
-            rest = r * abs(turn) + max(float(np.hypot(*rel_g)) - r, 0.0)
+        if d <= r * ARC_BAND:  # on, near or inside the routing circle: follow its arc
+            ahead = az_p + side * min(abs(turn), ARC_LOOKAHEAD)
+            head_for = c + r * np.array([math.cos(ahead), math.sin(ahead)])
+            rest = r * abs(turn) + abs(d - r) + max(float(np.hypot(*rel_g)) - r, 0.0)
             return head_for, rest
         alpha = math.acos(r / d)  # tangent point azimuth offset from the drone's azimuth
         az_t = az_p + side * alpha

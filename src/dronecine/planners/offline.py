@@ -22,6 +22,13 @@ rest left for following the subject's own motion): α_max = 34°/s², dt = 0.171
 ``rehearsed`` on ``../shared/data/cmu`` (docs/results.md): a flown plan loses least when the
 vehicle can follow it.
 
+**The centre.** The drone orbits the rehearsal's centroid track, smoothed without lag (a
+Gaussian of σ = ``centroid_smoothing_s``, 0.5 s, forwards and backwards in time, which only a
+known choreography allows): the hips' sway and a salsa's back-and-forth steps (about 1 m/s
+reversing every half second) ask for more acceleration than the airframe has, and a reference
+that chases them overshoots by tens of degrees. The speed bound below uses the smoothed track's
+velocity. (Flown on ../shared/data/cmu: 25.9° with the raw track, 22.2° smoothed; docs/results.md.)
+
 **Recursion.** ``V_k(i, j)`` is the least cost of reaching azimuth index i with speed j at step
 k; ``V_{k+1}(i + j', j') = e_{k+1}(i + j') + effort · (j' step)² + min over j in {j'-1, j', j'+1}
 of V_k(i, j)``. Every step is three shifted array minima over the 360 × (2J + 1) states; the
@@ -34,6 +41,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import gaussian_filter1d
 
 from dronecine.config import AirframeLimits, QualityConfig, ViewingCircle
 from dronecine.geometry import delta180
@@ -52,6 +60,7 @@ class OfflinePlanConfig:
     effort: float = 0.002  # weight of (deg per step)^2 against degrees of viewpoint error
     speed_margin: float = 0.9  # of the airframe's speed, for orbit plus the subject's motion together
     centripetal_fraction: float = 0.5  # of the airframe's acceleration, for R omega^2
+    centroid_smoothing_s: float = 0.5  # s, sigma of the zero-phase smoothing of the orbit's centre track
 
 
 def error_table(motion: Motion, times: np.ndarray, circle: ViewingCircle, quality: QualityConfig,
@@ -157,6 +166,8 @@ def plan_offline(motion: Motion, start_azimuth_deg: float | None = None, circle:
     # |c_dot + R omega t(theta)| exceeds the airframe's (times speed_margin) is not allowed
     cxy = centroid(motion.joints)[:, :2]
     track = np.stack([np.interp(t_grid, motion.t, cxy[:, 0]), np.interp(t_grid, motion.t, cxy[:, 1])], axis=1)
+    if cfg.centroid_smoothing_s > 0:  # the centre to orbit: the travel, without the hips' sway
+        track = gaussian_filter1d(track, cfg.centroid_smoothing_s / dt, axis=0, mode="nearest")
     c_dot = np.gradient(track, dt, axis=0)
     theta = np.radians(np.arange(n_az) * step)
     tangent = np.stack([-np.sin(theta), np.cos(theta)], axis=1)  # (A, 2)
