@@ -190,6 +190,8 @@ FOUND_BY_STRESS = {
     2942714861: "skeleton 0.3 s late: setpoint 1.48 m from a joint by the estimate",
     4253401181: "27 % dropouts, 0.28 s delay, 5.9 m/s wind",
     2353627921: "px4-follow lost the subject for 6.9 s",
+    1818466909: "px4-follow circling the routing circle at top speed: the speed clip broke the jerk limit (17 m/s^3)",
+    1227189853: "the same at 50 m/s^3, 4 m/s wind",
 }
 
 

@@ -29,6 +29,10 @@ Two rules act on the reference (:class:`~dronecine.guidance.ReferenceShaper`):
    the disc, ``stopping_speed(d - rho)``; inside the disc the reference moves out. This is a
    barrier condition: the reference approaches the disc and slows to a stop on it, within the
    airframe's acceleration and jerk limits, and backs away from a subject walking into it.
+   Near the routing circle the speed *round* the subject is bounded too, by the speed at which
+   the airframe can still turn on it (``v² / d`` within the braking acceleration): a reference
+   asked to circle faster would saturate the acceleration and break the jerk limit (found by
+   ``dronecine stress``).
 3. **Last resort** (:func:`project_out`): a subject can out-accelerate the airframe (a dancer's
    lunge); should the reference still come nearer than ``safe_distance`` to a joint, its
    *position* is moved out to it (velocity and acceleration untouched, so the envelope holds).
@@ -144,7 +148,8 @@ class SafetyGuard:
         return tangent_point, rest
 
     def constrain(self, position_xy: np.ndarray, velocity_xy: np.ndarray) -> np.ndarray:
-        """Bound the inward speed relative to the subject by the stopping distance to the disc."""
+        """Bound the inward speed relative to the subject by the stopping distance to the disc,
+        and, near the routing circle, the speed round it by what the airframe can turn."""
         rel = position_xy - self.center
         d = float(np.hypot(*rel))
         out = rel / d if d > 1e-9 else np.array([1.0, 0.0])
@@ -155,6 +160,14 @@ class SafetyGuard:
         else:
             v_min = min(EXIT_GAIN * -gap, env.max_speed_xy)
         v = np.asarray(velocity_xy, dtype=float)
+        if d <= self.radius * ROUTE_CLEARANCE * ARC_BAND:  # round the routing circle: no faster than
+            # the airframe can turn on it (centripetal v^2 / d within the braking acceleration)
+            tangent = np.array([-out[1], out[0]])
+            v_t = float((v - self.velocity) @ tangent)
+            v_turn = math.sqrt(BRAKE_FRACTION * env.max_accel_xy * d)
+            if abs(v_t) > v_turn:
+                v = v - (v_t - math.copysign(v_turn, v_t)) * tangent
+                self.active = True
         radial = float((v - self.velocity) @ out)
         if radial >= v_min:
             return v
