@@ -16,7 +16,7 @@ demo: $(STAMP)  ## film the embedded CMU clip with the paper's method -> out/dem
 	$(BIN)/dronecine film --out out/demo
 
 test: $(STAMP)  ## lint, type-check and run the test suite
-	$(BIN)/ruff check src tests
+	$(BIN)/ruff check src tests tools
 	$(BIN)/mypy
 	$(BIN)/python -m pytest -n 2
 
