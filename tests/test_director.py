@@ -151,14 +151,14 @@ def test_the_keep_out_respects_the_acceleration_limit():
 
 
 def test_a_planner_written_outside_the_package_flies_through_run_episode():
-    m = walking_motion(duration=5.0, speed=0.0)  # a subject standing still at the origin
-    target = [0.0, -4.0, 2.5]
+    m = walking_motion(duration=6.0, speed=0.0)  # a subject standing still at the origin
+    target = [0.0, -4.0, 2.5]  # a quarter round the subject, outside the guard's routing circle
     planner = GoTo(target, period=0.5)
     rec = run_episode(m, EpisodeConfig(vehicle="point-mass", disturbances=CALM), planner=planner)
     assert rec.method == "go-to"
-    assert planner.resets == 1 and planner.plans == len(rec.plans) == 10  # t = 0, 0.5, ..., 4.5
-    assert planner.observed == len(rec.t) == 150  # every 30 Hz camera frame
-    assert [p.info["plan"] for p in rec.plans] == list(range(1, 11))
+    assert planner.resets == 1 and planner.plans == len(rec.plans) == 12  # t = 0, 0.5, ..., 5.5
+    assert planner.observed == len(rec.t) == 180  # every 30 Hz camera frame
+    assert [p.info["plan"] for p in rec.plans] == list(range(1, 13))
     # no wind, no estimate error: the true drone gets there, and keeps the subject framed
     assert np.linalg.norm(rec.position - target, axis=1).min() < 0.05
     assert rec.detected.all()

@@ -63,8 +63,40 @@ def test_quaternion_to_matrix_is_scipys():
     np.testing.assert_allclose(quat_to_matrix(q), Rotation.from_quat(q).as_matrix(), atol=1e-12)
 
 
+def test_same_setpoints_fly_the_same_as_rotorpys_integration():
+    """The fixed-step path against RotorPy's adaptive solve_ivp, on the same setpoints: a 3 s
+    orbit reference (1.2 m/s round a 2.5 m circle, spun up from a hover), no wind."""
+    from dronecine.config import EstimateErrorConfig, WindConfig
+    from dronecine.records import Setpoint
+    from dronecine.vehicles import VEHICLES
+
+    calm = DisturbanceConfig(WindConfig(enabled=False), EstimateErrorConfig(enabled=False))
+    dt, steps = 1.0 / 120.0, 360
+    fleet = {v: VEHICLES[v](calm, steps * dt, dt, 0) for v in ("quadrotor", "quadrotor-rotorpy")}
+    for vehicle in fleet.values():
+        vehicle.reset(np.array([2.5, 0.0, 2.2]), np.pi)
+    d = []
+    for k in range(steps):
+        t = k * dt
+        ramp = min(t / 1.0, 1.0)  # angular speed ramps up over the first second
+        w = 1.2 / 2.5
+        a = w * (t * ramp / 2.0 if t < 1.0 else t - 0.5)
+        wt = w * ramp
+        sp = Setpoint(np.array([2.5 * np.cos(a), 2.5 * np.sin(a), 2.2]),
+                      np.array([-2.5 * wt * np.sin(a), 2.5 * wt * np.cos(a), 0.0]),
+                      np.array([-2.5 * wt * wt * np.cos(a), -2.5 * wt * wt * np.sin(a), 0.0]), np.pi + a, wt)
+        for vehicle in fleet.values():
+            vehicle.step(sp, dt)
+        d.append(np.linalg.norm(fleet["quadrotor"].truth().position - fleet["quadrotor-rotorpy"].truth().position))
+    assert np.sqrt(np.mean(np.square(d))) < 0.001  # 1 mm RMS (measured 0.15 micrometres)
+    assert max(d) < 0.002
+
+
 def test_closed_loop_agrees_with_rotorpys_integration(embedded_motion):
-    """Same commands, no wind: the fixed-step path against RotorPy's adaptive solve_ivp."""
+    """The whole loop, no wind: the fixed-step path against RotorPy's adaptive solve_ivp. The
+    commands depend on the vehicle (the safety guard's disc grows by the vehicle's lag behind its
+    reference, and the start pose is inside the disc), so the paths part by centimetres during
+    the exit manoeuvre; what the metrics make of them agrees."""
     from dronecine.config import EstimateErrorConfig, WindConfig
 
     m = embedded_motion
@@ -74,7 +106,7 @@ def test_closed_loop_agrees_with_rotorpys_integration(embedded_motion):
     recs = {v: run_episode(clip, EpisodeConfig(vehicle=v, disturbances=calm))
             for v in ("quadrotor", "quadrotor-rotorpy")}
     d = recs["quadrotor"].position - recs["quadrotor-rotorpy"].position
-    assert np.sqrt((d**2).sum(axis=1).mean()) < 0.01  # 1 cm RMS (measured: well under 1 mm)
+    assert np.sqrt((d**2).sum(axis=1).mean()) < 0.05  # 5 cm RMS (measured 2.5 cm)
     a, b = (summarize(r, frame_metrics(r, clip)) for r in recs.values())
     assert a.viewpoint_error_deg == pytest.approx(b.viewpoint_error_deg, abs=0.1)
     assert a.screen_error_ratio == pytest.approx(b.screen_error_ratio, abs=0.002)

@@ -111,6 +111,7 @@ def test_the_guard_routes_around_the_subject():
     guard.update(joints, np.zeros(2), np.array([2.5, 0.0]), np.array([2.5, 0.0]))
     shaper = ReferenceShaper(AirframeLimits(), np.array([2.5, 0.0, 2.2]), 0.0)
     goal = np.array([-3.5, 0.05, 2.2])  # straight through the subject to the far side
+    goal = guard.keep_out(goal)  # onto the routing circle, as the director does
     path = []
     for _ in range(int(8 / DT)):
         sp = shaper.step(goal, np.zeros(3), 0.0, DT, guard=guard)
@@ -166,7 +167,9 @@ def test_the_guard_backs_away_from_a_subject_walking_into_the_drone():
         assert nearest_joint_distance(sp.position[:2], joints) >= safety.safe_distance
         assert math.hypot(*(sp.velocity[:2] - prev_v)) / DT <= env.max_accel_xy + 1e-6
         prev_v = sp.velocity[:2].copy()
-    assert sp.velocity[0] == pytest.approx(1.2, abs=0.1)  # retreating in front of the subject, at its speed
+    # retreating in front of the subject, at least at its speed (still opening the gap to the
+    # routing circle's standoff, 1.3 x the disc)
+    assert 1.1 <= sp.velocity[0] <= env.max_speed_xy
     assert abs(sp.position[1]) < 0.1
 
 

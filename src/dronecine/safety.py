@@ -52,10 +52,15 @@ from dronecine.config import AirframeLimits, SafetyConfig
 from dronecine.geometry import wrap_pi
 from dronecine.guidance import BRAKE_FRACTION, keep_out, stopping_speed
 
-ROUTE_CLEARANCE = 1.1  # the routing circle is this factor outside the disc
+# the routing circle is this factor outside the disc; the planners' goals are kept out onto it, so
+# it is also the standoff an orbit keeps. Chosen by true clearance on ../shared/data/cmu (paper,
+# predictive, rehearsed, follow-me x seeds 0-2): 1.1 let a salsa dancer's lunge at 2.4 m/s come
+# within 1.00 m, 1.2 1.08 m, 1.3 1.65 m, 1.4 1.94 m at 0.25 deg more viewpoint error (docs/method.md 8c)
+ROUTE_CLEARANCE = 1.3
 ARC_BAND = 1.1  # nearer the centre than this factor of the routing circle, the route follows its arc
 ARC_LOOKAHEAD = math.radians(20.0)  # how far ahead along the arc the route heads (a chord of 20 deg
 # stays within 1.5 % of the circle's radius, outside the disc)
+ON_CIRCLE = 1e-6  # relative: a point this near the routing circle is on it (rounding must not flip the route)
 EXIT_GAIN = 2.0  # 1/s: inside the disc, the reference moves out at this rate times the depth
 MAX_TRACKING_MARGIN = 1.0  # m
 REACH_MEMORY_S = 1.0  # s: the disc keeps the body's largest reach this long (an arm swung out comes back)
@@ -187,13 +192,14 @@ class SafetyGuard:
 def _segment_enters(a: np.ndarray, b: np.ndarray, r: float) -> bool:
     """Does the segment a -> b (relative to the centre) pass within ``r`` of the centre, other
     than by starting inside and heading out?"""
+    r_in = r * (1.0 - ON_CIRCLE)  # a goal *on* the circle (where keep_out puts it) is not inside it
     ab = b - a
     L2 = float(ab @ ab)
     if L2 < 1e-12:
-        return float(np.hypot(*a)) < r
+        return float(np.hypot(*a)) < r_in
     s = min(max(-float(a @ ab) / L2, 0.0), 1.0)
     closest = a + s * ab
-    if float(np.hypot(*closest)) >= r:
+    if float(np.hypot(*closest)) >= r_in:
         return False
     # starting inside and heading straight out is not "entering"
     return not (float(np.hypot(*a)) < r and float(a @ ab) >= 0 and float(np.hypot(*b)) >= r)
