@@ -14,7 +14,7 @@ from dronecine.geometry import wrap_pi
 from dronecine.guidance import ReferenceShaper, stopping_speed
 from dronecine.records import CameraMeasurement, VehicleState
 from dronecine.relative import RelativeSubjectEstimator, subject_height
-from dronecine.safety import ROUTE_CLEARANCE, SafetyGuard, nearest_joint_distance
+from dronecine.safety import SafetyGuard, nearest_joint_distance
 from dronecine.vehicles.disturbances import PositionEstimateError
 
 from .conftest import t_pose
@@ -146,7 +146,7 @@ def test_an_orbit_inside_the_disc_is_flown_on_the_routing_circle():
         if t > 1.0:  # out of the disc it started in (the start pose at 2.5 m), never back in
             assert np.hypot(*rel) >= guard.radius
         if t > 4.0:  # settled
-            dist.append(np.hypot(*rel) / (guard.radius * ROUTE_CLEARANCE))
+            dist.append(np.hypot(*rel) / (guard.radius * safety.route_clearance))
             lag.append(math.degrees(wrap_pi(a - math.atan2(rel[1], rel[0]))))
     assert 0.97 < min(dist) and max(dist) < 1.05  # on the routing circle
     assert max(np.abs(lag)) < 10.0  # degrees behind the goal

@@ -46,3 +46,13 @@ def test_sweep_caches_and_resumes(tmp_path, capsys):
     assert second["rows"] == first["rows"]  # the cached and the re-flown episodes give the same table
     assert "Pareto" in capsys.readouterr().out
     assert main(args[:3] + ["--grid", "nope=1", "--out", str(out)]) == 2  # not an option of the method
+    assert main(args[:3] + ["--grid", "safety.nope=1", "--out", str(out)]) == 2  # not a safety setting
+
+
+def test_a_safety_setting_reaches_the_guard():
+    from dronecine.config import EpisodeConfig
+    from dronecine.sweep import episode_config
+
+    cfg = episode_config(EpisodeConfig(), "paper", 3, {"alpha": 0.3, "safety.route_clearance": 1.1})
+    assert cfg.planner_options == {"alpha": 0.3} and cfg.seed == 3 and cfg.method == "paper"
+    assert cfg.safety.route_clearance == 1.1 and cfg.safety.safe_distance == EpisodeConfig().safety.safe_distance

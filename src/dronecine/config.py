@@ -109,6 +109,10 @@ class SafetyConfig:
     subject_filter_hz: float = 4.0  # Hz: the guard's own, quicker estimate of the subject's velocity
     reaction_s: float = 0.4  # s: the disc grows by the subject's approach speed times this
     breach_clearance: float = 1.0  # m
+    # the routing circle, this factor outside the disc; the planners' goals are kept out onto it,
+    # so it is also the standoff an orbit keeps. Chosen by true clearance on ../shared/data/cmu
+    # (docs/method.md 8c: `dronecine sweep --grid "safety.route_clearance=1.1,1.2,1.3,1.4"`)
+    route_clearance: float = 1.3
 
 
 @dataclass(frozen=True)

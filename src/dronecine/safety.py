@@ -18,7 +18,7 @@ around the subject's centroid of radius
 Two rules act on the reference (:class:`~dronecine.guidance.ReferenceShaper`):
 
 1. **Route around** (:meth:`SafetyGuard.route`): a goal whose straight path enters the routing
-   circle (the disc × ``ROUTE_CLEARANCE``) is replaced, on the side of the shorter way round, by
+   circle (the disc × ``SafetyConfig.route_clearance``) is replaced, on the side of the shorter way round, by
    the tangent point on that circle, or, for a reference already near it, by the point
    ``ARC_LOOKAHEAD`` further along its arc: an orbit to the far side goes around the subject,
    never through it, and an orbit *on* the circle follows the circle rather than flying off it
@@ -52,11 +52,6 @@ from dronecine.config import AirframeLimits, SafetyConfig
 from dronecine.geometry import wrap_pi
 from dronecine.guidance import BRAKE_FRACTION, keep_out, stopping_speed
 
-# the routing circle is this factor outside the disc; the planners' goals are kept out onto it, so
-# it is also the standoff an orbit keeps. Chosen by true clearance on ../shared/data/cmu (paper,
-# predictive, rehearsed, follow-me x seeds 0-2): 1.1 let a salsa dancer's lunge at 2.4 m/s come
-# within 1.00 m, 1.2 1.08 m, 1.3 1.65 m, 1.4 1.94 m at 0.25 deg more viewpoint error (docs/method.md 8c)
-ROUTE_CLEARANCE = 1.3
 ARC_BAND = 1.1  # nearer the centre than this factor of the routing circle, the route follows its arc
 ARC_LOOKAHEAD = math.radians(20.0)  # how far ahead along the arc the route heads (a chord of 20 deg
 # stays within 1.5 % of the circle's radius, outside the disc)
@@ -125,12 +120,12 @@ class SafetyGuard:
 
     def keep_out(self, point: np.ndarray) -> np.ndarray:
         """``point`` pushed radially out onto the routing circle (for the planners' targets)."""
-        return keep_out(point, self.center, self.radius * ROUTE_CLEARANCE)
+        return keep_out(point, self.center, self.radius * self.cfg.route_clearance)
 
     def route(self, position_xy: np.ndarray, goal_xy: np.ndarray) -> tuple[np.ndarray, float]:
         """Head for ``goal`` directly if the straight path stays out of the routing circle, else for
         the tangent point on the side of the shorter way round; and the path length."""
-        c, r = self.center, self.radius * ROUTE_CLEARANCE
+        c, r = self.center, self.radius * self.cfg.route_clearance
         rel_p, rel_g = position_xy - c, goal_xy - c
         direct = float(np.hypot(*(goal_xy - position_xy)))
         if not _segment_enters(rel_p, rel_g, r):
@@ -165,7 +160,7 @@ class SafetyGuard:
         else:
             v_min = min(EXIT_GAIN * -gap, env.max_speed_xy)
         v = np.asarray(velocity_xy, dtype=float)
-        if d <= self.radius * ROUTE_CLEARANCE * ARC_BAND:  # round the routing circle: no faster than
+        if d <= self.radius * self.cfg.route_clearance * ARC_BAND:  # round the routing circle: no faster than
             # the airframe can turn on it (centripetal v^2 / d within the braking acceleration)
             tangent = np.array([-out[1], out[0]])
             v_t = float((v - self.velocity) @ tangent)

@@ -1,9 +1,11 @@
 """``dronecine sweep``: the method's settings over a grid, every combination x clip x seed.
 
 ``--grid "period=0.25,0.5,1 alpha=0.3,0.6,0.9"`` names fields of the method's own config
-dataclass (``planners/*.py``). Every episode's summary is cached on disk under a hash of its full
-configuration and of the clip's data (``OUT/cache/<hash>.json``), so an interrupted sweep resumes
-where it stopped and a repeated one costs nothing. Each setting is pooled over clips and seeds
+dataclass (``planners/*.py``); a name ``safety.FIELD`` is a field of the safety guard's
+:class:`~dronecine.config.SafetyConfig` instead (``safety.route_clearance=1.1,1.3``).
+Every episode's summary is cached on disk under a hash of its full configuration and of the
+clip's data (``OUT/cache/<hash>.json``), so an interrupted sweep resumes where it stopped and a
+repeated one costs nothing. Each setting is pooled over clips and seeds
 (every frame weighs the same); the table marks the settings on the Pareto fronts of viewpoint
 error against the reference jerk (the method's own smoothness) and against the screen error.
 """
@@ -14,12 +16,13 @@ import hashlib
 import itertools
 import json
 from collections.abc import Callable, Sequence
+from dataclasses import fields as dataclass_fields
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from dronecine.config import EpisodeConfig
+from dronecine.config import EpisodeConfig, SafetyConfig
 from dronecine.errors import OptionError
 from dronecine.evaluate import run_episodes
 from dronecine.metrics import pool
@@ -65,14 +68,30 @@ def settings(grid: dict[str, list[float]]) -> list[dict[str, float]]:
     return [dict(zip(names, combo, strict=True)) for combo in itertools.product(*(grid[n] for n in names))]
 
 
+SAFETY_PREFIX = "safety."
+
+
+def episode_config(base: EpisodeConfig, method: str, seed: int, combo: dict[str, float]) -> EpisodeConfig:
+    """``base`` with the method, the seed and one setting: ``safety.*`` names into the safety
+    guard's config, the rest into the method's options."""
+    safety = {k[len(SAFETY_PREFIX):]: v for k, v in combo.items() if k.startswith(SAFETY_PREFIX)}
+    options = {k: v for k, v in combo.items() if not k.startswith(SAFETY_PREFIX)}
+    return replace(base, method=method, seed=seed, planner_options=options, safety=replace(base.safety, **safety))
+
+
 def check_options(methods: Sequence[str], combos: Sequence[dict], base: EpisodeConfig) -> None:
     """Every setting builds a planner of every method (unknown or bad options fail first)."""
+    fields = {f.name for f in dataclass_fields(SafetyConfig)}
     for method in methods:
-        for options in combos:
+        for combo in combos:
+            unknown = [k for k in combo if k.startswith(SAFETY_PREFIX) and k[len(SAFETY_PREFIX):] not in fields]
+            if unknown:
+                raise OptionError(f"--grid: {unknown[0]} is not a safety setting (known: {', '.join(sorted(fields))})")
+            cfg = episode_config(base, method, 0, combo)
             try:
-                PLANNERS[method](options, base.airframe, base.safety, base.circle)
+                PLANNERS[method](cfg.planner_options, cfg.airframe, cfg.safety, cfg.circle)
             except (TypeError, ValueError) as exc:
-                raise OptionError(f"--grid: method {method} does not take {options} ({exc})") from None
+                raise OptionError(f"--grid: method {method} does not take {cfg.planner_options} ({exc})") from None
 
 
 def clip_digest(motion: Motion) -> str:
@@ -130,7 +149,7 @@ def sweep(motions: Sequence[Motion], methods: Sequence[str], grid: dict[str, lis
     digests = [clip_digest(m) for m in motions]
     cells = [(method, combo, seed, k) for method in methods for combo in combos for seed in seeds
              for k in range(len(motions))]
-    configs = [replace(base, method=method, seed=seed, planner_options=dict(combo)) for method, combo, seed, _ in cells]
+    configs = [episode_config(base, method, seed, combo) for method, combo, seed, _ in cells]
     keys = [cache_key(cfg, digests[k]) for cfg, (_, _, _, k) in zip(configs, cells, strict=True)]
     summaries: list[Summary | None] = [None] * len(cells)
     todo = []
