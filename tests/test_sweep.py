@@ -16,9 +16,10 @@ from .conftest import EMBEDDED
 
 def test_grid_and_seeds():
     assert parse_grid("period=0.25,0.5 alpha=0.6") == {"period": [0.25, 0.5], "alpha": [0.6]}
+    assert parse_grid("safety.route_clearance=1.1,1.3") == {"safety.route_clearance": [1.1, 1.3]}
     assert settings({"a": [1.0, 2.0], "b": [3.0]}) == [{"a": 1.0, "b": 3.0}, {"a": 2.0, "b": 3.0}]
     assert parse_seeds("0-2") == [0, 1, 2] and parse_seeds("4,7") == [4, 7]
-    for bad in ("period", "period=", "period=a", "1x=2", ""):
+    for bad in ("period", "period=", "period=a", "1x=2", "", "safety.=1", "a.b=1"):
         with pytest.raises(OptionError, match="--grid"):
             parse_grid(bad)
     with pytest.raises(OptionError, match="--seeds"):

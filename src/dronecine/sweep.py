@@ -31,13 +31,15 @@ from dronecine.planners import PLANNERS
 from dronecine.records import DetectionSummary, Summary
 from dronecine.skeleton import Motion
 
+SAFETY_PREFIX = "safety."  # a grid name with this prefix is a SafetyConfig field
+
 
 def parse_grid(text: str) -> dict[str, list[float]]:
     """``"a=1,2 b=0.5"`` -> ``{"a": [1.0, 2.0], "b": [0.5]}`` (a one-line error otherwise)."""
     grid: dict[str, list[float]] = {}
     for item in text.split():
         name, sep, values = item.partition("=")
-        if not sep or not name.isidentifier() or not values:
+        if not sep or not name.removeprefix(SAFETY_PREFIX).isidentifier() or not values:
             raise OptionError(f"--grid: expected NAME=V1,V2,... items, got {item!r}")
         try:
             grid[name] = [float(v) for v in values.split(",")]
@@ -67,8 +69,6 @@ def settings(grid: dict[str, list[float]]) -> list[dict[str, float]]:
     names = list(grid)
     return [dict(zip(names, combo, strict=True)) for combo in itertools.product(*(grid[n] for n in names))]
 
-
-SAFETY_PREFIX = "safety."
 
 
 def episode_config(base: EpisodeConfig, method: str, seed: int, combo: dict[str, float]) -> EpisodeConfig:
