@@ -190,3 +190,15 @@ def test_stress_runs_reports_and_writes_json(tmp_path, capsys):
 def test_bad_stress_and_profile_options(capsys, args, fragment):
     code, _, err = run(args, capsys)
     assert_one_line_error(code, err, fragment)
+
+
+def test_disturbances_option_reaches_the_episode(tmp_path):
+    out = tmp_path / "calm.json"
+    args = ["evaluate", str(EMBEDDED / "05_02.amc"), "--method", "fixed", "--vehicle", "point-mass", "--json", str(out)]
+    assert main([*args, "--disturbances", "off"]) == 0
+    cfg = json.loads(out.read_text())["config"]["disturbances"]
+    assert cfg["wind"]["enabled"] is False and cfg["estimate"]["enabled"] is False
+    assert main([*args, "--disturbances", "no-wind"]) == 0
+    cfg = json.loads(out.read_text())["config"]["disturbances"]
+    assert cfg["wind"]["enabled"] is False and cfg["estimate"]["enabled"] is True
+    assert main(["evaluate", str(EMBEDDED / "05_02.amc"), "--vehicle", "px4", "--disturbances", "off"]) == 2

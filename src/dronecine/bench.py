@@ -95,7 +95,10 @@ def vision_stage_times(motion: Motion, size: tuple[int, int] = (640, 360), frame
 
 def agreement(motion: Motion, path: str | None = None) -> dict[str, Any]:
     """The fast quadrotor against RotorPy's own integration on the whole clip: same seed, no wind
-    (the estimate error on), closed loop. Position difference over time (and a figure)."""
+    (the estimate error on), closed loop. Position difference over time (and a figure). The
+    commands depend on the vehicle (the safety guard's disc grows with the vehicle's lag behind
+    its reference), so the paths part by centimetres where the guard acts; on the *same*
+    setpoints they agree to micrometres (``tests/test_fast_quad.py``)."""
     from dronecine.config import DisturbanceConfig, EstimateErrorConfig, WindConfig
     from dronecine.metrics import frame_metrics, summarize
 
@@ -177,7 +180,7 @@ def _print(result: dict) -> None:
         t.add_row(v, f"{r['wall_s']:.2f}", f"{r['x_real_time']:.1f}", f"{r['us_per_step']:.0f}")
     console.print(t)
     a = result["agreement"]
-    console.print(f"fast quadrotor vs RotorPy's integration (same commands, no wind): position RMS "
+    console.print(f"fast quadrotor vs RotorPy's integration (closed loop, no wind): position RMS "
                   f"{a['position_rms_m'] * 1000:.2f} mm, max {a['position_max_m'] * 1000:.2f} mm; viewpoint error "
                   + " vs ".join(f"{v:.2f}°" for v in a["viewpoint_error_deg"].values()))
 

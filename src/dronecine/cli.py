@@ -75,7 +75,7 @@ def _size(text: str) -> tuple[int, int]:
 
 def build_parser() -> argparse.ArgumentParser:
     from dronecine.camera.detectors import FEEDBACKS
-    from dronecine.config import SUBJECT_PROFILES
+    from dronecine.config import DISTURBANCE_CHOICES, SUBJECT_PROFILES
     from dronecine.motion import FORMATS
     from dronecine.planners import DEFAULT_METHODS, PLANNERS
     from dronecine.vehicles import VEHICLES
@@ -107,6 +107,9 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--profile", choices=tuple(SUBJECT_PROFILES), default="truth",
                         help="how the planner sees the skeleton: truth (default) or kinect (30 Hz, 0.1 s late, "
                              "1.5 cm noise, 5 %% dropped)")
+        sp.add_argument("--disturbances", choices=tuple(DISTURBANCE_CHOICES), default="on",
+                        help="simulated vehicles: wind and navigation-estimate error on (default, the spec's), "
+                             "off, no-wind or no-estimate (ablations; tables are comparable only with 'on')")
 
     c = sub.add_parser("convert", help="write a motion as the normalized 13-joint CSV or NPZ")
     c.add_argument("motion", metavar="MOTION")
@@ -289,7 +292,7 @@ def _load(path: str | None, args: argparse.Namespace):
 
 
 def _episode_config(args: argparse.Namespace):
-    from dronecine.config import SUBJECT_PROFILES, EpisodeConfig
+    from dronecine.config import DISTURBANCE_CHOICES, SUBJECT_PROFILES, EpisodeConfig
 
     if args.vehicle == "px4":
         import os
@@ -306,8 +309,11 @@ def _episode_config(args: argparse.Namespace):
         if "rehearsed" not in (methods or []):
             raise OptionError("--plan is for --method rehearsed")
         read_plan(args.plan)  # a bad file is one line now, not after the other episodes
+    if args.disturbances != "on" and args.vehicle == "px4":
+        raise OptionError("--disturbances is for simulated vehicles (PX4 SITL has its own)")
     return EpisodeConfig(seed=args.seed, vehicle=args.vehicle, subject_sensor=SUBJECT_PROFILES[args.profile],
-                         px4_speed=args.px4_speed, plan=args.plan)
+                         px4_speed=args.px4_speed, plan=args.plan,
+                         disturbances=DISTURBANCE_CHOICES[args.disturbances])
 
 
 def _convert(args: argparse.Namespace) -> int:

@@ -111,7 +111,8 @@ class SafetyConfig:
     breach_clearance: float = 1.0  # m
     # the routing circle, this factor outside the disc; the planners' goals are kept out onto it,
     # so it is also the standoff an orbit keeps. Chosen by true clearance on ../shared/data/cmu
-    # (docs/method.md 8c: `dronecine sweep --grid "safety.route_clearance=1.1,1.2,1.3,1.4"`)
+    # (docs/method.md 8c: `dronecine sweep --grid "safety.route_clearance=1.1,1.2,1.3,1.4"`: the
+    # nearest any drone came, over four methods x three seeds, 1.20 / 1.35 / 1.66 / 1.92 m)
     route_clearance: float = 1.3
 
 
@@ -200,6 +201,15 @@ class EstimateErrorConfig:
 class DisturbanceConfig:
     wind: WindConfig = field(default_factory=WindConfig)
     estimate: EstimateErrorConfig = field(default_factory=EstimateErrorConfig)
+
+
+# `--disturbances` of film/evaluate: the spec's (on) and the ablations
+DISTURBANCE_CHOICES: dict[str, DisturbanceConfig] = {
+    "on": DisturbanceConfig(),
+    "off": DisturbanceConfig(WindConfig(enabled=False), EstimateErrorConfig(enabled=False)),
+    "no-wind": DisturbanceConfig(WindConfig(enabled=False), EstimateErrorConfig()),
+    "no-estimate": DisturbanceConfig(WindConfig(), EstimateErrorConfig(enabled=False)),
+}
 
 
 # -- one episode -----------------------------------------------------------------------------

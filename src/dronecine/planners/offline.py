@@ -27,7 +27,8 @@ Gaussian of σ = ``centroid_smoothing_s``, 0.5 s, forwards and backwards in time
 known choreography allows): the hips' sway and a salsa's back-and-forth steps (about 1 m/s
 reversing every half second) ask for more acceleration than the airframe has, and a reference
 that chases them overshoots by tens of degrees. The speed bound below uses the smoothed track's
-velocity. (Flown on ../shared/data/cmu: 25.9° with the raw track, 22.2° smoothed; docs/results.md.)
+velocity. (``rehearsed`` on ../shared/data/cmu, seed 0, with a 1.1 × routing circle: 24.1° with the
+raw track, 22.2° smoothed; docs/method.md §16.)
 
 **Recursion.** ``V_k(i, j)`` is the least cost of reaching azimuth index i with speed j at step
 k; ``V_{k+1}(i + j', j') = e_{k+1}(i + j') + effort · (j' step)² + min over j in {j'-1, j', j'+1}
