@@ -143,3 +143,23 @@ def test_plan_offline_command_and_bad_plan_option(tmp_path):
     r = subprocess.run([sys.executable, "-m", "dronecine", "film", "--plan", str(out), "--out", str(tmp_path / "f2")],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "--plan is for --method rehearsed" in r.stderr
+
+
+def test_the_orbit_centre_is_the_travel_without_the_sway():
+    """A dancer walking at 0.5 m/s with a 1 Hz, 0.2 m side-to-side sway: the plan's centre is the
+    straight walk (a Gaussian of sigma 0.5 s passes exp(-(2 pi 0.5)^2 / 2) = 0.7 % of a 1 Hz sway),
+    and without lag (it runs forwards and backwards in time)."""
+    fps, duration = 30.0, 8.0
+    t = np.arange(int(duration * fps)) / fps
+    base = t_pose()
+    walk = np.stack([0.5 * t, 0.2 * np.sin(2 * np.pi * t), np.zeros_like(t)], axis=1)
+    motion = Motion(t=t, joints=base[None] + walk[:, None, :], fps=fps, name="sway", source="synthetic")
+    plan = plan_offline(motion)
+    inner = (plan.t > 1.5) & (plan.t < duration - 1.5)  # away from the ends, where the filter holds the edge
+    c0 = base[:, :2].mean(axis=0)
+    line = c0 + np.stack([0.5 * plan.t, np.zeros_like(plan.t)], axis=1)
+    assert plan.centroid_xy is not None
+    assert np.abs(plan.centroid_xy[inner] - line[inner]).max() < 0.01  # the walk, not the sway, no lag
+    raw = plan_offline(motion, cfg=OfflinePlanConfig(centroid_smoothing_s=0.0))
+    assert raw.centroid_xy is not None
+    assert np.abs(raw.centroid_xy[inner, 1] - line[inner, 1]).max() > 0.15  # unsmoothed: the sway itself

@@ -224,3 +224,18 @@ def test_stress_checks_its_invariants(embedded_motion):
     finally:
         st.case_config = orig
     assert "clearance" in out["cases"][0]["violations"]
+
+
+def test_a_goal_on_the_routing_circle_is_not_inside_it():
+    """The guard puts goals exactly on its routing circle; rounding must not flip the route
+    between "straight there" and "round the tangent point" (it did, every other step, and the
+    loop chattered)."""
+    guard = SafetyGuard(AirframeLimits(), SafetyConfig())
+    guard.update(t_pose(), np.zeros(2), np.array([4.0, 0.0]), np.array([4.0, 0.0]))
+    r = guard.radius * SafetyConfig().route_clearance
+    drone = np.array([r + 0.4, 0.0])  # outside, seeing the goal below its tangent
+    for a in np.radians([3.0, 8.0, 12.0]):
+        for wobble in (-1e-12, 0.0, 1e-12):
+            goal = guard.keep_out(np.array([2.0 * math.cos(a), 2.0 * math.sin(a) + wobble, 2.2]))
+            head_for, dist = guard.route(drone, goal[:2])
+            assert np.allclose(head_for, goal[:2]) and dist == pytest.approx(np.hypot(*(goal[:2] - drone)))
