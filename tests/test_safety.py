@@ -146,7 +146,7 @@ def test_an_orbit_inside_the_disc_is_flown_on_the_routing_circle():
         if t > 1.0:  # out of the disc it started in (the start pose at 2.5 m), never back in
             assert np.hypot(*rel) >= guard.radius
         if t > 4.0:  # settled
-            dist.append(np.hypot(*rel) / (guard.radius * safety.route_clearance))
+            dist.append(np.hypot(*rel) / guard.routing_radius)
             lag.append(math.degrees(wrap_pi(a - math.atan2(rel[1], rel[0]))))
     assert 0.97 < min(dist) and max(dist) < 1.05  # on the routing circle
     assert max(np.abs(lag)) < 10.0  # degrees behind the goal
@@ -232,7 +232,7 @@ def test_a_goal_on_the_routing_circle_is_not_inside_it():
     loop chattered)."""
     guard = SafetyGuard(AirframeLimits(), SafetyConfig())
     guard.update(t_pose(), np.zeros(2), np.array([4.0, 0.0]), np.array([4.0, 0.0]))
-    r = guard.radius * SafetyConfig().route_clearance
+    r = guard.routing_radius
     drone = np.array([r + 0.4, 0.0])  # outside, seeing the goal below its tangent
     for a in np.radians([3.0, 8.0, 12.0]):
         for wobble in (-1e-12, 0.0, 1e-12):

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import math
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -31,8 +30,7 @@ from dronecine.episode import run_episode
 from dronecine.geometry import delta180
 from dronecine.metrics import frame_metrics
 from dronecine.motion import load_motion
-from dronecine.planners.prediction import predicted_window, window_moving_probability
-from dronecine.planners.predictive import UNKNOWN_DIRECTION_ERROR_DEG, PredictivePlanner
+from dronecine.planners.predictive import PredictivePlanner
 from dronecine.records import Observation
 from dronecine.skeleton import Motion
 from dronecine.viewpoint import QualityMaps, quality_maps
@@ -58,30 +56,16 @@ class OraclePredictive(PredictivePlanner):
         self.maps: QualityMaps = quality_maps(np.minimum(self.frames, motion.duration), motion.t, motion.joints,
                                               self.circle, self.quality)
 
-    def expected_error(self, obs: Observation) -> tuple[np.ndarray, float]:
-        if not self.truth:
-            return super().expected_error(obs)
+    def expected_parts(self, obs: Observation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        p, e_moving, e_still = super().expected_parts(obs)  # the model's (and its state, as flown)
         k = np.minimum(np.round((obs.t + self.taus) * RATE).astype(int), self.frames.size - 1)
-        super().expected_error(obs)  # advances the model's state (the still map's average) as flown
-        parts = self._model_parts(obs)
-        p = self.maps.moving[k].astype(float) if "P" in self.truth else parts[0]
         az = self.maps.azimuths_deg
-        e_moving = _error_against_maxima(self.maps.q_v[k], az, self.grid) if "M" in self.truth else parts[1]
-        e_still = _error_against_maxima(self.maps.q_p[k], az, self.grid) if "S" in self.truth else parts[2]
-        return p[:, None] * e_moving + (1.0 - p[:, None]) * e_still, float(p[0])
-
-    def _model_parts(self, obs: Observation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The model's P_k, e_moving and e_still (as PredictivePlanner.expected_error builds them)."""
-        q = self.q_still if self.q_still is not None else self._still_map(obs)
-        best = self.circle.azimuths_deg[q >= q.max() - 1e-9]
-        e_still = np.broadcast_to(delta180(self.grid[:, None], best[None, :]).min(axis=1),
-                                  (self.taus.size, self.grid.size))
-        d = predicted_window(np.asarray(self.history.t), np.asarray(self.history.c), self.taus, self.quality)
-        p = window_moving_probability(d, self.taus, self.cfg.prior, self.quality)
-        phi = math.degrees(math.atan2(d[0, 1], d[0, 0])) + 90.0
-        known = float(p[0])
-        e_moving = np.broadcast_to(known * delta180(self.grid, phi)[None, :]
-                                   + (1.0 - known) * UNKNOWN_DIRECTION_ERROR_DEG, e_still.shape)
+        if "P" in self.truth:
+            p = self.maps.moving[k].astype(float)
+        if "M" in self.truth:
+            e_moving = _error_against_maxima(self.maps.q_v[k], az, self.grid)
+        if "S" in self.truth:
+            e_still = _error_against_maxima(self.maps.q_p[k], az, self.grid)
         return p, e_moving, e_still
 
 

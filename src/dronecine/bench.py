@@ -99,10 +99,10 @@ def agreement(motion: Motion, path: str | None = None) -> dict[str, Any]:
     commands depend on the vehicle (the safety guard's disc grows with the vehicle's lag behind
     its reference), so the paths part by centimetres where the guard acts; on the *same*
     setpoints they agree to micrometres (``tests/test_fast_quad.py``)."""
-    from dronecine.config import DisturbanceConfig, EstimateErrorConfig, WindConfig
+    from dronecine.config import DISTURBANCE_CHOICES
     from dronecine.metrics import frame_metrics, summarize
 
-    calm = DisturbanceConfig(WindConfig(enabled=False), EstimateErrorConfig())
+    calm = DISTURBANCE_CHOICES["no-wind"]
     recs = {v: run_episode(motion, replace(EpisodeConfig(), vehicle=v, disturbances=calm))
             for v in ("quadrotor", "quadrotor-rotorpy")}
     d = np.linalg.norm(recs["quadrotor"].position - recs["quadrotor-rotorpy"].position, axis=1)

@@ -118,14 +118,19 @@ class SafetyGuard:
         self.radius = self.cfg.safe_distance + reach + tracking + self.cfg.margin + approach * self.cfg.reaction_s
         self.active = False
 
+    @property
+    def routing_radius(self) -> float:
+        """The routing circle's radius: the disc's times ``route_clearance``."""
+        return self.radius * self.cfg.route_clearance
+
     def keep_out(self, point: np.ndarray) -> np.ndarray:
         """``point`` pushed radially out onto the routing circle (for the planners' targets)."""
-        return keep_out(point, self.center, self.radius * self.cfg.route_clearance)
+        return keep_out(point, self.center, self.routing_radius)
 
     def route(self, position_xy: np.ndarray, goal_xy: np.ndarray) -> tuple[np.ndarray, float]:
         """Head for ``goal`` directly if the straight path stays out of the routing circle, else for
         the tangent point on the side of the shorter way round; and the path length."""
-        c, r = self.center, self.radius * self.cfg.route_clearance
+        c, r = self.center, self.routing_radius
         rel_p, rel_g = position_xy - c, goal_xy - c
         direct = float(np.hypot(*(goal_xy - position_xy)))
         if not _segment_enters(rel_p, rel_g, r):
@@ -160,7 +165,7 @@ class SafetyGuard:
         else:
             v_min = min(EXIT_GAIN * -gap, env.max_speed_xy)
         v = np.asarray(velocity_xy, dtype=float)
-        if d <= self.radius * self.cfg.route_clearance * ARC_BAND:  # round the routing circle: no faster than
+        if d <= self.routing_radius * ARC_BAND:  # round the routing circle: no faster than
             # the airframe can turn on it (centripetal v^2 / d within the braking acceleration)
             tangent = np.array([-out[1], out[0]])
             v_t = float((v - self.velocity) @ tangent)

@@ -70,11 +70,10 @@ def settings(grid: dict[str, list[float]]) -> list[dict[str, float]]:
     return [dict(zip(names, combo, strict=True)) for combo in itertools.product(*(grid[n] for n in names))]
 
 
-
 def episode_config(base: EpisodeConfig, method: str, seed: int, combo: dict[str, float]) -> EpisodeConfig:
     """``base`` with the method, the seed and one setting: ``safety.*`` names into the safety
     guard's config, the rest into the method's options."""
-    safety = {k[len(SAFETY_PREFIX):]: v for k, v in combo.items() if k.startswith(SAFETY_PREFIX)}
+    safety = {k.removeprefix(SAFETY_PREFIX): v for k, v in combo.items() if k.startswith(SAFETY_PREFIX)}
     options = {k: v for k, v in combo.items() if not k.startswith(SAFETY_PREFIX)}
     return replace(base, method=method, seed=seed, planner_options=options, safety=replace(base.safety, **safety))
 
@@ -82,11 +81,11 @@ def episode_config(base: EpisodeConfig, method: str, seed: int, combo: dict[str,
 def check_options(methods: Sequence[str], combos: Sequence[dict], base: EpisodeConfig) -> None:
     """Every setting builds a planner of every method (unknown or bad options fail first)."""
     fields = {f.name for f in dataclass_fields(SafetyConfig)}
+    for name in (combos[0] if combos else {}):  # every setting names the same grid
+        if name.startswith(SAFETY_PREFIX) and name.removeprefix(SAFETY_PREFIX) not in fields:
+            raise OptionError(f"--grid: {name} is not a safety setting (known: {', '.join(sorted(fields))})")
     for method in methods:
         for combo in combos:
-            unknown = [k for k in combo if k.startswith(SAFETY_PREFIX) and k[len(SAFETY_PREFIX):] not in fields]
-            if unknown:
-                raise OptionError(f"--grid: {unknown[0]} is not a safety setting (known: {', '.join(sorted(fields))})")
             cfg = episode_config(base, method, 0, combo)
             try:
                 PLANNERS[method](cfg.planner_options, cfg.airframe, cfg.safety, cfg.circle)

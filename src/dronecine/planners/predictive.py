@@ -95,6 +95,12 @@ class PredictivePlanner:
 
     def expected_error(self, obs: Observation) -> tuple[np.ndarray, float]:
         """``(K + 1, A)`` expected viewpoint error over the horizon, and the moving probability now."""
+        p, e_moving, e_still = self.expected_parts(obs)
+        return p[:, None] * e_moving + (1.0 - p[:, None]) * e_still, float(p[0])
+
+    def expected_parts(self, obs: Observation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The parts of the expected error: ``P_k`` (K + 1,), ``e_moving`` and ``e_still``
+        (each broadcasting to ``(K + 1, A)``). Advances the still map's average."""
         q = self._still_map(obs)
         best = self.circle.azimuths_deg[q >= q.max() - 1e-9]
         e_still = delta180(self.grid[:, None], best[None, :]).min(axis=1)
@@ -107,7 +113,7 @@ class PredictivePlanner:
         phi = math.degrees(math.atan2(d[0, 1], d[0, 0])) + 90.0  # the window now: the velocity's direction is noise
         known = float(p[0])
         e_moving = known * delta180(self.grid, phi)[None, :] + (1.0 - known) * UNKNOWN_DIRECTION_ERROR_DEG
-        return p[:, None] * e_moving + (1.0 - p[:, None]) * e_still[None, :], float(p[0])
+        return p, e_moving, e_still[None, :]
 
     def plan(self, obs: Observation) -> OrbitWaypoint:
         self.history.add(obs.t, obs.sensor_centroid)
