@@ -232,6 +232,7 @@ def build_parser() -> argparse.ArgumentParser:
     rc.add_argument("--seed", type=_seed, default=0, help="random seed of wind and estimate error (default 0)")
     rc.add_argument("--profile", choices=("truth", "kinect"), default="kinect",
                     help="how the planner sees the skeleton (default kinect)")
+    rc.add_argument("--workers", type=_positive_int, default=1, help="parallel worker processes, one clip each (default 1)")
     motion_options(rc)
 
     si = sub.add_parser("sitl", help="run PX4 SITL (SIH physics) in the foreground for dronecine fly, until Ctrl-C")
@@ -569,7 +570,7 @@ def _rehearsal_check(args: argparse.Namespace) -> int:
 
     options = _load_options(args)
     motions = [load_motion(f, **options) for f in find_motion_files(args.paths)]
-    result = check(motions, EpisodeConfig(seed=args.seed, subject_sensor=SUBJECT_PROFILES[args.profile]))
+    result = check(motions, EpisodeConfig(seed=args.seed, subject_sensor=SUBJECT_PROFILES[args.profile]), args.workers)
     print_check(result)
     if args.json:
         write_json(result, args.json)

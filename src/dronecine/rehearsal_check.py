@@ -14,6 +14,7 @@ limit's own flight).
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 
 import numpy as np
@@ -28,6 +29,7 @@ from dronecine.skeleton import Motion
 
 RATE_HZ = 60.0
 HOLD_S = 1.5
+OWN_PLAN = "own plan, no alignment"  # the clip flown with its own plan, clock known
 
 
 def _warps(duration: float) -> dict[str, tuple[float, Callable[[float], float]]]:
@@ -49,35 +51,48 @@ def warped(motion: Motion, duration: float, warp: Callable[[float], float], name
     return Motion(t, motion.joints[idx], RATE_HZ, name=f"{motion.name} {name}", source=motion.source)
 
 
-def check(motions: Sequence[Motion], base: EpisodeConfig = EpisodeConfig()) -> dict:
+def clip_rows(motion: Motion, base: EpisodeConfig) -> list[dict]:
+    """One clip: its plan, flown on every warped performance and on the clip itself."""
     rows = []
-    with console.status("flying the warped performances …") as status:
-        for motion in motions:
-            plan = plan_offline(motion, None, base.circle, base.airframe, base.quality)
-            for name, (duration, warp) in _warps(motion.duration).items():
-                status.update(f"{motion.name}: {name}")
-                perf = warped(motion, duration, warp, name)
-                cfg = replace(base, method="rehearsed")
-                planner = RehearsedPlanner(RehearsedConfig(), cfg.airframe, cfg.circle, cfg.safety, cfg.quality,
-                                           plan=plan)
-                rec = run_episode(perf, cfg, planner=planner)
-                s = summarize(rec, frame_metrics(rec, perf))
-                aligned = [p for p in rec.plans if p.info.get("aligned")]
-                err = np.array([abs(p.info["plan_t"] - min(warp(p.t), motion.duration)) for p in aligned])
-                rows.append({"clip": motion.name, "warp": name, "viewpoint_error_deg": s.viewpoint_error_deg,
-                             "screen_error_ratio": s.screen_error_ratio, "safety_breaches": s.safety_breaches,
-                             "aligned_fraction": len(aligned) / max(len(rec.plans), 1),
-                             "alignment_error_median_s": float(np.median(err)) if err.size else float("nan"),
-                             "alignment_error_p95_s": float(np.percentile(err, 95)) if err.size else float("nan"),
-                             "frames": int(rec.t.size)})
-            status.update(f"{motion.name}: the plan flown on the clip itself, no alignment")
-            rec = run_episode(motion, replace(base, method="rehearsed"))
-            s = summarize(rec, frame_metrics(rec, motion))
-            rows.append({"clip": motion.name, "warp": "own plan, no alignment", "viewpoint_error_deg":
-                         s.viewpoint_error_deg, "screen_error_ratio": s.screen_error_ratio,
-                         "safety_breaches": s.safety_breaches, "aligned_fraction": float("nan"),
-                         "alignment_error_median_s": float("nan"), "alignment_error_p95_s": float("nan"),
-                         "frames": int(rec.t.size)})
+    plan = plan_offline(motion, None, base.circle, base.airframe, base.quality)
+    cfg = replace(base, method="rehearsed")
+    for name, (duration, warp) in _warps(motion.duration).items():
+        perf = warped(motion, duration, warp, name)
+        planner = RehearsedPlanner(RehearsedConfig(), cfg.airframe, cfg.circle, cfg.safety, cfg.quality,
+                                   plan=plan)
+        rec = run_episode(perf, cfg, planner=planner)
+        s = summarize(rec, frame_metrics(rec, perf))
+        aligned = [p for p in rec.plans if p.info.get("aligned")]
+        err = np.array([abs(p.info["plan_t"] - min(warp(p.t), motion.duration)) for p in aligned])
+        rows.append({"clip": motion.name, "warp": name, "viewpoint_error_deg": s.viewpoint_error_deg,
+                     "screen_error_ratio": s.screen_error_ratio, "safety_breaches": s.safety_breaches,
+                     "aligned_fraction": len(aligned) / max(len(rec.plans), 1),
+                     "alignment_error_median_s": float(np.median(err)) if err.size else float("nan"),
+                     "alignment_error_p95_s": float(np.percentile(err, 95)) if err.size else float("nan"),
+                     "frames": int(rec.t.size)})
+    rec = run_episode(motion, cfg)
+    s = summarize(rec, frame_metrics(rec, motion))
+    rows.append({"clip": motion.name, "warp": OWN_PLAN, "viewpoint_error_deg": s.viewpoint_error_deg,
+                 "screen_error_ratio": s.screen_error_ratio, "safety_breaches": s.safety_breaches,
+                 "aligned_fraction": float("nan"), "alignment_error_median_s": float("nan"),
+                 "alignment_error_p95_s": float("nan"), "frames": int(rec.t.size)})
+    return rows
+
+
+def check(motions: Sequence[Motion], base: EpisodeConfig = EpisodeConfig(), workers: int = 1) -> dict:
+    """Every clip's rows (:func:`clip_rows`), on ``workers`` processes, in clip order."""
+    rows: list[dict] = []
+    with console.status(f"flying the warped performances of {len(motions)} clips …") as status:
+        if workers <= 1:
+            for k, motion in enumerate(motions):
+                status.update(f"{motion.name} ({k + 1}/{len(motions)})")
+                rows.extend(clip_rows(motion, base))
+        else:
+            with ProcessPoolExecutor(max_workers=workers) as ex:
+                futures = [ex.submit(clip_rows, m, base) for m in motions]
+                for k, fut in enumerate(futures):
+                    rows.extend(fut.result())
+                    status.update(f"{k + 1}/{len(motions)} clips flown")
     return {"rows": rows, "summary": summary(rows), "config": base.to_dict()}
 
 
