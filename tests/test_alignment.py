@@ -77,3 +77,23 @@ def test_a_stranger_is_lost_and_rehearsed_hands_over_to_predictive(clip):
     assert aligned.count(False) >= 0.8 * len(aligned)
     assert any("p_moving" in p.info for p in rec.plans)  # predictive's waypoints
     assert rec.finite
+
+
+def test_the_rehearsed_time_is_carried_to_now_past_the_sensors_delay(clip):
+    """Under the kinect profile the pose is 0.1 s old when seen: the planner aligns it at its
+    capture time and carries the choreography time on to now, so on the performance as
+    rehearsed the time it plans at is the clock's, not 0.1 s behind."""
+    from dataclasses import replace
+
+    from dronecine.config import SUBJECT_PROFILES, EpisodeConfig
+    from dronecine.episode import run_episode
+    from dronecine.planners.offline import plan_offline
+    from dronecine.planners.rehearsed import RehearsedConfig, RehearsedPlanner
+
+    plan = plan_offline(clip)
+    cfg = replace(EpisodeConfig(vehicle="point-mass", subject_sensor=SUBJECT_PROFILES["kinect"]), method="rehearsed")
+    rec = run_episode(clip, cfg, planner=RehearsedPlanner(RehearsedConfig(), plan=plan))
+    err = np.array([p.info["plan_t"] - p.t for p in rec.plans if p.info.get("aligned") and p.t >= 1.0])
+    assert err.size >= 0.9 * (len(rec.plans) - 10)
+    assert abs(np.median(err)) <= 0.04  # 0.1 s behind before the pose's age was known
+    assert np.percentile(np.abs(err), 95) <= 0.15

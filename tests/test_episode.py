@@ -163,3 +163,26 @@ def test_kinect_profile_subject_sensor(clip):
     rec = run_episode(clip, EpisodeConfig(vehicle="point-mass", subject_sensor=cfg))
     s = summarize(rec, frame_metrics(rec, clip))
     assert s.safety_breaches == 0 and s.lost_fraction == 0.0 and rec.finite
+
+
+def test_the_subject_sensor_says_how_old_its_pose_is(clip):
+    """A 30 Hz sample taken at k/30 s shows the pose of k/30 - 0.1 s: at t it is
+    t - k/30 + 0.1 s old, older by a sample for every dropped frame it stands in for; the true
+    skeleton is never old."""
+    from dronecine.config import SUBJECT_PROFILES
+    from dronecine.episode import SubjectSensor
+
+    cfg = SUBJECT_PROFILES["kinect"]
+    sensor = SubjectSensor(clip, cfg, np.random.default_rng(0))
+    assert sensor.samples is not None
+    held = np.r_[False, np.all(sensor.samples[1:] == sensor.samples[:-1], axis=(1, 2))]
+    for t in (1.0 + 1 / 60, 2.51, 3.5):
+        k = int(np.floor(t * 30 + 1e-9))
+        j = k
+        while held[j]:
+            j -= 1  # the sample shown was taken at j / 30
+        assert sensor.age(t) == pytest.approx(t - j / 30 + cfg.delay_s, abs=1e-9)
+    truth = SubjectSensor(clip, SUBJECT_PROFILES["truth"], np.random.default_rng(0))
+    assert truth.age(2.0) == 0.0
+    rec = run_episode(clip, EpisodeConfig(vehicle="point-mass", subject_sensor=cfg))
+    assert rec.finite

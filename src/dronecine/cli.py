@@ -232,7 +232,8 @@ def build_parser() -> argparse.ArgumentParser:
     rc.add_argument("--seed", type=_seed, default=0, help="random seed of wind and estimate error (default 0)")
     rc.add_argument("--profile", choices=("truth", "kinect"), default="kinect",
                     help="how the planner sees the skeleton (default kinect)")
-    rc.add_argument("--workers", type=_positive_int, default=1, help="parallel worker processes, one clip each (default 1)")
+    rc.add_argument("--workers", type=_positive_int, default=1,
+                    help="parallel worker processes, one clip each (default 1)")
     motion_options(rc)
 
     si = sub.add_parser("sitl", help="run PX4 SITL (SIH physics) in the foreground for dronecine fly, until Ctrl-C")

@@ -87,7 +87,7 @@ class Director:
     def in_navigation_frame(self, obs: Observation) -> Observation:
         """``obs`` with the joints moved into the drone's navigation frame by the fused offset."""
         offset = self.relative.offset.copy()
-        return Observation(obs.t, obs.joints + offset, obs.own, obs.camera, offset)
+        return Observation(obs.t, obs.joints + offset, obs.own, obs.camera, offset, obs.joints_age)
 
     def step(self, obs: Observation) -> Command:
         """One control step at ``obs.t`` (one ``period`` after the previous one)."""

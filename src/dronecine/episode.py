@@ -65,19 +65,32 @@ class SubjectSensor:
             return
         rate = cfg.rate_hz or motion.fps
         ts = np.arange(0.0, motion.duration + 1.0 / rate, 1.0 / rate)
-        idx = np.asarray(frame_index_at(motion.t, np.maximum(ts - cfg.delay_s, 0.0)))
+        captured = np.maximum(ts - cfg.delay_s, 0.0)
+        idx = np.asarray(frame_index_at(motion.t, captured))
         samples = motion.joints[idx] + rng.normal(0.0, cfg.joint_noise_m, (len(ts),) + motion.joints.shape[1:])
         dropped = rng.random(len(ts)) < cfg.drop_fraction
         dropped[0] = False
         for k in np.flatnonzero(dropped):
             samples[k] = samples[k - 1]
+            captured[k] = captured[k - 1]
         self.rate = rate
         self.samples = samples
+        self.captured = captured  # when each sample's pose happened: the sensor's calibrated latency
+
+    def _sample(self, t: float) -> int:
+        assert self.samples is not None
+        return min(int(math.floor(t * self.rate + 1e-9)), len(self.samples) - 1)
 
     def joints(self, t: float, k: int) -> np.ndarray:
         if self.samples is None:
             return self.motion.joints[k]
-        return self.samples[min(int(math.floor(t * self.rate + 1e-9)), len(self.samples) - 1)]
+        return self.samples[self._sample(t)]
+
+    def age(self, t: float) -> float:
+        """How old the pose :meth:`joints` gives at ``t`` is (s)."""
+        if self.samples is None:
+            return 0.0
+        return max(t - float(self.captured[self._sample(t)]), 0.0)
 
 
 class SimulatedWorld:
@@ -115,7 +128,8 @@ class SimulatedWorld:
         self._k, self._true = 0, self.vehicle.truth()
         camera = self.camera.measure(0.0, self._true, self.gimbal.pitch, self.motion.joints[0], self._interval,
                                      dropout=False)
-        return Observation(0.0, self.subject.joints(0.0, 0), self.vehicle.estimate(self._true), camera), yaw0, pitch0
+        return (Observation(0.0, self.subject.joints(0.0, 0), self.vehicle.estimate(self._true), camera,
+                            joints_age=self.subject.age(0.0)), yaw0, pitch0)
 
     def observe(self) -> Observation | None:
         if self.i >= self.n_steps:
@@ -128,7 +142,7 @@ class SimulatedWorld:
         camera = None
         if self.i % self.cam_every == 0:
             camera = self.camera.measure(t, self._true, self.gimbal.pitch, joints, self._interval)
-        return Observation(t, self.subject.joints(t, self._k), est, camera)
+        return Observation(t, self.subject.joints(t, self._k), est, camera, joints_age=self.subject.age(t))
 
     def truth(self) -> GroundTruth:
         joints = self.motion.joints[self._k]

@@ -434,7 +434,7 @@ class LiveWorld:
         vehicle = truth_state if truth_state is not None else est
         self._truth = GroundTruth(t, vehicle, self.gimbal.pitch, index, centroid(true_joints), true_joints)
         self._frame = frame
-        self._obs = Observation(t, joints, est, camera)
+        self._obs = Observation(t, joints, est, camera, joints_age=max(self.clock() - frame.received, 0.0))
         return self._obs
 
     def observe(self) -> Observation | None:

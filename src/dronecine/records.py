@@ -83,6 +83,14 @@ class Observation:
     own: VehicleState
     camera: CameraMeasurement | None = None
     offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    # how old the joints are at ``t`` (s): from their capture, as the sensor's calibrated latency
+    # and the frame's arrival tell (0: captured now)
+    joints_age: float = 0.0
+
+    @property
+    def joints_t(self) -> float:
+        """When the joints were captured, on the observation's clock."""
+        return self.t - self.joints_age
 
     @property
     def centroid(self) -> np.ndarray:

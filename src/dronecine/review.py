@@ -77,7 +77,8 @@ def replay(log: FlightLog) -> tuple[Recording, Motion, dict]:
     for k, s in enumerate(film):
         tk = float(s["t"])
         own = _state(tk, s["own"])
-        obs = Observation(tk, np.array(s["joints"], dtype=float), own, _camera(tk, s.get("camera")))
+        obs = Observation(tk, np.array(s["joints"], dtype=float), own, _camera(tk, s.get("camera")),
+                          joints_age=float(s.get("age") or 0.0))
         sp = s["setpoint"]
         plan = None
         if s.get("plan") is not None:

@@ -81,7 +81,7 @@ class RehearsedPlanner:
             vel = np.gradient(c, self.given.rehearsal_t, axis=0)
             self.aligner = RehearsalAligner(self.given.rehearsal_t, poses, vel, AlignmentConfig())
             self.aligner.start_at(0.0)
-            self.aligner.update(obs.t, obs.joints)
+            self.aligner.update(obs.joints_t, obs.joints)
             return
         if self.motion is None:
             raise RuntimeError("rehearsed: no plan and no rehearsal (rehearse() before reset())")
@@ -92,18 +92,22 @@ class RehearsedPlanner:
     def observe(self, obs: Observation) -> None:
         self.fallback.observe(obs)
         if self.aligner is not None:
-            self.aligner.update(obs.t, obs.joints)
+            self.aligner.update(obs.joints_t, obs.joints)
 
     def choreography_time(self, t: float) -> float | None:
-        """Where in the choreography the performance is at ``t`` (None: alignment lost)."""
+        """Where in the choreography the performance is at ``t`` (None: alignment lost): the
+        aligned time of the last pose fused, carried on to ``t`` at the rehearsal's tempo (the
+        pose was captured ``joints_age`` before it was seen, and fused up to a cycle ago)."""
         if self.aligner is None:
             return t
-        return self.aligner.estimate if self.aligner.held else None
+        if not self.aligner.held or self.aligner.last_t is None:
+            return None
+        return self.aligner.estimate + max(t - self.aligner.last_t, 0.0)
 
     def plan(self, obs: Observation) -> Waypoint:
         assert self.plan_data is not None
         if self.aligner is not None:
-            self.aligner.update(obs.t, obs.joints)
+            self.aligner.update(obs.joints_t, obs.joints)
         tau = self.choreography_time(obs.t)
         if tau is None:  # lost: a planner that needs no rehearsal, until the alignment holds again
             wp = self.fallback.plan(obs)
