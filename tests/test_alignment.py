@@ -44,14 +44,33 @@ def test_a_tempo_change_is_followed(clip, name, rate):
 def test_a_held_pause_stops_the_choreography_clock(clip):
     a = _aligner(clip)
     half = clip.duration / 2
-    held_at = []
+    held_at, tempo = [], []
     for t in np.arange(0.0, clip.duration + 1.5, 1 / RATE):
         tau = t if t < half else max(half, t - 1.5)
         est = a.update(t, clip.joints[clip.frame_at(tau)])
         if half + 0.5 <= t <= half + 1.4:
             held_at.append(est)
+        if half + 1.2 <= t <= half + 1.4:
+            tempo.append(a.tempo)
     assert np.ptp(held_at) <= 0.2  # the estimate stands still through the pause
     assert np.mean(held_at) == pytest.approx(half, abs=0.2)
+    assert max(tempo) <= 0.15  # ... and so does the tempo: the present is not carried past the hold
+
+
+@pytest.mark.parametrize("rate", [0.85, 1.0, 1.15])
+def test_the_tempo_is_the_performances(clip, rate):
+    """The slope of the estimates is the replay's speed; carried on from the last frame fused,
+    the estimate is the rehearsal time now."""
+    a = _aligner(clip)
+    tempos, now_err = [], []
+    for t in np.arange(0.0, clip.duration / rate - 0.5, 1 / RATE):
+        a.update(t, clip.joints[clip.frame_at(rate * t)])
+        if t >= 2.0:
+            tempos.append(a.tempo)
+            later = t + 0.07  # a plan between two fused frames
+            now_err.append(a.now(later) - rate * later)
+    assert np.median(tempos) == pytest.approx(rate, abs=0.08)
+    assert abs(np.median(now_err)) <= 0.08  # the filter trails a fast replay by a few hundredths
 
 
 def test_a_stranger_is_lost_and_rehearsed_hands_over_to_predictive(clip):

@@ -13,15 +13,19 @@ time) keeps the probability of each ``tau_k`` given every frame so far:
   distance to the rehearsal's pose at ``tau_k``, plus the centroid's horizontal velocity (which
   tells a still hold from the step that follows).
 
-The estimate is the posterior's mode; the alignment is *held* while the posterior mass within
-``window_s`` of the mode is at least ``confidence`` and the best pose matches within
-``lost_distance_m``, else *lost* (the caller falls back to a planner that does not need it).
+The estimate is the posterior's mode, and the tempo the least-squares slope of the estimates
+over the last ``TEMPO_WINDOW_S`` (clipped to the motion model's band, or 0 in a hold: what to
+carry the estimate on to the present by, :meth:`RehearsalAligner.now`). The alignment is
+*held* while the posterior mass within ``window_s`` of the mode is at least ``confidence``
+and the best pose matches within ``lost_distance_m``, else *lost* (the caller falls back to
+a planner that does not need it).
 Cost per update: O(N · advances).
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,6 +33,7 @@ import numpy as np
 from dronecine.skeleton import centroid
 
 UPDATE_S = 0.1  # s between fused frames; the rehearsal grid (1/30 s) resolves the tempo band per update
+TEMPO_WINDOW_S = 1.0  # s of estimates the tempo is the slope of
 
 
 @dataclass(frozen=True)
@@ -65,6 +70,7 @@ class RehearsalAligner:
         self.last_t: float | None = None
         self.last_c: np.ndarray | None = None
         self.estimate = 0.0
+        self.recent: deque[tuple[float, float]] = deque()  # (t, estimate) over TEMPO_WINDOW_S
         self.held = False
         self.best_distance = math.inf
 
@@ -96,11 +102,30 @@ class RehearsalAligner:
         self.log_p -= np.logaddexp.reduce(self.log_p)
         k = int(np.argmax(self.log_p))
         self.estimate = float(self.tau[k])
+        self.recent.append((t, self.estimate))
+        while self.recent[0][0] < t - TEMPO_WINDOW_S - 1e-9:
+            self.recent.popleft()
         near = np.abs(self.tau - self.estimate) <= cfg.window_s
         mass = float(np.exp(np.logaddexp.reduce(self.log_p[near])))
         self.best_distance = float(d.min())
         self.held = mass >= cfg.confidence and self.best_distance <= cfg.lost_distance_m
         return self.estimate
+
+    @property
+    def tempo(self) -> float:
+        """Rehearsal seconds per performance second lately (1 until there are 5 estimates)."""
+        if len(self.recent) < 5:
+            return 1.0
+        a = np.array(self.recent)
+        slope = float(np.polyfit(a[:, 0], a[:, 1], 1)[0])
+        return float(np.clip(slope, 0.0, 1.0 + self.cfg.tempo))
+
+    def now(self, t: float) -> float:
+        """The rehearsal time at ``t``: the estimate of the last frame fused, carried on at the
+        tempo (the frame was captured before ``t``)."""
+        if self.last_t is None:
+            return self.estimate
+        return min(self.estimate + self.tempo * max(t - self.last_t, 0.0), float(self.tau[-1]))
 
     def _predict(self, dt: float) -> np.ndarray:
         cfg = self.cfg

@@ -96,13 +96,11 @@ class RehearsedPlanner:
 
     def choreography_time(self, t: float) -> float | None:
         """Where in the choreography the performance is at ``t`` (None: alignment lost): the
-        aligned time of the last pose fused, carried on to ``t`` at the rehearsal's tempo (the
+        aligned time of the last pose fused, carried on to ``t`` at the performance's tempo (the
         pose was captured ``joints_age`` before it was seen, and fused up to a cycle ago)."""
         if self.aligner is None:
             return t
-        if not self.aligner.held or self.aligner.last_t is None:
-            return None
-        return self.aligner.estimate + max(t - self.aligner.last_t, 0.0)
+        return self.aligner.now(t) if self.aligner.held else None
 
     def plan(self, obs: Observation) -> Waypoint:
         assert self.plan_data is not None
