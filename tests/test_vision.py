@@ -50,3 +50,29 @@ def test_a_static_scene_gives_no_motion_mask():
     tex = np.ascontiguousarray(ground_texture(3)[:360, :640])
     hits = [det.locate(CameraView(k / 30, np.zeros(3), 0.0, 0.0, intr, np.zeros((13, 3)), tex)) for k in range(10)]
     assert all(h is None for h in hits)
+
+
+def test_a_subject_lost_and_seen_again_elsewhere_is_found_again():
+    """The disc moves on the right, is hidden for 10 frames, and comes back left of the centre,
+    farther from where it was last seen than the detector's gate: after ``reacquire_after``
+    frames without a mask the search starts again at the image centre and finds it."""
+    tex = ground_texture(3)[:600, :900]
+    det = MotionDetector()
+    intr = Intrinsics(640, 360)
+    found_again = []
+    for k in range(45):
+        x0, y0 = 100 + 3 * k, 60 + k
+        img = np.ascontiguousarray(tex[y0:y0 + 360, x0:x0 + 640])
+        truth = np.zeros((360, 640), np.uint8)
+        c = (560 - 5 * k, 180) if k < 15 else (200 + 5 * (k - 25), 200)
+        if not 15 <= k < 25:
+            cv2.circle(img, c, 30, (70, 110, 220), -1, cv2.LINE_AA)
+            cv2.circle(truth, c, 30, 255, -1)
+        uv = det.locate(CameraView(k / 30, np.zeros(3), 0.0, 0.0, intr, np.zeros((13, 3)), img))
+        if k == 14:
+            assert uv is not None and abs(uv[0] - c[0]) < 5  # tracked on the right
+            assert abs(c[0] - 200) > det.cfg.gate_frac * 640  # where it comes back is outside the gate
+        if k >= 30:
+            found_again.append(uv is not None and np.linalg.norm(uv - silhouette_center(truth)) < 5)
+    assert det.reacquired >= 1
+    assert all(found_again)

@@ -155,6 +155,8 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--workers", type=_positive_int, default=1, help="parallel worker processes (default 1)")
     w.add_argument("--scheduler", metavar="local[:N]|tcp://HOST:PORT", help="run the episodes on Dask")
     w.add_argument("--vehicle", choices=VEHICLES.names, default="quadrotor", help="vehicle model (default quadrotor)")
+    w.add_argument("--feedback", choices=FEEDBACKS.names, default="geometric",
+                   help="camera adjustment from geometry or from vision on rendered frames (default geometric)")
     motion_options(w)
 
     st = sub.add_parser("stream", help="replay a motion file as a live skeleton stream (JSON lines or OSC over UDP)")
@@ -479,8 +481,9 @@ def _sweep(args: argparse.Namespace) -> int:
     motions = [load_motion(p, **_load_options(args)) for p in find_motion_files(args.paths)]
     total = len(methods) * len(settings(grid)) * len(seeds) * len(motions)
     with progress_bar(total, "sweep episodes") as advance:
-        result = sweep(motions, methods, grid, seeds, args.out, EpisodeConfig(vehicle=args.vehicle), args.workers,
-                       args.scheduler, on_done=lambda cached: advance("cached" if cached else "flown"))
+        base = EpisodeConfig(vehicle=args.vehicle, feedback=args.feedback)
+        result = sweep(motions, methods, grid, seeds, args.out, base, args.workers, args.scheduler,
+                       on_done=lambda cached: advance("cached" if cached else "flown"))
     pareto_plot(result, Path(args.out) / "pareto.png")
     print_sweep(result)
     print(f"wrote {args.out}/sweep.json, {args.out}/pareto.png ({result['cached']} of {result['episodes']} "

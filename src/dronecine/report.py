@@ -84,16 +84,22 @@ def print_table(result: dict) -> None:
 
 def print_sweep(result: dict) -> None:
     """One row per method x setting, pooled over clips and seeds; * marks a Pareto front."""
-    t = Table(title=f"dronecine sweep — {len(result['clips'])} clips, seeds {result['seeds']}")
+    vision = result.get("config", {}).get("feedback") == "vision"
+    t = Table(title=f"dronecine sweep — {len(result['clips'])} clips, seeds {result['seeds']}"
+                    + (", vision feedback" if vision else ""))
+    detection_cols = ("no usable mask %", "followed by colour %") if vision else ()
     for col in ("method", "settings", "viewpoint error", "screen error ratio", "jerk² true / ref", "clearance min (m)",
-                "breaches", "Pareto (jerk / screen)"):
+                "breaches", "Pareto (jerk / screen)", *detection_cols):
         t.add_column(col, justify="left" if col in ("method", "settings") else "right")
     for r in result["rows"]:
         setting = " ".join(f"{k}={v:g}" for k, v in r["settings"].items())
+        detection = (f"{100 * r.get('no_mask_fraction', float('nan')):.1f}",
+                     f"{100 * r.get('held_by_colour_fraction', float('nan')):.1f}") if vision else ()
         t.add_row(r["method"], setting, f"{r['viewpoint_error_deg']:.1f}°",
                   f"{r['screen_error_ratio']:.3f}", f"{r['jerk_sq']:.0f} / {r['reference_jerk_sq']:.0f}",
                   f"{r['clearance_min_m']:.2f}", str(r["safety_breaches"]),
-                  f"{'*' if r['pareto_reference_jerk_sq'] else ''} / {'*' if r['pareto_screen_error_ratio'] else ''}")
+                  f"{'*' if r['pareto_reference_jerk_sq'] else ''} / {'*' if r['pareto_screen_error_ratio'] else ''}",
+                  *detection)
     console.print(t)
 
 

@@ -10,9 +10,12 @@ coloured body only sees its edges); the binary mask's centre goes to the same PI
 geometric detector.
 
 When nothing moves (the subject still), the detector follows the region of the colour the last
-moving mask had, near where it was (counted in ``held``). When there is no usable mask at all
-(first frames, too few background tracks, a homography that does not hold, no such region) it
-says so (``None``): the PID holds its correction and the miss is counted. Corners on the last
+moving mask had, near where it was (counted in ``held``). After ``reacquire_after`` frames in a
+row without a mask it looks again from the image centre, where the camera aims the subject's
+estimate (a search anchored where the subject was last seen never finds it elsewhere). When
+there is no usable mask at all (first frames, too few background tracks, a homography that
+does not hold, no such region) it says so (``None``): the PID holds its correction and the miss
+is counted. Corners on the last
 mask are not used for the homography, so the subject's own motion does not pull the background
 estimate.
 """
@@ -42,6 +45,7 @@ class VisionConfig:
     max_area_frac: float = 0.25  # a subject at the filming distance never fills more of the frame
     min_saturation: int = 100  # of 255: colour is only trusted where it is vivid
     hue_tolerance: int = 12  # OpenCV hue units (of 180): the moving pixels' colour, grown into the body
+    reacquire_after: int = 5  # frames without a mask, after which the search starts again at the image centre
 
 
 class MotionDetector:
@@ -62,6 +66,8 @@ class MotionDetector:
         self.hsv: np.ndarray | None = None
         self.hue: int | None = None  # colour of the last moving mask
         self.held = 0  # frames followed by colour alone (no motion)
+        self.streak = 0  # frames without a mask in a row
+        self.reacquired = 0  # times the search started again at the image centre
 
     def locate(self, view: CameraView) -> np.ndarray | None:
         if view.image is None:
@@ -78,7 +84,14 @@ class MotionDetector:
         if self._detect(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)) is None or self.mask is None:
             self.misses += 1
             self.mask = None
+            self.streak += 1
+            if self.streak == self.cfg.reacquire_after:
+                # lost where it was last seen: the camera is aimed at the subject's estimate, so
+                # look again where that puts it
+                self.last_center = np.array([image.shape[1] / 2, image.shape[0] / 2])
+                self.reacquired += 1
             return None
+        self.streak = 0
         if k > 1:
             self.mask = cv2.resize(self.mask, (full.shape[1], full.shape[0]), interpolation=cv2.INTER_NEAREST)
         return silhouette_center(self.mask)
