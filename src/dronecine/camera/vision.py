@@ -15,9 +15,8 @@ row without a mask it looks again from the image centre, where the camera aims t
 estimate (a search anchored where the subject was last seen never finds it elsewhere). When
 there is no usable mask at all (first frames, too few background tracks, a homography that
 does not hold, no such region) it says so (``None``): the PID holds its correction and the miss
-is counted. Corners on the last
-mask are not used for the homography, so the subject's own motion does not pull the background
-estimate.
+is counted. Corners on the last mask are not used for the homography, so the subject's own
+motion does not pull the background estimate.
 """
 
 from __future__ import annotations
