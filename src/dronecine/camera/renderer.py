@@ -87,7 +87,14 @@ class CameraRenderer:
         my = (np.float32(pose.position[1]) + s * dy) * scale
         mx[~hit] = 0
         my[~hit] = 0
-        img = cv2.remap(self.levels[0], mx, my, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
+        # the sharp level only over the rows with near ground (the far rows get a blurred level
+        # over it anyway); rows without any are left blank, all of them far or sky
+        img = np.zeros(mx.shape + (3,), np.uint8)
+        rows = np.flatnonzero((hit & (s <= self.level_edges_m[0])).any(axis=1))
+        if rows.size:
+            r0, r1 = rows[0], rows[-1] + 1
+            img[r0:r1] = cv2.remap(self.levels[0], mx[r0:r1], my[r0:r1], interpolation=cv2.INTER_LINEAR,
+                                   borderMode=cv2.BORDER_WRAP)
         for level, edge in zip(self.levels[1:], self.level_edges_m, strict=True):
             far = (s > edge) & hit
             rows = np.flatnonzero(far.any(axis=1))
