@@ -263,6 +263,44 @@ def test_geofence_clamps_setpoints_and_a_vehicle_outside_holds():
         rx.close()
 
 
+def test_a_live_pose_is_as_old_as_its_arrival_and_the_sensors_latency():
+    """The observation's joints_age: the time since the frame arrived plus the calibrated
+    --sensor-latency (a constant delay the sender's stamps cannot show)."""
+    import time
+
+    from dronecine.live import LiveWorld
+    from dronecine.motion import default_motion_path, load_motion
+    from dronecine.motion.live import SkeletonReceiver, encode
+
+    joints = load_motion(default_motion_path()).joints[0]
+    ages = {}
+    for latency in (0.0, 0.12):
+        rx = SkeletonReceiver(f"udp://127.0.0.1:{free_udp_port()}")
+        try:
+            world = LiveWorld(StandIn(np.array([0.0, 0.0, 2.0])), rx, EpisodeConfig(),  # type: ignore[arg-type]
+                              FlightConfig(sensor_latency_s=latency))
+            world.commanding, world.phase = True, "film"
+            host, port = rx.url.removeprefix("udp://").rsplit(":", 1)
+            with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+                sock.sendto(encode("udp", time.monotonic(), joints), (host, int(port)))
+            deadline = time.monotonic() + 2.0
+            while rx.counts["accepted"] == 0 and time.monotonic() < deadline:
+                time.sleep(0.005)
+            time.sleep(0.05)  # the pose waits 50 ms before it is observed
+            obs = world.observe()
+            assert obs is not None
+            ages[latency] = obs.joints_age
+        finally:
+            rx.close()
+    assert 0.05 <= ages[0.0] < 0.5
+    assert 0.17 <= ages[0.12] < 0.62
+
+
+def test_sensor_latency_out_of_range_is_one_line():
+    with pytest.raises(OptionError, match="--sensor-latency must be 0..5 s"):
+        FlightConfig(sensor_latency_s=-0.1)
+
+
 def test_sitl_bad_instance_one_line_exit_2():
     r = _cli("sitl", "--instance", "150")
     assert r.returncode == 2 and r.stderr.strip().count("\n") == 0

@@ -197,6 +197,8 @@ def build_parser() -> argparse.ArgumentParser:
     fl.add_argument("--log", metavar="DIR", help="write the flight log DIR/flight.jsonl (for dronecine review)")
     fl.add_argument("--sensor-pose", default="0,0,0,0", metavar="X,Y,Z,YAW",
                     help="the skeleton sensor's pose in the drone's local frame (m, m, m, deg; default 0,0,0,0)")
+    fl.add_argument("--sensor-latency", type=_time, default=0.0, metavar="S",
+                    help="the skeleton sensor's own latency, pose to datagram, as calibrated (s; default 0)")
     fl.add_argument("--geofence", type=_rate, metavar="RADIUS", help="horizontal radius (m) around where filming began")
     fl.add_argument("--max-alt", type=_rate, metavar="M", help="ceiling (m above the local origin)")
     fl.add_argument("--on-lost", choices=("hold", "land", "rtl"), default="hold",
@@ -425,7 +427,7 @@ def _fly(args: argparse.Namespace) -> int:
     flight = FlightConfig(duration_s=args.duration, takeoff=args.takeoff,
                           at_end=args.at_end or ("land" if args.takeoff else "hold"), lost_timeout_s=args.lost_timeout,
                           on_lost=args.on_lost, geofence_m=args.geofence, max_alt_m=args.max_alt, clock=args.clock,
-                          first_frame_timeout_s=args.timeout)
+                          first_frame_timeout_s=args.timeout, sensor_latency_s=args.sensor_latency)
     cfg = EpisodeConfig(method=args.method, seed=args.seed, plan=args.plan)
     planner = PLANNERS[args.method](cfg.planner_options, cfg.airframe, cfg.safety, cfg.circle)
     if isinstance(planner, Rehearsal):

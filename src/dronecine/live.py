@@ -112,6 +112,10 @@ class FlightConfig:
     # 0.85 m instead of 1.1 m error, but framed worse (05_02 on SITL: screen error 0.178 vs 0.098)
     acceleration_ff: bool = False
     clock: str = "wall"  # wall | autopilot
+    # the skeleton sensor's own latency, from the pose to the datagram (s): a calibration like the
+    # sensor's pose, since a constant delay cannot be read from the sender's stamps; it tells the
+    # planners how old a pose is (Observation.joints_age) together with the time since arrival
+    sensor_latency_s: float = 0.0
 
     def __post_init__(self) -> None:
         if not self.control_hz >= 20:
@@ -127,6 +131,8 @@ class FlightConfig:
             raise OptionError(f"--lost-timeout must be positive, got {self.lost_timeout_s:g}")
         if not self.approach_speed > 0:
             raise OptionError(f"the approach speed must be positive, got {self.approach_speed:g}")
+        if not (math.isfinite(self.sensor_latency_s) and 0.0 <= self.sensor_latency_s <= 5.0):
+            raise OptionError(f"--sensor-latency must be 0..5 s, got {self.sensor_latency_s:g}")
         if self.clock not in ("wall", "autopilot"):
             raise OptionError(f"--clock {self.clock!r}: expected wall or autopilot")
 
@@ -434,7 +440,8 @@ class LiveWorld:
         vehicle = truth_state if truth_state is not None else est
         self._truth = GroundTruth(t, vehicle, self.gimbal.pitch, index, centroid(true_joints), true_joints)
         self._frame = frame
-        self._obs = Observation(t, joints, est, camera, joints_age=max(self.clock() - frame.received, 0.0))
+        age = max(self.clock() - frame.received, 0.0) + self.flight.sensor_latency_s
+        self._obs = Observation(t, joints, est, camera, joints_age=age)
         return self._obs
 
     def observe(self) -> Observation | None:
