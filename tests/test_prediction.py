@@ -106,3 +106,32 @@ def test_predictive_turns_to_a_still_subjects_best_side_within_the_envelope():
     # the grid's top speed, plus the speed cell a re-plan may round to and the one it may add
     cell = planner.cfg.step_deg / planner.dt
     assert np.abs(rate).max() <= (planner.big_j + 2) * cell + 1e-9
+
+
+def test_predictive_predicts_from_when_the_poses_happened_not_when_they_were_seen():
+    """A subject walking at 0.5 m/s that stops at 2 s, seen 0.2 s late (joints_age 0.2): the
+    moving probability ahead is the one an on-time observer had 0.2 s earlier, read 0.2 s
+    further ahead — the prediction is about the same instants."""
+    from dronecine.planners.predictive import PredictivePlanner
+
+    joints = t_pose()
+
+    def pose(t: float) -> np.ndarray:
+        j = joints.copy()
+        j[:, 0] += 0.5 * min(t, 2.0)
+        return j
+
+    own = VehicleState(0.0, np.array([2.5, 0.0, 2.2]), np.zeros(3), math.pi)
+    late, on_time = PredictivePlanner(), PredictivePlanner()
+    late.reset(Observation(0.2, pose(0.0), own, joints_age=0.2))
+    on_time.reset(Observation(0.0, pose(0.0), own))
+    for k in range(1, 22):  # poses of 0.1 .. 2.1 s
+        tc = 0.1 * k
+        late.observe(Observation(tc + 0.2, pose(tc), own, joints_age=0.2))
+        on_time.observe(Observation(tc, pose(tc), own))
+    p_late = late.expected_parts(Observation(2.3, pose(2.1), own, joints_age=0.2))[0]
+    p_last_pose = on_time.expected_parts(Observation(2.1, pose(2.1), own))[0]
+    on_time.taus = late.taus + 0.2  # the on-time observer asked about the same instants
+    p_on = on_time.expected_parts(Observation(2.1, pose(2.1), own))[0]
+    np.testing.assert_allclose(p_late, p_on, atol=1e-12)
+    assert p_late[0] < p_last_pose[0] - 0.05  # now, 0.3 s after the stop, the window has slowed more

@@ -74,12 +74,12 @@ class PredictivePlanner:
 
     def reset(self, obs: Observation) -> None:
         self.history = CentroidHistory()
-        self.history.add(obs.t, obs.sensor_centroid)
+        self.history.add(obs.joints_t, obs.sensor_centroid)
         self.ref = None
         self.q_still = self.q_t = None
 
     def observe(self, obs: Observation) -> None:
-        self.history.add(obs.t, obs.sensor_centroid)
+        self.history.add(obs.joints_t, obs.sensor_centroid)
 
     def _still_map(self, obs: Observation) -> np.ndarray:
         """The folded projection-area map, averaged over the last ``still_map_s`` (exponentially):
@@ -105,8 +105,10 @@ class PredictivePlanner:
         best = self.circle.azimuths_deg[q >= q.max() - 1e-9]
         e_still = delta180(self.grid[:, None], best[None, :]).min(axis=1)
         times = np.asarray(self.history.t)
-        d = predicted_window(times, np.asarray(self.history.c), self.taus, self.quality)
-        p = window_moving_probability(d, self.taus, self.cfg.prior, self.quality)
+        # the history ends when the last pose was captured, joints_age before now
+        ahead = self.taus + obs.joints_age
+        d = predicted_window(times, np.asarray(self.history.c), ahead, self.quality)
+        p = window_moving_probability(d, ahead, self.cfg.prior, self.quality)
         # the moving optimum is perpendicular to the predicted window displacement; the further
         # ahead, the less its direction is known (a direction drawn uniformly costs 45 deg at
         # every azimuth)
@@ -116,7 +118,7 @@ class PredictivePlanner:
         return p, e_moving, e_still[None, :]
 
     def plan(self, obs: Observation) -> OrbitWaypoint:
-        self.history.add(obs.t, obs.sensor_centroid)
+        self.history.add(obs.joints_t, obs.sensor_centroid)
         rel = obs.own.position[:2] - obs.centroid[:2]
         measured = math.degrees(math.atan2(rel[1], rel[0]))
         step = self.cfg.step_deg
