@@ -116,3 +116,23 @@ def test_the_rehearsed_time_is_carried_to_now_past_the_sensors_delay(clip):
     assert err.size >= 0.9 * (len(rec.plans) - 10)
     assert abs(np.median(err)) <= 0.04  # 0.1 s behind before the pose's age was known
     assert np.percentile(np.abs(err), 95) <= 0.15
+
+
+def test_rehearsal_check_phases_by_hand():
+    """A 10 s clip replayed with a 1.5 s hold half way: 5 s before, 1.5 s held, the second after
+    the hold, and the rest; a late start's first 1.5 s are held; the clip itself holds nothing."""
+    from dronecine.rehearsal_check import _warps, phases
+
+    t = np.arange(0.0, 11.5, 1 / 60)
+    warps = _warps(10.0)
+    m = phases(t, warps["pause 1.5 s"][1], 10.0)
+    count = {k: v.sum() / 60 for k, v in m.items()}
+    assert count["held"] == pytest.approx(1.5, abs=2 / 60)
+    assert count["before half way"] == pytest.approx(5.0, abs=2 / 60)
+    assert count["the second after half way"] == pytest.approx(1.0, abs=2 / 60)
+    assert count["the rest"] == pytest.approx(4.0, abs=2 / 60)
+    assert np.all(np.sum(list(m.values()), axis=0) == 1)  # every frame in exactly one phase
+    late = phases(t, warps["late start 1.5 s"][1], 10.0)
+    assert late["held"].sum() / 60 == pytest.approx(1.5, abs=2 / 60) and late["held"][:80].all()
+    own = phases(t[t < 10.0], warps["as rehearsed"][1], 10.0)
+    assert not own["held"].any() and own["the second after half way"].sum() / 60 == pytest.approx(1.0, abs=2 / 60)

@@ -51,6 +51,26 @@ def warped(motion: Motion, duration: float, warp: Callable[[float], float], name
     return Motion(t, motion.joints[idx], RATE_HZ, name=f"{motion.name} {name}", source=motion.source)
 
 
+PHASES = ("before half way", "held", "the second after half way", "the rest")
+
+
+def phases(t: np.ndarray, warp: Callable[[float], float], duration: float) -> dict[str, np.ndarray]:
+    """Masks of the performance frames at times ``t`` by where they are in the choreography:
+    *held* where its time stands still (the pause, a late start's first pose), the others by
+    their choreography time against half way (the pause's place), so that every warp is
+    compared with the performance as rehearsed over the same stretch."""
+    tau = np.array([warp(x) for x in t])
+    held = np.isclose(np.array([warp(x + 1.0 / RATE_HZ) for x in t]), tau) & (t < duration)
+    half = duration / 2
+    return {"before half way": ~held & (tau < half), "held": held,
+            "the second after half way": ~held & (tau >= half) & (tau < half + 1.0),
+            "the rest": ~held & (tau >= half + 1.0)}
+
+
+def _phase_sums(err: np.ndarray, masks: dict[str, np.ndarray]) -> dict[str, list[float]]:
+    return {k: [float(err[m].sum()), int(m.sum())] for k, m in masks.items()}
+
+
 def clip_rows(motion: Motion, base: EpisodeConfig) -> list[dict]:
     """One clip: its plan, flown on every warped performance and on the clip itself."""
     rows = []
@@ -61,7 +81,8 @@ def clip_rows(motion: Motion, base: EpisodeConfig) -> list[dict]:
         planner = RehearsedPlanner(RehearsedConfig(), cfg.airframe, cfg.circle, cfg.safety, cfg.quality,
                                    plan=plan)
         rec = run_episode(perf, cfg, planner=planner)
-        s = summarize(rec, frame_metrics(rec, perf))
+        fm = frame_metrics(rec, perf)
+        s = summarize(rec, fm)
         aligned = [p for p in rec.plans if p.info.get("aligned")]
         err = np.array([abs(p.info["plan_t"] - min(warp(p.t), motion.duration)) for p in aligned])
         rows.append({"clip": motion.name, "warp": name, "viewpoint_error_deg": s.viewpoint_error_deg,
@@ -69,13 +90,16 @@ def clip_rows(motion: Motion, base: EpisodeConfig) -> list[dict]:
                      "aligned_fraction": len(aligned) / max(len(rec.plans), 1),
                      "alignment_error_median_s": float(np.median(err)) if err.size else float("nan"),
                      "alignment_error_p95_s": float(np.percentile(err, 95)) if err.size else float("nan"),
-                     "frames": int(rec.t.size)})
+                     "frames": int(rec.t.size),
+                     "phases": _phase_sums(fm.viewpoint_error_deg, phases(rec.t, warp, motion.duration))})
     rec = run_episode(motion, cfg)
-    s = summarize(rec, frame_metrics(rec, motion))
+    fm = frame_metrics(rec, motion)
+    s = summarize(rec, fm)
     rows.append({"clip": motion.name, "warp": OWN_PLAN, "viewpoint_error_deg": s.viewpoint_error_deg,
                  "screen_error_ratio": s.screen_error_ratio, "safety_breaches": s.safety_breaches,
                  "aligned_fraction": float("nan"), "alignment_error_median_s": float("nan"),
-                 "alignment_error_p95_s": float("nan"), "frames": int(rec.t.size)})
+                 "alignment_error_p95_s": float("nan"), "frames": int(rec.t.size),
+                 "phases": _phase_sums(fm.viewpoint_error_deg, phases(rec.t, lambda x: x, motion.duration))})
     return rows
 
 
@@ -110,6 +134,10 @@ def summary(rows: list[dict]) -> dict:
             "aligned_fraction": _nanmedian([r["aligned_fraction"] for r in rs], mean=True),
             "alignment_error_median_s": _nanmedian([r["alignment_error_median_s"] for r in rs]),
             "alignment_error_p95_s": _nanmedian([r["alignment_error_p95_s"] for r in rs]),
+            # frame-weighted over the clips: NaN where the warp has no such frames
+            "phase_viewpoint_error_deg": {
+                k: (sum(r["phases"][k][0] for r in rs) / n if (n := sum(r["phases"][k][1] for r in rs)) else
+                    float("nan")) for k in PHASES},
         }
     return out
 
@@ -136,6 +164,13 @@ def print_check(result: dict) -> None:
         t.add_row(warp, f"{s['viewpoint_error_deg']:.1f}°", f"{s['screen_error_ratio']:.3f}", al, err,
                   str(s["safety_breaches"]))
     console.print(t)
+    p = Table(title="viewpoint error by where in the choreography (the pause is half way)")
+    p.add_column("performance")
+    for name in PHASES:
+        p.add_column(name, justify="right")
+    for warp, s in result["summary"].items():
+        p.add_row(warp, *("—" if np.isnan(v := s["phase_viewpoint_error_deg"][k]) else f"{v:.1f}°" for k in PHASES))
+    console.print(p)
 
 
-__all__ = ["check", "print_check", "summary", "warped"]
+__all__ = ["PHASES", "check", "clip_rows", "phases", "print_check", "summary", "warped"]
