@@ -218,6 +218,21 @@ class StandIn:
         return True
 
 
+def _send_frame(rx, joints: np.ndarray) -> None:
+    """One JSON-lines skeleton datagram to ``rx``, stamped now; returns once it was accepted."""
+    import time
+
+    from dronecine.motion.live import encode
+
+    n = rx.counts["accepted"]
+    host, port = rx.url.removeprefix("udp://").rsplit(":", 1)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.sendto(encode("udp", time.monotonic(), joints), (host, int(port)))
+    deadline = time.monotonic() + 2.0
+    while rx.counts["accepted"] == n and time.monotonic() < deadline:
+        time.sleep(0.005)
+
+
 def test_geofence_clamps_setpoints_and_a_vehicle_outside_holds():
     """A setpoint outside --geofence (around where filming began) or above --max-alt goes out
     clamped onto it; a vehicle more than 0.5 m outside it ends the flight holding (AUTO.LOITER)."""
@@ -236,26 +251,13 @@ def test_geofence_clamps_setpoints_and_a_vehicle_outside_holds():
         assert sent[3:5] == [0.0, 0.0] and world.clamped == 1
         world._send(np.array([1.5, 0.5, 2.0]), np.zeros(3), 0.0)
         np.testing.assert_allclose(ap.sent[-1], [1.5, 0.5, 2.0])  # inside: untouched
-        import time
-
         from dronecine.motion import default_motion_path, load_motion
-        from dronecine.motion.live import encode
 
         joints = load_motion(default_motion_path()).joints[0]
-        host, port = rx.url.removeprefix("udp://").rsplit(":", 1)
-
-        def frame() -> None:
-            n = rx.counts["accepted"]
-            with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-                s.sendto(encode("udp", time.monotonic(), joints), (host, int(port)))
-            deadline = time.monotonic() + 2.0
-            while rx.counts["accepted"] == n and time.monotonic() < deadline:
-                time.sleep(0.005)
-
-        frame()
+        _send_frame(rx, joints)
         assert world.observe() is not None  # the vehicle inside: filming goes on
         ap.position = np.array([1.0, 2.6, 2.0])  # 2.6 m out: more than the fence + 0.5 m
-        frame()
+        _send_frame(rx, joints)
         assert world.observe() is None
         assert world.end_reason == "the vehicle is outside the geofence: holding"
         assert ap.mode == "AUTO.LOITER" and not world.commanding
@@ -270,7 +272,7 @@ def test_a_live_pose_is_as_old_as_its_arrival_and_the_sensors_latency():
 
     from dronecine.live import LiveWorld
     from dronecine.motion import default_motion_path, load_motion
-    from dronecine.motion.live import SkeletonReceiver, encode
+    from dronecine.motion.live import SkeletonReceiver
 
     joints = load_motion(default_motion_path()).joints[0]
     ages = {}
@@ -280,12 +282,7 @@ def test_a_live_pose_is_as_old_as_its_arrival_and_the_sensors_latency():
             world = LiveWorld(StandIn(np.array([0.0, 0.0, 2.0])), rx, EpisodeConfig(),  # type: ignore[arg-type]
                               FlightConfig(sensor_latency_s=latency))
             world.commanding, world.phase = True, "film"
-            host, port = rx.url.removeprefix("udp://").rsplit(":", 1)
-            with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-                sock.sendto(encode("udp", time.monotonic(), joints), (host, int(port)))
-            deadline = time.monotonic() + 2.0
-            while rx.counts["accepted"] == 0 and time.monotonic() < deadline:
-                time.sleep(0.005)
+            _send_frame(rx, joints)
             time.sleep(0.05)  # the pose waits 50 ms before it is observed
             obs = world.observe()
             assert obs is not None

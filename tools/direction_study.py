@@ -32,6 +32,7 @@ from rich.table import Table
 from scipy.spatial import cKDTree
 
 from dronecine.config import QualityConfig
+from dronecine.geometry import delta180
 from dronecine.guidance import facing_azimuth
 from dronecine.motion import find_motion_files, load_motion
 from dronecine.skeleton import Motion, centroid
@@ -44,11 +45,6 @@ NEIGHBOURS = 15
 RIDGE = 1.0
 
 
-def axial_error(a_deg: np.ndarray, b_deg: np.ndarray) -> np.ndarray:
-    x = np.abs((a_deg - b_deg) % 180.0)
-    return np.minimum(x, 180.0 - x)
-
-
 def to_body(v: np.ndarray, facing: np.ndarray) -> np.ndarray:
     """``(..., 2)`` world vectors in the frame of the body facing ``facing`` (rad)."""
     c, s = np.cos(facing), np.sin(facing)
@@ -58,6 +54,7 @@ def to_body(v: np.ndarray, facing: np.ndarray) -> np.ndarray:
 @dataclass
 class Clip:
     window: np.ndarray  # (N, 2) world window displacement
+    moving: np.ndarray  # (N,) the metric's rule on it
     facing: np.ndarray  # (N,) rad
     features: np.ndarray  # (N, F), body frame
     window_body: np.ndarray  # (N, 2)
@@ -78,7 +75,8 @@ def clip_features(m: Motion, cfg: QualityConfig) -> Clip:
     db = to_body(d, facing)
     x = np.concatenate([db, to_body(vc, facing), to_body(vrel, facing[:, None]).reshape(len(t), -1),
                         to_body(rel, facing[:, None]).reshape(len(t), -1)], axis=1)
-    return Clip(d, facing, x, db, c)
+    moving = np.hypot(d[:, 0], d[:, 1]) / cfg.window_s >= cfg.speed_threshold
+    return Clip(d, moving, facing, x, db, c)
 
 
 def predictions(clips: list[Clip], i: int, lag: int) -> dict[str, np.ndarray]:
@@ -86,8 +84,7 @@ def predictions(clips: list[Clip], i: int, lag: int) -> dict[str, np.ndarray]:
     me = clips[i]
     n = len(me.window) - lag
     angle = np.degrees(np.arctan2(me.window[:, 1], me.window[:, 0]))
-    moving = np.hypot(me.window[:, 0], me.window[:, 1]) / QualityConfig().window_s >= QualityConfig().speed_threshold
-    seen = np.flatnonzero(moving)
+    seen = np.flatnonzero(me.moving)
     last = np.full(len(angle), np.nan)
     if seen.size:
         j = np.searchsorted(seen, np.arange(len(angle)), side="right") - 1
@@ -131,11 +128,10 @@ def main() -> None:
         for i, c in enumerate(clips):
             if len(c.window) <= lag:
                 continue
-            future = c.window[lag:]
-            moves = np.hypot(future[:, 0], future[:, 1]) / cfg.window_s >= cfg.speed_threshold
+            future, moves = c.window[lag:], c.moving[lag:]
             truth = np.degrees(np.arctan2(future[:, 1], future[:, 0]))
             for k, pred in predictions(clips, i, lag).items():
-                errs[k].append(axial_error(pred, truth)[moves])
+                errs[k].append(delta180(pred, truth)[moves])
         table.add_row(f"{tau:g} s", *(f"{np.concatenate(errs[k]).mean():.1f}" for k in names), "45.0")
     Console().print(table)
 

@@ -24,6 +24,7 @@ from dronecine.episode import run_episode
 from dronecine.metrics import frame_metrics, summarize
 from dronecine.planners.offline import plan_offline
 from dronecine.planners.rehearsed import RehearsedConfig, RehearsedPlanner
+from dronecine.records import Recording
 from dronecine.report import console
 from dronecine.skeleton import Motion
 
@@ -67,8 +68,21 @@ def phases(t: np.ndarray, warp: Callable[[float], float], duration: float) -> di
             "the rest": ~held & (tau >= half + 1.0)}
 
 
-def _phase_sums(err: np.ndarray, masks: dict[str, np.ndarray]) -> dict[str, list[float]]:
-    return {k: [float(err[m].sum()), int(m.sum())] for k, m in masks.items()}
+def _row(clip: str, warp_name: str, rec: Recording, perf: Motion, warp: Callable[[float], float],
+         duration: float, alignment_errors: np.ndarray | None) -> dict:
+    """One flown performance's row; ``alignment_errors`` None: flown without alignment."""
+    fm = frame_metrics(rec, perf)
+    s = summarize(rec, fm)
+    err = np.array([]) if alignment_errors is None else alignment_errors
+    aligned = float("nan") if alignment_errors is None else err.size / max(len(rec.plans), 1)
+    return {"clip": clip, "warp": warp_name, "viewpoint_error_deg": s.viewpoint_error_deg,
+            "screen_error_ratio": s.screen_error_ratio, "safety_breaches": s.safety_breaches,
+            "aligned_fraction": aligned,
+            "alignment_error_median_s": float(np.median(err)) if err.size else float("nan"),
+            "alignment_error_p95_s": float(np.percentile(err, 95)) if err.size else float("nan"),
+            "frames": int(rec.t.size),
+            "phases": {k: [float(fm.viewpoint_error_deg[m].sum()), int(m.sum())]
+                       for k, m in phases(rec.t, warp, duration).items()}}
 
 
 def clip_rows(motion: Motion, base: EpisodeConfig) -> list[dict]:
@@ -81,25 +95,10 @@ def clip_rows(motion: Motion, base: EpisodeConfig) -> list[dict]:
         planner = RehearsedPlanner(RehearsedConfig(), cfg.airframe, cfg.circle, cfg.safety, cfg.quality,
                                    plan=plan)
         rec = run_episode(perf, cfg, planner=planner)
-        fm = frame_metrics(rec, perf)
-        s = summarize(rec, fm)
-        aligned = [p for p in rec.plans if p.info.get("aligned")]
-        err = np.array([abs(p.info["plan_t"] - min(warp(p.t), motion.duration)) for p in aligned])
-        rows.append({"clip": motion.name, "warp": name, "viewpoint_error_deg": s.viewpoint_error_deg,
-                     "screen_error_ratio": s.screen_error_ratio, "safety_breaches": s.safety_breaches,
-                     "aligned_fraction": len(aligned) / max(len(rec.plans), 1),
-                     "alignment_error_median_s": float(np.median(err)) if err.size else float("nan"),
-                     "alignment_error_p95_s": float(np.percentile(err, 95)) if err.size else float("nan"),
-                     "frames": int(rec.t.size),
-                     "phases": _phase_sums(fm.viewpoint_error_deg, phases(rec.t, warp, motion.duration))})
-    rec = run_episode(motion, cfg)
-    fm = frame_metrics(rec, motion)
-    s = summarize(rec, fm)
-    rows.append({"clip": motion.name, "warp": OWN_PLAN, "viewpoint_error_deg": s.viewpoint_error_deg,
-                 "screen_error_ratio": s.screen_error_ratio, "safety_breaches": s.safety_breaches,
-                 "aligned_fraction": float("nan"), "alignment_error_median_s": float("nan"),
-                 "alignment_error_p95_s": float("nan"), "frames": int(rec.t.size),
-                 "phases": _phase_sums(fm.viewpoint_error_deg, phases(rec.t, lambda x: x, motion.duration))})
+        err = np.array([abs(p.info["plan_t"] - min(warp(p.t), motion.duration))
+                        for p in rec.plans if p.info.get("aligned")])
+        rows.append(_row(motion.name, name, rec, perf, warp, motion.duration, err))
+    rows.append(_row(motion.name, OWN_PLAN, run_episode(motion, cfg), motion, lambda x: x, motion.duration, None))
     return rows
 
 

@@ -72,13 +72,16 @@ def replay(log: FlightLog) -> tuple[Recording, Motion, dict]:
         raise InputError(log.path, f"{len(film)} filming steps in the log; at least {MIN_FILM_STEPS} are needed "
                                    f"(did filming begin? end: {(log.end or {}).get('reason', 'none')})")
     has_truth = log.has_truth
+    # how old each pose was when the director saw it: the log's time since arrival, plus the
+    # sensor latency the flight was told (as LiveWorld computes it)
+    latency = float(log.header.get("flight", {}).get("sensor_latency_s", 0.0))
     subject = [np.array(s.get("subject") or s["joints"], dtype=float) for s in film]
     recorder = Recorder()
     for k, s in enumerate(film):
         tk = float(s["t"])
         own = _state(tk, s["own"])
         obs = Observation(tk, np.array(s["joints"], dtype=float), own, _camera(tk, s.get("camera")),
-                          joints_age=float(s.get("age") or 0.0))
+                          joints_age=float(s.get("age") or 0.0) + latency)
         sp = s["setpoint"]
         plan = None
         if s.get("plan") is not None:

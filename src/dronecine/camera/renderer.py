@@ -53,6 +53,17 @@ class CameraPose:
     pitch: float
 
 
+def _remap_rows(level: np.ndarray, mx: np.ndarray, my: np.ndarray,
+                where: np.ndarray) -> tuple[int, int, np.ndarray] | None:
+    """``level`` sampled at ``(mx, my)`` over the rows ``r0:r1`` that hold any of ``where``
+    (the texture wraps), or None when no row does."""
+    rows = np.flatnonzero(where.any(axis=1))
+    if not rows.size:
+        return None
+    r0, r1 = int(rows[0]), int(rows[-1]) + 1
+    return r0, r1, cv2.remap(level, mx[r0:r1], my[r0:r1], interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
+
+
 class CameraRenderer:
     """Renders frames of ``intr`` size; reuse one instance for a whole clip."""
 
@@ -90,18 +101,14 @@ class CameraRenderer:
         # the sharp level only over the rows with near ground (the far rows get a blurred level
         # over it anyway); rows without any are left blank, all of them far or sky
         img = np.zeros(mx.shape + (3,), np.uint8)
-        rows = np.flatnonzero((hit & (s <= self.level_edges_m[0])).any(axis=1))
-        if rows.size:
-            r0, r1 = rows[0], rows[-1] + 1
-            img[r0:r1] = cv2.remap(self.levels[0], mx[r0:r1], my[r0:r1], interpolation=cv2.INTER_LINEAR,
-                                   borderMode=cv2.BORDER_WRAP)
+        near = _remap_rows(self.levels[0], mx, my, hit & (s <= self.level_edges_m[0]))
+        if near is not None:
+            img[near[0]:near[1]] = near[2]
         for level, edge in zip(self.levels[1:], self.level_edges_m, strict=True):
             far = (s > edge) & hit
-            rows = np.flatnonzero(far.any(axis=1))
-            if rows.size:
-                r0, r1 = rows[0], rows[-1] + 1
-                sub = cv2.remap(level, mx[r0:r1], my[r0:r1], interpolation=cv2.INTER_LINEAR,
-                                borderMode=cv2.BORDER_WRAP)
+            span = _remap_rows(level, mx, my, far)
+            if span is not None:
+                r0, r1, sub = span
                 cv2.copyTo(sub, far[r0:r1].view(np.uint8), img[r0:r1])
         out = self.sky.copy()
         ground_mask = (s < np.float32(80.0)).view(np.uint8)  # beyond 80 m: haze (sky colour)
