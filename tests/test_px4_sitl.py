@@ -199,9 +199,12 @@ def test_stream_stopped_holds_within_1s_then_on_lost_and_geofence(tmp_path, moti
     log = read_flight_log(tmp_path)
     steps = log.steps
     first_hold = next(k for k, s in enumerate(steps) if s["phase"] == "hold")
-    # hold began within the 1 s lost timeout (plus one control tick) of the last good frame
-    assert steps[first_hold]["age"] <= 1.0 + 0.021 + 1e-6
+    # hold began at the first tick whose reading of the stream was past the 1 s lost timeout: the tick
+    # before it read a fresh frame and filmed (each step logs the one clock reading its tick decided on;
+    # between two readings lie one control tick and the tick's own work, which a loaded 2-core machine
+    # can stretch: the world's own stall threshold, 0.25 s, bounds it)
     assert steps[first_hold - 1]["phase"] == "film"
+    assert steps[first_hold - 1]["age"] <= 1.0 < steps[first_hold]["age"] <= 1.0 + 0.25
     hold = [s for s in steps[first_hold:] if s["phase"] == "hold" and s.get("sent")]
     held = np.array([s["sent"][:3] for s in hold])
     assert np.ptp(held, axis=0).max() < 1e-6 and np.abs(np.array([s["sent"][3:6] for s in hold])).max() == 0.0

@@ -190,6 +190,7 @@ class LiveWorld:
         self.k = 0
         self._obs: Observation | None = None
         self._truth: GroundTruth | None = None
+        self._age = 0.0  # the tick's one reading of how long ago its frame arrived (decided and logged on)
         self._holding_since: float | None = None
         self._hold: np.ndarray | None = None
         self.fence_center: np.ndarray | None = None
@@ -345,8 +346,7 @@ class LiveWorld:
         self.commanding = True
         self.event(f"{ap.flavour.control_mode}: commanding")
         self._approach()
-        frame = self.rx.latest()
-        assert frame is not None
+        frame = self._read()
         est = self._estimate()
         joints = self._joints(frame)
         self.fence_center = est.position[:2].copy()
@@ -399,9 +399,8 @@ class LiveWorld:
             self._sleep_until(tick)
             if (why := self._check_link()) is not None:
                 raise FlightAborted(why)
-            frame = self.rx.latest()
-            assert frame is not None
-            if self.rx.stale(f.lost_timeout_s, self.clock()):
+            frame = self._read()
+            if self._age > f.lost_timeout_s:
                 raise FlightAborted(f"skeleton stream stale for {f.lost_timeout_s:g} s during the approach: "
                                     "holding")
             joints = self._joints(frame)
@@ -425,6 +424,14 @@ class LiveWorld:
             if self.clock() > t_end:
                 raise FlightAborted(f"the start pose was not reached within {f.approach_timeout_s:g} s")
 
+    def _read(self) -> SkeletonFrame:
+        """The stream's latest good frame, and (in ``_age``) how long ago it arrived, from one reading of
+        the clock: the tick decides stale-or-not, builds its observation and logs on that one reading."""
+        frame = self.rx.latest()
+        assert frame is not None
+        self._age = self.clock() - frame.received
+        return frame
+
     def _observation(self, t: float, frame: SkeletonFrame, est: VehicleState, framed: bool = False) -> Observation:
         joints = self._joints(frame)
         truth_state = self.ap.truth()
@@ -440,7 +447,7 @@ class LiveWorld:
         vehicle = truth_state if truth_state is not None else est
         self._truth = GroundTruth(t, vehicle, self.gimbal.pitch, index, centroid(true_joints), true_joints)
         self._frame = frame
-        age = max(self.clock() - frame.received, 0.0) + self.flight.sensor_latency_s
+        age = max(self._age, 0.0) + self.flight.sensor_latency_s
         self._obs = Observation(t, joints, est, camera, joints_age=age)
         return self._obs
 
@@ -464,9 +471,8 @@ class LiveWorld:
             if self._outside_fence(est):
                 self._finish("the vehicle is outside the geofence: holding", "hold")
                 return None
-            frame = self.rx.latest()
-            assert frame is not None
-            if self.rx.stale(f.lost_timeout_s, self.clock()):
+            frame = self._read()
+            if self._age > f.lost_timeout_s:
                 if self._holding_since is None:
                     self._holding_since = t
                     self._hold = est.position.copy()
@@ -550,7 +556,7 @@ class LiveWorld:
         rec: dict = {"t": t, "wall": time.monotonic(), "phase": self.phase, "mode": self._tick_mode, "joints": joints,
                      "frame_t": frame.t, "frame_received": frame.received, "frame_received_wall": self._wall(frame),
                      "own": [*own.position.tolist(), *own.velocity.tolist(), own.yaw],
-                     "age": self.clock() - frame.received,
+                     "age": self._age,
                      "sent": sent or None, "sent_wall": sent_wall, "pitch": self.gimbal.pitch}
         if truth is not None:
             rec["truth"] = [*truth.position.tolist(), *truth.velocity.tolist(), truth.yaw]
