@@ -219,7 +219,7 @@ def test_stream_stopped_holds_within_1s_then_on_lost_and_geofence(tmp_path, moti
     assert filming["max_alt_m"] == 2.3
 
 
-def test_second_client_switches_mode_dronecine_stops_within_half_a_second(tmp_path, motion):
+def test_second_client_switches_mode_dronecine_stops_by_the_next_heartbeat(tmp_path, motion):
     from pymavlink import mavutil
 
     port = free_udp_port()
@@ -243,7 +243,10 @@ def test_second_client_switches_mode_dronecine_stops_within_half_a_second(tmp_pa
     assert "the mode changed to AUTO.LOITER" in out
     log = read_flight_log(tmp_path)
     sent_wall = [s["sent_wall"] for s in log.steps if s.get("sent")]
-    assert sent_wall[-1] - switched <= 0.5
+    # PX4 reports its mode only in its HEARTBEAT, 1 Hz of its own time, and refuses to send it faster
+    # (SET_MESSAGE_INTERVAL for HEARTBEAT: MAV_RESULT_FAILED on v1.16): the last setpoint went out
+    # within that period of the switch, plus 0.1 s for the commander and one control tick
+    assert sent_wall[-1] - switched <= (1.0 + 0.1) / sitl.speed
     # the loop ended at the first tick that saw the new mode, and never asked for OFFBOARD again
     assert "the mode changed to AUTO.LOITER" in log.end["reason"]
     assert all(s["mode"] == "OFFBOARD" for s in log.steps if s["phase"] == "film")
