@@ -14,6 +14,9 @@ direction τ seconds ahead and five causal predictors, over the samples that mov
                    to the centroid, trained on the *other* clips (leave one clip out)
     nearest        the axial mean of the future windows of the 15 most similar moments of the
                    other clips (the same features, standardized; motion matching)
+    own past       the axial mean of the future windows (world frame) of the 7 most similar
+                   moments of the clip's own past whose future is already seen by then (a
+                   performance repeats its steps: motion matching against itself, causal)
 
     python tools/direction_study.py [--data ../shared/data/cmu]
 
@@ -42,6 +45,8 @@ RATE = 30.0  # Hz, the metric's frames
 HORIZONS_S = (0.3, 0.6, 1.0)
 VELOCITY_S = 0.1
 NEIGHBOURS = 15
+OWN_NEIGHBOURS = 7
+OWN_MIN_PAST_S = 1.0  # before this much usable past, "own past" is the present direction
 RIDGE = 1.0
 
 
@@ -79,6 +84,30 @@ def clip_features(m: Motion, cfg: QualityConfig) -> Clip:
     return Clip(d, moving, facing, x, db, c)
 
 
+def axial_mean(v: np.ndarray) -> np.ndarray:
+    """The length-weighted mean direction (deg) of ``(..., K, 2)`` axes, over ``K``."""
+    doubled = np.hypot(v[..., 0], v[..., 1]) * np.exp(2j * np.arctan2(v[..., 1], v[..., 0]))
+    return np.degrees(np.angle(doubled.sum(axis=-1))) / 2
+
+
+def own_past(me: Clip, lag: int, angle: np.ndarray) -> np.ndarray:
+    """``own past``: at sample k, the candidates are the moments k' with k' + lag <= k (their future
+    window seen by k), standardized on the clip's past only."""
+    n = len(me.window) - lag
+    out = angle[:n].copy()
+    first = int(OWN_MIN_PAST_S * RATE)
+    for k in range(n):
+        m = k - lag + 1
+        if m < first:
+            continue
+        past = me.features[:k + 1]
+        sd = past.std(axis=0) + 1e-9
+        d = (((me.features[:m] - me.features[k]) / sd) ** 2).sum(axis=1)
+        idx = np.argsort(d)[:OWN_NEIGHBOURS]
+        out[k] = axial_mean(me.window[idx + lag][None])[0]
+    return out
+
+
 def predictions(clips: list[Clip], i: int, lag: int) -> dict[str, np.ndarray]:
     """Predicted window directions (deg) for clip ``i`` at every sample with a future ``lag`` on."""
     me = clips[i]
@@ -103,12 +132,11 @@ def predictions(clips: list[Clip], i: int, lag: int) -> dict[str, np.ndarray]:
     ridge_b = np.column_stack([me.features[:n], np.ones(n)]) @ w
     mu, sd = train_x.mean(axis=0), train_x.std(axis=0) + 1e-9
     _, idx = cKDTree((train_x - mu) / sd).query((me.features[:n] - mu) / sd, k=NEIGHBOURS)
-    nb = train_y[idx]
-    axial = np.hypot(nb[..., 0], nb[..., 1]) * np.exp(2j * np.arctan2(nb[..., 1], nb[..., 0]))
-    nearest_b = np.degrees(np.angle(axial.sum(axis=1))) / 2
+    nearest_b = axial_mean(train_y[idx])
     face = np.degrees(me.facing[:n])
     return {"current": angle[:n], "last moving": last[:n], "axis 3 s": axis,
-            "ridge": np.degrees(np.arctan2(ridge_b[:, 1], ridge_b[:, 0])) + face, "nearest": nearest_b + face}
+            "ridge": np.degrees(np.arctan2(ridge_b[:, 1], ridge_b[:, 0])) + face, "nearest": nearest_b + face,
+            "own past": own_past(me, lag, angle)}
 
 
 def main() -> None:
@@ -117,7 +145,7 @@ def main() -> None:
     args = ap.parse_args()
     cfg = QualityConfig()
     clips = [clip_features(load_motion(f), cfg) for f in find_motion_files([args.data])]
-    names = ("current", "last moving", "axis 3 s", "ridge", "nearest")
+    names = ("current", "last moving", "axis 3 s", "ridge", "nearest", "own past")
     table = Table(title=f"travel direction τ ahead: mean error (deg) over the samples that move then — "
                         f"{len(clips)} clips, leave one clip out")
     for col in ("τ", *names, "random"):
