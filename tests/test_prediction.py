@@ -11,6 +11,7 @@ import pytest
 from dronecine.planners import make_planner
 from dronecine.planners.base import Observation
 from dronecine.planners.prediction import (
+    MovingFraction,
     SwitchingPrior,
     brier_scores,
     brier_window,
@@ -135,3 +136,40 @@ def test_predictive_predicts_from_when_the_poses_happened_not_when_they_were_see
     p_on = on_time.expected_parts(Observation(2.1, pose(2.1), own))[0]
     np.testing.assert_allclose(p_late, p_on, atol=1e-12)
     assert p_late[0] < p_last_pose[0] - 0.05  # now, 0.3 s after the stop, the window has slowed more
+
+
+def test_moving_fraction_weighs_the_performance_against_the_prior_by_hand():
+    f = MovingFraction(0.6, 5.0)
+    assert f.value == 0.6 and f.update(0.0, True) == 0.6  # the first verdict holds for no time yet
+    for k in range(1, 101):  # 10 s still
+        f.update(0.1 * k, False)
+    assert f.value == pytest.approx(0.6 * 5.0 / 15.0)
+    for k in range(101, 151):  # then 5 s moving
+        f.update(0.1 * k, True)
+    assert f.value == pytest.approx((3.0 + 5.0) / 20.0)
+    f.update(12.0, True)  # a time already past adds nothing
+    assert f.value == pytest.approx(0.4) and f.seen_s == pytest.approx(15.0)
+    assert MovingFraction(0.6, 0.0).value == 0.6  # no prior weight and nothing seen: the prior
+
+
+def test_predictive_learns_a_still_performance_moves_less():
+    """Adapted online (``adapt_prior_s``), 10 s of a still subject pull the far horizon's moving
+    probability from the fitted p (0.601) towards the performance's own 0; off (the default), it
+    stays at p."""
+    from dronecine.planners.predictive import PredictiveConfig, PredictivePlanner
+
+    joints = t_pose()
+    own = VehicleState(0.0, np.array([2.5, 0.0, 2.2]), np.zeros(3), math.pi)
+    fixed, learnt = PredictivePlanner(), PredictivePlanner(PredictiveConfig(adapt_prior_s=5.0))
+    for planner in (fixed, learnt):
+        planner.reset(Observation(0.0, joints, own))
+        for k in range(1, 101):
+            planner.plan(Observation(0.1 * k, joints, own))
+    last = Observation(10.1, joints, own)
+    p_fixed, p_learnt = fixed.expected_parts(last)[0], learnt.expected_parts(last)[0]
+    assert learnt.fraction.value == pytest.approx(0.601 * 5.0 / (5.0 + 9.9))  # seen from the first plan, 0.1 s
+    # a still subject's present state: the logistic of (0 - 0.3 m/s) / 0.08 m/s; then the chain
+    p0, decay = 1.0 / (1.0 + math.exp(0.3 / 0.08)), np.exp(-fixed.taus / 0.676)
+    assert p_fixed == pytest.approx(0.601 + (p0 - 0.601) * decay)
+    assert p_learnt == pytest.approx(learnt.fraction.value + (p0 - learnt.fraction.value) * decay)
+    assert p_learnt[-1] < p_fixed[-1] - 0.3

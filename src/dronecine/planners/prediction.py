@@ -38,6 +38,32 @@ class SwitchingPrior:
     softness_m_s: float = 0.08  # how sharply the present speed decides the present state
 
 
+@dataclass
+class MovingFraction:
+    """The performance's own moving fraction, seen causally and weighed against a prior's ``p``
+    as ``weight_s`` seconds of it: ``(p · weight_s + seconds moving) / (weight_s + seconds seen)``
+    (a Beta prior on the fraction; ``weight_s`` 0 trusts the performance alone)."""
+
+    prior: float
+    weight_s: float
+    seen_s: float = 0.0
+    moving_s: float = 0.0
+    last_t: float | None = None
+
+    def update(self, t: float, moving: bool) -> float:
+        """The rule's verdict at ``t`` (seconds), held since the last update."""
+        dt = 0.0 if self.last_t is None else max(t - self.last_t, 0.0)
+        self.last_t = t if self.last_t is None else max(t, self.last_t)
+        self.seen_s += dt
+        self.moving_s += dt if moving else 0.0
+        return self.value
+
+    @property
+    def value(self) -> float:
+        total = self.weight_s + self.seen_s
+        return self.prior if total <= 0 else (self.prior * self.weight_s + self.moving_s) / total
+
+
 def moving_probability(speed: float | np.ndarray, tau: np.ndarray, prior: SwitchingPrior = SwitchingPrior(),
                        threshold: float = QualityConfig().speed_threshold) -> np.ndarray:
     """``P(moving at t + tau)`` for the window speed ``speed`` (m/s), now or as predicted for
@@ -166,5 +192,5 @@ def brier_window(motions: Sequence[Motion], taus: Sequence[float], prior: Switch
     return scores
 
 
-__all__ = ["SwitchingPrior", "brier_scores", "brier_window", "fit_switching", "fit_switching_series",
+__all__ = ["MovingFraction", "SwitchingPrior", "brier_scores", "brier_window", "fit_switching", "fit_switching_series",
            "moving_probability", "moving_series", "predicted_window", "window_moving_probability"]

@@ -19,7 +19,7 @@ flies the first part of that path: an orbit waypoint from the path's azimuth at 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -28,7 +28,12 @@ from dronecine.geometry import delta180, wrap180
 from dronecine.planners.base import CentroidHistory, Observation, OrbitWaypoint
 from dronecine.planners.offline import OfflinePlanConfig, dp_azimuth, speed_grid
 from dronecine.planners.paper import fold_180
-from dronecine.planners.prediction import SwitchingPrior, predicted_window, window_moving_probability
+from dronecine.planners.prediction import (
+    MovingFraction,
+    SwitchingPrior,
+    predicted_window,
+    window_moving_probability,
+)
 from dronecine.viewpoint import projection_area
 
 SUBJECT_VELOCITY_WINDOW_S = 0.25  # s
@@ -46,6 +51,9 @@ class PredictiveConfig:
     effort: float = 0.002  # weight of (deg per step)^2
     prior: SwitchingPrior = SwitchingPrior()
     still_map_s: float = 0.5  # s, the still map's averaging time (the metric's own window)
+    # > 0: the prior's moving fraction p learnt online from the performance, the fitted p weighing
+    # as this many seconds of it (tried: 2 / 5 / 10 s flew no better; docs/method.md section 16)
+    adapt_prior_s: float = 0.0
 
 
 class PredictivePlanner:
@@ -71,12 +79,19 @@ class PredictivePlanner:
         self.ref: tuple[float, float] | None = None  # the reference's azimuth (deg) and rate (deg/s) now
         self.q_still: np.ndarray | None = None
         self.q_t: float | None = None
+        self.fraction = MovingFraction(cfg.prior.moving_fraction, cfg.adapt_prior_s)
 
     def reset(self, obs: Observation) -> None:
         self.history = CentroidHistory()
         self.history.add(obs.joints_t, obs.sensor_centroid)
         self.ref = None
         self.q_still = self.q_t = None
+        self.fraction = MovingFraction(self.cfg.prior.moving_fraction, self.cfg.adapt_prior_s)
+
+    def _prior(self) -> SwitchingPrior:
+        if self.cfg.adapt_prior_s <= 0:
+            return self.cfg.prior
+        return replace(self.cfg.prior, moving_fraction=self.fraction.value)
 
     def observe(self, obs: Observation) -> None:
         self.history.add(obs.joints_t, obs.sensor_centroid)
@@ -108,7 +123,7 @@ class PredictivePlanner:
         # the history ends when the last pose was captured, joints_age before now
         ahead = self.taus + obs.joints_age
         d = predicted_window(times, np.asarray(self.history.c), ahead, self.quality)
-        p = window_moving_probability(d, ahead, self.cfg.prior, self.quality)
+        p = window_moving_probability(d, ahead, self._prior(), self.quality)
         # the moving optimum is perpendicular to the predicted window displacement; the further
         # ahead, the less its direction is known (a direction drawn uniformly costs 45 deg at
         # every azimuth)
@@ -119,6 +134,10 @@ class PredictivePlanner:
 
     def plan(self, obs: Observation) -> OrbitWaypoint:
         self.history.add(obs.joints_t, obs.sensor_centroid)
+        if self.cfg.adapt_prior_s > 0:  # the metric's rule on the window that ends at the last pose
+            w = self.quality.window_s
+            speed = float(np.hypot(*self.history.displacement(w))) / w
+            self.fraction.update(self.history.t[-1], speed >= self.quality.speed_threshold)
         rel = obs.own.position[:2] - obs.centroid[:2]
         measured = math.degrees(math.atan2(rel[1], rel[0]))
         step = self.cfg.step_deg
