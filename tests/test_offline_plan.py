@@ -15,7 +15,7 @@ import pytest
 from dronecine.config import AirframeLimits, EpisodeConfig, ViewingCircle
 from dronecine.errors import InputError
 from dronecine.guidance import facing_azimuth
-from dronecine.planners.offline import OfflinePlanConfig, dp_azimuth, plan_offline
+from dronecine.planners.offline import OfflinePlanConfig, cost_to_go, dp_azimuth, plan_offline
 from dronecine.plans import read_plan
 from dronecine.skeleton import Motion
 
@@ -38,6 +38,33 @@ def brute_force(cost, i0, big_j, effort, weights):
         if ok and total < best[0]:
             best = (total, i)
     return best
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_cost_to_go_is_the_brute_force_optimum_and_splits_the_dp(seed):
+    """From rest at each cell, the cost-to-go is brute force's best total less step 0's own cost;
+    and a DP over the first steps with the rest's cost-to-go as terminal finds the whole DP's
+    optimum (Bellman's principle, which the recourse planner relies on)."""
+    rng = np.random.default_rng(seed)
+    n_steps, n_az, big_j = 5, 8, 2
+    cost = rng.random((n_steps + 1, n_az))
+    weights = rng.random(n_steps + 1)
+    effort = 0.3 * np.arange(-big_j, big_j + 1) ** 2
+    v = cost_to_go(cost, big_j, effort, weights)
+    assert v.shape == (n_az, 2 * big_j + 1)
+    for i0 in range(n_az):
+        assert v[i0, big_j] == pytest.approx(brute_force(cost, i0, big_j, effort, weights)[0] - cost[0, i0], abs=1e-12)
+
+    def total(path, moves, upto):
+        return cost[0, path[0]] + sum(cost[k, path[k]] + effort[moves[k] + big_j] * weights[k]
+                                      for k in range(1, upto + 1))
+
+    whole_path, whole_moves = dp_azimuth(cost, 2, big_j, effort, None, weights)
+    kb = 2
+    tail = cost_to_go(cost[kb:], big_j, effort, weights[kb:])
+    path, moves = dp_azimuth(cost[:kb + 1], 2, big_j, effort, None, weights[:kb + 1], terminal=tail)
+    split = total(path, moves, kb) + tail[path[kb], moves[kb] + big_j]
+    assert split == pytest.approx(total(whole_path, whole_moves, n_steps), abs=1e-12)
 
 
 @pytest.mark.parametrize("seed", range(6))

@@ -8,7 +8,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dronecine.planners import make_planner
 from dronecine.planners.base import Observation
 from dronecine.planners.prediction import (
     MovingFraction,
@@ -84,8 +83,11 @@ def test_the_defaults_are_the_fit_on_the_cmu_clips_and_beat_persistence():
     assert brier_window(motions[:3], [0.3], prior)[0] < brier_scores(motions[:3], [0.3], prior)["prior"][0]
 
 
-def test_predictive_turns_to_a_still_subjects_best_side_within_the_envelope():
-    planner = make_planner("predictive")
+@pytest.mark.parametrize("recourse_s", [0.0, 0.75])
+def test_predictive_turns_to_a_still_subjects_best_side_within_the_envelope(recourse_s):
+    from dronecine.planners.predictive import PredictiveConfig, PredictivePlanner
+
+    planner = PredictivePlanner(PredictiveConfig(recourse_s=recourse_s))
     joints = t_pose()
     c = joints.mean(axis=0)
     az0 = math.radians(40.0)  # 40 deg off the T-pose's best side (front, 0 deg)

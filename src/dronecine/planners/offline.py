@@ -96,12 +96,31 @@ def speed_grid(airframe: AirframeLimits, radius: float, cfg: OfflinePlanConfig, 
     return dt, max(1, int(math.floor(math.degrees(omega) * dt / step_deg)))
 
 
+def cost_to_go(cost: np.ndarray, big_j: int, effort: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """``V (cells × speeds)``: the least cost from each state at step 0 of ``cost`` to its last
+    step, with the moves of :func:`dp_azimuth` and its accounting (the cost of each later step and
+    the effort of the move into it; step 0's own cost not included)."""
+    n_steps, n_az = cost.shape[0] - 1, cost.shape[1]
+    speeds = np.arange(-big_j, big_j + 1)
+    value = np.zeros((n_az, speeds.size))
+    for k in range(n_steps, 0, -1):  # value: from step k on; make it from step k - 1 on
+        into = np.stack([np.roll(cost[k] + effort[jn] * weights[k] + value[:, jn], -int(s))
+                         for jn, s in enumerate(speeds)], axis=1)  # (cells, speeds): arriving at step k
+        new = np.full_like(value, np.inf)
+        for dj in (-1, 0, 1):
+            lo, hi = max(0, -dj), min(speeds.size, speeds.size - dj)
+            new[:, lo:hi] = np.minimum(new[:, lo:hi], into[:, lo + dj:hi + dj])
+        value = new
+    return value
+
+
 def dp_azimuth(cost: np.ndarray, i0: int, big_j: int, effort: np.ndarray, allowed: np.ndarray | None,
-               weights: np.ndarray, j0: int = 0) -> tuple[np.ndarray, np.ndarray]:
+               weights: np.ndarray, j0: int = 0, terminal: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The least-cost path over ``cost`` (steps × azimuth cells, periodic) from cell ``i0``
     moving ``j0`` cells a step (0: at rest), moving ``j`` cells a step with ``|j| <= big_j`` and
     ``j`` changing by at most one a step; ``effort[j + big_j] * weights[k]`` is added for moving
-    ``j`` at step ``k``, and ``allowed`` (steps × cells × speeds; None: all) bars states.
+    ``j`` at step ``k``, and ``allowed`` (steps × cells × speeds; None: all) bars states;
+    ``terminal`` (cells × speeds) is added to the last step's states (a cost-to-go beyond it).
     Returns the cells and the moves per step."""
     n_steps, n_az = cost.shape[0] - 1, cost.shape[1]
     speeds = np.arange(-big_j, big_j + 1)
@@ -126,6 +145,8 @@ def dp_azimuth(cost: np.ndarray, i0: int, big_j: int, effort: np.ndarray, allowe
             new[:, jn] = step_cost if allowed is None else np.where(allowed[k, :, jn], step_cost, inf)
             arg[:, jn] = best_d
         value, back[k] = new, arg
+    if terminal is not None:
+        value = value + terminal
     i, j = (int(x) for x in np.unravel_index(int(np.argmin(value)), value.shape))
     path = np.empty(n_steps + 1, dtype=int)
     moves = np.zeros(n_steps + 1, dtype=int)
@@ -189,4 +210,5 @@ def plan_offline(motion: Motion, start_azimuth_deg: float | None = None, circle:
         "max_accel_deg_s2": step / dt / dt, "envelope_fraction": cfg.envelope_fraction, "effort": cfg.effort})
 
 
-__all__ = ["OfflinePlanConfig", "dp_azimuth", "error_table", "orbit_envelope", "plan_offline", "speed_grid"]
+__all__ = ["OfflinePlanConfig", "cost_to_go", "dp_azimuth", "error_table", "orbit_envelope", "plan_offline",
+           "speed_grid"]

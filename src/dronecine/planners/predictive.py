@@ -26,7 +26,7 @@ import numpy as np
 from dronecine.config import AirframeLimits, QualityConfig, SafetyConfig, ViewingCircle
 from dronecine.geometry import delta180, wrap180
 from dronecine.planners.base import CentroidHistory, Observation, OrbitWaypoint
-from dronecine.planners.offline import OfflinePlanConfig, dp_azimuth, speed_grid
+from dronecine.planners.offline import OfflinePlanConfig, cost_to_go, dp_azimuth, speed_grid
 from dronecine.planners.paper import fold_180
 from dronecine.planners.prediction import (
     MovingFraction,
@@ -54,6 +54,10 @@ class PredictiveConfig:
     # > 0: the prior's moving fraction p learnt online from the performance, the fitted p weighing
     # as this many seconds of it (tried: 2 / 5 / 10 s flew no better; docs/method.md section 16)
     adapt_prior_s: float = 0.0
+    # plan with recourse: the path until the waypoint is flown is shared, and beyond it the plan
+    # knows whether the subject then moves or stands (it will re-plan), each continuation optimal
+    # for its own case
+    recourse_s: float = 0.0  # > 0: when the cases part (at least past the waypoint); 0: off
 
 
 class PredictivePlanner:
@@ -132,6 +136,32 @@ class PredictivePlanner:
         e_moving = known * delta180(self.grid, phi)[None, :] + (1.0 - known) * UNKNOWN_DIRECTION_ERROR_DEG
         return p, e_moving, e_still[None, :]
 
+    def _plan_with_recourse(self, obs: Observation, i0: int, j0: int) -> tuple[np.ndarray, np.ndarray, float]:
+        """The shared path up to step ``kb`` (past the waypoint, at least ``recourse_s``), then the
+        expected cost-to-go over the two cases the plan will know by then: moving at ``kb``
+        (probability ``P_kb``) or still, each with the chain's conditional probabilities on. The
+        path returned goes on past ``kb`` with the likelier case's best continuation."""
+        p, e_moving, e_still = self.expected_parts(obs)
+        waypoint = int(math.ceil((self.cfg.lead_s + self.period) / self.dt - 1e-9))
+        kb = min(self.n_steps, max(1, waypoint, int(round(self.cfg.recourse_s / self.dt))))
+        w = self.weights
+        prior = self._prior()
+        decay = np.exp(-(self.taus[kb:] - self.taus[kb]) / prior.correlation_time_s)[:, None]
+        pf = prior.moving_fraction
+        cases = [((pf + (1.0 - pf) * decay) * e_moving + (1.0 - pf - (1.0 - pf) * decay) * e_still, float(p[kb])),
+                 (pf * (1.0 - decay) * e_moving + (1.0 - pf * (1.0 - decay)) * e_still, 1.0 - float(p[kb]))]
+        terminal = sum(weight * cost_to_go(case * w[kb:, None], self.big_j, self.effort, w[kb:])
+                       for case, weight in cases)
+        cost = (p[:, None] * e_moving + (1.0 - p[:, None]) * e_still) * w[:, None]
+        path, moves = dp_azimuth(cost[:kb + 1], i0, self.big_j, self.effort, None, w[:kb + 1], j0,
+                                 np.asarray(terminal))
+        if kb < self.n_steps:
+            likelier = max(cases, key=lambda c: c[1])[0]
+            rest, rest_moves = dp_azimuth(likelier * w[kb:, None], int(path[kb]), self.big_j, self.effort, None,
+                                          w[kb:], int(moves[kb]))
+            path, moves = np.concatenate([path, rest[1:]]), np.concatenate([moves, rest_moves[1:]])
+        return path, moves, float(p[0])
+
     def plan(self, obs: Observation) -> OrbitWaypoint:
         self.history.add(obs.joints_t, obs.sensor_centroid)
         if self.cfg.adapt_prior_s > 0:  # the metric's rule on the window that ends at the last pose
@@ -153,13 +183,18 @@ class PredictivePlanner:
             theta0 = measured
             rate = math.degrees(float((obs.own.velocity[:2] - subject_v) @ tangent) / r)
         j0 = int(round(rate * self.dt / step))
-        cost, p_now = self.expected_error(obs)
         i0 = int(round((theta0 % 360.0) / step)) % self.n_az
-        path, moves = dp_azimuth(cost * self.weights[:, None], i0, self.big_j, self.effort, None, self.weights, j0)
+        if self.cfg.recourse_s > 0:
+            path, moves, p_now = self._plan_with_recourse(obs, i0, j0)
+        else:
+            cost, p_now = self.expected_error(obs)
+            path, moves = dp_azimuth(cost * self.weights[:, None], i0, self.big_j, self.effort, None, self.weights,
+                                     j0)
         az = theta0 + np.concatenate([[0.0], np.cumsum(moves[1:] * step)])
-        self.ref = (float(np.interp(self.period, self.taus, az)), float(moves[1] * step / self.dt))
-        start = float(np.interp(self.cfg.lead_s, self.taus, az))
-        end = float(np.interp(self.cfg.lead_s + self.period, self.taus, az))
+        taus = self.taus[:len(az)]
+        self.ref = (float(np.interp(self.period, taus, az)), float(moves[1] * step / self.dt))
+        start = float(np.interp(self.cfg.lead_s, taus, az))
+        end = float(np.interp(self.cfg.lead_s + self.period, taus, az))
         radius = max(self.circle.radius, self.safety.safe_distance)
         return OrbitWaypoint(obs.t, start, end, self.period, radius, self.circle.height, info={
             "theta0_deg": theta0, "waypoint_deg": end, "p_moving": p_now, "horizon_end_deg": float(az[-1])})
