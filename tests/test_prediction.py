@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from dronecine.planners import make_planner
 from dronecine.planners.base import Observation
 from dronecine.planners.prediction import (
     MovingFraction,
@@ -85,9 +86,7 @@ def test_the_defaults_are_the_fit_on_the_cmu_clips_and_beat_persistence():
 
 @pytest.mark.parametrize("recourse_s", [0.0, 0.75])
 def test_predictive_turns_to_a_still_subjects_best_side_within_the_envelope(recourse_s):
-    from dronecine.planners.predictive import PredictiveConfig, PredictivePlanner
-
-    planner = PredictivePlanner(PredictiveConfig(recourse_s=recourse_s))
+    planner = make_planner("predictive", options={"recourse_s": recourse_s})
     joints = t_pose()
     c = joints.mean(axis=0)
     az0 = math.radians(40.0)  # 40 deg off the T-pose's best side (front, 0 deg)

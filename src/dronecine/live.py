@@ -429,7 +429,7 @@ class LiveWorld:
         the clock: the tick decides stale-or-not, builds its observation and logs on that one reading."""
         frame = self.rx.latest()
         assert frame is not None
-        self._age = self.clock() - frame.received
+        self._age = max(self.clock() - frame.received, 0.0)
         return frame
 
     def _observation(self, t: float, frame: SkeletonFrame, est: VehicleState, framed: bool = False) -> Observation:
@@ -447,7 +447,7 @@ class LiveWorld:
         vehicle = truth_state if truth_state is not None else est
         self._truth = GroundTruth(t, vehicle, self.gimbal.pitch, index, centroid(true_joints), true_joints)
         self._frame = frame
-        age = max(self._age, 0.0) + self.flight.sensor_latency_s
+        age = self._age + self.flight.sensor_latency_s
         self._obs = Observation(t, joints, est, camera, joints_age=age)
         return self._obs
 

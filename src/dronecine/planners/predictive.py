@@ -60,6 +60,12 @@ class PredictiveConfig:
     recourse_s: float = 0.0  # > 0: when the cases part (at least past the waypoint); 0: off
 
 
+def mix(p: np.ndarray, e_moving: np.ndarray, e_still: np.ndarray) -> np.ndarray:
+    """``P · e_moving + (1 - P) · e_still`` with ``P (K + 1,)`` the moving probability per step."""
+    p = np.asarray(p, dtype=float).reshape(-1, 1)
+    return p * e_moving + (1.0 - p) * e_still
+
+
 class PredictivePlanner:
     name = "predictive"
 
@@ -115,7 +121,7 @@ class PredictivePlanner:
     def expected_error(self, obs: Observation) -> tuple[np.ndarray, float]:
         """``(K + 1, A)`` expected viewpoint error over the horizon, and the moving probability now."""
         p, e_moving, e_still = self.expected_parts(obs)
-        return p[:, None] * e_moving + (1.0 - p[:, None]) * e_still, float(p[0])
+        return mix(p, e_moving, e_still), float(p[0])
 
     def expected_parts(self, obs: Observation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The parts of the expected error: ``P_k`` (K + 1,), ``e_moving`` and ``e_still``
@@ -146,15 +152,14 @@ class PredictivePlanner:
         kb = min(self.n_steps, max(1, waypoint, int(round(self.cfg.recourse_s / self.dt))))
         w = self.weights
         prior = self._prior()
-        decay = np.exp(-(self.taus[kb:] - self.taus[kb]) / prior.correlation_time_s)[:, None]
+        decay = np.exp(-(self.taus[kb:] - self.taus[kb]) / prior.correlation_time_s)
         pf = prior.moving_fraction
-        cases = [((pf + (1.0 - pf) * decay) * e_moving + (1.0 - pf - (1.0 - pf) * decay) * e_still, float(p[kb])),
-                 (pf * (1.0 - decay) * e_moving + (1.0 - pf * (1.0 - decay)) * e_still, 1.0 - float(p[kb]))]
+        cases = [(mix(pf + (1.0 - pf) * decay, e_moving, e_still), float(p[kb])),  # moving at kb
+                 (mix(pf * (1.0 - decay), e_moving, e_still), 1.0 - float(p[kb]))]  # still at kb
         terminal = sum(weight * cost_to_go(case * w[kb:, None], self.big_j, self.effort, w[kb:])
                        for case, weight in cases)
-        cost = (p[:, None] * e_moving + (1.0 - p[:, None]) * e_still) * w[:, None]
-        path, moves = dp_azimuth(cost[:kb + 1], i0, self.big_j, self.effort, None, w[:kb + 1], j0,
-                                 np.asarray(terminal))
+        cost = mix(p[:kb + 1], e_moving, e_still) * w[:kb + 1, None]
+        path, moves = dp_azimuth(cost, i0, self.big_j, self.effort, None, w[:kb + 1], j0, np.asarray(terminal))
         if kb < self.n_steps:
             likelier = max(cases, key=lambda c: c[1])[0]
             rest, rest_moves = dp_azimuth(likelier * w[kb:, None], int(path[kb]), self.big_j, self.effort, None,
@@ -191,13 +196,12 @@ class PredictivePlanner:
             path, moves = dp_azimuth(cost * self.weights[:, None], i0, self.big_j, self.effort, None, self.weights,
                                      j0)
         az = theta0 + np.concatenate([[0.0], np.cumsum(moves[1:] * step)])
-        taus = self.taus[:len(az)]
-        self.ref = (float(np.interp(self.period, taus, az)), float(moves[1] * step / self.dt))
-        start = float(np.interp(self.cfg.lead_s, taus, az))
-        end = float(np.interp(self.cfg.lead_s + self.period, taus, az))
+        self.ref = (float(np.interp(self.period, self.taus, az)), float(moves[1] * step / self.dt))
+        start = float(np.interp(self.cfg.lead_s, self.taus, az))
+        end = float(np.interp(self.cfg.lead_s + self.period, self.taus, az))
         radius = max(self.circle.radius, self.safety.safe_distance)
         return OrbitWaypoint(obs.t, start, end, self.period, radius, self.circle.height, info={
             "theta0_deg": theta0, "waypoint_deg": end, "p_moving": p_now, "horizon_end_deg": float(az[-1])})
 
 
-__all__ = ["PredictiveConfig", "PredictivePlanner"]
+__all__ = ["PredictiveConfig", "PredictivePlanner", "mix"]
