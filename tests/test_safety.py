@@ -173,6 +173,84 @@ def test_the_guard_backs_away_from_a_subject_walking_into_the_drone():
     assert abs(sp.position[1]) < 0.1
 
 
+@pytest.mark.parametrize("weight", [1.0, 0.5, 0.0])
+def test_the_disc_grows_with_the_approach_speed_the_offset_weight_keeps(weight):
+    """A still skeleton seen through a fused offset that moves at 0.5 m/s towards the drone: the
+    disc is 1.5 m + reach + margin + approach x reaction_s, the approach speed counting
+    ``approach_offset_weight`` of the offset's rate (hand-computed)."""
+    safety = SafetyConfig(approach_offset_weight=weight)
+    guard = SafetyGuard(AirframeLimits(), safety)
+    joints = t_pose()
+    c = joints[:, :2].mean(axis=0)
+    reach = float(np.max(np.hypot(*(joints[:, :2] - c).T)))
+    drone = c + np.array([3.0, 0.0])
+    still = safety.safe_distance + reach + safety.margin  # the disc of a subject that does not approach
+    guard.update(joints, np.array([0.5, 0.0]), drone, drone, 0.0, skeleton_velocity=np.zeros(2))
+    assert guard.radius == pytest.approx(still + weight * 0.5 * safety.reaction_s)
+    guard.update(joints, np.array([0.5, 0.0]), drone, drone, 0.1)  # no skeleton velocity: the navigation frame's
+    assert guard.radius == pytest.approx(still + 0.5 * safety.reaction_s)
+    guard.update(joints, np.array([0.5, 0.0]), drone, drone, 0.2, skeleton_velocity=np.array([0.3, 0.0]))
+    approach = 0.3 + weight * (0.5 - 0.3)  # a skeleton that walks at the drone counts whatever the weight
+    assert guard.radius == pytest.approx(still + approach * safety.reaction_s)
+
+
+class _Swing:
+    """An orbit command swinging +-15 deg at 0.25 Hz round the drone's start azimuth."""
+
+    name, period = "swing", 0.1
+
+    def reset(self, obs):
+        rel = obs.own.position[:2] - obs.centroid[:2]
+        self.start = (math.degrees(math.atan2(rel[1], rel[0])), obs.t)
+
+    def observe(self, obs):
+        pass
+
+    def azimuth(self, t):
+        a0, t0 = self.start
+        return a0 + 15.0 * math.sin(2 * math.pi * 0.25 * max(t - t0 - 1.0, 0.0))
+
+    def plan(self, obs):
+        from dronecine.planners import OrbitWaypoint
+
+        return OrbitWaypoint(obs.t, self.azimuth(obs.t), self.azimuth(obs.t + self.period), self.period, 2.5, 2.2)
+
+
+def test_an_orbit_swing_round_a_still_subject_is_flown_without_overshoot_when_noise_does_not_grow_the_disc(
+        embedded_motion):
+    """Closed loop (quadrotor, no wind or estimate error, relative sensing on): a subject standing
+    still and a gentle orbit swing. With the disc grown by the skeleton's own motion alone
+    (approach_offset_weight 0) the drone swings at most 1.35 x the command and within 0.3 s of
+    it; with the navigation frame's (1, the default), the fused offset's noise makes the disc
+    breathe and the swing overshoots by half (docs/method.md 8c). Truth keeps its clearance."""
+    from dataclasses import replace
+
+    from dronecine.config import DISTURBANCE_CHOICES, EpisodeConfig
+    from dronecine.episode import run_episode
+    from dronecine.metrics import frame_metrics
+    from dronecine.skeleton import Motion
+
+    t = np.arange(0.0, 10.0, 1.0 / embedded_motion.fps)
+    still = Motion(t, np.repeat(embedded_motion.joints[:1], t.size, axis=0), embedded_motion.fps, "still", "held")
+    swings = {}
+    for weight in (0.0, 1.0):
+        cfg = EpisodeConfig(disturbances=DISTURBANCE_CHOICES["off"])
+        cfg = replace(cfg, safety=replace(cfg.safety, approach_offset_weight=weight))
+        planner = _Swing()
+        rec = run_episode(still, cfg, planner=planner)
+        assert rec.clearance_min >= cfg.safety.breach_clearance
+        flown = np.degrees(np.unwrap(np.radians(frame_metrics(rec, still).theta_deg)))
+        sel = rec.t > 3.0
+        a0 = planner.start[0]
+        flown = flown[sel] - a0 - 360.0 * np.round((flown[sel][0] - a0) / 360.0)
+        lags = np.arange(0.0, 1.0, 0.02)
+        dev = [np.mean(np.abs(flown - np.array([planner.azimuth(x - d) - a0 for x in rec.t[sel]]))) for d in lags]
+        swings[weight] = (np.ptp(flown) / 2, lags[int(np.argmin(dev))])
+    amplitude, lag = swings[0.0]
+    assert 15.0 * 0.9 <= amplitude <= 15.0 * 1.35 and lag <= 0.3
+    assert swings[1.0][0] > amplitude + 2.0  # the offset's noise in the approach term is what overshoots
+
+
 def test_v2_estimate_is_smooth_and_its_velocity_is_its_derivative():
     e = PositionEstimateError(EstimateErrorConfig(), 600.0, DT, np.random.default_rng(4))
     pos, vel = e._pos, e._vel

@@ -19,13 +19,15 @@ and the mean |flown - commanded| at that best lag (what lag alone does not expla
     python tools/tracking_study.py [--data ../shared/data/cmu] [--method predictive ...]
         [--accel-scale K] [--jerk-scale K] [--workers 2]
 
-    python tools/tracking_study.py --probe A,F [--reaction S] [--no-relative]
+    python tools/tracking_study.py --probe A,F [--reaction S] [--approach-offset-weight W] [--no-relative]
 
 `--probe` flies no planner: a subject standing still (the embedded clip's first pose), no wind
 or estimate error, and an orbit command that swings A degrees either way at F Hz round where
 the drone starts; it prints the flown swing, the lag that best lines it up with the command and
 what is left. `--reaction` sets the safety guard's `reaction_s` (its disc grows by the subject's
-approach speed times it; default 0.4 s), `--no-relative` turns relative sensing off.
+approach speed times it; default 0.4 s), `--approach-offset-weight` its `approach_offset_weight`
+(how much of the fused offset's rate counts in that speed; default 1), `--no-relative` turns
+relative sensing off.
 
 `--accel-scale` / `--jerk-scale` give the *flying* airframe K times the spec's horizontal
 acceleration / the reference's jerk bound while the planners keep planning for the spec's
@@ -166,12 +168,12 @@ class SwingCommand:
                              self.radius, self.height)
 
 
-def probe(amplitude_deg: float, frequency_hz: float, reaction_s: float, relative: bool) -> None:
+def probe(amplitude_deg: float, frequency_hz: float, reaction_s: float, offset_weight: float, relative: bool) -> None:
     first = load_motion(default_motion_path())
     t = np.arange(0.0, 12.0, 1.0 / first.fps)
     still = Motion(t, np.repeat(first.joints[:1], t.size, axis=0), first.fps, "still", "the first pose, held")
     cfg = EpisodeConfig(disturbances=DISTURBANCE_CHOICES["off"])
-    cfg = replace(cfg, safety=replace(cfg.safety, reaction_s=reaction_s),
+    cfg = replace(cfg, safety=replace(cfg.safety, reaction_s=reaction_s, approach_offset_weight=offset_weight),
                   relative=replace(cfg.relative, enabled=relative))
     swing = SwingCommand(amplitude_deg, frequency_hz, cfg.circle.radius, cfg.circle.height)
     rec = run_episode(still, cfg, planner=swing)
@@ -182,7 +184,8 @@ def probe(amplitude_deg: float, frequency_hz: float, reaction_s: float, relative
     lags = np.arange(0.0, 1.0, 0.02)
     dev = [np.mean(np.abs(flown[sel] - np.array([swing.command_deg(x - d) for x in rec.t[sel]]))) for d in lags]
     best = int(np.argmin(dev))
-    print(f"command ±{amplitude_deg:g}° at {frequency_hz:g} Hz; guard reaction {reaction_s:g} s; relative sensing "
+    print(f"command ±{amplitude_deg:g}° at {frequency_hz:g} Hz; guard reaction {reaction_s:g} s, approach offset "
+          f"weight {offset_weight:g}; relative sensing "
           f"{'on' if relative else 'off'}: flown ±{np.ptp(flown[sel] - swing.a0) / 2:.1f}° at "
           f"{fm.distance_xy[sel].mean():.2f} m, best lag {lags[best]:.2f} s, then {dev[best]:.1f}° apart on average")
 
@@ -197,6 +200,8 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--probe", metavar="A,F", help="a still subject and an orbit swing of A deg at F Hz")
     ap.add_argument("--reaction", type=float, default=SafetyConfig().reaction_s, help="--probe: the guard's reaction_s")
+    ap.add_argument("--approach-offset-weight", type=float, default=SafetyConfig().approach_offset_weight,
+                    help="--probe: the guard's approach_offset_weight")
     ap.add_argument("--no-relative", action="store_true", help="--probe: relative sensing off")
     args = ap.parse_args()
     if args.probe:
@@ -204,7 +209,7 @@ def main() -> None:
             amplitude, frequency = (float(v) for v in args.probe.split(","))
         except ValueError:
             ap.error(f"--probe: expected A,F (degrees, Hz), got {args.probe!r}")
-        probe(amplitude, frequency, args.reaction, not args.no_relative)
+        probe(amplitude, frequency, args.reaction, args.approach_offset_weight, not args.no_relative)
         return
     methods = args.method or list(ORBITING)
     paths = [str(p) for p in find_motion_files([Path(args.data)])]

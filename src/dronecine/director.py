@@ -70,6 +70,8 @@ class Director:
         self.relative.t = obs.t
         if obs.camera is not None:  # the framed start view places the subject relative to the drone
             self.relative.update(obs.camera, obs.own, obs.joints, obs.centroid, gate=False)
+        # the guard's filter of the skeleton's own motion (its frame, before the fused offset)
+        self.guard_skeleton = SubjectFilter(self.safety.subject_filter_hz * 2 * math.pi, obs.centroid)
         obs = self.in_navigation_frame(obs)
         c = obs.centroid
         self.guard = SafetyGuard(self.airframe, self.safety)
@@ -107,13 +109,14 @@ class Director:
         c = nav.centroid
         c_xy, c_vel = self.subject.update(c, dt)
         _, guard_vel = self.guard_subject.update(c, dt)
+        _, skeleton_vel = self.guard_skeleton.update(obs.centroid, dt)
         if obs.camera is not None:
             if obs.camera.uv is None:
                 self.aim.lose(obs.camera.interval)
             else:
                 self.aim.measure(obs.camera.uv, obs.camera.interval, obs.camera.intrinsics)
             self.planner.observe(nav)
-        self.guard.update(joints, guard_vel, obs.own.position[:2], self.shaper.p[:2], t)
+        self.guard.update(joints, guard_vel, obs.own.position[:2], self.shaper.p[:2], t, skeleton_vel)
         plan = None
         if t >= self.next_plan - 1e-9:
             self.waypoint = self.planner.plan(nav)

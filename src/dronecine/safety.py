@@ -97,8 +97,13 @@ class SafetyGuard:
         self.active = False  # the stopping-distance bound changed the reference this step
 
     def update(self, joints: np.ndarray, subject_velocity: np.ndarray, vehicle_xy: np.ndarray,
-               reference_xy: np.ndarray, t: float = 0.0) -> None:
-        """The subject (navigation frame) and where the vehicle and its reference are now."""
+               reference_xy: np.ndarray, t: float = 0.0, skeleton_velocity: np.ndarray | None = None) -> None:
+        """The subject (navigation frame) and where the vehicle and its reference are now.
+
+        ``subject_velocity`` is the subject's in the navigation frame: the skeleton's own motion
+        plus the fused offset's rate. With ``skeleton_velocity`` (the motion alone) the disc grows
+        with ``skeleton + approach_offset_weight * (subject - skeleton)``; without it, with the
+        navigation frame's."""
         c = joints[:, :2].mean(axis=0)
         now = float(np.max(np.hypot(joints[:, 0] - c[0], joints[:, 1] - c[1])))
         memory = self.reach_memory  # a monotonic queue: the running maximum over the window
@@ -114,7 +119,13 @@ class SafetyGuard:
         self.velocity = np.asarray(subject_velocity, dtype=float)[:2]
         toward = vehicle_xy - c
         n = float(np.hypot(*toward))
-        approach = max(float(self.velocity @ toward) / n, 0.0) if n > 1e-9 else 0.0
+        w = self.cfg.approach_offset_weight
+        if skeleton_velocity is None or w == 1.0:
+            v_approach = self.velocity
+        else:
+            own = np.asarray(skeleton_velocity, dtype=float)[:2]
+            v_approach = own + w * (self.velocity - own)
+        approach = max(float(v_approach @ toward) / n, 0.0) if n > 1e-9 else 0.0
         self.radius = self.cfg.safe_distance + reach + tracking + self.cfg.margin + approach * self.cfg.reaction_s
         self.active = False
 
