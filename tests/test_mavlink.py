@@ -179,6 +179,13 @@ def test_review_of_a_log_without_filming_is_one_line(tmp_path):
     w.end(0.0, "no valid skeleton frame within 10 s")
     r = _cli("review", str(tmp_path))
     assert r.returncode == 2 and "0 filming steps" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    config = EpisodeConfig().to_dict()
+    config["safety"]["route_clearance"] = 0.2  # a routing circle inside the disc it routes round
+    bad = tmp_path / "bad"
+    FlightLogWriter(bad, {"config": config}).end(0.0, "filmed")
+    r = _cli("review", str(bad))
+    assert r.returncode == 2 and "header: config: safety.route_clearance must be 1..10, got 0.2" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
 
 
 class StandIn:

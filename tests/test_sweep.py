@@ -46,8 +46,15 @@ def test_sweep_caches_and_resumes(tmp_path, capsys):
     assert second["cached"] == 1
     assert second["rows"] == first["rows"]  # the cached and the re-flown episodes give the same table
     assert "Pareto" in capsys.readouterr().out
-    assert main(args[:3] + ["--grid", "nope=1", "--out", str(out)]) == 2  # not an option of the method
-    assert main(args[:3] + ["--grid", "safety.nope=1", "--out", str(out)]) == 2  # not a safety setting
+    fresh = tmp_path / "bad"
+    for bad, why in (("nope=1", "method paper does not take"), ("safety.nope=1", "not a safety setting"),
+                     ("safety.route_clearance=0.5", "route_clearance must be 1..10"),
+                     ("safety.approach_offset_weight=2", "approach_offset_weight must be 0..1"),
+                     ("safety.reaction_s=-1", "reaction_s must be 0..10")):
+        assert main(args[:2] + ["--grid", bad, "--out", str(fresh)]) == 2
+        err = capsys.readouterr().err
+        assert why in err and err.count("\n") == 1  # one line that says what is wrong
+        assert not fresh.exists()  # and nothing flown
 
 
 def test_a_safety_setting_reaches_the_guard():

@@ -120,6 +120,15 @@ class SafetyConfig:
     # nearest any drone came, over four methods x three seeds, 1.20 / 1.35 / 1.66 / 1.92 m)
     route_clearance: float = 1.3
 
+    def __post_init__(self) -> None:
+        bounds = {"safe_distance": (0.0, 100.0), "margin": (0.0, 100.0), "subject_filter_hz": (1e-3, 1e3),
+                  "reaction_s": (0.0, 10.0), "approach_offset_weight": (0.0, 1.0), "breach_clearance": (0.0, 100.0),
+                  "route_clearance": (1.0, 10.0)}
+        for name, (lo, hi) in bounds.items():
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and lo <= value <= hi):
+                raise ValueError(f"safety.{name} must be {lo:g}..{hi:g}, got {value!r}")
+
 
 @dataclass(frozen=True)
 class RelativeSensingConfig:

@@ -66,7 +66,10 @@ def _nan(x: float | None) -> float:
 
 def replay(log: FlightLog) -> tuple[Recording, Motion, dict]:
     """The recording and the filmed subject of a flight log, and the live-only figures."""
-    cfg = EpisodeConfig.from_dict(log.header.get("config", {}))
+    try:
+        cfg = EpisodeConfig.from_dict(log.header.get("config", {}))
+    except (TypeError, ValueError) as exc:  # a header this version cannot fly (a value out of range)
+        raise InputError(log.path, f"header: config: {exc}") from None
     film = log.film_steps
     if len(film) < MIN_FILM_STEPS:
         raise InputError(log.path, f"{len(film)} filming steps in the log; at least {MIN_FILM_STEPS} are needed "

@@ -86,7 +86,10 @@ def check_options(methods: Sequence[str], combos: Sequence[dict], base: EpisodeC
             raise OptionError(f"--grid: {name} is not a safety setting (known: {', '.join(sorted(fields))})")
     for method in methods:
         for combo in combos:
-            cfg = episode_config(base, method, 0, combo)
+            try:
+                cfg = episode_config(base, method, 0, combo)
+            except ValueError as exc:  # a safety setting out of its range
+                raise OptionError(f"--grid: {exc}") from None
             try:
                 PLANNERS[method](cfg.planner_options, cfg.airframe, cfg.safety, cfg.circle)
             except (TypeError, ValueError) as exc:
