@@ -186,10 +186,30 @@ def test_stress_runs_reports_and_writes_json(tmp_path, capsys):
     (["stress", "--episodes", "0"], "must be at least 1"),
     (["stress", "--vehicle", "blimp"], "invalid choice: 'blimp'"),
     (["evaluate", "X", "--profile", "lidar"], "invalid choice: 'lidar'"),
+    (["stress", "--safety", "nope=1"], "--safety: expected NAME=V"),
+    (["stress", "--safety", "reaction_s=x"], "--safety: reaction_s: expected a number, got 'x'"),
+    (["stress", "--safety", "route_clearance=0.3"], "safety.route_clearance must be 1..10, got 0.3"),
 ])
 def test_bad_stress_and_profile_options(capsys, args, fragment):
     code, _, err = run(args, capsys)
     assert_one_line_error(code, err, fragment)
+
+
+def test_stress_flies_the_safety_settings_it_is_given(tmp_path, capsys):
+    """``--safety`` reaches every episode's guard and the JSON; the table's title names it."""
+    from dronecine.config import SafetyConfig
+    from dronecine.stress import StressCase, case_config
+
+    out = tmp_path / "stress.json"
+    code, stdout, _ = run(["stress", "--episodes", "1", "--safety", "approach_offset_weight=0", "--safety",
+                           "route_clearance=1.4", "--json", str(out)], capsys)
+    assert code == 0, stdout
+    r = json.loads(out.read_text())
+    assert r["safety"] == {**SafetyConfig().__dict__, "approach_offset_weight": 0.0, "route_clearance": 1.4}
+    assert "approach_offset_weight=0, route_clearance=1.4" in stdout.replace("\n", "")
+    case = StressCase(seed=1, clip=0, start_s=0.0, method="paper", wind_mps=0.0, drift_sigma_m=0.5, dropout=0.0,
+                      delay_s=0.0)
+    assert case_config(case, "point-mass", SafetyConfig(route_clearance=1.4)).safety.route_clearance == 1.4
 
 
 def test_disturbances_option_reaches_the_episode(tmp_path):

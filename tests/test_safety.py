@@ -295,8 +295,8 @@ def test_stress_checks_its_invariants(embedded_motion):
 
     orig = st.case_config
     try:
-        st.case_config = lambda case, vehicle: replace(
-            orig(case, vehicle), relative=RelativeSensingConfig(enabled=False),
+        st.case_config = lambda case, vehicle, safety: replace(
+            orig(case, vehicle, safety), relative=RelativeSensingConfig(enabled=False),
             safety=SafetyConfig(safe_distance=0.0, margin=0.0, breach_clearance=1.0))
         out = st.stress([embedded_motion], episodes=1, replay=1813554835)  # the 3.3 m drift
     finally:

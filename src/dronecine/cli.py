@@ -12,9 +12,13 @@ import sys
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from dronecine import __version__
 from dronecine.errors import DronecineError, OptionError
+
+if TYPE_CHECKING:
+    from dronecine.config import SafetyConfig
 
 EXIT_USAGE = 2
 
@@ -181,6 +185,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--replay", type=_seed, metavar="EPISODE_SEED", help="run the one episode of this seed")
     s.add_argument("--workers", type=_positive_int, default=1, help="parallel worker processes (default 1)")
     s.add_argument("--json", metavar="FILE", help="write every episode and its figures as JSON")
+    s.add_argument("--safety", action="append", default=[], metavar="NAME=V",
+                   help="a safety guard setting, e.g. approach_offset_weight=0 (repeatable; default: the spec's)")
     motion_options(s)
 
     fl = sub.add_parser("fly", help="fly a real (or SITL) drone over MAVLink from a live skeleton stream")
@@ -493,12 +499,35 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _safety_settings(items: list[str]) -> SafetyConfig:
+    """``["name=value", ...]`` -> the safety guard's settings (a one-line error otherwise)."""
+    from dataclasses import fields
+
+    from dronecine.config import SafetyConfig
+
+    known = {f.name for f in fields(SafetyConfig)}
+    values: dict[str, float] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or name not in known:
+            raise OptionError(f"--safety: expected NAME=V with NAME one of {', '.join(sorted(known))}, got {item!r}")
+        try:
+            values[name] = float(text)
+        except ValueError:
+            raise OptionError(f"--safety: {name}: expected a number, got {text!r}") from None
+    try:
+        return SafetyConfig(**values)
+    except ValueError as exc:
+        raise OptionError(f"--safety: {exc}") from None
+
+
 def _stress(args: argparse.Namespace) -> int:
     from dronecine.motion import default_motion_path, find_motion_files, load_motion
     from dronecine.output import write_json
     from dronecine.report import print_stress, progress_bar
     from dronecine.stress import stress
 
+    safety = _safety_settings(args.safety)
     files = find_motion_files(args.paths) if args.paths else [default_motion_path()]
     options = _load_options(args)
     motions = [load_motion(p, **options) for p in files]
@@ -508,7 +537,7 @@ def _stress(args: argparse.Namespace) -> int:
             advance(f"{row['clip_name']} {row['method']}" + (" VIOLATION" if row["violations"] else ""))
 
         result = stress(motions, args.episodes, args.vehicle, args.seed, args.workers, args.method, args.replay,
-                        on_done=done)
+                        on_done=done, safety=safety)
     print_stress(result)
     if args.json:
         write_json(result, args.json)

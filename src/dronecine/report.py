@@ -105,7 +105,12 @@ def print_sweep(result: dict) -> None:
 
 def print_stress(result: dict) -> None:
     """Violations by kind, with the seeds that reproduce them (``--replay SEED``)."""
-    t = Table(title=f"dronecine stress — {result['episodes']} episodes, {result['vehicle']}, seed {result['seed']}")
+    from dronecine.config import SafetyConfig
+
+    changed = {k: v for k, v in result.get("safety", {}).items() if getattr(SafetyConfig(), k, v) != v}
+    guard = "; guard " + ", ".join(f"{k}={v:g}" for k, v in changed.items()) if changed else ""
+    t = Table(title=f"dronecine stress — {result['episodes']} episodes, {result['vehicle']}, seed {result['seed']}"
+                    f"{guard}")
     for col in ("invariant", "violations", "episode seeds (first 5)"):
         t.add_column(col, justify="left" if col != "violations" else "right")
     for kind, seeds in result["violations"].items():
