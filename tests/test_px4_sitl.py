@@ -8,8 +8,10 @@ log and SIH's ground truth. Skipped where ``../shared/px4`` is not there.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import shutil
 import signal
 import socket
 import subprocess
@@ -291,6 +293,28 @@ def test_sitl_leaves_nothing_behind():
         os.kill(pid, 0)
 
 
+def test_sitl_interrupted_while_starting_leaves_nothing_behind(monkeypatch):
+    """Ctrl-C while PX4 is starting (in the wait after it is spawned): the PX4 just started is
+    stopped by its PID and its folder removed before the interrupt goes on."""
+    sitl = Px4Sitl()
+    real_sleep = time.sleep
+    seen: dict = {}
+
+    def interrupt_once(seconds: float) -> None:
+        if not seen and sitl.proc is not None:  # the first wait after PX4 was spawned
+            seen.update(pid=sitl.proc.pid, work=sitl.workdir)
+            raise KeyboardInterrupt
+        real_sleep(seconds)
+
+    monkeypatch.setattr(time, "sleep", interrupt_once)
+    with pytest.raises(KeyboardInterrupt):
+        sitl.start()
+    monkeypatch.undo()
+    assert seen and sitl.proc is None and not seen["work"].exists()
+    with pytest.raises(ProcessLookupError):
+        os.kill(seen["pid"], 0)
+
+
 def test_px4_follow_target_engages_north_then_orbits_west_to_south():
     """The fact the ``px4-follow`` emulation is built on (planners/px4_follow.py): PX4 v1.16's
     Follow Target, engaged with the drone 2.5 m west of a still target (FLW_TGT_FA 180), heads for
@@ -346,6 +370,7 @@ def test_sitl_command_runs_px4_until_ctrl_c():
 
     proc = subprocess.Popen([sys.executable, "-m", "dronecine", "sitl"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
+    pid = instance = None
     try:
         assert proc.stdout is not None
         first = proc.stdout.readline()
@@ -361,6 +386,11 @@ def test_sitl_command_runs_px4_until_ctrl_c():
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+        if pid is not None and proc.returncode != 0:  # the command did not stop PX4: the test does, by its PID
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(pid, signal.SIGKILL)
+            for folder in Path("/tmp").glob(f"dronecine-px4-{instance}-*"):
+                shutil.rmtree(folder, ignore_errors=True)
     assert proc.returncode == 0, err
     assert "PX4 SITL stopped" in out
     with pytest.raises(ProcessLookupError):

@@ -621,7 +621,10 @@ def _sitl(args: argparse.Namespace) -> int:
 
     sitl = Px4Sitl(args.px4, speed=args.speed, instance=args.instance)
     stop = {"now": False}
-    signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
+    # Ctrl-C and SIGTERM set a flag the loop reads, so that neither can land between starting PX4
+    # and the code that stops it (a KeyboardInterrupt can be raised anywhere)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.update(now=True))
     with sitl:
         pid = sitl.proc.pid if sitl.proc else "?"
         print(f"PX4 SITL instance {sitl.instance} (SIH, speed {args.speed:g}) is running, pid {pid}")
@@ -629,11 +632,8 @@ def _sitl(args: argparse.Namespace) -> int:
               + (f" --clock autopilot --speed {args.speed:g}" if args.speed != 1.0 else ""))
         print(f"  ground station:  {sitl.gcs_url}")
         print("Ctrl-C stops it.", flush=True)
-        try:
-            while sitl.running and not stop["now"]:
-                time.sleep(0.2)
-        except KeyboardInterrupt:
-            pass
+        while sitl.running and not stop["now"]:
+            time.sleep(0.2)
         if not sitl.running and not stop["now"]:
             raise DronecineError(f"PX4 SITL instance {sitl.instance} stopped by itself: {sitl.log_tail()}")
     print("PX4 SITL stopped")

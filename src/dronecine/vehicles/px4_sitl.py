@@ -104,6 +104,13 @@ class Px4Sitl:
         return f"udpout:127.0.0.1:{GCS_LISTEN_PORT + self.instance}"
 
     def start(self) -> Px4Sitl:
+        try:
+            return self._start()
+        except BaseException:  # an error or an interrupt while starting: stop what was started
+            self.stop()
+            raise
+
+    def _start(self) -> Px4Sitl:
         if self.requested is not None:
             n = self.requested
             if not (instance_free(n) and self._launch(n)):
