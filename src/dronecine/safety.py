@@ -120,7 +120,7 @@ class SafetyGuard:
         toward = vehicle_xy - c
         n = float(np.hypot(*toward))
         w = self.cfg.approach_offset_weight
-        if skeleton_velocity is None or w == 1.0:
+        if skeleton_velocity is None or w == 1.0:  # exactly the navigation frame's (the tables' arithmetic)
             v_approach = self.velocity
         else:
             own = np.asarray(skeleton_velocity, dtype=float)[:2]
