@@ -222,7 +222,8 @@ def test_an_orbit_swing_round_a_still_subject_is_flown_without_overshoot_when_no
     still and a gentle orbit swing. With the disc grown by the skeleton's own motion alone
     (approach_offset_weight 0) the drone swings at most 1.35 x the command and within 0.3 s of
     it; with the navigation frame's (1, the default), the fused offset's noise makes the disc
-    breathe and the swing overshoots by half (docs/method.md 8c). Truth keeps its clearance."""
+    breathe and the swing overshoots further (±24.8° for ±15° in docs/method.md 8c). Truth keeps its
+    clearance."""
     from dataclasses import replace
 
     from dronecine.config import DISTURBANCE_CHOICES, EpisodeConfig
