@@ -89,10 +89,9 @@ class CommandLog:
         """The azimuth of the waypoint in force at each ``t`` (NaN before the first)."""
         out = np.full(t.size, np.nan)
         starts = np.array([w.t0 for w in self.waypoints])
-        for i, ti in enumerate(t):
-            k = int(np.searchsorted(starts, ti, side="right")) - 1
+        for i, k in enumerate(np.searchsorted(starts, t, side="right") - 1):
             if k >= 0:
-                out[i] = self.waypoints[k].azimuth_deg(float(ti))
+                out[i] = self.waypoints[k].azimuth_deg(float(t[i]))
         return out
 
 
@@ -130,11 +129,11 @@ def _episode(args: tuple[str, str, float, float]) -> EpisodeTracking:
     optimal, az = fm.maps.optimal_mask(), fm.maps.azimuths_deg
     commanded = log.commanded_deg(rec.t)
     ok = np.isfinite(commanded)
-    delayed = np.array([viewpoint_error(_interp_deg(rec.t[ok] - d, rec.t[ok], commanded[ok]), optimal[ok], az).sum()
-                        for d in DELAYS_S])
-    flown = _unwrap_deg(fm.theta_deg[ok])
-    gap = np.array([np.abs((flown - _unwrap_deg(_interp_deg(rec.t[ok] - d, rec.t[ok], commanded[ok])) + 180.0)
-                           % 360.0 - 180.0).sum() for d in DELAYS_S])
+    t_ok = rec.t[ok]
+    late = [_interp_deg(t_ok - d, t_ok, commanded[ok]) for d in DELAYS_S]  # the commanded track, d late
+    delayed = np.array([viewpoint_error(track, optimal[ok], az).sum() for track in late])
+    flown = fm.theta_deg[ok]
+    gap = np.array([np.abs((flown - track + 180.0) % 360.0 - 180.0).sum() for track in late])
     state = np.nan
     if isinstance(inner, PredictivePlanner) and log.states:
         ts, a = np.array(log.states).T

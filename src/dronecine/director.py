@@ -70,8 +70,10 @@ class Director:
         self.relative.t = obs.t
         if obs.camera is not None:  # the framed start view places the subject relative to the drone
             self.relative.update(obs.camera, obs.own, obs.joints, obs.centroid, gate=False)
-        # the guard's filter of the skeleton's own motion (its frame, before the fused offset)
-        self.guard_skeleton = SubjectFilter(self.safety.subject_filter_hz * 2 * math.pi, obs.centroid)
+        # the guard's filter of the skeleton's own motion (its frame, before the fused offset), only
+        # where the disc is to weigh it apart from the navigation frame's
+        self.guard_skeleton = None if self.safety.approach_offset_weight == 1.0 else \
+            SubjectFilter(self.safety.subject_filter_hz * 2 * math.pi, obs.centroid)
         obs = self.in_navigation_frame(obs)
         c = obs.centroid
         self.guard = SafetyGuard(self.airframe, self.safety)
@@ -109,7 +111,7 @@ class Director:
         c = nav.centroid
         c_xy, c_vel = self.subject.update(c, dt)
         _, guard_vel = self.guard_subject.update(c, dt)
-        _, skeleton_vel = self.guard_skeleton.update(obs.centroid, dt)
+        skeleton_vel = None if self.guard_skeleton is None else self.guard_skeleton.update(obs.centroid, dt)[1]
         if obs.camera is not None:
             if obs.camera.uv is None:
                 self.aim.lose(obs.camera.interval)
