@@ -69,11 +69,49 @@ def test_the_window_prediction_reads_what_it_has_seen():
     assert d2[0, 0] == pytest.approx(0.3, abs=1 / 30 + 1e-9) and d2[1, 0] == pytest.approx(0.0, abs=1e-9)
 
 
+def independent_fit(indicators: list[np.ndarray], rate_hz: float, max_lag_s: float = 1.0) -> tuple[float, float]:
+    """The switching prior's definition computed another way: ``p`` as moving frames over all
+    frames; the pooled normalized autocovariance from ``np.correlate`` of each centred series;
+    ``T`` from ``np.linalg.lstsq`` of ``log acf = -tau / T`` (through the origin) where acf > 0.05."""
+    frames = sum(s.size for s in indicators)
+    p = sum(int(s.sum()) for s in indicators) / frames
+    lags = np.arange(1, int(max_lag_s * rate_hz) + 1)
+    num = np.zeros(lags.size)
+    cnt = np.zeros(lags.size)
+    for s in indicators:
+        x = s.astype(float) - p
+        full = np.correlate(x, x, mode="full")[x.size:]  # lag 1, 2, ...
+        m = min(lags.size, full.size)
+        num[:m] += full[:m]
+        cnt[:m] += x.size - lags[:m]
+    acf = num / np.maximum(cnt, 1) / (p * (1 - p))
+    ok = acf > 0.05
+    tau = lags[ok] / rate_hz
+    (slope,), *_ = np.linalg.lstsq(tau[:, None], np.log(acf[ok]), rcond=None)
+    return p, -1.0 / slope
+
+
 @pytest.mark.skipif(not CMU.exists(), reason="needs ../shared/data/cmu")
-def test_the_defaults_are_the_fit_on_the_cmu_clips_and_beat_persistence():
+def test_the_fit_agrees_with_an_independent_computation_on_every_shared_recording():
+    """Whatever the folder holds (solo clips, a couple's partners): the code's fit is the
+    definition's, computed independently."""
     from dronecine.motion import find_motion_files, load_motion
+    from dronecine.planners.prediction import moving_series
 
     motions = [load_motion(f) for f in find_motion_files([str(CMU)])]
+    assert len(motions) >= 15
+    fitted = fit_switching(motions)
+    p, T = independent_fit([moving_series(m, 30.0) for m in motions], 30.0)
+    assert fitted.moving_fraction == pytest.approx(p, abs=1e-12)
+    assert fitted.correlation_time_s == pytest.approx(T, rel=1e-9)
+
+
+@pytest.mark.skipif(not CMU.exists(), reason="needs ../shared/data/cmu")
+def test_the_defaults_are_the_fit_on_their_named_clips_and_beat_persistence():
+    from dronecine.motion import load_motion
+    from dronecine.planners.prediction import PRIOR_FIT_CLIPS
+
+    motions = [load_motion(CMU / f"{name}.amc") for name in PRIOR_FIT_CLIPS]
     fitted = fit_switching(motions)
     prior = SwitchingPrior()
     assert prior.moving_fraction == pytest.approx(fitted.moving_fraction, abs=0.001)

@@ -11,8 +11,8 @@ time ``T``, the probability of *moving* at ``t + tau`` given the state now is
 because the chain's autocorrelation decays as ``exp(-tau / T)``. ``P(0)`` is not a hard 0 or 1:
 the speed's distance to the threshold says how firm the present state is (a logistic of
 ``(speed - threshold) / softness``). ``p`` and ``T`` are learnt from recordings by
-:func:`fit_switching` (the defaults: ``../shared/data/cmu``, see docs/method.md); judged on other
-recordings.
+:func:`fit_switching` (the defaults: the clips :data:`PRIOR_FIT_CLIPS` of ``../shared/data/cmu``,
+see docs/method.md); judged on other recordings.
 
 **The moving direction** persists: the metric's moving optimum is perpendicular to the current
 window displacement, predicted constant over the horizon.
@@ -30,11 +30,15 @@ from dronecine.config import QualityConfig
 from dronecine.skeleton import Motion, centroid
 from dronecine.viewpoint import displacement
 
+# the recordings the defaults below were fitted on (../shared/data/cmu, one performer each): the
+# solo clips of subjects 5 and 60, as that folder held them when the prior was fitted
+PRIOR_FIT_CLIPS: tuple[str, ...] = (*(f"05_{k:02d}" for k in range(1, 11)), *(f"60_{k:02d}" for k in range(1, 6)))
+
 
 @dataclass(frozen=True)
 class SwitchingPrior:
-    moving_fraction: float = 0.601  # p: fitted on ../shared/data/cmu (fit_switching, 15 clips)
-    correlation_time_s: float = 0.676  # T: fitted on ../shared/data/cmu
+    moving_fraction: float = 0.601  # p: fit_switching on PRIOR_FIT_CLIPS
+    correlation_time_s: float = 0.676  # T: fit_switching on PRIOR_FIT_CLIPS
     softness_m_s: float = 0.08  # how sharply the present speed decides the present state
 
 
@@ -192,5 +196,6 @@ def brier_window(motions: Sequence[Motion], taus: Sequence[float], prior: Switch
     return scores
 
 
-__all__ = ["MovingFraction", "SwitchingPrior", "brier_scores", "brier_window", "fit_switching", "fit_switching_series",
+__all__ = ["PRIOR_FIT_CLIPS", "MovingFraction", "SwitchingPrior",
+           "brier_scores", "brier_window", "fit_switching", "fit_switching_series",
            "moving_probability", "moving_series", "predicted_window", "window_moving_probability"]
