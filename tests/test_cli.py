@@ -27,6 +27,7 @@ def assert_one_line_error(code, err, *fragments):
     lines = err.strip().splitlines()
     assert len(lines) == 1, err
     assert lines[0].startswith("dronecine: ")
+    assert not lines[0].startswith("dronecine: dronecine"), lines[0]  # the program is named once
     assert "Traceback" not in err
     for f in fragments:
         assert f in lines[0], (f, lines[0])
@@ -112,6 +113,51 @@ def test_missing_file_missing_skeleton_unknown_format(tmp_path, capsys):
 def test_bad_options(capsys, args, fragment):
     code, _, err = run(args, capsys)
     assert_one_line_error(code, err, fragment)
+
+
+@pytest.mark.parametrize("args,fragment", [
+    (["--bogus"], "dronecine: the following arguments are required: command"),
+    (["info", "X", "--bogus"], "dronecine: unrecognized arguments: --bogus"),
+    (["fly", "--bogus"], "dronecine: fly: the following arguments are required"),
+    (["evaluate"], "dronecine: evaluate: the following arguments are required: PATH"),
+])
+def test_the_program_is_named_once(capsys, args, fragment):
+    code, _, err = run(args, capsys)
+    assert_one_line_error(code, err)
+    assert err.strip().startswith(fragment), err
+
+
+FLY = ["fly", "--mavlink", "udpout:127.0.0.1:9", "--skeleton", "udp://127.0.0.1:0"]
+
+
+@pytest.mark.parametrize("text,pose", [
+    ("-1,2,0,0", (-1.0, 2.0, 0.0, 0.0)),
+    ("-0.3719,-3.9024,0,0", (-0.3719, -3.9024, 0.0, 0.0)),
+    ("-.5,2e-1,-1E1,-90", (-0.5, 0.2, -10.0, -90.0)),
+])
+def test_a_negative_sensor_pose_is_a_value(text, pose):
+    """README: ``--sensor-pose X,Y,Z,YAW``; a sensor at negative X is written with a leading minus."""
+    from dronecine.cli import build_parser
+    from dronecine.live import SensorPose
+
+    args = build_parser().parse_args([*FLY, "--sensor-pose", text])
+    assert args.sensor_pose == text
+    assert SensorPose.parse(args.sensor_pose) == SensorPose(*pose)
+
+
+@pytest.mark.parametrize("args,fragment", [
+    ([*FLY, "--sensor-pose", "-1,2,0"], "--sensor-pose '-1,2,0': expected X,Y,Z,YAW"),
+    ([*FLY, "--sensor-latency", "-0.5"], "--sensor-latency: must be a time >= 0"),
+    ([*FLY, "--geofence", "-8"], "--geofence: must be > 0"),
+    (["film", "--instant", "-1"], "--instant: must be a time >= 0"),
+    (["evaluate", "X", "--px4-speed", "-3"], "--px4-speed: must be > 0"),
+])
+def test_a_negative_value_reaches_its_option_check(capsys, args, fragment):
+    """A value that starts with a minus is that option's value, refused by its own check, never
+    taken for an unknown option ("expected one argument")."""
+    code, _, err = run(args, capsys)
+    assert_one_line_error(code, err, fragment)
+    assert "expected one argument" not in err
 
 
 def test_evaluate_json_and_determinism(tmp_path, clip_dir, capsys):

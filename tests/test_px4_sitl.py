@@ -143,6 +143,13 @@ def motion():
     return load_motion(SHARED_CLIP) if SHARED_CLIP.exists() else load_motion(default_motion_path())
 
 
+@pytest.fixture
+def embedded_motion():
+    """The embedded clip whatever is beside the checkout: its sensor pose starts with a minus
+    (``-0.3719,-3.9024,0,0``), the path a clone without ../shared/data takes."""
+    return load_motion(default_motion_path())
+
+
 def test_fly_px4_end_to_end(tmp_path, motion):
     """Take off, reach OFFBOARD, fly round the dancer to the start pose, film 20 s of the streamed
     clip with the paper's method (garbage datagrams mixed into the stream), land."""
@@ -221,8 +228,11 @@ def test_stream_stopped_holds_within_1s_then_on_lost_and_geofence(tmp_path, moti
     assert filming["max_alt_m"] == 2.3
 
 
-def test_second_client_switches_mode_dronecine_stops_by_the_next_heartbeat(tmp_path, motion):
+def test_second_client_switches_mode_dronecine_stops_by_the_next_heartbeat(tmp_path, embedded_motion):
     from pymavlink import mavutil
+
+    motion = embedded_motion
+    assert behind_subject_pose(motion).startswith("-")
 
     port = free_udp_port()
     with Px4Sitl(speed=2.0) as sitl:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 import sys
 from collections.abc import Sequence
 from dataclasses import replace
@@ -21,13 +22,28 @@ if TYPE_CHECKING:
     from dronecine.config import SafetyConfig
 
 EXIT_USAGE = 2
+PROG = "dronecine"
+
+
+# A value that starts with a minus and is a number or a comma-separated list of them (``-1,2,0,0``,
+# ``-2.5e-1``) is a value, not an option. argparse's own test takes only a single plain number, so
+# ``--sensor-pose -1,2,0,0`` failed with "expected one argument" (no option of dronecine's looks like
+# a number, so the wider test cannot hide one).
+_NUMBER = r"(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+NEGATIVE_VALUE = re.compile(rf"^-{_NUMBER}(?:,\s*[-+]?{_NUMBER})*$")
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors."""
+    """argparse with one-line errors, and negative numbers (and lists of them) read as values."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = NEGATIVE_VALUE
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        raise OptionError(f"{self.prog}: {message}")
+        # main() puts "dronecine: " before every error: name the subcommand only
+        where = self.prog.removeprefix(PROG).strip()
+        raise OptionError(f"{where}: {message}" if where else message)
 
 
 def _whole_number(minimum: int, what: str):
@@ -84,7 +100,7 @@ def build_parser() -> argparse.ArgumentParser:
     from dronecine.planners import DEFAULT_METHODS, PLANNERS
     from dronecine.vehicles import VEHICLES
 
-    p = _Parser(prog="dronecine", description="A drone that films people (mocap -> viewpoint -> plan -> fly -> frame).")
+    p = _Parser(prog=PROG, description="A drone that films people (mocap -> viewpoint -> plan -> fly -> frame).")
     p.add_argument("--version", action="version", version=f"dronecine {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
@@ -271,10 +287,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                     "stress": _stress, "sweep": _sweep, "stream": _stream, "fly": _fly, "review": _review}
         return commands[args.command](args)
     except DronecineError as exc:
-        print(f"dronecine: {exc}", file=sys.stderr)
+        print(f"{PROG}: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
-        print("dronecine: interrupted", file=sys.stderr)
+        print(f"{PROG}: interrupted", file=sys.stderr)
         return 130
 
 
