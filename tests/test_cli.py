@@ -232,8 +232,9 @@ def test_stress_runs_reports_and_writes_json(tmp_path, capsys):
     (["stress", "--episodes", "0"], "must be at least 1"),
     (["stress", "--vehicle", "blimp"], "invalid choice: 'blimp'"),
     (["evaluate", "X", "--profile", "lidar"], "invalid choice: 'lidar'"),
-    (["stress", "--safety", "nope=1"], "--safety: expected NAME=V"),
-    (["stress", "--safety", "reaction_s=x"], "--safety: reaction_s: expected a number, got 'x'"),
+    (["stress", "--safety", "nope"], "--safety: expected SECTION.NAME=VALUE"),
+    (["stress", "--safety", "nope=1"], "--safety nope=1: safety.nope is not a setting of safety"),
+    (["stress", "--safety", "reaction_s=x"], "--safety reaction_s=x: safety.reaction_s: expected a number, got 'x'"),
     (["stress", "--safety", "route_clearance=0.3"], "safety.route_clearance must be 1..10, got 0.3"),
 ])
 def test_bad_stress_and_profile_options(capsys, args, fragment):
@@ -243,7 +244,7 @@ def test_bad_stress_and_profile_options(capsys, args, fragment):
 
 def test_stress_flies_the_safety_settings_it_is_given(tmp_path, capsys):
     """``--safety`` reaches every episode's guard and the JSON; the table's title names it."""
-    from dronecine.config import SafetyConfig
+    from dronecine.config import AirframeLimits, EpisodeConfig, SafetyConfig
     from dronecine.stress import StressCase, case_config
 
     out = tmp_path / "stress.json"
@@ -252,10 +253,14 @@ def test_stress_flies_the_safety_settings_it_is_given(tmp_path, capsys):
     assert code == 0, stdout
     r = json.loads(out.read_text())
     assert r["safety"] == {**SafetyConfig().__dict__, "approach_offset_weight": 0.0, "route_clearance": 1.4}
-    assert "approach_offset_weight=0, route_clearance=1.4" in stdout.replace("\n", "")
+    assert "safety.approach_offset_weight=0, safety.route_clearance=1.4" in " ".join(stdout.split())
     case = StressCase(seed=1, clip=0, start_s=0.0, method="paper", wind_mps=0.0, drift_sigma_m=0.5, dropout=0.0,
                       delay_s=0.0)
-    assert case_config(case, "point-mass", SafetyConfig(route_clearance=1.4)).safety.route_clearance == 1.4
+    base = EpisodeConfig(safety=SafetyConfig(route_clearance=1.4), airframe=AirframeLimits(max_accel_xy=6.0))
+    cfg = case_config(case, "point-mass", base)
+    assert cfg.safety.route_clearance == 1.4 and cfg.airframe.max_accel_xy == 6.0  # every setting but the draws
+    assert cfg.disturbances.wind.mean_speed == 0.0 and cfg.disturbances.estimate.sigma_horizontal == 0.5
+    assert r["settings"] == {"safety.approach_offset_weight": 0, "safety.route_clearance": 1.4}
 
 
 def test_disturbances_option_reaches_the_episode(tmp_path):

@@ -19,6 +19,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "dronecine"
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("errors",),
     ("geometry", "files", "registry", "config"),
+    ("settings",),
     ("skeleton", "camera.pinhole"),
     ("records",),
     ("flightlog", "plans", "motion", "viewpoint", "camera"),
@@ -26,6 +27,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("metrics", "planners", "vehicles", "safety", "relative"),
     ("director",),
     ("world",),
+    ("compose",),
     ("episode", "live"),
     ("sitl",),
     ("cluster",),

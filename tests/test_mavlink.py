@@ -12,11 +12,11 @@ import sys
 import numpy as np
 import pytest
 
-from dronecine.config import EpisodeConfig
+from dronecine.config import EpisodeConfig, FlightConfig
 from dronecine.errors import InputError, OptionError
 from dronecine.flightlog import FlightLogWriter, read_flight_log
 from dronecine.geometry import geodetic_to_ned, ned_to_geodetic, quaternion_yaw
-from dronecine.live import FlightConfig, SensorPose
+from dronecine.live import SensorPose
 from dronecine.vehicles.mavlink import ARDUPILOT, PX4, MavlinkAutopilot, parse_mavlink_url
 
 os.environ.setdefault("MAVLINK20", "1")
@@ -139,10 +139,10 @@ def test_sensor_pose_and_flight_options():
     for text in ("1,2,3", "a,b,c,d", "1,2,3,nan"):
         with pytest.raises(OptionError, match="--sensor-pose"):
             SensorPose.parse(text)
-    with pytest.raises(OptionError, match="at least 20 Hz"):
+    with pytest.raises(ValueError, match="flight.control_hz must be 20..1000, got 10"):
         FlightConfig(control_hz=10)
-    with pytest.raises(OptionError, match="--on-lost"):
-        FlightConfig(on_lost="panic")
+    with pytest.raises(ValueError, match="flight.on_lost must be one of hold, land, rtl, got 'panic'"):
+        FlightConfig(on_lost="panic")  # type: ignore[arg-type]
 
 
 def _cli(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
@@ -301,8 +301,11 @@ def test_a_live_pose_is_as_old_as_its_arrival_and_the_sensors_latency():
 
 
 def test_sensor_latency_out_of_range_is_one_line():
-    with pytest.raises(OptionError, match="--sensor-latency must be 0..5 s"):
+    with pytest.raises(ValueError, match="flight.sensor_latency_s must be 0..5, got -0.1"):
         FlightConfig(sensor_latency_s=-0.1)
+    r = _cli("fly", "--mavlink", "udpout:127.0.0.1:9", "--skeleton", "udp://127.0.0.1:0", "--sensor-latency", "6")
+    assert r.returncode == 2 and r.stderr.strip().count("\n") == 0
+    assert "--sensor-latency: flight.sensor_latency_s must be 0..5, got 6.0" in r.stderr
 
 
 def test_sitl_bad_instance_one_line_exit_2():

@@ -408,15 +408,37 @@ def test_sitl_command_runs_px4_until_ctrl_c():
     assert not list(Path("/tmp").glob(f"dronecine-px4-{instance}-*"))
 
 
+def stranger_pose(motion) -> tuple[np.ndarray, float]:
+    """A pose the rehearsal does not hold (arms raised overhead, at the facing farthest from every
+    rehearsal pose; a T-pose is not one: 05_02 spreads its arms at 5.3 s), and its RMS distance to
+    the nearest rehearsal pose as the aligner measures it (m)."""
+    from dronecine.planners.alignment import pose_features
+    from dronecine.skeleton import JOINT_INDEX
+
+    from .conftest import t_pose
+
+    rehearsal = pose_features(motion.joints)
+    best, far = None, -1.0
+    for facing_deg in range(0, 360, 30):
+        j = t_pose(facing_deg=facing_deg)
+        for side in ("left", "right"):
+            shoulder = j[JOINT_INDEX[f"shoulder_{side}"]]
+            j[JOINT_INDEX[f"elbow_{side}"]] = shoulder + [0.0, 0.0, 0.28]
+            j[JOINT_INDEX[f"hand_{side}"]] = shoulder + [0.0, 0.0, 0.55]
+        d = float(np.sqrt(((rehearsal - pose_features(j)) ** 2).sum(-1).mean(-1)).min())
+        if d > far:
+            best, far = j, d
+    assert best is not None
+    return best, far
+
+
 class PerformanceStreamer(Streamer):
     """The rehearsal's first pose until :meth:`go`, then the rehearsal once, then a pose that is
-    in no rehearsal (arms straight out, standing where the dance ended)."""
+    in no rehearsal (:func:`stranger_pose`, standing where the dance ended)."""
 
     def __init__(self, motion, port: int) -> None:
-        from .conftest import t_pose
-
         self.went: float | None = None
-        pose = t_pose()
+        pose, _ = stranger_pose(motion)
         end = centroid(motion.joints[-1])
         self.stranger = pose - centroid(pose) + np.array([end[0], end[1], centroid(pose)[2]])
         super().__init__(motion, port)
@@ -436,6 +458,11 @@ def test_fly_rehearsed_live_aligns_then_hands_over(tmp_path, motion):
     """``dronecine fly --method rehearsed --plan`` on PX4: the dancer performs the rehearsal from
     when filming begins (aligned: the plan is flown), then stands in a pose no rehearsal has (lost:
     predictive flies); 12 s filmed, safe by truth throughout."""
+    from dronecine.planners.alignment import AlignmentConfig
+
+    # the premise: the pose after the dance is farther from every rehearsal pose than the aligner's
+    # lost distance (with a margin for the stream's own noise)
+    assert stranger_pose(motion)[1] >= AlignmentConfig().lost_distance_m + 0.05
     plan = tmp_path / "plan.json"
     clip = tmp_path / "clip.npz"
     from dronecine.motion.normalized import write_motion

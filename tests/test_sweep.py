@@ -19,7 +19,10 @@ def test_grid_and_seeds():
     assert parse_grid("safety.route_clearance=1.1,1.3") == {"safety.route_clearance": [1.1, 1.3]}
     assert settings({"a": [1.0, 2.0], "b": [3.0]}) == [{"a": 1.0, "b": 3.0}, {"a": 2.0, "b": 3.0}]
     assert parse_seeds("0-2") == [0, 1, 2] and parse_seeds("4,7") == [4, 7]
-    for bad in ("period", "period=", "period=a", "1x=2", "", "safety.=1", "a.b=1"):
+    # values as --set reads them: a word is a value (a method's search), numbers are floats
+    assert parse_grid("search=exhaustive,gradient period=1") == {"search": ["exhaustive", "gradient"],
+                                                                 "period": [1.0]}
+    for bad in ("period", "period=", "1x=2", "", "safety.=1", "a.b.c=1"):
         with pytest.raises(OptionError, match="--grid"):
             parse_grid(bad)
     with pytest.raises(OptionError, match="--seeds"):
@@ -47,7 +50,10 @@ def test_sweep_caches_and_resumes(tmp_path, capsys):
     assert second["rows"] == first["rows"]  # the cached and the re-flown episodes give the same table
     assert "Pareto" in capsys.readouterr().out
     fresh = tmp_path / "bad"
-    for bad, why in (("nope=1", "method paper does not take"), ("safety.nope=1", "not a safety setting"),
+    for bad, why in (("nope=1", "--grid: planner.nope is not a setting of method paper"),
+                     ("safety.nope=1", "--grid: safety.nope is not a setting of safety"),
+                     ("period=a", "--grid: planner.period: expected a number, got 'a'"),
+                     ("a.b=1", "--grid: a.b: unknown section 'a'"),
                      ("safety.route_clearance=0.5", "route_clearance must be 1..10"),
                      ("safety.approach_offset_weight=2", "approach_offset_weight must be 0..1"),
                      ("safety.reaction_s=-1", "reaction_s must be 0..10")):

@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 
 from dronecine.camera import Intrinsics
-from dronecine.camera.detectors import CameraView
+from dronecine.camera.base import CameraView
 from dronecine.camera.renderer import ground_texture, silhouette_center
 from dronecine.camera.vision import MotionDetector
 

@@ -11,10 +11,10 @@ from typing import Any
 
 import numpy as np
 
+from dronecine.compose import build_planner
 from dronecine.config import EpisodeConfig
 from dronecine.episode import run_episode, start_pose
 from dronecine.planners import PLANNERS
-from dronecine.planners.base import Rehearsal
 from dronecine.records import Observation, VehicleState
 from dronecine.report import console
 from dronecine.skeleton import Motion, there_and_back
@@ -24,9 +24,7 @@ from dronecine.vehicles import VEHICLES
 def planning_cycle_times(motion: Motion, method: str, cycles: int = 200) -> np.ndarray:
     """Seconds per ``plan()`` call over ``cycles`` calls spread across the clip."""
     cfg = EpisodeConfig()
-    planner = PLANNERS[method](cfg.planner_options, cfg.airframe, cfg.safety, cfg.circle)
-    if isinstance(planner, Rehearsal):
-        planner.rehearse(motion, None)
+    planner = build_planner(replace(cfg, method=method), motion)
     pos, yaw, _ = start_pose(motion, cfg.circle)
     own = VehicleState(0.0, pos, np.zeros(3), yaw)
     planner.reset(Observation(0.0, motion.joints[0], own))
@@ -59,7 +57,7 @@ def vision_stage_times(motion: Motion, size: tuple[int, int] = (640, 360), frame
     """
     import cv2
 
-    from dronecine.camera.detectors import CameraView
+    from dronecine.camera.base import CameraView
     from dronecine.camera.renderer import CameraPose, CameraRenderer, render_size
     from dronecine.camera.vision import MotionDetector
 
@@ -191,8 +189,8 @@ def live_latency(motion: Motion, seconds: float = 60.0, method: str = "paper") -
     stream-to-setpoint latency, setpoint rate, time in OFFBOARD and the true clearance."""
     import tempfile
 
+    from dronecine.config import FlightConfig
     from dronecine.flightlog import live_figures, read_flight_log
-    from dronecine.live import FlightConfig
     from dronecine.metrics import frame_metrics, summarize
     from dronecine.sitl import run_px4_episode
 

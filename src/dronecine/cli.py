@@ -19,7 +19,7 @@ from dronecine import __version__
 from dronecine.errors import DronecineError, OptionError
 
 if TYPE_CHECKING:
-    from dronecine.config import SafetyConfig
+    from dronecine.config import EpisodeConfig
 
 EXIT_USAGE = 2
 PROG = "dronecine"
@@ -93,9 +93,22 @@ def _size(text: str) -> tuple[int, int]:
     return w, h
 
 
+def settings_options(sp: argparse.ArgumentParser, what: str = "") -> None:
+    """``--set`` and ``--config``: every setting, one way (dronecine.settings)."""
+    sp.add_argument("--set", dest="settings", action="append", default=[], metavar="SECTION.NAME=VALUE",
+                    help="any setting, e.g. safety.safe_distance=3 or planner.period=0.25 (repeatable; sections: "
+                         f"{', '.join(SETTING_SECTIONS)}{what}; docs/method.md lists every name)")
+    sp.add_argument("--config", metavar="FILE.toml", help="settings from a TOML file of [section] tables (the same "
+                                                          "names; --set overrides it)")
+
+
+SETTING_SECTIONS: tuple[str, ...] = ("safety", "airframe", "planner", "framing", "circle", "...")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from dronecine.camera.detectors import FEEDBACKS
-    from dronecine.config import DISTURBANCE_CHOICES, SUBJECT_PROFILES
+    from dronecine.compose import FLOWN
+    from dronecine.config import CLOCKS, DISTURBANCE_CHOICES, SAFE_ACTIONS, SUBJECT_PROFILES
     from dronecine.motion import FORMATS
     from dronecine.planners import DEFAULT_METHODS, PLANNERS
     from dronecine.vehicles import VEHICLES
@@ -116,7 +129,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="camera adjustment from the projected skeleton (default) or from motion "
                              "detection on rendered frames")
         sp.add_argument("--seed", type=_seed, default=0, help="random seed of wind and estimate error (default 0)")
-        sp.add_argument("--vehicle", choices=(*VEHICLES.names, "px4"), default="quadrotor",
+        sp.add_argument("--vehicle", choices=FLOWN.names, default="quadrotor",
                         help="vehicle model (default quadrotor); px4: PX4 SITL per episode, through the live path")
         sp.add_argument("--px4", metavar="DIR", help="PX4 SITL folder for --vehicle px4 (default: $DRONECINE_PX4 "
                                                      "or ../shared/px4)")
@@ -130,6 +143,7 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--disturbances", choices=tuple(DISTURBANCE_CHOICES), default="on",
                         help="simulated vehicles: wind and navigation-estimate error on (default, the spec's), "
                              "off, no-wind or no-estimate (ablations; tables are comparable only with 'on')")
+        settings_options(sp)
 
     c = sub.add_parser("convert", help="write a motion as the normalized 13-joint CSV or NPZ")
     c.add_argument("motion", metavar="MOTION")
@@ -177,6 +191,7 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--vehicle", choices=VEHICLES.names, default="quadrotor", help="vehicle model (default quadrotor)")
     w.add_argument("--feedback", choices=FEEDBACKS.names, default="geometric",
                    help="camera adjustment from geometry or from vision on rendered frames (default geometric)")
+    settings_options(w)
     motion_options(w)
 
     st = sub.add_parser("stream", help="replay a motion file as a live skeleton stream (JSON lines or OSC over UDP)")
@@ -202,7 +217,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--workers", type=_positive_int, default=1, help="parallel worker processes (default 1)")
     s.add_argument("--json", metavar="FILE", help="write every episode and its figures as JSON")
     s.add_argument("--safety", action="append", default=[], metavar="NAME=V",
-                   help="a safety guard setting, e.g. approach_offset_weight=0 (repeatable; default: the spec's)")
+                   help="a safety guard setting, e.g. approach_offset_weight=0: the same as --set safety.NAME=V "
+                        "(repeatable; default: the spec's)")
+    settings_options(s)
     motion_options(s)
 
     fl = sub.add_parser("fly", help="fly a real (or SITL) drone over MAVLink from a live skeleton stream")
@@ -223,13 +240,13 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the skeleton sensor's own latency, pose to datagram, as calibrated (s; default 0)")
     fl.add_argument("--geofence", type=_rate, metavar="RADIUS", help="horizontal radius (m) around where filming began")
     fl.add_argument("--max-alt", type=_rate, metavar="M", help="ceiling (m above the local origin)")
-    fl.add_argument("--on-lost", choices=("hold", "land", "rtl"), default="hold",
+    fl.add_argument("--on-lost", choices=SAFE_ACTIONS, default="hold",
                     help="5 s after the stream went stale: hold (default), land or rtl")
     fl.add_argument("--lost-timeout", type=_rate, default=1.0, metavar="S",
                     help="the stream is stale after S s without a good frame (default 1)")
-    fl.add_argument("--at-end", choices=("hold", "land", "rtl"),
+    fl.add_argument("--at-end", choices=SAFE_ACTIONS,
                     help="after --duration: hold, land or rtl (default: land after --takeoff, else hold)")
-    fl.add_argument("--clock", choices=("wall", "autopilot"), default="wall",
+    fl.add_argument("--clock", choices=CLOCKS, default="wall",
                     help="step on the wall clock (default) or the autopilot's (SITL faster than real time)")
     fl.add_argument("--speed", type=_rate, default=1.0, metavar="N",
                     help="with --clock autopilot: how much faster than real time it runs (default 1)")
@@ -238,6 +255,7 @@ def build_parser() -> argparse.ArgumentParser:
     fl.add_argument("--video", metavar="SOURCE",
                     help="camera frames for the vision detector (a file, RTSP/UDP URL or device OpenCV opens)")
     fl.add_argument("--seed", type=_seed, default=0, help="seed of the modelled camera's noise (default 0)")
+    settings_options(fl, ", flight (the live loop's own: approach_speed, warmup_s, ...)")
 
     rv = sub.add_parser("review", help="the film outputs (metrics, figures, report, videos) of a flight log")
     rv.add_argument("log", metavar="LOG", help="a flight log folder or its flight.jsonl")
@@ -250,16 +268,18 @@ def build_parser() -> argparse.ArgumentParser:
     po.add_argument("--figure", metavar="FILE.png", help="also draw the plan over the quality map")
     po.add_argument("--method", action="append", choices=PLANNERS.names,
                     help="with --figure: also fly these methods on the clip and draw their camera azimuth (repeatable)")
+    settings_options(po)
     motion_options(po)
 
     rc = sub.add_parser("rehearsal-check", help="rehearsed on time-warped performances: alignment and viewpoint error")
     rc.add_argument("paths", nargs="+", metavar="PATH", help="motion files or folders of them")
     rc.add_argument("--json", metavar="FILE", help="write the result as JSON")
     rc.add_argument("--seed", type=_seed, default=0, help="random seed of wind and estimate error (default 0)")
-    rc.add_argument("--profile", choices=("truth", "kinect"), default="kinect",
+    rc.add_argument("--profile", choices=tuple(SUBJECT_PROFILES), default="kinect",
                     help="how the planner sees the skeleton (default kinect)")
     rc.add_argument("--workers", type=_positive_int, default=1,
                     help="parallel worker processes, one clip each (default 1)")
+    settings_options(rc)
     motion_options(rc)
 
     si = sub.add_parser("sitl", help="run PX4 SITL (SIH physics) in the foreground for dronecine fly, until Ctrl-C")
@@ -319,17 +339,46 @@ def _load(path: str | None, args: argparse.Namespace):
     return load_motion(path or default_motion_path(), **_load_options(args))
 
 
-def _episode_config(args: argparse.Namespace):
+def _settings(args: argparse.Namespace) -> tuple[dict, dict[str, str]]:
+    """``--config`` then ``--set`` (and stress's ``--safety NAME=V``, the same as ``--set
+    safety.NAME=V``): the settings, and which flag gave each (for the error lines)."""
+    from dronecine.settings import collect
+
+    sources: dict[str, str] = {}
+    settings = collect(getattr(args, "config", None), getattr(args, "settings", []), sources=sources)
+    for key, value in collect(None, getattr(args, "safety", []), "--safety", sources, section="safety").items():
+        settings.pop(key, None)
+        settings[key] = value
+    return settings, sources
+
+
+def _configured(args: argparse.Namespace, base: EpisodeConfig | None = None,
+                simulation: bool = True) -> tuple[EpisodeConfig, dict]:
+    """``base`` (default: the spec's) with every ``--config``/``--set`` setting; the settings too."""
+    from dronecine.config import EpisodeConfig
+    from dronecine.settings import apply_settings
+
+    settings, sources = _settings(args)
+    cfg = apply_settings(base or EpisodeConfig(), settings, simulation=simulation,
+                         extra=() if simulation else ("flight",), sources=sources)
+    return cfg, settings
+
+
+def _episode_config(args: argparse.Namespace) -> EpisodeConfig:
+    from dronecine.compose import FLOWN
     from dronecine.config import DISTURBANCE_CHOICES, SUBJECT_PROFILES, EpisodeConfig
 
-    if args.vehicle == "px4":
+    kind = FLOWN[args.vehicle]
+    if not kind.simulated:
         import os
 
         from dronecine.vehicles.px4_sitl import px4_dir
 
         os.environ["DRONECINE_PX4"] = str(px4_dir(args.px4))  # found once, and the workers inherit it
-        if args.feedback != "geometric":
-            raise OptionError("--vehicle px4 films with geometric feedback only (SITL renders no camera)")
+        if args.feedback not in kind.feedbacks:
+            raise OptionError(f"--vehicle {kind.name} films with geometric feedback only (SITL renders no camera)")
+        if args.disturbances != "on":
+            raise OptionError(f"--disturbances is for simulated vehicles ({kind.help} has its own)")
     if args.plan is not None:
         from dronecine.plans import read_plan
 
@@ -337,11 +386,18 @@ def _episode_config(args: argparse.Namespace):
         if "rehearsed" not in (methods or []):
             raise OptionError("--plan is for --method rehearsed")
         read_plan(args.plan)  # a bad file is one line now, not after the other episodes
-    if args.disturbances != "on" and args.vehicle == "px4":
-        raise OptionError("--disturbances is for simulated vehicles (PX4 SITL has its own)")
-    return EpisodeConfig(seed=args.seed, vehicle=args.vehicle, subject_sensor=SUBJECT_PROFILES[args.profile],
-                         px4_speed=args.px4_speed, plan=args.plan,
-                         disturbances=DISTURBANCE_CHOICES[args.disturbances])
+    base = EpisodeConfig(seed=args.seed, vehicle=args.vehicle, subject_sensor=SUBJECT_PROFILES[args.profile],
+                         px4_speed=args.px4_speed, plan=args.plan, disturbances=DISTURBANCE_CHOICES[args.disturbances])
+    cfg, _ = _configured(args, base)
+    return cfg
+
+
+def _check_methods(cfg: EpisodeConfig, methods: Sequence[str], motion) -> None:
+    """Every method builds with the settings (a bad planner.* setting fails before anything flies)."""
+    from dronecine.compose import build_planner
+
+    for method in methods:
+        build_planner(replace(cfg, method=method), motion)
 
 
 def _convert(args: argparse.Namespace) -> int:
@@ -372,6 +428,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     options = _load_options(args)
     runs = [base] + ([replace(base, feedback="vision")] if args.feedback == "vision" else [])
     motions = [load_motion(p, **options) for p in files]  # every clip parsed once, bad input fails first
+    _check_methods(base, methods, motions[0] if motions else None)
     results = []
     with progress_bar(len(files) * len(methods) * len(runs), "episodes") as advance:
         for cfg in runs:
@@ -405,8 +462,9 @@ def _evaluate(args: argparse.Namespace) -> int:
 def _film(args: argparse.Namespace) -> int:
     from dronecine.film import film
 
-    motion = _load(args.motion, args)
     cfg = replace(_episode_config(args), method=args.method, feedback=args.feedback, render_size=args.video_size)
+    motion = _load(args.motion, args)
+    _check_methods(cfg, [args.method], motion)
     from dronecine.report import progress_fraction
 
     with progress_fraction(f"flying {motion.name} ({args.method})") as update:
@@ -437,27 +495,35 @@ def _stream(args: argparse.Namespace) -> int:
 
 
 def _fly(args: argparse.Namespace) -> int:
-    from dronecine.config import EpisodeConfig
-    from dronecine.live import FlightConfig, SensorPose, connect, run_flight
+    from dronecine.compose import build_planner
+    from dronecine.config import EpisodeConfig, FlightConfig
+    from dronecine.live import SensorPose, connect, run_flight
     from dronecine.motion.live import parse_url
-    from dronecine.planners import PLANNERS
-    from dronecine.planners.base import Rehearsal
     from dronecine.report import flight_status, print_flight
+    from dronecine.settings import set_fields, with_source
 
     parse_url(args.skeleton_url, listen=True)
     pose = SensorPose.parse(args.sensor_pose)
-    flight = FlightConfig(duration_s=args.duration, takeoff=args.takeoff,
-                          at_end=args.at_end or ("land" if args.takeoff else "hold"), lost_timeout_s=args.lost_timeout,
-                          on_lost=args.on_lost, geofence_m=args.geofence, max_alt_m=args.max_alt, clock=args.clock,
-                          first_frame_timeout_s=args.timeout, sensor_latency_s=args.sensor_latency)
-    cfg = EpisodeConfig(method=args.method, seed=args.seed, plan=args.plan)
-    planner = PLANNERS[args.method](cfg.planner_options, cfg.airframe, cfg.safety, cfg.circle)
-    if isinstance(planner, Rehearsal):
-        if args.plan is None:
-            raise OptionError("--method rehearsed needs --plan PLAN.json live (plan-offline of the rehearsal)")
-        planner.rehearse(None, args.plan)  # the performance is aligned against it as it comes
-    elif args.plan is not None:
+    flags = {"duration_s": "--duration", "lost_timeout_s": "--lost-timeout", "geofence_m": "--geofence",
+             "max_alt_m": "--max-alt", "first_frame_timeout_s": "--timeout", "sensor_latency_s": "--sensor-latency"}
+    try:
+        flight = FlightConfig(duration_s=args.duration, takeoff=args.takeoff,
+                              at_end=args.at_end or ("land" if args.takeoff else "hold"),
+                              lost_timeout_s=args.lost_timeout, on_lost=args.on_lost, geofence_m=args.geofence,
+                              max_alt_m=args.max_alt, clock=args.clock, first_frame_timeout_s=args.timeout,
+                              sensor_latency_s=args.sensor_latency)
+    except ValueError as exc:  # the setting's own range: the flag that gave it goes first
+        name = str(exc).partition(" ")[0].removeprefix("flight.")
+        raise OptionError(f"{flags.get(name, 'fly')}: {exc}") from None
+    if args.plan is not None and args.method != "rehearsed":
         raise OptionError("--plan is for --method rehearsed")
+    # every setting, for a flight: the simulation's own (wind, ...) are refused; flight.* is the live loop's
+    cfg, settings = _configured(args, EpisodeConfig(method=args.method, seed=args.seed, plan=args.plan),
+                                simulation=False)
+    flight_settings = {k.partition(".")[2]: v for k, v in settings.items() if k.startswith("flight.")}
+    flight = with_source(_settings(args)[1], {f"flight.{k}": v for k, v in flight_settings.items()},
+                         lambda: set_fields(flight, "flight", flight_settings))
+    planner = build_planner(cfg, live=True)  # the performance is aligned against a rehearsal's plan as it comes
     video = None
     if args.video:
         from dronecine.camera.video import VideoCamera
@@ -504,8 +570,8 @@ def _sweep(args: argparse.Namespace) -> int:
         parse_scheduler(args.scheduler)
     motions = [load_motion(p, **_load_options(args)) for p in find_motion_files(args.paths)]
     total = len(methods) * len(settings(grid)) * len(seeds) * len(motions)
+    base, _ = _configured(args, EpisodeConfig(vehicle=args.vehicle, feedback=args.feedback))
     with progress_bar(total, "sweep episodes") as advance:
-        base = EpisodeConfig(vehicle=args.vehicle, feedback=args.feedback)
         result = sweep(motions, methods, grid, seeds, args.out, base, args.workers, args.scheduler,
                        on_done=lambda cached: advance("cached" if cached else "flown"))
     pareto_plot(result, Path(args.out) / "pareto.png")
@@ -515,35 +581,14 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0
 
 
-def _safety_settings(items: list[str]) -> SafetyConfig:
-    """``["name=value", ...]`` -> the safety guard's settings (a one-line error otherwise)."""
-    from dataclasses import fields
-
-    from dronecine.config import SafetyConfig
-
-    known = {f.name for f in fields(SafetyConfig)}
-    values: dict[str, float] = {}
-    for item in items:
-        name, sep, text = item.partition("=")
-        if not sep or name not in known:
-            raise OptionError(f"--safety: expected NAME=V with NAME one of {', '.join(sorted(known))}, got {item!r}")
-        try:
-            values[name] = float(text)
-        except ValueError:
-            raise OptionError(f"--safety: {name}: expected a number, got {text!r}") from None
-    try:
-        return SafetyConfig(**values)
-    except ValueError as exc:
-        raise OptionError(f"--safety: {exc}") from None
-
-
 def _stress(args: argparse.Namespace) -> int:
     from dronecine.motion import default_motion_path, find_motion_files, load_motion
     from dronecine.output import write_json
     from dronecine.report import print_stress, progress_bar
     from dronecine.stress import stress
 
-    safety = _safety_settings(args.safety)
+    # --safety NAME=V is --set safety.NAME=V, through the same parser
+    base, settings = _configured(args)
     files = find_motion_files(args.paths) if args.paths else [default_motion_path()]
     options = _load_options(args)
     motions = [load_motion(p, **options) for p in files]
@@ -553,7 +598,7 @@ def _stress(args: argparse.Namespace) -> int:
             advance(f"{row['clip_name']} {row['method']}" + (" VIOLATION" if row["violations"] else ""))
 
         result = stress(motions, args.episodes, args.vehicle, args.seed, args.workers, args.method, args.replay,
-                        on_done=done, safety=safety)
+                        on_done=done, base=base, settings=settings)
     print_stress(result)
     if args.json:
         write_json(result, args.json)
@@ -577,11 +622,10 @@ def _info(args: argparse.Namespace) -> int:
 def _plan_offline(args: argparse.Namespace) -> int:
     import time
 
-    from dronecine.config import EpisodeConfig
     from dronecine.planners.offline import plan_offline
 
+    cfg, _ = _configured(args)
     motion = _load(args.motion, args)
-    cfg = EpisodeConfig()
     t0 = time.perf_counter()
     plan = plan_offline(motion, None, cfg.circle, cfg.airframe, cfg.quality)  # from the spec's start pose
     wall = time.perf_counter() - t0
@@ -619,9 +663,10 @@ def _rehearsal_check(args: argparse.Namespace) -> int:
     from dronecine.output import write_json
     from dronecine.rehearsal_check import check, print_check
 
+    base, _ = _configured(args, EpisodeConfig(seed=args.seed, subject_sensor=SUBJECT_PROFILES[args.profile]))
     options = _load_options(args)
     motions = [load_motion(f, **options) for f in find_motion_files(args.paths)]
-    result = check(motions, EpisodeConfig(seed=args.seed, subject_sensor=SUBJECT_PROFILES[args.profile]), args.workers)
+    result = check(motions, base, args.workers)
     print_check(result)
     if args.json:
         write_json(result, args.json)

@@ -9,9 +9,23 @@ it through ``EpisodeConfig.planner_options``.
 from __future__ import annotations
 
 import math
+import typing
 from dataclasses import asdict, dataclass, field
+from typing import Literal
 
 import numpy as np
+
+
+def check_ranges(obj: object, section: str, bounds: dict[str, tuple[float, float]]) -> None:
+    """Every named field of ``obj`` within its ``(lo, hi)`` (None passes where the field allows it);
+    a ValueError names the setting as ``--set`` spells it, the value and the range."""
+    for name, (lo, hi) in bounds.items():
+        value = getattr(obj, name)
+        if value is None:
+            continue
+        if isinstance(value, bool) or not isinstance(value, int | float) or math.isnan(value) \
+                or not lo <= value <= hi:
+            raise ValueError(f"{section}.{name} must be {lo:g}..{hi:g}, got {value!r}")
 
 
 # -- the camera (spec section 2) -------------------------------------------------------------
@@ -37,6 +51,9 @@ class Intrinsics:
     def vfov_deg(self) -> float:
         return math.degrees(2.0 * math.atan((self.height / 2.0) / self.focal_px))
 
+    def __post_init__(self) -> None:
+        check_ranges(self, "intrinsics", {"width": (16, 7680), "height": (16, 4320), "hfov_deg": (1.0, 179.0)})
+
 
 @dataclass(frozen=True)
 class GimbalLimits:
@@ -45,6 +62,13 @@ class GimbalLimits:
     pitch_min_deg: float = -90.0
     pitch_max_deg: float = 30.0
     rate_deg: float = 90.0  # deg/s
+
+    def __post_init__(self) -> None:
+        check_ranges(self, "gimbal", {"pitch_min_deg": (-180.0, 180.0), "pitch_max_deg": (-180.0, 180.0),
+                                      "rate_deg": (1e-3, 1000.0)})
+        if not self.pitch_min_deg < self.pitch_max_deg:
+            raise ValueError(f"gimbal.pitch_min_deg must be below gimbal.pitch_max_deg ({self.pitch_max_deg:g}), "
+                             f"got {self.pitch_min_deg:g}")
 
 
 @dataclass(frozen=True)
@@ -60,6 +84,10 @@ class FramingConfig:
     integral_limit_deg: float = 30.0
     lost_decay_s: float = 1.0  # s: with no detection the held correction decays with this time constant
 
+    def __post_init__(self) -> None:
+        check_ranges(self, "framing", {"kp": (0.0, 100.0), "ki": (0.0, 100.0), "kd": (0.0, 10.0),
+                                       "integral_limit_deg": (0.0, 180.0), "lost_decay_s": (1e-3, 100.0)})
+
 
 # -- viewpoint quality (spec sections 2-3) ---------------------------------------------------
 @dataclass(frozen=True)
@@ -74,6 +102,9 @@ class ViewingCircle:
     def azimuths_deg(self) -> np.ndarray:
         return np.arange(self.n_azimuths) * (360.0 / self.n_azimuths)
 
+    def __post_init__(self) -> None:
+        check_ranges(self, "circle", {"radius": (0.1, 100.0), "height": (0.1, 100.0), "n_azimuths": (4, 3600)})
+
 
 @dataclass(frozen=True)
 class QualityConfig:
@@ -81,6 +112,9 @@ class QualityConfig:
 
     window_s: float = 0.5
     speed_threshold: float = 0.3
+
+    def __post_init__(self) -> None:
+        check_ranges(self, "quality", {"window_s": (1e-3, 10.0), "speed_threshold": (0.0, 10.0)})
 
 
 # -- the vehicle and its safety (spec section 5) ---------------------------------------------
@@ -94,6 +128,11 @@ class AirframeLimits:
     max_speed_z: float = 2.0  # m/s
     max_accel_z: float = 2.0  # m/s^2
     max_yaw_rate_deg: float = 100.0  # deg/s
+
+    def __post_init__(self) -> None:
+        check_ranges(self, "airframe", {"max_speed_xy": (0.01, 50.0), "max_accel_xy": (0.01, 50.0),
+                                        "max_jerk_xy": (0.01, 1000.0), "max_speed_z": (0.01, 20.0),
+                                        "max_accel_z": (0.01, 50.0), "max_yaw_rate_deg": (1.0, 1000.0)})
 
 
 @dataclass(frozen=True)
@@ -121,13 +160,10 @@ class SafetyConfig:
     route_clearance: float = 1.3
 
     def __post_init__(self) -> None:
-        bounds = {"safe_distance": (0.0, 100.0), "margin": (0.0, 100.0), "subject_filter_hz": (1e-3, 1e3),
-                  "reaction_s": (0.0, 10.0), "approach_offset_weight": (0.0, 1.0), "breach_clearance": (0.0, 100.0),
-                  "route_clearance": (1.0, 10.0)}
-        for name, (lo, hi) in bounds.items():
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and lo <= value <= hi):
-                raise ValueError(f"safety.{name} must be {lo:g}..{hi:g}, got {value!r}")
+        check_ranges(self, "safety", {"safe_distance": (0.0, 100.0), "margin": (0.0, 100.0),
+                                      "subject_filter_hz": (1e-3, 1e3), "reaction_s": (0.0, 10.0),
+                                      "approach_offset_weight": (0.0, 1.0), "breach_clearance": (0.0, 100.0),
+                                      "route_clearance": (1.0, 10.0)})
 
 
 @dataclass(frozen=True)
@@ -156,6 +192,13 @@ class RelativeSensingConfig:
     reinit_after: int = 10  # ... unless this many in a row agree with each other: then the filter restarts there
     fresh_s: float = 0.5  # s: the estimate counts as camera-fused this long after an update
 
+    def __post_init__(self) -> None:
+        check_ranges(self, "relative", {
+            "bearing_sigma_deg": (0.0, 90.0), "range_sigma_frac": (0.0, 10.0), "vision_range_sigma_frac": (0.0, 10.0),
+            "heading_sigma_deg": (0.0, 180.0), "prior_sigma_horizontal": (1e-6, 100.0),
+            "prior_sigma_vertical": (1e-6, 100.0), "prior_tau": (1e-3, 1e4), "rate_sigma": (0.0, 100.0),
+            "gate_sigma": (0.1, 100.0), "reinit_after": (1, 1000), "fresh_s": (0.0, 100.0)})
+
 
 @dataclass(frozen=True)
 class SubjectSensorConfig:
@@ -167,6 +210,10 @@ class SubjectSensorConfig:
     delay_s: float = 0.0
     joint_noise_m: float = 0.0
     drop_fraction: float = 0.0
+
+    def __post_init__(self) -> None:
+        check_ranges(self, "subject_sensor", {"rate_hz": (1e-3, 1000.0), "delay_s": (0.0, 10.0),
+                                              "joint_noise_m": (0.0, 1.0), "drop_fraction": (0.0, 0.99)})
 
 
 SUBJECT_PROFILES: dict[str, SubjectSensorConfig] = {
@@ -186,6 +233,11 @@ class WindConfig:
     sigma_vertical: float = 0.2  # m/s
     length_horizontal: float = 16.9  # m, MIL-HDBK-1797 low altitude L_u = h / (0.177 + 0.000823 h)^1.2 at h = 2.2 m
     length_vertical: float = 2.2  # m, L_w = h
+
+    def __post_init__(self) -> None:
+        check_ranges(self, "wind", {"mean_speed": (0.0, 50.0), "sigma_horizontal": (0.0, 20.0),
+                                    "sigma_vertical": (0.0, 20.0), "length_horizontal": (0.01, 1e4),
+                                    "length_vertical": (0.01, 1e4)})
 
 
 @dataclass(frozen=True)
@@ -210,6 +262,13 @@ class EstimateErrorConfig:
     drift_hz: float = 0.2  # Hz, how fast the drift enters the fused estimate (interpretation, docs/method.md)
     imu_hz: float = 5.0  # Hz, first-order pre-filter of the fast error: the velocity estimate has no white part
 
+    def __post_init__(self) -> None:
+        check_ranges(self, "estimate", {
+            "sigma_horizontal": (0.0, 100.0), "sigma_vertical": (0.0, 100.0), "correlation_time": (1e-3, 1e4),
+            "white_sigma": (0.0, 10.0), "gps_rate": (1e-3, 1000.0), "sigma_heading_deg": (0.0, 180.0),
+            "heading_correlation_time": (1e-3, 1e4), "fusion_hz": (1e-3, 1000.0), "drift_hz": (1e-3, 1000.0),
+            "imu_hz": (1e-3, 1000.0)})
+
 
 @dataclass(frozen=True)
 class DisturbanceConfig:
@@ -227,6 +286,12 @@ DISTURBANCE_CHOICES: dict[str, DisturbanceConfig] = {
 
 
 # -- one episode -----------------------------------------------------------------------------
+# EpisodeConfig's fields only a simulation uses: the simulated vehicle and its step, its wind and
+# estimate error, the simulated skeleton sensor and camera (a live flight has the real ones)
+SIMULATION_ONLY_FIELDS: tuple[str, ...] = ("vehicle", "sim_dt", "camera_rate", "disturbances", "subject_sensor",
+                                           "render_size", "detection_dropout", "px4_speed")
+
+
 @dataclass(frozen=True)
 class EpisodeConfig:
     """Everything behind one episode; serialised into every result.
@@ -258,8 +323,21 @@ class EpisodeConfig:
     px4_speed: float = 1.0  # --vehicle px4: PX4_SIM_SPEED_FACTOR of the SITL instance
     plan: str | None = None  # method rehearsed: a plan file (dronecine plan-offline); None: plan from the clip
 
+    def __post_init__(self) -> None:
+        check_ranges(self, "episode", {"seed": (0, 2**63 - 1), "sim_dt": (1e-4, 0.1), "camera_rate": (1.0, 1000.0),
+                                       "detection_dropout": (0.0, 1.0), "subject_filter_hz": (1e-3, math.inf),
+                                       "px4_speed": (0.1, 100.0)})
+
     def to_dict(self) -> dict:
         return asdict(self)
+
+    def flight_dict(self) -> dict:
+        """:meth:`to_dict` without what only a simulation uses (:data:`SIMULATION_ONLY_FIELDS`): a
+        live flight's log records every setting it flew with, and no wind."""
+        d = self.to_dict()
+        for name in SIMULATION_ONLY_FIELDS:
+            d.pop(name)
+        return d
 
     @classmethod
     def from_dict(cls, data: dict) -> EpisodeConfig:
@@ -285,3 +363,59 @@ def _from_dict(kind, data: dict):
             v = tuple(v)
         values[f.name] = v
     return kind(**values)
+
+
+# -- a live flight (dronecine fly) -----------------------------------------------------------
+# what the vehicle is left doing when filming ends or the stream is lost: the autopilot flavour
+# maps each to its own mode (live/: PX4 AUTO.LOITER / AUTO.LAND / AUTO.RTL)
+SafeAction = Literal["hold", "land", "rtl"]
+SAFE_ACTIONS: tuple[str, ...] = typing.get_args(SafeAction)
+# the loop's clock: the wall clock, or the autopilot's own (SITL faster than real time)
+ClockName = Literal["wall", "autopilot"]
+CLOCKS: tuple[str, ...] = typing.get_args(ClockName)
+
+
+@dataclass(frozen=True)
+class FlightConfig:
+    """The live loop's settings (``dronecine fly``'s options, and ``--set flight.NAME=V``),
+    defaults in one visible place."""
+
+    control_hz: float = 50.0  # setpoints to the autopilot (>= 20 Hz keeps OFFBOARD)
+    camera_every: int = 2  # a camera measurement every this many ticks (25 Hz)
+    duration_s: float | None = None  # of filming; None: until stopped
+    takeoff: bool = False
+    at_end: SafeAction = "hold"  # once filming ends (land after --takeoff)
+    lost_timeout_s: float = 1.0
+    lost_action_after_s: float = 5.0
+    on_lost: SafeAction = "hold"
+    geofence_m: float | None = None  # horizontal radius around where filming began
+    max_alt_m: float | None = None
+    heartbeat_timeout_s: float = 3.0
+    first_frame_timeout_s: float = 10.0
+    warmup_s: float = 1.5  # setpoints streamed before asking for external control
+    approach_tolerance_m: float = 0.4
+    approach_timeout_s: float = 60.0
+    # the way to the start pose is flown gently: an autopilot trails its reference by about half
+    # a second (PX4 SIH: 0.45 s, measured), so the speed bounds how far inside its path it cuts
+    approach_speed: float = 1.5  # m/s
+    # the reference's acceleration as feed-forward too: PX4 SIH then tracks a 1.5 m/s circle with
+    # 0.85 m instead of 1.1 m error, but framed worse (05_02 on SITL: screen error 0.178 vs 0.098)
+    acceleration_ff: bool = False
+    clock: ClockName = "wall"
+    # the skeleton sensor's own latency, from the pose to the datagram (s): a calibration like the
+    # sensor's pose, since a constant delay cannot be read from the sender's stamps; it tells the
+    # planners how old a pose is (Observation.joints_age) together with the time since arrival
+    sensor_latency_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        # the CLI's own option checks come first; these hold for --set flight.* and the Python API
+        check_ranges(self, "flight", {
+            "control_hz": (20.0, 1000.0),  # PX4 drops OFFBOARD below 2 Hz; 20 Hz keeps the reference smooth
+            "camera_every": (1, 100), "duration_s": (1e-3, 1e6), "lost_timeout_s": (1e-3, 60.0),
+            "lost_action_after_s": (0.0, 600.0), "geofence_m": (1e-3, 1e4), "max_alt_m": (1e-3, 1e4),
+            "heartbeat_timeout_s": (0.1, 60.0), "first_frame_timeout_s": (0.1, 600.0), "warmup_s": (0.0, 60.0),
+            "approach_tolerance_m": (0.01, 10.0), "approach_timeout_s": (1.0, 3600.0), "approach_speed": (0.05, 20.0),
+            "sensor_latency_s": (0.0, 5.0)})
+        for name, allowed in (("at_end", SAFE_ACTIONS), ("on_lost", SAFE_ACTIONS), ("clock", CLOCKS)):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"flight.{name} must be one of {', '.join(allowed)}, got {getattr(self, name)!r}")

@@ -4,10 +4,8 @@ Clocks: the simulation steps every ``sim_dt`` (120 Hz); the camera (detector, PI
 ticks at ``camera_rate`` (30 Hz); the planner every ``planner.period``. The subject is consumed
 frame by frame (the latest frame at or before the current time), never ahead.
 
-:func:`run_episode` builds the parts it is not given from the names in the configuration (the
-registries :data:`~dronecine.planners.PLANNERS`, :data:`~dronecine.vehicles.VEHICLES`,
-:data:`~dronecine.camera.detectors.FEEDBACKS`), in one visible place; everything else is passed
-in.
+:func:`run_episode` builds the parts it is not given from the names in the configuration, through
+:func:`~dronecine.compose.compose` (the one place parts are built); everything else is passed in.
 """
 
 from __future__ import annotations
@@ -19,21 +17,18 @@ from collections.abc import Callable
 import numpy as np
 
 from dronecine.camera.aim import CameraAim
-from dronecine.camera.detectors import FEEDBACKS, Detector
+from dronecine.camera.base import Detector
 from dronecine.camera.gimbal import Gimbal
 from dronecine.camera.sensor import ModelledCamera
+from dronecine.compose import compose
 from dronecine.config import EpisodeConfig, SubjectSensorConfig, ViewingCircle
-from dronecine.director import Director
-from dronecine.errors import InputError, OptionError
+from dronecine.errors import OptionError
 from dronecine.guidance import circle_point, facing_azimuth
-from dronecine.planners import PLANNERS, Planner
-from dronecine.planners.base import Rehearsal
+from dronecine.planners import Planner
 from dronecine.records import DetectionRecord, GroundTruth, Observation, Recorder, Recording
 from dronecine.skeleton import Motion, centroid, frame_index_at
-from dronecine.vehicles import VEHICLES, SimulatedVehicle
+from dronecine.vehicles import SimulatedVehicle
 from dronecine.world import fly
-
-MIN_DURATION_S = 1.0
 
 
 def episode_seed(seed: int, clip: str) -> int:
@@ -161,11 +156,6 @@ class SimulatedWorld:
         return self.camera.detection_record()
 
 
-def build_director(cfg: EpisodeConfig, planner: Planner) -> Director:
-    """The director of an episode: ``planner`` with the configuration's guidance, safety and aim."""
-    return Director(planner, cfg.sim_dt, cfg.airframe, cfg.safety, cfg.framing, cfg.subject_filter_hz, cfg.relative)
-
-
 def run_episode(motion: Motion, cfg: EpisodeConfig = EpisodeConfig(), planner: Planner | None = None,
                 vehicle: SimulatedVehicle | None = None, detector: Detector | None = None,
                 progress: Callable[[float], None] | None = None) -> Recording:
@@ -176,20 +166,12 @@ def run_episode(motion: Motion, cfg: EpisodeConfig = EpisodeConfig(), planner: P
     :class:`~dronecine.planners.base.Planner` members. ``progress`` receives the fraction done
     now and then.
     """
-    if motion.duration < MIN_DURATION_S:
-        raise InputError(motion.source or motion.name,
-                         f"clip lasts {motion.duration:.2f} s; at least {MIN_DURATION_S:g} s is needed")
-    if planner is None:
-        planner = PLANNERS[cfg.method](cfg.planner_options, cfg.airframe, cfg.safety, cfg.circle)
-    if isinstance(planner, Rehearsal):
-        planner.rehearse(motion, cfg.plan)  # without a plan file the performance is its own rehearsal
     seed = episode_seed(cfg.seed, motion.name)
-    if vehicle is None:
-        vehicle = VEHICLES[cfg.vehicle](cfg.disturbances, motion.duration, cfg.sim_dt, seed)
-    if detector is None:
-        detector = FEEDBACKS[cfg.feedback]()
-    world = SimulatedWorld(motion, cfg, vehicle, detector, seed)
+    # without a plan file a rehearsed method's rehearsal is the performance itself
+    parts = compose(cfg, motion, cfg.sim_dt, seed=seed, planner=planner, vehicle=vehicle, detector=detector)
+    assert parts.vehicle is not None
+    world = SimulatedWorld(motion, cfg, parts.vehicle, parts.detector, seed)
     recorder = Recorder()
-    fly(world, build_director(cfg, planner), recorder, progress, report_every=max(1, world.n_steps // 50))
-    return recorder.finish(motion.name, cfg, method=getattr(planner, "name", cfg.method),
+    fly(world, parts.director, recorder, progress, report_every=max(1, world.n_steps // 50))
+    return recorder.finish(motion.name, cfg, method=getattr(parts.planner, "name", cfg.method),
                            detection=world.detection_record())

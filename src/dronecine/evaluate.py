@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dronecine.camera.detectors import Detector
+from dronecine.camera.base import Detector
 from dronecine.config import EpisodeConfig
 from dronecine.episode import run_episode
 from dronecine.metrics import frame_metrics, pool, summarize

@@ -44,7 +44,7 @@ from dronecine.camera.aim import CameraAim
 from dronecine.camera.detectors import GeometricDetector
 from dronecine.camera.gimbal import Gimbal
 from dronecine.camera.sensor import ModelledCamera
-from dronecine.config import EpisodeConfig
+from dronecine.config import EpisodeConfig, FlightConfig
 from dronecine.errors import DronecineError, OptionError
 from dronecine.flightlog import FlightLogWriter
 from dronecine.geometry import wrap_pi
@@ -55,8 +55,6 @@ from dronecine.records import Command, GroundTruth, Observation, Recorder, Recor
 from dronecine.safety import SafetyGuard
 from dronecine.skeleton import centroid
 from dronecine.vehicles.mavlink import ON_LOST_MODE, MavlinkAutopilot
-
-ON_LOST = ("hold", "land", "rtl")
 
 
 @dataclass(frozen=True)
@@ -84,57 +82,6 @@ class SensorPose:
         c, s = math.cos(math.radians(self.yaw_deg)), math.sin(math.radians(self.yaw_deg))
         R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         return joints @ R.T + np.array([self.x, self.y, self.z])
-
-
-@dataclass(frozen=True)
-class FlightConfig:
-    """The live loop's settings (``dronecine fly``'s options), defaults in one visible place."""
-
-    control_hz: float = 50.0  # setpoints to the autopilot (>= 20 Hz keeps OFFBOARD)
-    camera_every: int = 2  # a camera measurement every this many ticks (25 Hz)
-    duration_s: float | None = None  # of filming; None: until stopped
-    takeoff: bool = False
-    at_end: str = "hold"  # hold | land | rtl once filming ends (land after --takeoff)
-    lost_timeout_s: float = 1.0
-    lost_action_after_s: float = 5.0
-    on_lost: str = "hold"
-    geofence_m: float | None = None  # horizontal radius around where filming began
-    max_alt_m: float | None = None
-    heartbeat_timeout_s: float = 3.0
-    first_frame_timeout_s: float = 10.0
-    warmup_s: float = 1.5  # setpoints streamed before asking for external control
-    approach_tolerance_m: float = 0.4
-    approach_timeout_s: float = 60.0
-    # the way to the start pose is flown gently: an autopilot trails its reference by about half
-    # a second (PX4 SIH: 0.45 s, measured), so the speed bounds how far inside its path it cuts
-    approach_speed: float = 1.5  # m/s
-    # the reference's acceleration as feed-forward too: PX4 SIH then tracks a 1.5 m/s circle with
-    # 0.85 m instead of 1.1 m error, but framed worse (05_02 on SITL: screen error 0.178 vs 0.098)
-    acceleration_ff: bool = False
-    clock: str = "wall"  # wall | autopilot
-    # the skeleton sensor's own latency, from the pose to the datagram (s): a calibration like the
-    # sensor's pose, since a constant delay cannot be read from the sender's stamps; it tells the
-    # planners how old a pose is (Observation.joints_age) together with the time since arrival
-    sensor_latency_s: float = 0.0
-
-    def __post_init__(self) -> None:
-        if not self.control_hz >= 20:
-            raise OptionError(f"the control rate must be at least 20 Hz (OFFBOARD needs it), got {self.control_hz:g}")
-        for name in ("on_lost", "at_end"):
-            if getattr(self, name) not in ON_LOST:
-                raise OptionError(f"--{name.replace('_', '-')} {getattr(self, name)!r}: expected one of {ON_LOST}")
-        for name in ("duration_s", "geofence_m", "max_alt_m"):
-            v = getattr(self, name)
-            if v is not None and not v > 0:
-                raise OptionError(f"--{name.rsplit('_', 1)[0].replace('_', '-')} must be positive, got {v:g}")
-        if not self.lost_timeout_s > 0:
-            raise OptionError(f"--lost-timeout must be positive, got {self.lost_timeout_s:g}")
-        if not self.approach_speed > 0:
-            raise OptionError(f"the approach speed must be positive, got {self.approach_speed:g}")
-        if not (math.isfinite(self.sensor_latency_s) and 0.0 <= self.sensor_latency_s <= 5.0):
-            raise OptionError(f"--sensor-latency must be 0..5 s, got {self.sensor_latency_s:g}")
-        if self.clock not in ("wall", "autopilot"):
-            raise OptionError(f"--clock {self.clock!r}: expected wall or autopilot")
 
 
 class AutopilotFollow(Protocol):
@@ -650,7 +597,7 @@ def run_flight(autopilot: MavlinkAutopilot, skeleton_url: str, cfg: EpisodeConfi
                on_listening: Callable[[tuple], None] | None = None, clip: str = "live") -> FlightResult:
     """One live flight with ``planner`` through the same :class:`~dronecine.director.Director` as
     simulation; the autopilot is left in a safe mode whatever ends it (an error included)."""
-    from dronecine.director import Director
+    from dronecine.compose import build_director
     from dronecine.world import fly
 
     rx = SkeletonReceiver(skeleton_url, clock=loop_clock(autopilot, flight))
@@ -658,15 +605,14 @@ def run_flight(autopilot: MavlinkAutopilot, skeleton_url: str, cfg: EpisodeConfi
     try:
         if on_listening is not None:
             on_listening(rx.address)
-        header = {"config": cfg.to_dict(), "flight": asdict(flight), "method": getattr(planner, "name", cfg.method),
+        header = {"config": cfg.flight_dict(), "flight": asdict(flight), "method": getattr(planner, "name", cfg.method),
                   "autopilot": {"flavour": autopilot.flavour.name, "url": autopilot.url},
                   "skeleton": skeleton_url, "sensor_pose": asdict(sensor_pose), "clip": clip,
                   "camera": "ground truth model" if subject_truth is not None else ("video" if video else "model")}
         log = FlightLogWriter(log_dir, header) if log_dir is not None else None
         world = LiveWorld(autopilot, rx, cfg, flight, log, sensor_pose, subject_truth, cfg.seed, status, video,
                           on_filming, follow)
-        director = Director(planner, world.period, cfg.airframe, cfg.safety, cfg.framing, cfg.subject_filter_hz,
-                            cfg.relative)
+        director = build_director(cfg, planner, world.period)
         recorder = Recorder()
         with Interrupts(world):
             try:

@@ -19,11 +19,11 @@ from dataclasses import replace
 
 import numpy as np
 
+from dronecine.compose import build_planner
 from dronecine.config import EpisodeConfig
 from dronecine.episode import run_episode
 from dronecine.metrics import frame_metrics, summarize
 from dronecine.planners.offline import plan_offline
-from dronecine.planners.rehearsed import RehearsedConfig, RehearsedPlanner
 from dronecine.records import Recording
 from dronecine.report import console
 from dronecine.skeleton import Motion
@@ -92,9 +92,7 @@ def clip_rows(motion: Motion, base: EpisodeConfig) -> list[dict]:
     cfg = replace(base, method="rehearsed")
     for name, (duration, warp) in _warps(motion.duration).items():
         perf = warped(motion, duration, warp, name)
-        planner = RehearsedPlanner(RehearsedConfig(), cfg.airframe, cfg.circle, cfg.safety, cfg.quality,
-                                   plan=plan)
-        rec = run_episode(perf, cfg, planner=planner)
+        rec = run_episode(perf, cfg, planner=build_planner(cfg, perf, plan=plan))
         err = np.array([abs(p.info["plan_t"] - min(warp(p.t), motion.duration))
                         for p in rec.plans if p.info.get("aligned")])
         rows.append(_row(motion.name, name, rec, perf, warp, motion.duration, err))

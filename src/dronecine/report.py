@@ -105,10 +105,10 @@ def print_sweep(result: dict) -> None:
 
 def print_stress(result: dict) -> None:
     """Violations by kind, with the seeds that reproduce them (``--replay SEED``)."""
-    from dronecine.config import SafetyConfig
+    from dronecine.settings import describe
 
-    changed = {k: v for k, v in result.get("safety", {}).items() if getattr(SafetyConfig(), k, v) != v}
-    guard = "; guard " + ", ".join(f"{k}={v:g}" for k, v in changed.items()) if changed else ""
+    changed = result.get("settings") or {}
+    guard = "; " + describe(changed) if changed else ""
     t = Table(title=f"dronecine stress — {result['episodes']} episodes, {result['vehicle']}, seed {result['seed']}"
                     f"{guard}")
     for col in ("invariant", "violations", "episode seeds (first 5)"):

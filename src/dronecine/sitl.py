@@ -23,13 +23,14 @@ from dataclasses import replace
 
 import numpy as np
 
-from dronecine.config import EpisodeConfig
-from dronecine.episode import MIN_DURATION_S, start_pose
-from dronecine.errors import DronecineError, InputError
+from dronecine.compose import build_planner, check_take
+from dronecine.config import EpisodeConfig, FlightConfig
+from dronecine.episode import start_pose
+from dronecine.errors import DronecineError
 from dronecine.geometry import ned_to_geodetic, zup_to_ned
-from dronecine.live import FlightConfig, LiveWorld, SensorPose, connect, run_flight
+from dronecine.live import LiveWorld, SensorPose, connect, run_flight
 from dronecine.motion.live import encode
-from dronecine.planners import PLANNERS, Planner
+from dronecine.planners import Planner
 from dronecine.records import Observation, PlanRecord, Recording
 from dronecine.skeleton import Motion, centroid
 from dronecine.vehicles.px4_sitl import Px4Sitl
@@ -133,12 +134,10 @@ def run_px4_episode(motion: Motion, cfg: EpisodeConfig, planner: Planner | None 
                     progress: Callable[[float], None] | None = None, log_dir: str | None = None,
                     flight: FlightConfig | None = None) -> Recording:
     """Fly ``motion`` with PX4 SITL (speed ``cfg.px4_speed``) and record it from ground truth."""
-    if motion.duration < MIN_DURATION_S:
-        raise InputError(motion.source or motion.name,
-                         f"clip lasts {motion.duration:.2f} s; at least {MIN_DURATION_S:g} s is needed")
+    check_take(motion)
     method = cfg.method
     if planner is None:
-        planner = PLANNERS[method](cfg.planner_options, cfg.airframe, cfg.safety, cfg.circle)
+        planner = build_planner(cfg, motion)
     follow = Px4FollowTarget(FOLLOW_ANGLE_DEG[method]) if method in FOLLOW_ANGLE_DEG else None
     speed = cfg.px4_speed
     flight = flight or FlightConfig(duration_s=motion.duration, takeoff=True, at_end="hold", clock="autopilot")

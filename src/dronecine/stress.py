@@ -14,8 +14,9 @@ subject-sensor delay of 0-0.3 s, flies it, and checks, over every step of the cl
   ``REACQUIRE_S``.
 
 The table counts violations by kind with the episode seeds that reproduce them
-(``dronecine stress --replay SEED``); the command exits 1 if there is any. ``--safety NAME=V``
-runs the guard with other settings (a candidate default is stress-tested before it becomes one).
+(``dronecine stress --replay SEED``); the command exits 1 if there is any. ``--set SECTION.NAME=V``
+(``--safety NAME=V`` is ``--set safety.NAME=V``) runs with other settings: a candidate default is
+stress-tested before it becomes one.
 """
 
 from __future__ import annotations
@@ -27,15 +28,13 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
+from dronecine.compose import MIN_DURATION_S
 from dronecine.config import (
     DisturbanceConfig,
     EpisodeConfig,
-    EstimateErrorConfig,
-    SafetyConfig,
     SubjectSensorConfig,
-    WindConfig,
 )
-from dronecine.episode import MIN_DURATION_S, run_episode
+from dronecine.episode import run_episode
 from dronecine.metrics import frame_metrics
 from dronecine.planners import PLANNERS
 from dronecine.skeleton import Motion
@@ -84,23 +83,23 @@ def window(motion: Motion, start_s: float) -> Motion:
     return Motion(t=t, joints=motion.joints[k0:k1], fps=motion.fps, name=motion.name, source=motion.source)
 
 
-def case_config(case: StressCase, vehicle: str, safety: SafetyConfig = SafetyConfig()) -> EpisodeConfig:
-    base = replace(EpisodeConfig(), safety=safety)
+def case_config(case: StressCase, vehicle: str, base: EpisodeConfig = EpisodeConfig()) -> EpisodeConfig:
+    """``base`` (every setting, ``--set``) with the case's draws: wind, drift, dropout, delay."""
     est = base.disturbances.estimate
     scale = case.drift_sigma_m / est.sigma_horizontal
     disturbances = DisturbanceConfig(
-        WindConfig(mean_speed=case.wind_mps),
-        EstimateErrorConfig(sigma_horizontal=case.drift_sigma_m, sigma_vertical=est.sigma_vertical * scale))
+        replace(base.disturbances.wind, mean_speed=case.wind_mps),
+        replace(est, sigma_horizontal=case.drift_sigma_m, sigma_vertical=est.sigma_vertical * scale))
     return replace(base, method=case.method, vehicle=vehicle, seed=case.seed, disturbances=disturbances,
                    detection_dropout=case.dropout,
                    subject_sensor=SubjectSensorConfig(delay_s=case.delay_s))
 
 
-def run_case(args: tuple[StressCase, Motion, str, SafetyConfig]) -> dict:
+def run_case(args: tuple[StressCase, Motion, str, EpisodeConfig]) -> dict:
     """Fly one case; its parameters, its worst figures and the invariants it broke."""
-    case, motion, vehicle, safety = args
+    case, motion, vehicle, base = args
     clip = window(motion, case.start_s)
-    cfg = case_config(case, vehicle, safety)
+    cfg = case_config(case, vehicle, base)
     rec = run_episode(clip, cfg)
     env = cfg.airframe
     p = rec.reference_peaks
@@ -136,15 +135,16 @@ def _longest_run(flags: np.ndarray) -> int:
 
 def stress(motions: Sequence[Motion], episodes: int, vehicle: str = "point-mass", seed: int = 0,
            workers: int = 1, methods: Sequence[str] | None = None, replay: int | None = None,
-           on_done: Callable[[dict], None] | None = None, safety: SafetyConfig = SafetyConfig()) -> dict:
-    """Run the stress episodes (or the one ``replay`` seed) with the guard's ``safety`` settings;
-    the JSON-ready result."""
+           on_done: Callable[[dict], None] | None = None, base: EpisodeConfig = EpisodeConfig(),
+           settings: dict | None = None) -> dict:
+    """Run the stress episodes (or the one ``replay`` seed) on ``base``, every setting but the
+    randomized ones (``settings``: what was changed, for the record); the JSON-ready result."""
     usable = [m for m in motions if m.duration >= MIN_DURATION_S]
     methods = list(methods or PLANNERS.names)
     seeds = [replay] if replay is not None else case_seeds(seed, episodes)
     durations = [m.duration for m in usable]
     cases = [draw_case(s, len(usable), durations, methods) for s in seeds]
-    jobs = [(c, usable[c.clip], vehicle, safety) for c in cases]
+    jobs = [(c, usable[c.clip], vehicle, base) for c in cases]
     results: list[dict] = []
     if workers <= 1:
         for job in jobs:
@@ -158,7 +158,8 @@ def stress(motions: Sequence[Motion], episodes: int, vehicle: str = "point-mass"
                 if on_done:
                     on_done(res)
     by_kind = {k: [r["seed"] for r in results if k in r["violations"]] for k in KINDS}
-    return {"episodes": len(results), "vehicle": vehicle, "seed": seed, "methods": methods, "safety": asdict(safety),
+    return {"episodes": len(results), "vehicle": vehicle, "seed": seed, "methods": methods,
+            "safety": asdict(base.safety), "settings": dict(settings or {}), "config": base.to_dict(),
             "violations": by_kind, "clearance_min_m": min((r["clearance_min_m"] for r in results), default=math.inf),
             "projected_max_m": max((r["projected_max_m"] for r in results), default=0.0),
             "projected_episodes": sum(r["projected_max_m"] > 0 for r in results),

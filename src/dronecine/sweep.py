@@ -1,8 +1,8 @@
 """``dronecine sweep``: the method's settings over a grid, every combination x clip x seed.
 
 ``--grid "period=0.25,0.5,1 alpha=0.3,0.6,0.9"`` names fields of the method's own config
-dataclass (``planners/*.py``); a name ``safety.FIELD`` is a field of the safety guard's
-:class:`~dronecine.config.SafetyConfig` instead (``safety.route_clearance=1.1,1.3``).
+dataclass (``planners/*.py``); a name ``SECTION.FIELD`` is any other setting, as ``--set`` spells
+it (``safety.route_clearance=1.1,1.3``, ``airframe.max_accel_xy=3,6``): one parser serves both.
 Every episode's summary is cached on disk under a hash of its full configuration and of the
 clip's data (``OUT/cache/<hash>.json``), so an interrupted sweep resumes where it stopped and a
 repeated one costs nothing. Each setting is pooled over clips and seeds
@@ -16,38 +16,44 @@ import hashlib
 import itertools
 import json
 from collections.abc import Callable, Sequence
-from dataclasses import fields as dataclass_fields
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from dronecine.config import EpisodeConfig, SafetyConfig
+from dronecine.compose import build_planner
+from dronecine.config import EpisodeConfig
 from dronecine.errors import OptionError
 from dronecine.evaluate import run_episodes
 from dronecine.metrics import pool
 from dronecine.output import write_json
-from dronecine.planners import PLANNERS
 from dronecine.records import DetectionSummary, Summary
+from dronecine.settings import PLANNER, apply_settings, parse_value
 from dronecine.skeleton import Motion
 
-SAFETY_PREFIX = "safety."  # a grid name with this prefix is a SafetyConfig field
 
-
-def parse_grid(text: str) -> dict[str, list[float]]:
-    """``"a=1,2 b=0.5"`` -> ``{"a": [1.0, 2.0], "b": [0.5]}`` (a one-line error otherwise)."""
-    grid: dict[str, list[float]] = {}
+def parse_grid(text: str) -> dict[str, list]:
+    """``"period=0.25,0.5 safety.route_clearance=1.2,1.4"`` -> ``{"period": [0.25, 0.5], ...}``: the
+    names and values ``--set`` takes (:mod:`dronecine.settings`), several values each; a bare name
+    is a field of the method's own config (``planner.NAME``). Numbers are read as floats (the
+    field's type is restored when the planner is built), so a grid's cache keys do not depend on
+    how a value was spelt."""
+    grid: dict[str, list] = {}
     for item in text.split():
         name, sep, values = item.partition("=")
-        if not sep or not name.removeprefix(SAFETY_PREFIX).isidentifier() or not values:
-            raise OptionError(f"--grid: expected NAME=V1,V2,... items, got {item!r}")
-        try:
-            grid[name] = [float(v) for v in values.split(",")]
-        except ValueError:
-            raise OptionError(f"--grid: {name}: values must be numbers, got {values!r}") from None
+        if not sep or not values or not all(part.isidentifier() for part in name.split(".")) or name.count(".") > 1:
+            raise OptionError(f"--grid: expected NAME=V1,V2,... items (NAME a method setting or SECTION.NAME), "
+                              f"got {item!r}")
+        parsed = [parse_value(v) for v in values.split(",")]
+        grid[name] = [float(v) if isinstance(v, int) and not isinstance(v, bool) else v for v in parsed]
     if not grid:
         raise OptionError("--grid: nothing to sweep")
     return grid
+
+
+def setting_name(name: str) -> str:
+    """A grid name as ``--set`` spells it."""
+    return name if "." in name else f"{PLANNER}.{name}"
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -65,35 +71,26 @@ def parse_seeds(text: str) -> list[int]:
     return seeds
 
 
-def settings(grid: dict[str, list[float]]) -> list[dict[str, float]]:
+def settings(grid: dict[str, list]) -> list[dict]:
     names = list(grid)
     return [dict(zip(names, combo, strict=True)) for combo in itertools.product(*(grid[n] for n in names))]
 
 
-def episode_config(base: EpisodeConfig, method: str, seed: int, combo: dict[str, float]) -> EpisodeConfig:
-    """``base`` with the method, the seed and one setting: ``safety.*`` names into the safety
-    guard's config, the rest into the method's options."""
-    safety = {k.removeprefix(SAFETY_PREFIX): v for k, v in combo.items() if k.startswith(SAFETY_PREFIX)}
-    options = {k: v for k, v in combo.items() if not k.startswith(SAFETY_PREFIX)}
-    return replace(base, method=method, seed=seed, planner_options=options, safety=replace(base.safety, **safety))
+def episode_config(base: EpisodeConfig, method: str, seed: int, combo: dict) -> EpisodeConfig:
+    """``base`` with the method, the seed and one setting of the grid (:func:`apply_settings`)."""
+    return apply_settings(replace(base, method=method, seed=seed), {setting_name(k): v for k, v in combo.items()})
 
 
-def check_options(methods: Sequence[str], combos: Sequence[dict], base: EpisodeConfig) -> None:
-    """Every setting builds a planner of every method (unknown or bad options fail first)."""
-    fields = {f.name for f in dataclass_fields(SafetyConfig)}
-    for name in (combos[0] if combos else {}):  # every setting names the same grid
-        if name.startswith(SAFETY_PREFIX) and name.removeprefix(SAFETY_PREFIX) not in fields:
-            raise OptionError(f"--grid: {name} is not a safety setting (known: {', '.join(sorted(fields))})")
+def check_options(methods: Sequence[str], combos: Sequence[dict], base: EpisodeConfig,
+                  motion: Motion | None = None) -> None:
+    """Every setting builds a planner of every method (unknown or bad settings fail first, in one
+    line naming the setting)."""
     for method in methods:
         for combo in combos:
             try:
-                cfg = episode_config(base, method, 0, combo)
-            except ValueError as exc:  # a safety setting out of its range
+                build_planner(episode_config(base, method, 0, combo), motion)
+            except OptionError as exc:
                 raise OptionError(f"--grid: {exc}") from None
-            try:
-                PLANNERS[method](cfg.planner_options, cfg.airframe, cfg.safety, cfg.circle)
-            except (TypeError, ValueError) as exc:
-                raise OptionError(f"--grid: method {method} does not take {cfg.planner_options} ({exc})") from None
 
 
 def clip_digest(motion: Motion) -> str:
@@ -140,12 +137,12 @@ def pareto(points: np.ndarray) -> np.ndarray:
     return keep
 
 
-def sweep(motions: Sequence[Motion], methods: Sequence[str], grid: dict[str, list[float]], seeds: Sequence[int],
+def sweep(motions: Sequence[Motion], methods: Sequence[str], grid: dict[str, list], seeds: Sequence[int],
           out: str | Path, base: EpisodeConfig = EpisodeConfig(), workers: int = 1, scheduler: str | None = None,
           on_done: Callable[[bool], None] | None = None) -> dict:
     """Run (or read from the cache) every episode; the JSON-ready result (also written to OUT)."""
     combos = settings(grid)
-    check_options(methods, combos, base)
+    check_options(methods, combos, base, motions[0] if motions else None)
     cache = Path(out) / "cache"
     cache.mkdir(parents=True, exist_ok=True)
     digests = [clip_digest(m) for m in motions]

@@ -1,4 +1,5 @@
-"""Where the subject is on screen: the :class:`Detector` seam and its implementations.
+"""Where the subject is on screen: the detectors behind the :class:`~dronecine.camera.base.Detector`
+seam, and their registry.
 
 :class:`GeometricDetector` projects the skeleton with the true camera pose (the simulated
 measurement); :class:`~dronecine.camera.vision.MotionDetector` finds the subject in rendered
@@ -9,46 +10,14 @@ frames by motion detection from a moving camera. :data:`FEEDBACKS` names them fo
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
 
+from dronecine.camera.base import CameraView, Detector
 from dronecine.camera.pinhole import project
 from dronecine.config import Intrinsics
 from dronecine.registry import Registry
 from dronecine.skeleton import centroid
-
-
-@dataclass(frozen=True)
-class CameraView:
-    """What a detector may look at for one camera frame."""
-
-    t: float
-    position: np.ndarray  # true camera position
-    yaw: float  # true heading, rad
-    pitch: float  # true gimbal pitch, rad
-    intrinsics: Intrinsics
-    joints: np.ndarray  # (13, 3) the subject now (for the geometric detector and renderers)
-    image: np.ndarray | None = None  # the rendered frame, for vision-based detectors
-
-
-class Detector(Protocol):
-    """Locates the subject in a camera frame.
-
-    ``mask`` is the binary mask (uint8, 0/255, the frame's size) behind the last detection, or
-    None when the detector has none (geometric) or found nothing; ``held`` counts the frames it
-    followed without a fresh measurement (vision: by colour alone, the subject still).
-    """
-
-    name: str
-    needs_image: bool  # True: the world renders CameraView.image for it
-    mask: np.ndarray | None
-    held: int
-
-    def locate(self, view: CameraView) -> np.ndarray | None:
-        """Pixel ``(u, v)`` of the subject's centre, or None when there is no usable detection."""
-        ...
 
 
 class GeometricDetector:

@@ -16,7 +16,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from dronecine.camera.detectors import CameraView, Detector
+from dronecine.camera.base import CameraView, Detector
 from dronecine.camera.pinhole import camera_axes
 from dronecine.config import Intrinsics, RelativeSensingConfig
 from dronecine.records import CameraMeasurement, DetectionRecord, VehicleState

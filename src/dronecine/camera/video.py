@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from dronecine.camera.detectors import CameraView, Detector
+from dronecine.camera.base import CameraView, Detector
 from dronecine.config import Intrinsics
 from dronecine.errors import OptionError
 from dronecine.records import CameraMeasurement, VehicleState

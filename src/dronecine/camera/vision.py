@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from dronecine.camera.detectors import CameraView
+from dronecine.camera.base import CameraView
 from dronecine.camera.renderer import silhouette_center
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from dronecine.config import AirframeLimits, SafetyConfig, ViewingCircle
+from dronecine.errors import OptionError
 from dronecine.planners.base import (
     Observation,
     OffsetWaypoint,
@@ -19,63 +20,74 @@ from dronecine.planners.base import (
     WorldWaypoint,
 )
 from dronecine.registry import Registry
+from dronecine.settings import PLANNER, set_fields
 
 PlannerFactory = Callable[[dict, AirframeLimits, SafetyConfig, ViewingCircle], Planner]
 
 
-def _paper(options: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
+def method_config(kind: type, values: dict, method: str):
+    """The method's config dataclass ``kind`` with ``values`` (``--set planner.NAME=V``), converted
+    and range-checked; a one-line error names the setting and the method."""
+    return set_fields(kind(), PLANNER, values, owner=f"method {method}")
+
+
+def _paper(opts: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle,
+           method: str = "paper") -> Planner:
     from dronecine.planners.paper import PaperPlanner, PaperPlannerConfig
 
-    return PaperPlanner(PaperPlannerConfig(**options), airframe, circle, safety)
+    return PaperPlanner(method_config(PaperPlannerConfig, opts, method), airframe, circle, safety)
 
 
-def _follow_me(options: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
+def _follow_me(opts: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
     from dronecine.planners.follow_me import FollowMeConfig, FollowMePlanner
 
-    return FollowMePlanner(FollowMeConfig(**options), circle)
+    return FollowMePlanner(method_config(FollowMeConfig, opts, "follow-me"), circle)
 
 
-def _px4_follow(options: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
+def _px4_follow(opts: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle,
+                method: str = "px4-follow") -> Planner:
     from dronecine.planners.px4_follow import PX4FollowConfig, PX4FollowPlanner
 
-    return PX4FollowPlanner(PX4FollowConfig(**options), airframe, circle)
+    return PX4FollowPlanner(method_config(PX4FollowConfig, opts, method), airframe, circle)
 
 
-def _px4_follow_90(options: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
-    return _px4_follow({"follow_angle_deg": 90.0, **options}, airframe, safety, circle)
+def _px4_follow_90(opts: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
+    return _px4_follow({"follow_angle_deg": 90.0, **opts}, airframe, safety, circle, "px4-follow-90")
 
 
-def _paper_no_fold(options: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
+def _paper_no_fold(opts: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
     """Ablation: the paper's planner without the 180 deg fold of its quality map."""
-    planner = _paper({"fold_180": False, **options}, airframe, safety, circle)
+    planner = _paper({"fold_180": False, **opts}, airframe, safety, circle, "paper-nofold")
     planner.name = "paper-nofold"
     return planner
 
 
-def _reactive_10hz(options: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
+def _reactive_10hz(opts: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
     """The honest competitor of a predictive planner: the paper's planner re-planned at 10 Hz
     without Eq. 2's smoothing (alpha = 1), its action region scaled with the shorter cycle."""
-    planner = _paper({"period": 0.1, "alpha": 1.0, **options}, airframe, safety, circle)
+    planner = _paper({"period": 0.1, "alpha": 1.0, **opts}, airframe, safety, circle, "reactive-10hz")
     planner.name = "reactive-10hz"
     return planner
 
 
-def _predictive(options: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
+def _predictive(opts: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
     from dronecine.planners.predictive import PredictiveConfig, PredictivePlanner
 
-    return PredictivePlanner(PredictiveConfig(**options), airframe, circle, safety)
+    return PredictivePlanner(method_config(PredictiveConfig, opts, "predictive"), airframe, circle, safety)
 
 
-def _fixed(options: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
+def _fixed(opts: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
     from dronecine.planners.fixed import FixedPlanner
 
-    return FixedPlanner(**options)
+    if opts:
+        raise OptionError(f"{PLANNER}.{next(iter(opts))}: method fixed has no settings")
+    return FixedPlanner()
 
 
-def _rehearsed(options: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
+def _rehearsed(opts: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
     from dronecine.planners.rehearsed import RehearsedConfig, RehearsedPlanner
 
-    return RehearsedPlanner(RehearsedConfig(**options), airframe, circle, safety)
+    return RehearsedPlanner(method_config(RehearsedConfig, opts, "rehearsed"), airframe, circle, safety)
 
 
 PLANNERS: Registry[PlannerFactory] = Registry("method", {

@@ -16,6 +16,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from dronecine.plans import AzimuthPlan
 from dronecine.records import Observation
 from dronecine.skeleton import Motion
 
@@ -106,10 +107,10 @@ class Planner(Protocol):
 @runtime_checkable
 class Rehearsal(Protocol):
     """A planner that knows the choreography in advance: before :meth:`Planner.reset` the world
-    gives it a plan file made from a rehearsal, or else the performance itself (in simulation
-    ``run_episode`` gives the clip: the offline limit)."""
+    gives it a plan made from a rehearsal (a plan file, or the plan itself), or else the
+    performance itself (in simulation ``run_episode`` gives the clip: the offline limit)."""
 
-    def rehearse(self, motion: Motion | None, plan_file: str | None) -> None: ...
+    def rehearse(self, motion: Motion | None, plan: str | AzimuthPlan | None) -> None: ...
 
 
 class CentroidHistory:

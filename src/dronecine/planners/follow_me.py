@@ -7,13 +7,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dronecine.config import ViewingCircle
+from dronecine.config import ViewingCircle, check_ranges
 from dronecine.planners.base import Observation, OffsetWaypoint
 
 
 @dataclass(frozen=True)
 class FollowMeConfig:
     period: float = 0.1  # s
+
+    def __post_init__(self) -> None:
+        check_ranges(self, "planner", {"period": (0.01, 10.0)})
 
 
 class FollowMePlanner:

@@ -24,17 +24,23 @@ Every command cycle ``T``:
 from __future__ import annotations
 
 import math
+import typing
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
-from dronecine.config import AirframeLimits, SafetyConfig, ViewingCircle
+from dronecine.config import AirframeLimits, SafetyConfig, ViewingCircle, check_ranges
 from dronecine.geometry import wrap180
 from dronecine.planners.base import CentroidHistory, Observation, OrbitWaypoint
 from dronecine.viewpoint import projection_area, velocity_perpendicular
 
 SUBJECT_VELOCITY_WINDOW_S = 0.25  # s, for the direction the drone already orbits in
 MIN_RAMP_S = 0.05  # s
+
+
+Search = Literal["exhaustive", "gradient"]
+SEARCHES: tuple[str, ...] = typing.get_args(Search)
 
 
 @dataclass(frozen=True)
@@ -45,10 +51,16 @@ class PaperPlannerConfig:
     alpha: float = 0.6  # Eq. 2 smoothness factor
     s_dec: float | None = None  # m; None -> v_max T / 2 (the paper's simplification)
     s_acc: float | None = None  # m; None -> v_max T / 2
-    search: str = "exhaustive"  # "exhaustive" over the region's azimuths, or "gradient"
+    search: Search = "exhaustive"  # "exhaustive" over the region's azimuths, or "gradient"
     window_s: float = 0.5  # s, displacement window of the still/moving rule
     speed_threshold: float = 0.3  # m/s, the planner's own still/moving threshold
     fold_180: bool = True  # score an azimuth by the better of itself and its opposite (paper: maps are 180-symmetric)
+
+    def __post_init__(self) -> None:
+        check_ranges(self, "planner", {"period": (0.02, 10.0), "alpha": (0.0, 1.0), "s_dec": (0.0, 100.0),
+                                       "s_acc": (0.0, 100.0), "window_s": (1e-3, 10.0), "speed_threshold": (0.0, 10.0)})
+        if self.search not in SEARCHES:
+            raise ValueError(f"planner.search must be one of {', '.join(SEARCHES)}, got {self.search!r}")
 
 
 def action_region(theta0_deg: float, orbit_sign: float, s_dec: float, s_acc: float,
@@ -93,7 +105,7 @@ def local_optimum(quality: np.ndarray, azimuths_deg: np.ndarray, lo: float, hi: 
             if max(left, right) <= q[k]:
                 return float(cand[k])
             k = k - 1 if left > right else k + 1
-    raise ValueError(f"unknown search {search!r}: use 'exhaustive' or 'gradient'")
+    raise ValueError(f"unknown search {search!r}: use one of {', '.join(SEARCHES)}")
 
 
 def fold_180(q: np.ndarray) -> np.ndarray:

@@ -23,7 +23,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from dronecine.config import AirframeLimits, QualityConfig, SafetyConfig, ViewingCircle
+from dronecine.config import AirframeLimits, QualityConfig, SafetyConfig, ViewingCircle, check_ranges
 from dronecine.geometry import delta180, wrap180
 from dronecine.planners.base import CentroidHistory, Observation, OrbitWaypoint
 from dronecine.planners.offline import OfflinePlanConfig, cost_to_go, dp_azimuth, speed_grid
@@ -58,6 +58,11 @@ class PredictiveConfig:
     # knows whether the subject then moves or stands (it will re-plan), each continuation optimal
     # for its own case
     recourse_s: float = 0.0  # > 0: when the cases part (at least past the waypoint); 0: off
+
+    def __post_init__(self) -> None:
+        check_ranges(self, "planner", {"period": (0.02, 2.0), "horizon_s": (0.1, 10.0), "lead_s": (0.0, 5.0),
+                                       "step_deg": (0.1, 45.0), "effort": (0.0, 100.0), "still_map_s": (1e-3, 10.0),
+                                       "adapt_prior_s": (0.0, 1e4), "recourse_s": (0.0, 10.0)})
 
 
 def mix(p: np.ndarray, e_moving: np.ndarray, e_still: np.ndarray) -> np.ndarray:

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dronecine.config import AirframeLimits, ViewingCircle
+from dronecine.config import AirframeLimits, ViewingCircle, check_ranges
 from dronecine.geometry import wrap_pi
 from dronecine.guidance import POSITION_GAIN, VELOCITY_GAIN, stopping_speed
 from dronecine.planners.base import Observation, WorldWaypoint
@@ -53,6 +53,13 @@ class PX4FollowConfig:
     filter_damping: float = 0.707
     orbit_max_accel: float = 2.0  # m/s^2 at the follow distance
     orbit_max_jerk: float = 4.0  # m/s^3 at the follow distance
+
+    def __post_init__(self) -> None:
+        check_ranges(self, "planner", {
+            "period": (0.005, 1.0), "responsiveness": (0.0, 1.0), "follow_angle_deg": (-180.0, 180.0),
+            "max_tangential_speed": (0.0, 50.0), "course_deadband": (0.0, 10.0), "fusion_period": (0.0, 10.0),
+            "filter_frequency": (1e-3, 100.0), "filter_damping": (1e-3, 10.0), "orbit_max_accel": (1e-3, 50.0),
+            "orbit_max_jerk": (1e-3, 1000.0)})
 
 
 def abg_gains(responsiveness: float) -> tuple[float, float, float]:

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dronecine.config import AirframeLimits, QualityConfig, SafetyConfig, ViewingCircle
+from dronecine.config import AirframeLimits, QualityConfig, SafetyConfig, ViewingCircle, check_ranges
 from dronecine.planners.alignment import AlignmentConfig, RehearsalAligner
 from dronecine.planners.base import Observation, OrbitWaypoint, Waypoint
 from dronecine.planners.offline import OfflinePlanConfig, plan_offline
@@ -35,6 +35,9 @@ class RehearsedConfig:
     period: float = 0.1  # s
     lead_s: float = 0.3  # s, how far ahead on the plan the reference is put
     offset_tau_s: float = 1.0  # s, low-pass of the rehearsal-to-observation offset
+
+    def __post_init__(self) -> None:
+        check_ranges(self, "planner", {"period": (0.02, 2.0), "lead_s": (0.0, 5.0), "offset_tau_s": (1e-3, 100.0)})
 
 
 class RehearsedPlanner:
@@ -56,11 +59,14 @@ class RehearsedPlanner:
         self.aligner: RehearsalAligner | None = None
         self.fallback = PredictivePlanner(PredictiveConfig(), airframe, circle, safety, quality)
 
-    def rehearse(self, motion: Motion | None, plan_file: str | None) -> None:
-        """A plan file from a rehearsal to fly (aligned against the performance), or else the
-        choreography itself to plan for at :meth:`reset` (no alignment: the offline limit)."""
-        if plan_file:
-            self.given = read_plan(plan_file)
+    def rehearse(self, motion: Motion | None, plan: str | AzimuthPlan | None) -> None:
+        """A plan from a rehearsal to fly (a plan file or the plan; aligned against the
+        performance), or else the choreography itself to plan for at :meth:`reset` (no alignment:
+        the offline limit)."""
+        if isinstance(plan, AzimuthPlan):
+            self.given = plan
+        elif plan:
+            self.given = read_plan(plan)
         self.motion = motion
 
     @property
