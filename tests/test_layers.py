@@ -22,10 +22,10 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("settings",),
     ("skeleton", "camera.pinhole"),
     ("records",),
-    ("flightlog", "plans", "motion", "viewpoint", "camera"),
+    ("live.flightlog", "plans", "motion", "viewpoint", "camera"),
     ("guidance",),
-    ("metrics", "planners", "vehicles", "safety", "relative"),
-    ("director",),
+    ("metrics", "planners", "vehicles", "safety", "relative", "live.mavlink", "live.px4_sitl", "live.supervisor"),
+    ("director", "live.approach"),
     ("world",),
     ("compose",),
     ("episode", "live"),
@@ -38,7 +38,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("__main__",),
 )
 # the consumers of records: they read what an episode left, never the loop or its parts
-RECORD_READERS = ("metrics", "output", "render", "report", "flightlog")
+RECORD_READERS = ("metrics", "output", "render", "report", "live.flightlog")
 LOOP = ("planners", "guidance", "vehicles", "safety", "relative", "director", "world", "episode", "live", "sitl")
 
 
@@ -100,7 +100,7 @@ def test_no_module_imports_a_module_above_it(path):
         assert _rank(other) <= _rank(me), f"{where}, which is above it"
         if _rank(other) == _rank(me) and other != me:
             assert _package(other) == _package(me), f"{where}, a part of another kind in the same layer"
-        if _package(me) in RECORD_READERS:
+        if _package(me) in RECORD_READERS or me in RECORD_READERS:
             assert _package(other) not in LOOP, f"{where}: results are read from records, never from the loop"
 
 

@@ -14,10 +14,10 @@ import pytest
 
 from dronecine.config import EpisodeConfig, FlightConfig
 from dronecine.errors import InputError, OptionError
-from dronecine.flightlog import FlightLogWriter, read_flight_log
 from dronecine.geometry import geodetic_to_ned, ned_to_geodetic, quaternion_yaw
-from dronecine.live import SensorPose
-from dronecine.vehicles.mavlink import ARDUPILOT, PX4, MavlinkAutopilot, parse_mavlink_url
+from dronecine.live.flightlog import FlightLogWriter, StepRecord, read_flight_log
+from dronecine.live.mavlink import ARDUPILOT, PX4, MavlinkAutopilot, parse_mavlink_url
+from dronecine.live.world import SensorPose
 
 os.environ.setdefault("MAVLINK20", "1")
 
@@ -112,14 +112,60 @@ def test_no_heartbeat_is_an_option_error():
         ap.close()
 
 
+def _step_record(rng: np.random.Generator, with_command: bool) -> StepRecord:
+    """A step with every field set, values on the log's 4-decimal grid (so the round trip is exact)."""
+    from dronecine.config import Intrinsics
+    from dronecine.live.flightlog import Sent
+    from dronecine.records import CameraMeasurement, Command, PlanRecord, Setpoint, VehicleState
+
+    def r(*shape: int) -> np.ndarray:
+        return np.round(rng.normal(0.0, 2.0, shape), 4)
+
+    t = 1.25
+    own = VehicleState(t, r(3), r(3), 0.5)
+    truth = VehicleState(t, r(3), r(3), -0.25)
+    camera = CameraMeasurement(t, r(2), Intrinsics(), 0.04, -0.3, r(3), 3.5, 120.0)
+    command = None
+    if with_command:
+        command = Command(t, Setpoint(r(3), r(3), r(3), 1.5, -0.5), -0.2, 1.4, PlanRecord(t, r(3), {"goal_deg": 12.5}),
+                          r(3), True, 2.75, True, 0.125)
+    return StepRecord(t=t, wall=100.5, phase="film" if with_command else "hold", mode="OFFBOARD", joints=r(13, 3),
+                      frame_t=1.2, frame_received=1.21, frame_received_wall=99.9, own=own, age=0.04,
+                      sent=Sent(r(3), r(3), 1.5, -0.5), sent_wall=100.51, pitch=-0.3, truth=truth,
+                      subject=r(13, 3), camera=camera if with_command else None, command=command)
+
+
+def _assert_same(a, b) -> None:
+    import dataclasses
+
+    if dataclasses.is_dataclass(a):
+        assert type(a) is type(b)
+        for f in dataclasses.fields(a):
+            _assert_same(getattr(a, f.name), getattr(b, f.name))
+    elif isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    elif isinstance(a, dict):
+        assert a.keys() == b.keys()
+        for k in a:
+            _assert_same(a[k], b[k])
+    else:
+        assert a == b, (a, b)
+
+
 def test_flight_log_round_trip_and_errors(tmp_path):
+    """Every field of a step record is read back as written (the typed writer and reader agree)."""
+    rng = np.random.default_rng(3)
+    steps = [_step_record(rng, True), _step_record(rng, False)]
     w = FlightLogWriter(tmp_path, {"config": EpisodeConfig().to_dict(), "method": "paper"})
-    w.step({"t": 0.02, "wall": 1.0, "phase": "film", "joints": np.zeros((13, 3)), "own": [0] * 7,
-            "setpoint": None, "x": float("nan")})
+    for s in steps:
+        w.step(s)
     w.event(0.03, 1.01, "stream stale: holding")
     w.end(0.04, "filmed 0.04 s")
     log = read_flight_log(tmp_path)
-    assert log.header["method"] == "paper" and len(log.steps) == 1 and log.steps[0]["x"] is None
+    assert log.header["method"] == "paper" and len(log.steps) == 2
+    for written, read in zip(steps, [StepRecord.from_json(s) for s in log.steps], strict=True):
+        _assert_same(written, read)
+    assert [s.t for s in log.film_records()] == [1.25]  # the step with a command
     assert log.events[0]["what"] == "stream stale: holding" and log.end["reason"] == "filmed 0.04 s"
     assert EpisodeConfig.from_dict(log.header["config"]) == EpisodeConfig()
     bad = tmp_path / "bad.jsonl"
@@ -209,6 +255,9 @@ class StandIn:
     def heartbeat_age(self) -> float:
         return 0.0
 
+    def failsafe(self, since: float = 0.0) -> str | None:
+        return None
+
     def estimate(self):
         from dronecine.records import VehicleState
 
@@ -243,7 +292,7 @@ def _send_frame(rx, joints: np.ndarray) -> None:
 def test_geofence_clamps_setpoints_and_a_vehicle_outside_holds():
     """A setpoint outside --geofence (around where filming began) or above --max-alt goes out
     clamped onto it; a vehicle more than 0.5 m outside it ends the flight holding (AUTO.LOITER)."""
-    from dronecine.live import LiveWorld
+    from dronecine.live.world import LiveWorld
     from dronecine.motion.live import SkeletonReceiver
 
     ap = StandIn(np.array([0.0, 0.0, 2.0]))
@@ -277,7 +326,7 @@ def test_a_live_pose_is_as_old_as_its_arrival_and_the_sensors_latency():
     --sensor-latency (a constant delay the sender's stamps cannot show)."""
     import time
 
-    from dronecine.live import LiveWorld
+    from dronecine.live.world import LiveWorld
     from dronecine.motion import default_motion_path, load_motion
     from dronecine.motion.live import SkeletonReceiver
 

@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from dronecine.compose import make_planner
 from dronecine.config import AirframeLimits, SafetyConfig, ViewingCircle
 from dronecine.geometry import wrap180
-from dronecine.planners import make_planner
 from dronecine.planners.base import Observation
 from dronecine.planners.paper import PaperPlanner, PaperPlannerConfig, action_region, local_optimum, smooth_azimuth
 from dronecine.planners.px4_follow import AlphaBetaGammaFilter, abg_gains, update_course

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dronecine.planners import make_planner
+from dronecine.compose import make_planner
 from dronecine.planners.base import Observation
 from dronecine.planners.prediction import (
     MovingFraction,

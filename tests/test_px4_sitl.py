@@ -1,7 +1,7 @@
 """``dronecine fly`` against the real PX4 flight stack (v1.16 SITL, SIH physics).
 
 Each test starts its own SITL instance on a free instance number and stops it by the PID it
-started (:class:`~dronecine.vehicles.px4_sitl.Px4Sitl`); ``dronecine fly`` runs as a separate
+started (:class:`~dronecine.live.px4_sitl.Px4Sitl`); ``dronecine fly`` runs as a separate
 process, as a user runs it, fed by a skeleton stream from this process. Judged from the flight
 log and SIH's ground truth. Skipped where ``../shared/px4`` is not there.
 """
@@ -24,12 +24,12 @@ import numpy as np
 import pytest
 
 from dronecine.errors import OptionError
-from dronecine.flightlog import read_flight_log
+from dronecine.live.flightlog import read_flight_log
+from dronecine.live.px4_sitl import Px4Sitl, px4_dir
 from dronecine.motion import default_motion_path, load_motion
 from dronecine.motion.live import encode
 from dronecine.review import replay
 from dronecine.skeleton import centroid, facing
-from dronecine.vehicles.px4_sitl import Px4Sitl, px4_dir
 
 try:
     px4_dir()
@@ -332,7 +332,7 @@ def test_px4_follow_target_engages_north_then_orbits_west_to_south():
     import math
 
     from dronecine.geometry import ned_to_geodetic, zup_to_ned
-    from dronecine.live import connect
+    from dronecine.live.flight import connect
 
     with Px4Sitl(speed=2.0) as sitl:
         ap = connect(sitl.api_url, 30.0, 2.0)
@@ -376,7 +376,7 @@ def test_px4_follow_target_engages_north_then_orbits_west_to_south():
 
 def test_sitl_command_runs_px4_until_ctrl_c():
     """``dronecine sitl``: PX4 answers on the URL it prints; Ctrl-C stops it and its folder goes."""
-    from dronecine.live import connect
+    from dronecine.live.flight import connect
 
     proc = subprocess.Popen([sys.executable, "-m", "dronecine", "sitl"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)

@@ -9,9 +9,10 @@ from dataclasses import fields
 import pytest
 
 from dronecine.cli import main
+from dronecine.compose import make_planner
 from dronecine.config import EpisodeConfig, SafetyConfig
 from dronecine.errors import OptionError
-from dronecine.planners import PLANNERS, make_planner
+from dronecine.planners import PLANNERS
 from dronecine.settings import SECTIONS, apply_settings, collect, parse_assignment, parse_value, read_config_file
 
 from .conftest import EMBEDDED

@@ -47,11 +47,12 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from dronecine.compose import make_planner
 from dronecine.config import DISTURBANCE_CHOICES, AirframeLimits, EpisodeConfig, SafetyConfig
 from dronecine.episode import run_episode
 from dronecine.metrics import frame_metrics
 from dronecine.motion import default_motion_path, find_motion_files, load_motion
-from dronecine.planners import OrbitWaypoint, Planner, make_planner
+from dronecine.planners import OrbitWaypoint, Planner
 from dronecine.planners.base import Observation, Waypoint
 from dronecine.planners.predictive import PredictivePlanner
 from dronecine.skeleton import Motion

@@ -190,7 +190,7 @@ def live_latency(motion: Motion, seconds: float = 60.0, method: str = "paper") -
     import tempfile
 
     from dronecine.config import FlightConfig
-    from dronecine.flightlog import live_figures, read_flight_log
+    from dronecine.live.flightlog import live_figures, read_flight_log
     from dronecine.metrics import frame_metrics, summarize
     from dronecine.sitl import run_px4_episode
 

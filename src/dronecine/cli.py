@@ -372,7 +372,7 @@ def _episode_config(args: argparse.Namespace) -> EpisodeConfig:
     if not kind.simulated:
         import os
 
-        from dronecine.vehicles.px4_sitl import px4_dir
+        from dronecine.live.px4_sitl import px4_dir
 
         os.environ["DRONECINE_PX4"] = str(px4_dir(args.px4))  # found once, and the workers inherit it
         if args.feedback not in kind.feedbacks:
@@ -497,7 +497,8 @@ def _stream(args: argparse.Namespace) -> int:
 def _fly(args: argparse.Namespace) -> int:
     from dronecine.compose import build_planner
     from dronecine.config import EpisodeConfig, FlightConfig
-    from dronecine.live import SensorPose, connect, run_flight
+    from dronecine.live.flight import connect, run_flight
+    from dronecine.live.world import SensorPose
     from dronecine.motion.live import parse_url
     from dronecine.report import flight_status, print_flight
     from dronecine.settings import set_fields, with_source
@@ -678,7 +679,7 @@ def _sitl(args: argparse.Namespace) -> int:
     import signal
     import time
 
-    from dronecine.vehicles.px4_sitl import Px4Sitl
+    from dronecine.live.px4_sitl import Px4Sitl
 
     sitl = Px4Sitl(args.px4, speed=args.speed, instance=args.instance)
     stop = {"now": False}
@@ -709,7 +710,7 @@ def _bench(args: argparse.Namespace) -> int:
     if args.live is not None:
         import os
 
-        from dronecine.vehicles.px4_sitl import px4_dir
+        from dronecine.live.px4_sitl import px4_dir
 
         os.environ["DRONECINE_PX4"] = str(px4_dir(args.px4))  # checked before the long part
     result = run_benchmark(motion)

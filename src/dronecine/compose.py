@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 from dronecine.camera.base import Detector
 from dronecine.camera.detectors import FEEDBACKS
-from dronecine.config import EpisodeConfig
+from dronecine.config import AirframeLimits, EpisodeConfig, SafetyConfig, ViewingCircle
 from dronecine.director import Director
 from dronecine.errors import InputError, OptionError
 from dronecine.planners import PLANNERS, Planner
@@ -75,10 +75,17 @@ def build_planner(cfg: EpisodeConfig, motion: Motion | None = None, live: bool =
     if isinstance(planner, Rehearsal):
         if live and rehearsal is None:
             raise OptionError("--method rehearsed needs --plan PLAN.json live (plan-offline of the rehearsal)")
-        if not live and motion is None and rehearsal is None:
-            raise OptionError("--method rehearsed needs a take or --plan PLAN.json")
-        planner.rehearse(None if live else motion, rehearsal)
+        if live or motion is not None or rehearsal is not None:  # else the caller rehearses it later
+            planner.rehearse(None if live else motion, rehearsal)
     return planner  # a plan given to another method is not its business (evaluate flies several at once)
+
+
+def make_planner(name: str, airframe: AirframeLimits = AirframeLimits(), safety: SafetyConfig = SafetyConfig(),
+                 circle: ViewingCircle = ViewingCircle(), options: dict | None = None) -> Planner:
+    """A fresh planner by method name, with those settings and the spec's others (a shorthand of
+    :func:`build_planner`)."""
+    cfg = EpisodeConfig(method=name, airframe=airframe, safety=safety, circle=circle, planner_options=options or {})
+    return build_planner(cfg)
 
 
 def build_vehicle(cfg: EpisodeConfig, duration: float, seed: int) -> SimulatedVehicle:
@@ -129,4 +136,4 @@ def compose(cfg: EpisodeConfig, motion: Motion | None, period: float, *, seed: i
 
 
 __all__ = ["FLOWN", "MIN_DURATION_S", "Parts", "VehicleKind", "build_detector", "build_director", "build_planner",
-           "build_vehicle", "check_take", "check_vehicle", "compose"]
+           "build_vehicle", "check_take", "check_vehicle", "compose", "make_planner"]

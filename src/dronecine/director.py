@@ -127,6 +127,7 @@ class Director:
             self.next_plan += self.planner.period
         goal, goal_vel = self.waypoint.goal(t, c_xy, c_vel)
         goal = self.guard.keep_out(goal)
+        self.goal, self.subject_velocity = goal, np.asarray(c_vel)  # read by a world that waits for a pose
         yaw_cmd, pitch_cmd = self.aim.command(obs.own.position, c)
         sp = self.shaper.step(goal, np.asarray(goal_vel), yaw_cmd, dt, guard=self.guard)
         clearance = nearest_joint_distance(sp.position[:2], joints)

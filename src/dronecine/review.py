@@ -26,42 +26,14 @@ from pathlib import Path
 
 import numpy as np
 
-from dronecine.config import EpisodeConfig, Intrinsics
+from dronecine.config import EpisodeConfig
 from dronecine.errors import InputError
 from dronecine.film import write_outputs
-from dronecine.flightlog import FlightLog, live_figures, read_flight_log
-from dronecine.records import (
-    CameraMeasurement,
-    Command,
-    GroundTruth,
-    Observation,
-    PlanRecord,
-    Recorder,
-    Recording,
-    Setpoint,
-    VehicleState,
-)
+from dronecine.live.flightlog import FlightLog, live_figures, read_flight_log
+from dronecine.records import GroundTruth, Observation, Recorder, Recording
 from dronecine.skeleton import Motion, centroid
 
 MIN_FILM_STEPS = 10
-
-
-def _state(t: float, v: list) -> VehicleState:
-    return VehicleState(t, np.array(v[:3], dtype=float), np.array(v[3:6], dtype=float), float(v[6]))
-
-
-def _camera(t: float, c: dict | None) -> CameraMeasurement | None:
-    if c is None:
-        return None
-    def arr(x: list | None) -> np.ndarray | None:
-        return None if x is None else np.array(x, dtype=float)
-
-    return CameraMeasurement(t, arr(c["uv"]), Intrinsics(**c["intrinsics"]), float(c["interval"]),
-                             float(c["pitch"]), arr(c.get("bearing")), c.get("range"), c.get("extent_px"))
-
-
-def _nan(x: float | None) -> float:
-    return float("nan") if x is None else float(x)
 
 
 def replay(log: FlightLog) -> tuple[Recording, Motion, dict]:
@@ -78,30 +50,19 @@ def replay(log: FlightLog) -> tuple[Recording, Motion, dict]:
     # how old each pose was when the director saw it: the log's time since arrival, plus the
     # sensor latency the flight was told (as LiveWorld computes it)
     latency = float(log.header.get("flight", {}).get("sensor_latency_s", 0.0))
-    subject = [np.array(s.get("subject") or s["joints"], dtype=float) for s in film]
+    steps = log.film_records()
+    subject = [s.subject if s.subject is not None else s.joints for s in steps]
     recorder = Recorder()
-    for k, s in enumerate(film):
-        tk = float(s["t"])
-        own = _state(tk, s["own"])
-        obs = Observation(tk, np.array(s["joints"], dtype=float), own, _camera(tk, s.get("camera")),
-                          joints_age=float(s.get("age") or 0.0) + latency)
-        sp = s["setpoint"]
-        plan = None
-        if s.get("plan") is not None:
-            p = dict(s["plan"])
-            plan = PlanRecord(float(p.pop("t")), np.array(p.pop("target"), dtype=float), p)
-        cmd = Command(tk, Setpoint(np.array(sp[0:3]), np.array(sp[3:6]), np.array(sp[6:9]), float(sp[9]),
-                                  float(sp[10])),
-                      float(s["gimbal_pitch"]), float(s["aim_yaw"]), plan,
-                      np.array(s.get("offset") or [0.0, 0.0, 0.0], dtype=float), bool(s.get("fused")),
-                      _nan(s.get("clearance")), bool(s.get("guard")), float(s.get("projected") or 0.0))
-        vehicle = _state(tk, s["truth"]) if has_truth else own
-        truth = GroundTruth(tk, vehicle, float(s["pitch"]), k, centroid(subject[k]), subject[k])
-        recorder.record(obs, cmd, truth)
+    for k, s in enumerate(steps):
+        assert s.command is not None  # film_records holds the steps with a director's command
+        obs = Observation(s.t, s.joints, s.own, s.camera, joints_age=s.age + latency)
+        vehicle = s.truth if has_truth and s.truth is not None else s.own
+        truth = GroundTruth(s.t, vehicle, s.pitch, k, centroid(subject[k]), subject[k])
+        recorder.record(obs, s.command, truth)
     method = str(log.header.get("method", cfg.method))
     clip = str(log.header.get("clip", "live"))
     rec = recorder.finish(clip, cfg, method=method)
-    t = np.array([s["t"] for s in film], dtype=float)
+    t = np.array([s.t for s in steps], dtype=float)
     motion = Motion(t - t[0], np.stack(subject), fps=float(1.0 / np.median(np.diff(t))), name=clip,
                     source=str(log.path))
     # the recording's times on the motion's clock (frame k at t[k] - t[0])

@@ -1,6 +1,6 @@
 """An episode flown by PX4 SITL through the live path (``--vehicle px4``).
 
-Per episode: a fresh SITL instance (:class:`~dronecine.vehicles.px4_sitl.Px4Sitl`), the clip
+Per episode: a fresh SITL instance (:class:`~dronecine.live.px4_sitl.Px4Sitl`), the clip
 replayed as a live JSON-lines stream over UDP loopback into the same receiver ``dronecine fly``
 uses, the same :class:`~dronecine.live.LiveWorld` and Director, then the instance stopped. The
 clip's sensor frame is placed so that the spec's start pose (in front of the subject at t = 0)
@@ -28,12 +28,13 @@ from dronecine.config import EpisodeConfig, FlightConfig
 from dronecine.episode import start_pose
 from dronecine.errors import DronecineError
 from dronecine.geometry import ned_to_geodetic, zup_to_ned
-from dronecine.live import LiveWorld, SensorPose, connect, run_flight
+from dronecine.live.flight import connect, run_flight
+from dronecine.live.px4_sitl import Px4Sitl
+from dronecine.live.world import LiveWorld, SensorPose
 from dronecine.motion.live import encode
 from dronecine.planners import Planner
 from dronecine.records import Observation, PlanRecord, Recording
 from dronecine.skeleton import Motion, centroid
-from dronecine.vehicles.px4_sitl import Px4Sitl
 
 FOLLOW_RATE_HZ = 5.0
 FOLLOW_ANGLE_DEG = {"px4-follow": 180.0, "px4-follow-90": 90.0}

@@ -2,7 +2,8 @@
 
 :data:`PLANNERS` maps each method name (the ``--method`` choices) to a factory
 ``(options, airframe, safety, circle) -> Planner``; ``options`` override fields of the
-method's own config dataclass.
+method's own config dataclass. The factories are called in one place,
+:func:`dronecine.compose.build_planner` (``make_planner`` there is its shorthand).
 """
 
 from __future__ import annotations
@@ -99,11 +100,5 @@ PLANNERS: Registry[PlannerFactory] = Registry("method", {
 DEFAULT_METHODS: tuple[str, ...] = ("paper", "follow-me", "px4-follow", "px4-follow-90", "fixed")
 
 
-def make_planner(name: str, airframe: AirframeLimits = AirframeLimits(), safety: SafetyConfig = SafetyConfig(),
-                 circle: ViewingCircle = ViewingCircle(), options: dict | None = None) -> Planner:
-    """A fresh planner by method name (see :data:`PLANNERS`)."""
-    return PLANNERS[name](options or {}, airframe, safety, circle)
-
-
 __all__ = ["DEFAULT_METHODS", "PLANNERS", "Observation", "OffsetWaypoint", "OrbitWaypoint", "Planner",
-           "PlannerFactory", "Waypoint", "WorldWaypoint", "make_planner"]
+           "PlannerFactory", "Waypoint", "WorldWaypoint"]

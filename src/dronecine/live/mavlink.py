@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dronecine.config import SafeAction
 from dronecine.errors import OptionError
 from dronecine.geometry import geodetic_to_ned, ned_to_zup, quaternion_yaw, wrap_pi, zup_to_ned
 from dronecine.records import VehicleState
@@ -68,14 +69,25 @@ def parse_mavlink_url(url: str) -> tuple[str, dict]:
 
 @dataclass(frozen=True)
 class Flavour:
-    """How one autopilot family names and enters its modes."""
+    """How one autopilot family names and enters its modes, takes off, and leaves the vehicle safe."""
 
     name: str
     control_mode: str  # the mode in which it follows external setpoints
     modes: dict[str, tuple[float, float, float]]  # name -> DO_SET_MODE (base, custom main, custom sub)
+    safe_modes: dict[str, str]  # SafeAction (hold / land / rtl) -> the mode that does it
 
     def mode_name(self, custom_mode: int) -> str:
         raise NotImplementedError
+
+    def safe_mode(self, action: SafeAction) -> str:
+        return self.safe_modes[action]
+
+    def take_off(self, ap: MavlinkAutopilot, altitude: float, deadline: float) -> None:
+        """Arm and start the climb to ``altitude`` m (an :class:`OptionError` names the step that failed)."""
+        raise NotImplementedError
+
+    def after_take_off(self, ap: MavlinkAutopilot) -> None:
+        """Once at altitude: wait for the hover the flavour's take-off ends in."""
 
 
 class Px4Flavour(Flavour):
@@ -86,6 +98,18 @@ class Px4Flavour(Flavour):
                 return name
         return f"PX4({main},{sub})"
 
+    def take_off(self, ap: MavlinkAutopilot, altitude: float, deadline: float) -> None:
+        """AUTO.TAKEOFF to MIS_TAKEOFF_ALT, then arm."""
+        ap.param_set("MIS_TAKEOFF_ALT", float(altitude))
+        if not ap.set_mode("AUTO.TAKEOFF"):
+            raise OptionError(f"--mavlink {ap.url}: AUTO.TAKEOFF refused (mode {ap.mode})")
+        if not ap.arm(max(deadline - time.monotonic(), 1.0)):
+            raise OptionError(f"--mavlink {ap.url}: arming refused: {ap.last_text()}")
+
+    def after_take_off(self, ap: MavlinkAutopilot) -> None:
+        """AUTO.TAKEOFF ends in AUTO.LOITER: wait for it, so OFFBOARD follows a hover."""
+        ap.wait_for(lambda: ap.state.mode == "AUTO.LOITER", 10.0)
+
 
 class ArduPilotFlavour(Flavour):
     def mode_name(self, custom_mode: int) -> str:
@@ -93,6 +117,12 @@ class ArduPilotFlavour(Flavour):
             if m == custom_mode:
                 return name
         return f"ArduCopter({custom_mode})"
+
+    def take_off(self, ap: MavlinkAutopilot, altitude: float, deadline: float) -> None:
+        """GUIDED, arm, MAV_CMD_NAV_TAKEOFF."""
+        if not ap.set_mode("GUIDED") or not ap.arm(max(deadline - time.monotonic(), 1.0)):
+            raise OptionError(f"--mavlink {ap.url}: GUIDED + arm refused: {ap.last_text()}")
+        ap.command(ap.M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, altitude)
 
 
 _CUSTOM = 1.0  # MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
@@ -102,14 +132,12 @@ PX4 = Px4Flavour("PX4", "OFFBOARD", {
     "AUTO.RTL": (_CUSTOM, 4, 5), "AUTO.LAND": (_CUSTOM, 4, 6), "AUTO.FOLLOW_TARGET": (_CUSTOM, 4, 8),
     "AUTO.READY": (_CUSTOM, 4, 1), "AUTO.PRECLAND": (_CUSTOM, 4, 9),
     "ACRO": (_CUSTOM, 5, 0), "OFFBOARD": (_CUSTOM, 6, 0), "STABILIZED": (_CUSTOM, 7, 0),
-})
+}, {"hold": "AUTO.LOITER", "land": "AUTO.LAND", "rtl": "AUTO.RTL"})
 ARDUPILOT = ArduPilotFlavour("ArduPilot", "GUIDED", {
     "STABILIZE": (_CUSTOM, 0, 0), "ALT_HOLD": (_CUSTOM, 2, 0), "AUTO": (_CUSTOM, 3, 0), "GUIDED": (_CUSTOM, 4, 0),
     "LOITER": (_CUSTOM, 5, 0), "RTL": (_CUSTOM, 6, 0), "LAND": (_CUSTOM, 9, 0), "BRAKE": (_CUSTOM, 17, 0),
     "FOLLOW": (_CUSTOM, 23, 0),
-})
-ON_LOST_MODE = {"PX4": {"hold": "AUTO.LOITER", "land": "AUTO.LAND", "rtl": "AUTO.RTL"},
-                "ArduPilot": {"hold": "BRAKE", "land": "LAND", "rtl": "RTL"}}
+}, {"hold": "BRAKE", "land": "LAND", "rtl": "RTL"})
 
 
 @dataclass
@@ -137,6 +165,7 @@ class LinkState:
     gimbal: bool | None = None  # None: not asked; False: the autopilot reports none
     gimbal_pitch: float | None = None  # rad, reported by a gimbal device
     mode_changes: list = field(default_factory=list)  # (wall, mode)
+    system_status: int = 0  # HEARTBEAT.system_status (MAV_STATE): CRITICAL or EMERGENCY in a failsafe
 
 
 class MavlinkAutopilot:
@@ -218,6 +247,7 @@ class MavlinkAutopilot:
                         st.mode_changes.append((now, mode))
                     st.mode = mode
                     st.armed = bool(msg.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+                    st.system_status = int(msg.system_status)
                     self._cond.notify_all()
                     continue
                 if src[0] != self.target[0]:
@@ -304,6 +334,17 @@ class MavlinkAutopilot:
     def in_control_mode(self) -> bool:
         return self.state.mode == self.flavour.control_mode
 
+    def failsafe(self, since: float = -math.inf) -> str | None:
+        """The autopilot's own failsafe, if it is in one: its latest status text that says so
+        (PX4: "Failsafe activated", "Low battery ...") since ``since`` (our clock), or its
+        heartbeat's critical state; None otherwise."""
+        texts = [t for w, _, t in self.status_texts(since) if "failsafe" in t.lower() or "battery" in t.lower()]
+        if texts:
+            return texts[-1].strip()
+        if self.state.system_status in (self.M.MAV_STATE_CRITICAL, self.M.MAV_STATE_EMERGENCY):
+            return "the autopilot reports a critical state"
+        return None
+
     def autopilot_time(self) -> float | None:
         """The autopilot's clock now (s since boot): its latest stamp, advanced by our clock at
         the known speed, never more than 0.1 s of ours beyond that stamp (lockstep SITL stalls
@@ -373,26 +414,16 @@ class MavlinkAutopilot:
         deadline = time.monotonic() + timeout
         if not self.wait_for(lambda: self.state.position_ned is not None, timeout):
             raise OptionError(f"--mavlink {self.url}: the autopilot sends no local position (no estimate)")
-        if self.flavour is PX4:
-            self.param_set("MIS_TAKEOFF_ALT", float(altitude))
-            if not self.set_mode("AUTO.TAKEOFF"):
-                raise OptionError(f"--mavlink {self.url}: AUTO.TAKEOFF refused (mode {self.mode})")
-            if not self.arm(max(deadline - time.monotonic(), 1.0)):
-                raise OptionError(f"--mavlink {self.url}: arming refused: {self._last_text()}")
-        else:
-            if not self.set_mode("GUIDED") or not self.arm(max(deadline - time.monotonic(), 1.0)):
-                raise OptionError(f"--mavlink {self.url}: GUIDED + arm refused: {self._last_text()}")
-            self.command(self.M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, altitude)
+        self.flavour.take_off(self, altitude, deadline)
 
         def up() -> bool:
             p = self.state.position_ned
             return p is not None and -p[2] > altitude - 0.3
         if not self.wait_for(up, max(deadline - time.monotonic(), 1.0)):
             raise OptionError(f"--mavlink {self.url}: take-off did not reach {altitude:g} m within {timeout:g} s")
-        if self.flavour is PX4:  # AUTO.TAKEOFF ends in AUTO.LOITER: wait for it, so OFFBOARD follows a hover
-            self.wait_for(lambda: self.state.mode == "AUTO.LOITER", 10.0)
+        self.flavour.after_take_off(self)
 
-    def _last_text(self) -> str:
+    def last_text(self) -> str:
         texts = self.status_texts()
         return texts[-1][2] if texts else "no status text"
 

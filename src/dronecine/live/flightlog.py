@@ -27,13 +27,15 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
 
+from dronecine.config import Intrinsics
 from dronecine.errors import InputError
+from dronecine.records import CameraMeasurement, Command, PlanRecord, Setpoint, VehicleState
 
 VERSION = 1
 
@@ -53,6 +55,122 @@ def _r(a: Any, nd: int = 4) -> Any:
     if isinstance(a, dict):
         return {k: _r(v, nd) for k, v in a.items()}
     return a
+
+
+def _state(v: VehicleState) -> list:
+    return [*v.position.tolist(), *v.velocity.tolist(), v.yaw]
+
+
+def _read_state(t: float, v: list) -> VehicleState:
+    return VehicleState(t, np.array(v[:3], dtype=float), np.array(v[3:6], dtype=float), float(v[6]))
+
+
+def _nan(x: float | None) -> float:
+    return float("nan") if x is None else float(x)
+
+
+@dataclass
+class Sent:
+    """What went to the autopilot after the geofence (world frame, Z up)."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    yaw: float
+    yaw_rate: float = 0.0
+
+    def to_json(self) -> list:
+        return [*self.position.tolist(), *self.velocity.tolist(), self.yaw, self.yaw_rate]
+
+    @classmethod
+    def from_json(cls, v: list) -> Sent:
+        return cls(np.array(v[0:3], dtype=float), np.array(v[3:6], dtype=float), float(v[6]),
+                   float(v[7]) if len(v) > 7 else 0.0)
+
+
+@dataclass
+class StepRecord:
+    """One control tick of a live flight, as the log holds it (the ``step`` record above): the
+    writer (:meth:`to_json`) and the reader (:meth:`from_json`) side by side, so a field is named
+    in one place. ``review`` and the status line read these fields by name."""
+
+    t: float  # the loop's clock, s from the start of filming (negative during the approach)
+    wall: float  # monotonic wall clock
+    phase: str  # approach | film | hold
+    mode: str  # the autopilot's mode the tick acted under
+    joints: np.ndarray  # (13, 3) as the director saw them, local frame
+    frame_t: float  # the sender's stamp of the newest skeleton frame
+    frame_received: float  # its arrival, on the loop's clock
+    frame_received_wall: float  # its arrival, on the wall clock
+    own: VehicleState  # the autopilot's estimate
+    age: float  # s since the frame arrived (the tick's one clock reading)
+    sent: Sent | None  # None: nothing sent this tick
+    sent_wall: float
+    pitch: float  # the gimbal's pitch (rad)
+    truth: VehicleState | None = None  # SITL's ground truth
+    subject: np.ndarray | None = None  # the true joints, where the world knows them
+    camera: CameraMeasurement | None = None
+    command: Command | None = None  # the director's, None in a hold
+
+    def to_json(self) -> dict:
+        rec: dict = {"t": self.t, "wall": self.wall, "phase": self.phase, "mode": self.mode, "joints": self.joints,
+                     "frame_t": self.frame_t, "frame_received": self.frame_received,
+                     "frame_received_wall": self.frame_received_wall, "own": _state(self.own), "age": self.age,
+                     "sent": None if self.sent is None else self.sent.to_json(), "sent_wall": self.sent_wall,
+                     "pitch": self.pitch}
+        if self.truth is not None:
+            rec["truth"] = _state(self.truth)
+        if self.subject is not None:
+            rec["subject"] = self.subject
+        cam = self.camera
+        rec["camera"] = None if cam is None else {
+            "uv": cam.uv, "pitch": cam.pitch, "bearing": cam.bearing, "range": cam.range,
+            "extent_px": cam.extent_px, "interval": cam.interval, "intrinsics": asdict(cam.intrinsics)}
+        cmd = self.command
+        if cmd is None:
+            rec["setpoint"] = None
+        else:
+            s = cmd.setpoint
+            rec.update(setpoint=[*s.position.tolist(), *s.velocity.tolist(), *s.acceleration.tolist(), s.yaw,
+                                 s.yaw_rate],
+                       gimbal_pitch=cmd.gimbal_pitch, aim_yaw=cmd.aim_yaw, fused=cmd.fused,
+                       offset=cmd.subject_offset, clearance=cmd.setpoint_clearance, guard=cmd.guard_active,
+                       projected=cmd.projected_m, plan=None if cmd.plan is None else cmd.plan.to_dict())
+        return rec
+
+    @classmethod
+    def from_json(cls, d: dict) -> StepRecord:
+        t = float(d["t"])
+        cam = d.get("camera")
+        camera = None
+        if cam is not None:
+            def arr(x: list | None) -> np.ndarray | None:
+                return None if x is None else np.array(x, dtype=float)
+
+            camera = CameraMeasurement(t, arr(cam["uv"]), Intrinsics(**cam["intrinsics"]), float(cam["interval"]),
+                                       float(cam["pitch"]), arr(cam.get("bearing")), cam.get("range"),
+                                       cam.get("extent_px"))
+        command = None
+        sp = d.get("setpoint")
+        if sp is not None:
+            plan = None
+            if d.get("plan") is not None:
+                p = dict(d["plan"])
+                plan = PlanRecord(float(p.pop("t")), np.array(p.pop("target"), dtype=float), p)
+            command = Command(t, Setpoint(np.array(sp[0:3], dtype=float), np.array(sp[3:6], dtype=float),
+                                          np.array(sp[6:9], dtype=float), float(sp[9]), float(sp[10])),
+                              float(d["gimbal_pitch"]), float(d["aim_yaw"]), plan,
+                              np.array(d.get("offset") or [0.0, 0.0, 0.0], dtype=float), bool(d.get("fused")),
+                              _nan(d.get("clearance")), bool(d.get("guard")), float(d.get("projected") or 0.0))
+        return cls(t=t, wall=float(d["wall"]), phase=str(d["phase"]), mode=str(d.get("mode", "?")),
+                   joints=np.array(d["joints"], dtype=float), frame_t=float(d.get("frame_t") or 0.0),
+                   frame_received=float(d.get("frame_received") or 0.0),
+                   frame_received_wall=float(d.get("frame_received_wall") or 0.0),
+                   own=_read_state(t, d["own"]), age=float(d.get("age") or 0.0),
+                   sent=None if not d.get("sent") else Sent.from_json(d["sent"]),
+                   sent_wall=float(d.get("sent_wall") or 0.0), pitch=float(d.get("pitch") or 0.0),
+                   truth=None if d.get("truth") is None else _read_state(t, d["truth"]),
+                   subject=None if d.get("subject") is None else np.array(d["subject"], dtype=float),
+                   camera=camera, command=command)
 
 
 class FlightLogWriter:
@@ -75,8 +193,8 @@ class FlightLogWriter:
         if flush or self._n % self.flush_every == 0:
             self._fh.flush()
 
-    def step(self, record: dict) -> None:
-        self._write({"kind": "step", **record})
+    def step(self, record: StepRecord) -> None:
+        self._write({"kind": "step", **record.to_json()})
 
     def event(self, t: float, wall: float, what: str, **extra: Any) -> None:
         self._write({"kind": "event", "t": t, "wall": wall, "what": what, **extra}, flush=True)
@@ -103,6 +221,10 @@ class FlightLog:
     def film_steps(self) -> list[dict]:
         """The filming steps with a director's command: what a review judges."""
         return [s for s in self.steps if s["phase"] == "film" and s.get("setpoint") is not None]
+
+    def film_records(self) -> list[StepRecord]:
+        """:attr:`film_steps` as typed records."""
+        return [StepRecord.from_json(s) for s in self.film_steps]
 
     @property
     def has_truth(self) -> bool:
