@@ -110,3 +110,24 @@ def test_closed_loop_agrees_with_rotorpys_integration(embedded_motion):
     a, b = (summarize(r, frame_metrics(r, clip)) for r in recs.values())
     assert a.viewpoint_error_deg == pytest.approx(b.viewpoint_error_deg, abs=0.1)
     assert a.screen_error_ratio == pytest.approx(b.screen_error_ratio, abs=0.002)
+
+
+def test_a_motor_step_follows_rotorpys_first_order_lag():
+    """The motors' response to a commanded step, over one 1/120 s step: the exact solution of
+    RotorPy's ``w' = (w_cmd - w) / tau_m`` with RotorPy's ``tau_m`` (hand-computed), and RotorPy's
+    own integration of the same step (the derivative alone does not see how the lag is integrated)."""
+    import math
+
+    fast = RotorPyModel(quad_params)
+    ref = Multirotor(quad_params, control_abstraction="cmd_motor_speeds", aero=True)
+    dt = 1.0 / 120.0
+    s0 = np.full(4, 500.0)
+    cmd = np.array([700.0, 650.0, 600.0, 550.0])
+    state = {"x": np.zeros(3), "v": np.zeros(3), "q": np.array([0.0, 0.0, 0.0, 1.0]), "w": np.zeros(3),
+             "wind": np.zeros(3), "rotor_speeds": s0.copy()}
+    got = fast.step(state, cmd, dt)["rotor_speeds"]
+    exact = cmd + (s0 - cmd) * math.exp(-dt / quad_params["tau_m"])
+    np.testing.assert_allclose(got, exact, rtol=1e-12)
+    theirs = ref.step({k: v.copy() for k, v in state.items()}, {"cmd_motor_speeds": cmd}, dt)["rotor_speeds"]
+    np.testing.assert_allclose(got, theirs, rtol=1e-3)
+    assert abs(got[0] - s0[0]) > 0.5 * (cmd[0] - s0[0])  # a 5 ms lag covers most of an 8 ms step

@@ -66,3 +66,39 @@ def test_video_frames_and_size(tmp_path):
         with video_writer(tmp_path / "odd.mp4", 641, 360, 30):
             pass
     assert not (tmp_path / "odd.mp4").exists()
+
+
+@pytest.mark.parametrize("pitch_deg", [0.0, -5.0, -10.0])  # the haze edge in the image
+def test_the_ground_begins_on_the_row_the_pinhole_model_gives(pitch_deg):
+    """Down the centre column, the sky ends and the ground begins exactly on the first row past
+    the one where the pinhole model projects a ground point at the haze distance (80 m straight
+    ahead): a horizon one row off fails."""
+    import math
+
+    intr = render_size(640, 360)
+    r = CameraRenderer(intr)
+    pitch = math.radians(pitch_deg)
+    pose = CameraPose(np.array([0.0, 0.0, 2.0]), 0.0, pitch)
+    img = r.ground(pose)
+    col = intr.width // 2
+    sky = np.all(img[:, col] == r.sky[:, col], axis=1)
+    first_ground = int(np.flatnonzero(~sky)[0])
+    assert first_ground > 0  # the case has sky to end
+    # the haze edge is a distance along the ray, s = 80 m in units of the unnormalized ray; the row
+    # where a ray meets the ground 80 * |d_xy| ahead: project that ground point
+    v_row = np.arange(intr.height, dtype=float)
+    from dronecine.camera.pinhole import camera_axes
+
+    axes = camera_axes(0.0, pitch)
+    yn = (v_row - intr.center[1]) / intr.focal_px
+    dz = yn * axes[1, 2] + axes[2, 2]
+    hit = dz < -1e-6
+    s = np.where(hit, -2.0 / np.where(hit, dz, -1.0), np.inf)
+    expected = int(np.flatnonzero(hit & (s < 80.0))[0])
+    assert first_ground == expected
+    # and the same row from the pinhole projection of the point where that ray meets the ground
+    dx = yn[expected] * axes[1, 0] + axes[2, 0]
+    ground_point = np.array([[s[expected] * dx, 0.0, 0.0]])
+    v = project(ground_point, pose.position, 0.0, pitch, intr)[0, 1]
+    assert v == pytest.approx(expected, abs=1e-6)
+    assert np.all(sky[:expected]) and not sky[expected]

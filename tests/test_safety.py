@@ -318,3 +318,17 @@ def test_a_goal_on_the_routing_circle_is_not_inside_it():
             goal = guard.keep_out(np.array([2.0 * math.cos(a), 2.0 * math.sin(a) + wobble, 2.2]))
             head_for, dist = guard.route(drone, goal[:2])
             assert np.allclose(head_for, goal[:2]) and dist == pytest.approx(np.hypot(*(goal[:2] - drone)))
+
+
+@pytest.mark.parametrize("lag", [0.0, 0.3, 0.5, 2.0])
+def test_the_disc_is_the_safe_distance_the_reach_the_tracking_error_and_the_margin(lag):
+    """Hand-computed: a still T-pose at the origin reaches 0.75 m (its hands); the vehicle is
+    ``lag`` metres nearer the subject than its reference, on the +x axis. The disc's radius is
+    ``safe_distance + reach + min(lag, 1 m) + margin`` (a reference behind the vehicle adds nothing)."""
+    cfg = SafetyConfig(safe_distance=1.5, margin=0.5)
+    guard = SafetyGuard(AirframeLimits(), cfg)
+    joints = t_pose()
+    guard.update(joints, np.zeros(2), np.array([4.0 - lag, 0.0]), np.array([4.0, 0.0]))
+    assert guard.radius == pytest.approx(1.5 + 0.75 + min(lag, 1.0) + 0.5, abs=1e-9)
+    guard.update(joints, np.zeros(2), np.array([4.0, 0.0]), np.array([4.0 - lag, 0.0]))  # the reference nearer
+    assert guard.radius == pytest.approx(1.5 + 0.75 + 0.5, abs=1e-9)
