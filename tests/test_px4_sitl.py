@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import shutil
 import signal
@@ -98,8 +99,9 @@ def behind_subject_pose(motion) -> str:
     return f"{target[0] - c[0]:.4f},{target[1] - c[1]:.4f},0,0"
 
 
-def fly(sitl: Px4Sitl, port: int, log: Path, *extra: str, clock: str = "wall") -> subprocess.Popen:
-    cmd = [sys.executable, "-m", "dronecine", "fly", "--mavlink", sitl.api_url, "--skeleton",
+def fly(sitl: Px4Sitl, port: int, log: Path, *extra: str, clock: str = "wall",
+        mavlink: str | None = None) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "dronecine", "fly", "--mavlink", mavlink or sitl.api_url, "--skeleton",
            f"udp://127.0.0.1:{port}", "--log", str(log), "--timeout", "30", "--clock", clock,
            "--speed", f"{sitl.speed:g}", *extra]
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -496,3 +498,113 @@ def test_fly_rehearsed_live_aligns_then_hands_over(tmp_path, motion):
     assert sum(p.get("aligned") is False for p in after) >= 0.8 * len(after)
     assert all("p_moving" in p for p in after if p.get("aligned") is False)  # predictive's waypoints
     assert true_clearance(flight.steps) >= 1.0
+
+
+# -- the live path's reliability against the real PX4: faults put in by loopback proxies ----------------
+def film_gaps(steps: list[dict]) -> float:
+    """The largest gap between two setpoints sent while filming (wall clock, s)."""
+    wall = np.array([s["sent_wall"] for s in steps if s["phase"] == "film" and s.get("sent")])
+    return float(np.diff(wall).max()) if wall.size > 1 else math.inf
+
+
+def test_a_lossy_reordered_garbled_skeleton_stream_is_filmed_through(tmp_path, embedded_motion):
+    """The stream through a proxy that loses 5 % of the datagrams, reorders 5 %, duplicates 5 % and
+    sends a burst of 12 garbage datagrams every 3 s: every bad datagram is dropped and counted
+    (an older or repeated frame as "not newer"), filming never holds, the setpoints flow without a
+    gap of half PX4's offboard-loss timeout, and the dancer is kept clear by truth."""
+    from .proxies import Lossy, UdpProxy
+
+    motion = embedded_motion
+    port = free_udp_port()
+    faults = Lossy(seed=18)
+    with Px4Sitl(speed=2.0) as sitl, UdpProxy(("127.0.0.1", port), up=faults) as proxy:
+        stream = Streamer(motion, proxy.port)
+        try:
+            proc = fly(sitl, port, tmp_path, "--takeoff", "--duration", "16", "--sensor-pose",
+                       behind_subject_pose(motion), clock="autopilot")
+            code, out, err = finish(proc, 150)
+        finally:
+            stream.stop()
+    assert code == 0, err
+    assert "flight ended: filmed 16 s" in out
+    for what in ("lost", "duplicated", "reordered", "garbage"):
+        assert faults.counts[what] > 0, faults.counts
+    assert "malformed" in out and "not newer" in out  # the receiver's counts, as fly prints them
+    log = read_flight_log(tmp_path)
+    assert not [s for s in log.steps if s["phase"] == "hold"]
+    assert film_gaps(log.steps) < 0.5
+    assert true_clearance(log.steps) >= 1.0
+    assert np.all(np.isfinite(np.array([s["joints"] for s in log.steps])))
+
+
+def test_a_mavlink_link_cut_for_3s_leaves_the_vehicle_to_px4s_failsafe(tmp_path, motion):
+    """The MAVLink link through a proxy that drops everything, both ways, for 3 s while filming:
+    PX4 leaves OFFBOARD by its own offboard-loss failsafe; dronecine stops commanding (the link
+    lost, or the mode changed, whichever it learns first), never asks for OFFBOARD again, exits 1;
+    the vehicle is in PX4's safe mode and was kept clear by truth."""
+    from pymavlink import mavutil
+
+    from .proxies import UdpProxy
+
+    port = free_udp_port()
+    with Px4Sitl(speed=1.0) as sitl:
+        upstream = ("127.0.0.1", int(sitl.api_url.rsplit(":", 1)[1]))
+        with UdpProxy(upstream) as proxy:
+            stream = Streamer(motion, port)
+            try:
+                proc = fly(sitl, port, tmp_path, "--takeoff", "--sensor-pose", behind_subject_pose(motion),
+                           mavlink=f"udpout:127.0.0.1:{proxy.port}")
+                wait_for_event(tmp_path, '"filming"', 120, proc)
+                time.sleep(3.0)
+                proxy.cut(3.0)
+                cut_wall = time.monotonic()
+                code, out, err = finish(proc, 60)
+            finally:
+                stream.stop()
+            assert proxy.dropped_in_cut > 0
+        gcs = mavutil.mavlink_connection(sitl.gcs_url, source_system=254, source_component=191, dialect="common")
+        gcs.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        hb = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=10)
+        gcs.close()
+    assert code == 1, err
+    log = read_flight_log(tmp_path)
+    reason = log.end["reason"]
+    assert "heartbeat lost" in reason or "the mode changed" in reason, reason
+    sent = [s["sent_wall"] for s in log.steps if s.get("sent")]
+    assert sent[-1] < cut_wall + 3.0 + 0.1  # nothing sent once the link was back
+    after = [e["what"] for e in log.events][[e["what"] for e in log.events].index("filming"):]
+    assert not [w for w in after if "OFFBOARD" in w]  # never asked for it again
+    assert (hb.custom_mode >> 16) & 0xFF != 6, "PX4 is still in OFFBOARD"  # main mode 6: OFFBOARD
+    assert true_clearance(log.steps) >= 1.0
+
+
+def test_a_px4_battery_failsafe_takes_the_vehicle_and_dronecine_lets_it(tmp_path, motion):
+    """PX4's own battery failsafe (SIH's simulated battery drained in 60 s, COM_LOW_BAT_ACT 3: hold,
+    then return): dronecine tells it from a pilot's takeover, stops commanding at once, never asks
+    for OFFBOARD again, and exits 1; PX4 takes the vehicle home."""
+    from dronecine.live.flight import connect
+
+    port = free_udp_port()
+    with Px4Sitl(speed=2.0) as sitl:
+        gcs = connect(sitl.gcs_url, 30.0, 2.0)
+        try:
+            for name, value in (("SIM_BAT_MIN_PCT", 5.0), ("SIM_BAT_DRAIN", 60.0), ("COM_LOW_BAT_ACT", 3)):
+                assert gcs.param_set(name, value), name
+        finally:
+            gcs.close()
+        stream = Streamer(motion, port)
+        try:
+            proc = fly(sitl, port, tmp_path, "--takeoff", "--sensor-pose", behind_subject_pose(motion),
+                       clock="autopilot")
+            code, out, err = finish(proc, 150)
+        finally:
+            stream.stop()
+    assert code == 1, err
+    log = read_flight_log(tmp_path)
+    reason = log.end["reason"]
+    assert reason.startswith("autopilot failsafe ("), reason
+    assert "filming" in [e["what"] for e in log.events]  # it came while filming
+    ended = next(e for e in log.events if e["what"] == reason)  # the first tick that saw PX4's mode
+    assert not [s for s in log.steps if s.get("sent") and s["wall"] > ended["wall"]]  # nothing sent after it
+    assert all(s["mode"] == "OFFBOARD" for s in log.steps if s["phase"] == "film")
+    assert not [e for e in log.events if e["what"].startswith("mode ")]  # no safe mode asked for over PX4's

@@ -1,0 +1,39 @@
+"""``tools/compare_results.py``: the value-by-value check behind "identical before and after"."""
+
+from __future__ import annotations
+
+import copy
+import importlib.util
+import json
+from pathlib import Path
+
+TOOL = Path(__file__).resolve().parents[1] / "tools" / "compare_results.py"
+spec = importlib.util.spec_from_file_location("compare_results", TOOL)
+assert spec is not None and spec.loader is not None
+compare_results = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(compare_results)
+
+RESULT = {"methods": {"paper": {"viewpoint_error_deg": 37.5, "clips": {"a": 1.0}, "breaches": 0}},
+          "clips": [{"clip": "a", "method": "paper", "source": "/x/a.amc", "viewpoint_error_deg": 37.5,
+                     "framed": True, "detection": None}],
+          "offline_limit": {"viewpoint_error_deg": 19.2}, "config": {"seed": 0}}
+
+
+def test_the_same_result_compares_equal_and_a_changed_value_does_not(tmp_path):
+    n, differ, missing = compare_results.compare(RESULT, copy.deepcopy(RESULT))
+    assert n == 7 and not differ and not missing
+    changed = copy.deepcopy(RESULT)
+    changed["clips"][0]["viewpoint_error_deg"] = 37.5000001
+    n, differ, missing = compare_results.compare(RESULT, changed)
+    assert differ == [("clips.a.paper.viewpoint_error_deg", 37.5, 37.5000001)] and not missing
+    assert not compare_results.compare(RESULT, changed, tolerance=1e-6)[1]
+    extra = copy.deepcopy(RESULT)
+    extra["clips"].append({"clip": "b", "method": "paper", "viewpoint_error_deg": 1.0})
+    assert compare_results.compare(RESULT, extra)[2] == ["clips.b.paper"]
+    other_config = copy.deepcopy(RESULT)
+    other_config["config"]["seed"] = 1  # settings are not results
+    assert not compare_results.compare(RESULT, other_config)[1]
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    a.write_text(json.dumps(RESULT))
+    b.write_text(json.dumps(changed))
+    assert compare_results.main([str(a), str(a)]) == 0 and compare_results.main([str(a), str(b)]) == 1
