@@ -138,7 +138,7 @@ FLY = ["fly", "--mavlink", "udpout:127.0.0.1:9", "--skeleton", "udp://127.0.0.1:
 def test_a_negative_sensor_pose_is_a_value(text, pose):
     """README: ``--sensor-pose X,Y,Z,YAW``; a sensor at negative X is written with a leading minus."""
     from dronecine.cli import build_parser
-    from dronecine.live.world import SensorPose
+    from dronecine.live.devices import SensorPose
 
     args = build_parser().parse_args([*FLY, "--sensor-pose", text])
     assert args.sensor_pose == text

@@ -15,9 +15,9 @@ import pytest
 from dronecine.config import EpisodeConfig, FlightConfig
 from dronecine.errors import InputError, OptionError
 from dronecine.geometry import geodetic_to_ned, ned_to_geodetic, quaternion_yaw
+from dronecine.live.devices import SensorPose
 from dronecine.live.flightlog import FlightLogWriter, StepRecord, read_flight_log
 from dronecine.live.mavlink import ARDUPILOT, PX4, MavlinkAutopilot, parse_mavlink_url
-from dronecine.live.world import SensorPose
 
 os.environ.setdefault("MAVLINK20", "1")
 
@@ -299,13 +299,13 @@ def test_geofence_clamps_setpoints_and_a_vehicle_outside_holds():
     rx = SkeletonReceiver(f"udp://127.0.0.1:{free_udp_port()}")
     try:
         world = LiveWorld(ap, rx, EpisodeConfig(), FlightConfig(geofence_m=2.0, max_alt_m=3.0))  # type: ignore[arg-type]
-        world.fence_center = np.array([1.0, 0.0])
+        world.link.fence_center = np.array([1.0, 0.0])
         world.commanding, world.phase = True, "film"
-        sent, _ = world._send(np.array([5.0, 3.0, 4.0]), np.array([1.0, 1.0, 1.0]), 0.0)
+        sent, _ = world.link.send(np.array([5.0, 3.0, 4.0]), np.array([1.0, 1.0, 1.0]), 0.0)
         # onto the circle of 2 m round (1, 0), towards the asked-for point; under the ceiling
         np.testing.assert_allclose(ap.sent[-1], [1.0 + 2.0 * 0.8, 2.0 * 0.6, 3.0])
-        assert sent[3:5] == [0.0, 0.0] and world.clamped == 1
-        world._send(np.array([1.5, 0.5, 2.0]), np.zeros(3), 0.0)
+        assert sent.velocity[:2].tolist() == [0.0, 0.0] and world.link.clamped == 1
+        world.link.send(np.array([1.5, 0.5, 2.0]), np.zeros(3), 0.0)
         np.testing.assert_allclose(ap.sent[-1], [1.5, 0.5, 2.0])  # inside: untouched
         from dronecine.motion import default_motion_path, load_motion
 

@@ -200,3 +200,24 @@ def test_px4_engages_north_then_orbits_west_to_south():
     assert rising.size and np.all(np.diff(rising) > 0)  # one way round: through west
     assert orbit.max() <= 181.0
     assert orbit[-1] == pytest.approx(180.0, abs=1.0)
+
+
+def test_the_centroid_history_is_bounded_and_reads_as_an_unbounded_one():
+    """A 10-minute walk seen at 30 Hz: the buffer holds about ``keep_s`` seconds, not the whole
+    flight, and every window displacement the planners read (up to a second back) is the one a
+    buffer of everything gives."""
+    from dronecine.planners.base import CentroidHistory
+
+    bounded, everything = CentroidHistory(), CentroidHistory(keep_s=1e9)
+    rng = np.random.default_rng(5)
+    for k in range(30 * 600):
+        t = k / 30.0
+        c = np.array([np.sin(0.3 * t), np.cos(0.2 * t)]) + rng.normal(0, 0.01, 2)
+        bounded.add(t, c)
+        everything.add(t, c)
+        if k % 97 == 0:
+            for w in (0.2, 0.25, 0.5, 1.0):
+                np.testing.assert_array_equal(bounded.displacement(w), everything.displacement(w))
+    assert len(everything.t) == 30 * 600
+    assert 30 * CentroidHistory.KEEP_S <= len(bounded.t) <= 30 * CentroidHistory.KEEP_S + 2
+    assert bounded.t[0] <= bounded.t[-1] - CentroidHistory.KEEP_S

@@ -192,3 +192,40 @@ def test_the_live_world_holds_at_its_first_tick_past_lost_timeout(tmp_path, time
     held = np.array([s["sent"][:3] for s in steps[first:]])
     assert np.ptp(held, axis=0).max() == 0.0  # one position held
     assert steps[-1]["t"] - steps[first]["t"] == pytest.approx(2.0, abs=period + 0.01)
+
+
+@pytest.mark.parametrize("distance,refused", [(1.0, True), (1.9, True), (2.1, False), (4.0, False)])
+def test_no_take_off_with_a_performer_beside_the_vehicle(distance, refused):
+    """The autopilot's take-off climbs straight up, no guard flying it: with the nearest joint
+    within safe distance + margin (1.5 + 0.5 m) of the vehicle, dronecine refuses to take off."""
+    from dronecine.live import launch
+    from dronecine.live.devices import FlightAborted
+    from dronecine.live.world import LiveWorld
+    from dronecine.motion.live import SkeletonReceiver
+
+    from .conftest import t_pose
+    from .test_mavlink import _send_frame, free_udp_port
+
+    clock = Clock()
+    ap = Autopilot(clock)
+    ap.state.armed = False
+    took_off: list[float] = []
+    ap.takeoff = lambda altitude: took_off.append(altitude)  # type: ignore[attr-defined]
+    ap.clock = clock  # type: ignore[assignment]
+    vehicle = ap.estimate().position
+    # a T-pose's nearest joint to a point on its side is a hand, 0.75 m from its centre along y
+    joints = t_pose() + np.array([vehicle[0], vehicle[1] + distance + 0.75, 0.0])
+    rx = SkeletonReceiver(f"udp://127.0.0.1:{free_udp_port()}", clock=clock)
+    try:
+        flight = FlightConfig(clock="autopilot", takeoff=True, warmup_s=0.0)
+        world = LiveWorld(ap, rx, EpisodeConfig(), flight)  # type: ignore[arg-type]
+        _send_frame(rx, joints)
+        if refused:
+            with pytest.raises(FlightAborted, match=f"a performer is {distance:.2f} m from the take-off point"):
+                launch.take_control(world)
+            assert not took_off and not world.commanding
+        else:
+            launch.take_control(world)
+            assert took_off == [EpisodeConfig().circle.height] and world.commanding and ap.mode == "OFFBOARD"
+    finally:
+        rx.close()

@@ -66,13 +66,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--clip", default=None, help="motion file to stream (default: shared 60_01, else the embedded clip)")
     p.add_argument("--out", default="out/soak", help="output folder (default out/soak)")
     p.add_argument("--set", dest="settings", action="append", default=[], help="passed to dronecine fly")
+    p.add_argument("--ahead", type=float, default=4.0,
+                   help="the dancer starts this far north of the take-off point (m; the sensor pose is set so)")
     args = p.parse_args(argv)
 
     from dronecine.live.flightlog import live_figures, read_flight_log
     from dronecine.live.px4_sitl import Px4Sitl
-    from dronecine.motion import default_motion_path
+    from dronecine.motion import default_motion_path, load_motion
+    from dronecine.skeleton import centroid
 
     clip = args.clip or (str(SHARED_CLIP) if SHARED_CLIP.exists() else str(default_motion_path()))
+    c0 = centroid(load_motion(clip).joints[0])
+    pose = f"{args.ahead - c0[0]:.4f},{-c0[1]:.4f},0,0"  # the clip's first centroid --ahead m north of take-off
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     log_dir = out / "flight"
@@ -85,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
                                    f"{speed:g}"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         fly_cmd = [*py, "fly", "--mavlink", sitl.api_url, "--skeleton", f"udp://127.0.0.1:{port}", "--takeoff",
                    "--clock", "autopilot", "--speed", f"{speed:g}", "--log", str(log_dir), "--timeout", "60",
-                   "--duration", f"{args.minutes * 60.0 * speed:g}"]
+                   "--duration", f"{args.minutes * 60.0 * speed:g}", "--sensor-pose", pose]
         for s in args.settings:
             fly_cmd += ["--set", s]
         fly = subprocess.Popen(fly_cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

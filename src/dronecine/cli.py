@@ -497,8 +497,8 @@ def _stream(args: argparse.Namespace) -> int:
 def _fly(args: argparse.Namespace) -> int:
     from dronecine.compose import build_planner
     from dronecine.config import EpisodeConfig, FlightConfig
+    from dronecine.live.devices import SensorPose
     from dronecine.live.flight import connect, run_flight
-    from dronecine.live.world import SensorPose
     from dronecine.motion.live import parse_url
     from dronecine.report import flight_status, print_flight
     from dronecine.settings import set_fields, with_source
@@ -533,7 +533,9 @@ def _fly(args: argparse.Namespace) -> int:
     ap = connect(args.mavlink, args.timeout, args.speed if args.clock == "autopilot" else None)
     try:
         with flight_status() as status:
-            result = run_flight(ap, args.skeleton_url, cfg, flight, planner, args.log, pose, status, video)
+            # the flight log is the record (dronecine review): nothing kept in memory as it flies
+            result = run_flight(ap, args.skeleton_url, cfg, flight, planner, args.log, pose, status, video,
+                                record=False)
     finally:
         ap.close()
         if video is not None:

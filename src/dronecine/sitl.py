@@ -61,9 +61,7 @@ class Px4FollowTarget:
                             ("FLW_TGT_FA", self.angle)):
             if not ap.param_set(name, float(value)):
                 raise DronecineError(f"PX4 did not confirm parameter {name}")
-        frame = world.rx.latest()
-        assert frame is not None
-        self._send(world, 0.0, centroid(world._joints(frame)))
+        self._send(world, 0.0, centroid(world.skeleton.read().joints))
         if not ap.set_mode(self.mode):
             raise DronecineError(f"PX4 refused {self.mode} (mode {ap.mode})")
         self.active = True

@@ -39,15 +39,17 @@ class World(Protocol):
         ...
 
 
-def fly(world: World, director: Director, recorder: Recorder,
+def fly(world: World, director: Director, recorder: Recorder | None,
         progress: Callable[[float], None] | None = None, report_every: int = 50) -> None:
-    """Run the closed loop until the world ends it."""
+    """Run the closed loop until the world ends it; ``recorder`` None keeps nothing in memory (a
+    live flight whose log on disk is its record)."""
     first, yaw, pitch = world.start()
     director.reset(first, yaw, pitch)
     step = 0
     while (obs := world.observe()) is not None:
         cmd = director.step(obs)
-        recorder.record(obs, cmd, world.truth())
+        if recorder is not None:
+            recorder.record(obs, cmd, world.truth())
         world.apply(cmd)
         step += 1
         if progress is not None and step % report_every == 0:

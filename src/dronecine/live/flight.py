@@ -21,9 +21,10 @@ from dronecine.compose import build_director
 from dronecine.config import EpisodeConfig, FlightConfig
 from dronecine.errors import OptionError
 from dronecine.live.approach import ApproachPlanner
+from dronecine.live.devices import SensorPose
 from dronecine.live.flightlog import FlightLogWriter
 from dronecine.live.mavlink import MavlinkAutopilot
-from dronecine.live.world import AutopilotFollow, LiveWorld, SensorPose, loop_clock
+from dronecine.live.world import AutopilotFollow, LiveWorld, loop_clock
 from dronecine.motion.live import SkeletonReceiver
 from dronecine.planners.base import Planner
 from dronecine.records import Recorder, Recording
@@ -93,9 +94,13 @@ def run_flight(autopilot: MavlinkAutopilot, skeleton_url: str, cfg: EpisodeConfi
                status: Callable[[dict], None] | None = None, video=None,
                subject_truth: Callable[[float], tuple[int, np.ndarray]] | None = None,
                follow: AutopilotFollow | None = None, on_filming: Callable[[], None] | None = None,
-               on_listening: Callable[[tuple], None] | None = None, clip: str = "live") -> FlightResult:
+               on_listening: Callable[[tuple], None] | None = None, clip: str = "live",
+               record: bool = True) -> FlightResult:
     """One live flight with ``planner`` through the same :class:`~dronecine.director.Director` as
-    simulation; the autopilot is left in a safe mode whatever ends it (an error included)."""
+    simulation; the autopilot is left in a safe mode whatever ends it (an error included).
+    ``record`` keeps the flight's Recording in memory for the result (an episode on SITL); a
+    flight with a log does without it — the log is its record, and memory stays flat however
+    long it flies."""
     rx = SkeletonReceiver(skeleton_url, clock=loop_clock(autopilot, flight))
     log = None
     try:
@@ -112,7 +117,7 @@ def run_flight(autopilot: MavlinkAutopilot, skeleton_url: str, cfg: EpisodeConfi
         world = LiveWorld(autopilot, rx, cfg, flight, log, sensor_pose, subject_truth, cfg.seed, status, video,
                           on_filming, follow, approach)
         director = build_director(cfg, planner, world.period)
-        recorder = Recorder()
+        recorder = Recorder() if record else None
         with Interrupts(world):
             try:
                 fly(world, director, recorder)
@@ -120,7 +125,7 @@ def run_flight(autopilot: MavlinkAutopilot, skeleton_url: str, cfg: EpisodeConfi
                 world.abort("interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt) else str(exc))
                 raise
         started = world.phase != "approach"
-        rec = recorder.finish(clip, cfg, method=method) if started else None
+        rec = recorder.finish(clip, cfg, method=method) if started and recorder is not None else None
         return FlightResult(rec, world.end_reason or "", world.events, world.sent, rx.counts,
                             None if log is None else log.path)
     finally:

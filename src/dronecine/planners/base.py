@@ -10,6 +10,7 @@ members is a planner: ``run_episode(motion, cfg, planner=MyPlanner())`` flies it
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
@@ -114,9 +115,17 @@ class Rehearsal(Protocol):
 
 
 class CentroidHistory:
-    """Causal buffer of observed horizontal centroids, for displacements over a window."""
+    """Causal buffer of observed horizontal centroids, for displacements over a window.
 
-    def __init__(self) -> None:
+    It keeps the last ``keep_s`` seconds (and the entry just before them, which a window reaching
+    exactly that far back reads): the planners' windows reach back at most a second, and a live
+    flight runs for as long as the dance goes on — a buffer of every centroid since take-off grew
+    without bound (found by ``tools/soak.py``)."""
+
+    KEEP_S = 10.0
+
+    def __init__(self, keep_s: float = KEEP_S) -> None:
+        self.keep_s = keep_s
         self.t: list[float] = []
         self.c: list[np.ndarray] = []
 
@@ -125,6 +134,11 @@ class CentroidHistory:
             return
         self.t.append(t)
         self.c.append(np.asarray(c_xy, dtype=float)[:2].copy())
+        cutoff = t - self.keep_s
+        if len(self.t) > 2 and self.t[1] <= cutoff:
+            k = bisect.bisect_right(self.t, cutoff) - 1  # the last entry at or before the cutoff stays
+            del self.t[:k]
+            del self.c[:k]
 
     def at(self, t: float) -> np.ndarray:
         """Latest stored centroid at or before ``t`` (the first one before the buffer starts)."""
