@@ -423,7 +423,8 @@ class MavlinkAutopilot:
             p = self.state.position_ned
             up_m = float("nan") if p is None else -float(p[2])
             raise OptionError(f"--mavlink {self.url}: take-off did not reach {altitude:g} m within {timeout:g} s "
-                              f"({up_m:.2f} m up, mode {self.mode}, armed {self.state.armed}; last: {self.last_text()})")
+                              f"({up_m:.2f} m up, mode {self.mode}, armed {self.state.armed}; "
+                              f"last: {self.last_text()})")
         self.flavour.after_take_off(self)
 
     def last_text(self) -> str:
