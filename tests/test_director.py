@@ -174,31 +174,17 @@ def test_a_stationary_goal_is_reached_and_held():
     assert np.linalg.norm(rec.position[late] - target, axis=1).max() < 0.1
 
 
-class Stay:
-    """Holds where the drone started (a planner whose reference stays put)."""
-
-    name, period = "stay", 1.0
-
-    def reset(self, obs: Observation) -> None:
-        self.home = obs.own.position.copy()
-
-    def observe(self, obs: Observation) -> None:
-        pass
-
-    def plan(self, obs: Observation) -> WorldWaypoint:
-        return WorldWaypoint(obs.t, self.home.copy())
-
-
 def test_the_guard_is_told_the_vehicle_and_its_reference_each_as_what_it_is():
     """A still T-pose at the origin, the reference held 4 m out on +x, the vehicle's estimate
     drifting 0.5 m nearer: the disc grows by that tracking error (1.5 + 0.75 reach + 0.5 + 0.5 m
     margin); a vehicle behind its reference adds nothing."""
     from dronecine.config import SafetyConfig
+    from dronecine.planners.fixed import FixedPlanner  # its reference stays where the drone started
 
     joints = t_pose()
     safety = SafetyConfig(safe_distance=1.5, margin=0.5)
     for own_x, expected in ((3.5, 3.25), (4.5, 2.75)):
-        director = Director(Stay(), 1.0 / 120.0, safety=safety)
+        director = Director(FixedPlanner(), 1.0 / 120.0, safety=safety)
         start = VehicleState(0.0, np.array([4.0, 0.0, 2.2]), np.zeros(3), math.pi)
         director.reset(Observation(0.0, joints, start), math.pi, 0.0)
         own = VehicleState(1 / 120, np.array([own_x, 0.0, 2.2]), np.zeros(3), math.pi)
