@@ -9,7 +9,9 @@ same Director, a recorder, and a log.
 ``px4_sitl.py``     a PX4 v1.16 SITL instance (SIH physics), started and stopped by its PID
 ``supervisor.py``   the phases and fail-safes: one table of condition -> action
 ``approach.py``     the way to the start pose, as a planner the Director flies
-``world.py``        :class:`~dronecine.live.world.LiveWorld`: clock, link and sensor I/O
+``devices.py``      the skeleton sensor and the autopilot link (geofence, gimbal, safe modes)
+``launch.py``       before filming: take-off, the hand-over to external control, the approach
+``world.py``        :class:`~dronecine.live.world.LiveWorld`: the clock and the devices
 ``flight.py``       :func:`~dronecine.live.flight.run_flight`: one flight, the vehicle left safe
 ``flightlog.py``    the flight log: the typed step record, its writer and its reader
 ==================  ==========================================================================
