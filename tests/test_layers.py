@@ -22,7 +22,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("settings",),
     ("skeleton", "camera.pinhole"),
     ("records",),
-    ("live.flightlog", "plans", "motion", "viewpoint", "camera"),
+    ("live.flightlog", "plans", "motion", "viewpoint", "occlusion", "camera"),
     ("guidance",),
     ("metrics", "planners", "vehicles", "safety", "relative", "live.mavlink", "live.px4_sitl", "live.supervisor"),
     ("director", "live.approach"),

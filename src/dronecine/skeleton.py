@@ -137,3 +137,73 @@ def segment_lengths(joints: np.ndarray) -> np.ndarray:
     """Length of every segment of :data:`SEGMENTS` per frame, ``(T, 13, 3) -> (T, 12)``."""
     j = np.asarray(joints)
     return np.linalg.norm(j[:, SEGMENT_INDEX[:, 0]] - j[:, SEGMENT_INDEX[:, 1]], axis=-1)
+
+
+@dataclass(frozen=True)
+class Take:
+    """K >= 1 performers on one clock and in one world frame (evaluation spec v3, section 9).
+
+    The first performer is the *lead*; every performer is sampled at the lead's frame times over
+    the span all of them cover (:func:`make_take`), so ``joints`` is ``(T, K, 13, 3)``."""
+
+    t: np.ndarray  # (T,) s, from 0
+    joints: np.ndarray  # (T, K, 13, 3)
+    names: tuple[str, ...]  # one per performer, the lead first
+    fps: float
+    name: str = "take"
+    sources: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        j = np.asarray(self.joints, dtype=float)
+        if j.ndim != 4 or j.shape[2:] != (len(JOINT_NAMES), 3) or j.shape[1] != len(self.names) or j.shape[1] < 1:
+            raise ValueError(f"joints must have shape (T, K, 13, 3) with K = {len(self.names)}, got {j.shape}")
+        object.__setattr__(self, "joints", j)
+        object.__setattr__(self, "t", np.asarray(self.t, dtype=float))
+
+    @property
+    def performers(self) -> int:
+        return int(self.joints.shape[1])
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1] - self.t[0]) if len(self.t) else 0.0
+
+    def performer(self, k: int) -> Motion:
+        """Performer ``k`` alone, as a :class:`Motion` on the take's clock (0: the lead)."""
+        return Motion(self.t, self.joints[:, k], self.fps, name=self.names[k],
+                      source=self.sources[k] if k < len(self.sources) else "")
+
+    @property
+    def lead(self) -> Motion:
+        return self.performer(0)
+
+    def centroid(self) -> np.ndarray:
+        """The couple centroid ``c_t``: the mean of the performers' centroids, ``(T, 3)``."""
+        return centroid(self.joints).mean(axis=1)
+
+
+def make_take(motions: list[Motion] | tuple[Motion, ...], name: str | None = None) -> Take:
+    """The performers of one take on the lead's clock: every performer is linearly interpolated at
+    the lead's frame times within the span they all cover (a different rate is resampled; the
+    same frames are kept as they are). A ValueError says when the performers' time ranges do not
+    overlap."""
+    if not motions:
+        raise ValueError("a take needs at least one performer")
+    lead = motions[0]
+    start = max(float(m.t[0]) for m in motions)
+    end = min(float(m.t[-1]) for m in motions)
+    if not end > start:
+        spans = ", ".join(f"{m.name} {m.t[0]:g}-{m.t[-1]:g} s" for m in motions)
+        raise ValueError(f"the performers' time ranges do not overlap ({spans})")
+    keep = (lead.t >= start - 1e-9) & (lead.t <= end + 1e-9)
+    t = lead.t[keep]
+    joints = np.empty((len(t), len(motions), len(JOINT_NAMES), 3))
+    for k, m in enumerate(motions):
+        if len(m.t) == len(lead.t) and np.array_equal(m.t, lead.t):
+            joints[:, k] = m.joints[keep]
+            continue
+        flat = m.joints.reshape(len(m.t), -1)
+        joints[:, k] = np.stack([np.interp(t, m.t, flat[:, c]) for c in range(flat.shape[1])],
+                                axis=1).reshape(len(t), len(JOINT_NAMES), 3)
+    return Take(t - t[0], joints, tuple(m.name for m in motions), lead.fps, name or lead.name,
+                tuple(m.source for m in motions))

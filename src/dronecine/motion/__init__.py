@@ -13,7 +13,7 @@ from dronecine.errors import InputError
 from dronecine.motion.checks import validate_motion
 from dronecine.motion.io import check_readable, read_bytes
 from dronecine.registry import Registry
-from dronecine.skeleton import Motion
+from dronecine.skeleton import Motion, Take, make_take
 
 _SUFFIX_FORMAT = {".amc": "amc", ".bvh": "bvh", ".c3d": "c3d", ".jsonl": "jsonl", ".csv": "csv", ".npz": "npz"}
 
@@ -128,3 +128,61 @@ def find_motion_files(paths: list[str | Path]) -> list[Path]:
 def _is_motion(p: Path) -> bool:
     name = p.name.lower().removesuffix(".gz")
     return Path(name).suffix in _SUFFIX_FORMAT
+
+
+SCENES_FILE = "scenes.json"
+
+
+def read_scenes(folder: str | Path) -> dict[str, list[Path]]:
+    """A folder's ``scenes.json`` (evaluation spec section 9): take name -> its files, the lead
+    first, as paths; {} without one. Malformed, or naming a file that is not there: one line."""
+    import json
+
+    f = Path(folder) / SCENES_FILE
+    if not f.is_file():
+        return {}
+    try:
+        data = json.loads(f.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise InputError(f, f"not a JSON object of take -> files ({type(exc).__name__}: {exc})") from None
+    if not isinstance(data, dict) or not all(isinstance(v, list) and v and all(isinstance(n, str) for n in v)
+                                             for v in data.values()):
+        raise InputError(f, 'expected {"TAKE": ["LEAD.amc", "PARTNER.amc", ...], ...}')
+    scenes: dict[str, list[Path]] = {}
+    for name, files in data.items():
+        paths = [Path(folder) / n for n in files]
+        for p in paths:
+            if not p.is_file():
+                raise InputError(f, f"take {name!r} names {p.name}, which is not in {Path(folder)}")
+        scenes[str(name)] = paths
+    return scenes
+
+
+def find_takes(paths: list[str | Path]) -> list[tuple[str, list[Path]]]:
+    """Every take under the given files and folders, as (name, files with the lead first): a
+    folder's ``scenes.json`` groups its files; a file in no scene is a solo take."""
+    takes: list[tuple[str, list[Path]]] = []
+    for p in map(Path, paths):
+        if not p.is_dir():
+            takes.append((p.name.split(".")[0], find_motion_files([p])))
+            continue
+        scenes = read_scenes(p)
+        grouped = {f.resolve() for files in scenes.values() for f in files}
+        leads = {files[0].resolve(): (name, files) for name, files in scenes.items()}
+        for f in find_motion_files([p]):
+            r = f.resolve()
+            if r in leads:
+                takes.append(leads[r])
+            elif r not in grouped:
+                takes.append((f.name.split(".")[0], [f]))
+    return takes
+
+
+def load_take(paths: list[str | Path], name: str | None = None, **options) -> Take:
+    """The files of one take (the lead first) loaded and put on the lead's clock; ``options`` go
+    to :func:`load_motion` for every file."""
+    motions = [load_motion(p, **options) for p in paths]
+    try:
+        return make_take(motions, name)
+    except ValueError as exc:
+        raise InputError(paths[0], f"{exc}: the files named together are not one take") from None
