@@ -65,7 +65,7 @@ def hidden_joints(cameras: np.ndarray, performers: np.ndarray, radius: float = C
                          q0[None, None, None], q1[None, None, None])  # (A, K, 13, K', 12)
     near = (d < radius).any(axis=-1)  # (A, K, 13, K')
     others = ~np.eye(K, dtype=bool)  # a performer does not hide itself
-    return (near & others[None, :, None, :]).any(axis=-1)
+    return np.asarray((near & others[None, :, None, :]).any(axis=-1))
 
 
 def visible_fraction(cameras: np.ndarray, performers: np.ndarray, radius: float = CAPSULE_RADIUS) -> np.ndarray:
