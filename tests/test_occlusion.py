@@ -101,3 +101,70 @@ def test_the_radius_is_the_specs():
         h = hidden_joints(cam, moved)[0, 0, JOINT_INDEX["spine_base"]]
         assert h == hidden, offset
     assert math.isclose(0.12, CAPSULE_RADIUS)
+
+
+def spec_couple_projection(frame: np.ndarray, radius: float = CAPSULE_RADIUS, samples: int = 600) -> np.ndarray:
+    """q_P of one frame ``(K, 13, 3)`` written from spec section 9 alone, another way: a pinhole
+    camera per azimuth on the circle round the couple centroid, looking at it (pixels); a joint
+    hidden when some point sampled along the camera's ray to it lies within ``radius`` of another
+    performer's bone (point-to-segment distance)."""
+    from dronecine.camera.pinhole import look_at_angles, project
+    from dronecine.config import Intrinsics, ViewingCircle
+    from dronecine.skeleton import SEGMENTS
+
+    circle, intr = ViewingCircle(), Intrinsics()
+    K = frame.shape[0]
+    c = frame.mean(axis=1).mean(axis=0)  # the couple centroid: the mean of the performers' centroids
+    bones = [(JOINT_INDEX[a], JOINT_INDEX[b]) for a, b in SEGMENTS]
+    s = np.linspace(0.0, 1.0, samples)[:, None]
+    q = np.empty(circle.n_azimuths)
+    for i, th in enumerate(np.radians(circle.azimuths_deg)):
+        cam = np.array([c[0] + circle.radius * math.cos(th), c[1] + circle.radius * math.sin(th), circle.height])
+        yaw, pitch = look_at_angles(cam, c)
+        worst = math.inf
+        for k in range(K):
+            uv = project(frame[k], cam, float(yaw), float(pitch), intr)
+            spread = uv[:, 0].var() + uv[:, 1].var()
+            visible = 0
+            for j in range(13):
+                ray = cam + s * (frame[k, j] - cam)  # (samples, 3)
+                hidden = False
+                for m in range(K):
+                    if m == k:
+                        continue
+                    for a, b in bones:
+                        p0, p1 = frame[m, a], frame[m, b]
+                        d = p1 - p0
+                        u = np.clip((ray - p0) @ d / max(d @ d, 1e-12), 0.0, 1.0)
+                        if np.min(np.linalg.norm(ray - (p0 + u[:, None] * d), axis=1)) < radius:
+                            hidden = True
+                            break
+                    if hidden:
+                        break
+                visible += not hidden
+            worst = min(worst, visible / 13 * spread)
+        q[i] = worst
+    return (q - q.min()) / (q.max() - q.min())
+
+
+@pytest.mark.parametrize("which", ["built", "60_01+61_01 at 10 s", "60_03+61_03 at 12 s"])
+def test_the_couple_projection_agrees_with_a_second_computation_from_the_spec(which):
+    from dronecine.viewpoint import couple_projection
+
+    from .conftest import CMU
+
+    if which == "built":
+        frame = np.stack([t_pose((0.0, 0.0)), t_pose((0.9, 0.3), facing_deg=200.0)])
+    else:
+        if not CMU.exists():
+            pytest.skip("needs ../shared/data/cmu")
+        from dronecine.motion import load_take
+
+        names, at = which.split(" at ")
+        take = load_take([CMU / f"{n}.amc" for n in names.split("+")])
+        frame = take.joints[int(np.searchsorted(take.t, float(at.removesuffix(" s"))))]
+    ours = couple_projection(frame)
+    theirs = spec_couple_projection(frame)
+    agree = np.abs(ours - theirs) < 1e-6
+    assert agree.mean() >= 0.97, (agree.mean(), np.flatnonzero(~agree))
+    assert abs(float(np.argmax(ours)) - float(np.argmax(theirs))) <= 1.0 or agree.all()

@@ -21,6 +21,7 @@ import numpy as np
 
 from dronecine.config import QualityConfig, ViewingCircle
 from dronecine.geometry import delta180, wrap180
+from dronecine.occlusion import CAPSULE_RADIUS, visible_fraction
 from dronecine.skeleton import centroid, frame_index_at
 
 
@@ -48,8 +49,20 @@ def projection_area(joints: np.ndarray, circle: ViewingCircle = ViewingCircle(),
     single = j.ndim == 2
     if single:
         j = j[None]
-    c = centroid(j)  # (T, 3)
-    a = j - c[:, None, :]  # (T, 13, 3)
+    q = projection_spread(j, centroid(j), circle)
+    if normalize:
+        q = minmax(q)
+    return q[0] if single else q
+
+
+def projection_spread(joints: np.ndarray, center: np.ndarray, circle: ViewingCircle = ViewingCircle()) -> np.ndarray:
+    """``var(u) + var(v)`` (normalized image coordinates, not min-max normalized) of the joints
+    ``(T, N, 3)`` seen from every azimuth of the viewing circle round ``center (T, 3)``, the camera
+    looking at ``center``: ``(T, n_azimuths)``. The closed form of :func:`projection_area`, whose
+    centre is the joints' own centroid; for a take the centre is the couple's."""
+    j = np.asarray(joints, dtype=float)
+    c = np.asarray(center, dtype=float)
+    a = j - c[:, None, :]  # (T, N, 3)
     th = np.radians(circle.azimuths_deg)
     cos, sin = np.cos(th), np.sin(th)
     h = circle.height - c[:, 2]  # (T,)
@@ -70,8 +83,31 @@ def projection_area(joints: np.ndarray, circle: ViewingCircle = ViewingCircle(),
             yn = np.where(front, y / np.where(front, z, 1.0), np.nan)
             q = np.nanvar(xn, axis=1) + np.nanvar(yn, axis=1)
         q = np.nan_to_num(q, nan=0.0)
-    if normalize:
-        q = minmax(q)
+    return q
+
+
+def couple_projection(joints: np.ndarray, circle: ViewingCircle = ViewingCircle(),
+                      radius: float = CAPSULE_RADIUS) -> np.ndarray:
+    """The couple projection descriptor ``q_P`` (spec v3 section 9) for frames ``(T, K, 13, 3)``:
+    ``min over k of v_k(theta) a_k(theta)``, min-max normalized over ``theta``, with ``a_k`` the
+    spread of performer ``k`` and ``v_k`` its visible fraction, from the circle round the couple's
+    centroid (the mean of the performers' centroids) looking at it. ``(T, n_azimuths)``; a single
+    frame ``(K, 13, 3)`` gives ``(n_azimuths,)``."""
+    j = np.asarray(joints, dtype=float)
+    single = j.ndim == 3
+    if single:
+        j = j[None]
+    T, K = j.shape[:2]
+    c = centroid(j).mean(axis=1)  # (T, 3) the couple centroid
+    spread = np.stack([projection_spread(j[:, k], c, circle) for k in range(K)], axis=1)  # (T, K, A)
+    th = np.radians(circle.azimuths_deg)
+    q = np.empty((T, len(th)))
+    for i in range(T):
+        cams = np.stack([c[i, 0] + circle.radius * np.cos(th), c[i, 1] + circle.radius * np.sin(th),
+                         np.full(th.shape, circle.height)], axis=1)
+        v = visible_fraction(cams, j[i], radius)  # (A, K)
+        q[i] = (spread[i] * v.T).min(axis=0)
+    q = minmax(q)
     return q[0] if single else q
 
 
