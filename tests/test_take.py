@@ -72,3 +72,41 @@ def test_scenes_naming_a_missing_file_or_malformed_are_one_line(tmp_path):
         read_scenes(tmp_path)
     (tmp_path / "scenes.json").unlink()
     assert find_takes([tmp_path]) == [("05_02", [tmp_path / "05_02.amc"])]  # no scenes: every file solo
+
+
+def test_the_guard_keeps_clear_of_a_partner_the_planner_does_not_film():
+    """A lead walking at 1 m/s along x, Follow-Me holding its start offset 2.5 m in front of it; a
+    partner walking with it along x and across, from 4 m to the side, through the point the drone
+    holds (at 4 s). Filming the lead alone, blind to the partner, the drone meets her; with the take
+    the guard sees her too: no commanded position within the safe distance of any joint, no breach
+    by truth, and the recorded clearance is to anyone."""
+    from dataclasses import replace
+
+    from dronecine.config import DISTURBANCE_CHOICES, EpisodeConfig
+    from dronecine.episode import run_episode
+    from dronecine.metrics import frame_metrics, summarize
+
+    from .conftest import walking_motion
+
+    lead = walking_motion(duration=8.0, speed=1.0)
+    cfg = replace(EpisodeConfig(method="follow-me", vehicle="point-mass"), disturbances=DISTURBANCE_CHOICES["off"])
+    blind = run_episode(lead, cfg)  # blind to the partner, so its path does not depend on her
+    k = int(np.searchsorted(blind.t, 4.0))
+    ahead = blind.position[k, :2] - blind.centroid[k, :2]  # where the drone flies, relative to the lead
+    # the partner keeps step with the lead and walks across, through that point at 4 s (T-pose centre)
+    crossing = np.stack([np.full_like(lead.t, ahead[0]), ahead[1] + 4.0 - 1.0 * lead.t, np.zeros_like(lead.t)],
+                        axis=1)
+    partner = Motion(lead.t, lead.joints + crossing[:, None, :], lead.fps, name="partner")
+    take = make_take([lead, partner], name="walk")
+    to_partner = np.linalg.norm(partner.joints[blind.frame_index] - blind.position[:, None, :], axis=2).min()
+    assert to_partner < 1.0  # today's system: within a metre of the dancer it cannot see
+    rec = run_episode(take, cfg)
+    fm = frame_metrics(rec, take)
+    s = summarize(rec, fm)
+    joints = take.joints.reshape(len(take.t), -1, 3)[rec.frame_index]
+    by_truth = np.linalg.norm(joints - rec.position[:, None, :], axis=2).min(axis=1)
+    assert s.clearance_min_m == pytest.approx(by_truth.min(), abs=1e-9) and s.safety_breaches == 0
+    assert s.clearance_min_m >= 1.0 and fm.clearance.min() == pytest.approx(by_truth.min(), abs=1e-9)
+    assert s.setpoint_clearance_min_m >= cfg.safety.safe_distance - 1e-6
+    # the lead is still what is filmed: the same clip, the same seed, the same frames
+    assert rec.clip == blind.clip and len(rec.t) == len(blind.t)

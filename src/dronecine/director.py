@@ -91,7 +91,8 @@ class Director:
     def in_navigation_frame(self, obs: Observation) -> Observation:
         """``obs`` with the joints moved into the drone's navigation frame by the fused offset."""
         offset = self.relative.offset.copy()
-        return Observation(obs.t, obs.joints + offset, obs.own, obs.camera, offset, obs.joints_age)
+        others = None if obs.others is None else obs.others + offset
+        return Observation(obs.t, obs.joints + offset, obs.own, obs.camera, offset, obs.joints_age, others)
 
     def step(self, obs: Observation) -> Command:
         """One control step at ``obs.t`` (one ``period`` after the previous one)."""
@@ -107,7 +108,7 @@ class Director:
         if obs.camera is not None:
             self.relative.update(obs.camera, obs.own, obs.joints, obs.centroid)
         nav = self.in_navigation_frame(obs)
-        joints = nav.joints
+        joints = nav.everyone  # the guard keeps clear of every performer (the planner sees its subject)
         c = nav.centroid
         c_xy, c_vel = self.subject.update(c, dt)
         _, guard_vel = self.guard_subject.update(c, dt)

@@ -26,7 +26,7 @@ from dronecine.errors import OptionError
 from dronecine.guidance import circle_point, facing_azimuth
 from dronecine.planners import Planner
 from dronecine.records import DetectionRecord, GroundTruth, Observation, Recorder, Recording
-from dronecine.skeleton import Motion, centroid, frame_index_at
+from dronecine.skeleton import Motion, Take, centroid, frame_index_at
 from dronecine.vehicles import SimulatedVehicle
 from dronecine.world import fly
 
@@ -94,7 +94,7 @@ class SimulatedWorld:
     measurement of the subject)."""
 
     def __init__(self, motion: Motion, cfg: EpisodeConfig, vehicle: SimulatedVehicle, detector: Detector,
-                 seed: int = 0) -> None:
+                 seed: int = 0, others: list[Motion] | None = None) -> None:
         self.motion = motion
         self.cfg = cfg
         self.vehicle = vehicle
@@ -102,6 +102,11 @@ class SimulatedWorld:
         # the world's own stream (subject sensor, camera noise): the vehicle's draws are its own
         self.rng = np.random.default_rng([seed, 0x5EED])
         self.subject = SubjectSensor(motion, cfg.subject_sensor, self.rng)
+        # the take's other performers (on the subject's clock), each seen by a sensor like the
+        # subject's with a stream of its own (so the subject's draws are the solo take's)
+        self.others = list(others or [])
+        self.partners = [SubjectSensor(m, cfg.subject_sensor, np.random.default_rng([seed, 0x5EED, 1 + i]))
+                         for i, m in enumerate(self.others)]
         self.dt = cfg.sim_dt
         self.n_steps = int(math.floor(motion.duration / self.dt + 1e-9)) + 1
         self.cam_every = int(round(1.0 / (cfg.camera_rate * self.dt)))
@@ -124,7 +129,12 @@ class SimulatedWorld:
         camera = self.camera.measure(0.0, self._true, self.gimbal.pitch, self.motion.joints[0], self._interval,
                                      dropout=False)
         return (Observation(0.0, self.subject.joints(0.0, 0), self.vehicle.estimate(self._true), camera,
-                            joints_age=self.subject.age(0.0)), yaw0, pitch0)
+                            joints_age=self.subject.age(0.0), others=self._partners(0.0, 0)), yaw0, pitch0)
+
+    def _partners(self, t: float, k: int) -> np.ndarray | None:
+        if not self.partners:
+            return None
+        return np.stack([p.joints(t, k) for p in self.partners])
 
     def observe(self) -> Observation | None:
         if self.i >= self.n_steps:
@@ -137,11 +147,13 @@ class SimulatedWorld:
         camera = None
         if self.i % self.cam_every == 0:
             camera = self.camera.measure(t, self._true, self.gimbal.pitch, joints, self._interval)
-        return Observation(t, self.subject.joints(t, self._k), est, camera, joints_age=self.subject.age(t))
+        return Observation(t, self.subject.joints(t, self._k), est, camera, joints_age=self.subject.age(t),
+                           others=self._partners(t, self._k))
 
     def truth(self) -> GroundTruth:
         joints = self.motion.joints[self._k]
-        return GroundTruth(self.i * self.dt, self._true, self.gimbal.pitch, self._k, centroid(joints), joints)
+        everyone = joints if not self.others else np.concatenate([joints, *(m.joints[self._k] for m in self.others)])
+        return GroundTruth(self.i * self.dt, self._true, self.gimbal.pitch, self._k, centroid(joints), everyone)
 
     def apply(self, command) -> None:
         self.gimbal.step(command.gimbal_pitch, self.dt)
@@ -156,21 +168,29 @@ class SimulatedWorld:
         return self.camera.detection_record()
 
 
-def run_episode(motion: Motion, cfg: EpisodeConfig = EpisodeConfig(), planner: Planner | None = None,
+def run_episode(motion: Motion | Take, cfg: EpisodeConfig = EpisodeConfig(), planner: Planner | None = None,
                 vehicle: SimulatedVehicle | None = None, detector: Detector | None = None,
                 progress: Callable[[float], None] | None = None) -> Recording:
     """Fly one episode and record it.
+
+    ``motion`` is one performer, or a :class:`~dronecine.skeleton.Take` of several: then its lead
+    is the subject the planner and the camera film (spec v3 section 9's solo protocol), and the
+    safety guard and the recorded clearance see every performer.
 
     ``planner``, ``vehicle`` and ``detector`` are built from ``cfg.method``, ``cfg.vehicle`` and
     ``cfg.feedback`` only where the caller gave none; a planner may be any object with the
     :class:`~dronecine.planners.base.Planner` members. ``progress`` receives the fraction done
     now and then.
     """
+    others: list[Motion] = []
+    if isinstance(motion, Take):  # the lead is filmed (and names the episode's seed), the guard sees all
+        others = [motion.performer(k) for k in range(1, motion.performers)]
+        motion = motion.lead
     seed = episode_seed(cfg.seed, motion.name)
     # without a plan file a rehearsed method's rehearsal is the performance itself
     parts = compose(cfg, motion, cfg.sim_dt, seed=seed, planner=planner, vehicle=vehicle, detector=detector)
     assert parts.vehicle is not None
-    world = SimulatedWorld(motion, cfg, parts.vehicle, parts.detector, seed)
+    world = SimulatedWorld(motion, cfg, parts.vehicle, parts.detector, seed, others)
     recorder = Recorder()
     fly(world, parts.director, recorder, progress, report_every=max(1, world.n_steps // 50))
     return recorder.finish(motion.name, cfg, method=getattr(parts.planner, "name", cfg.method),

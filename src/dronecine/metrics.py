@@ -16,7 +16,7 @@ import numpy as np
 from dronecine.camera.pinhole import project
 from dronecine.config import Intrinsics, QualityConfig, ViewingCircle
 from dronecine.records import DetectionSummary, Recording, Summary
-from dronecine.skeleton import Motion, centroid
+from dronecine.skeleton import Motion, Take, centroid
 from dronecine.viewpoint import QualityMaps, quality_maps, read_map, viewpoint_error
 
 
@@ -48,10 +48,16 @@ def screen_error(joints: np.ndarray, position: np.ndarray, yaw: np.ndarray, pitc
     return r, ~inside, uv
 
 
-def frame_metrics(rec: Recording, motion: Motion, circle: ViewingCircle | None = None,
+def frame_metrics(rec: Recording, motion: Motion | Take, circle: ViewingCircle | None = None,
                   intr: Intrinsics | None = None, quality: QualityConfig | None = None) -> FrameMetrics:
     """Per-frame metrics of ``rec`` against the true ``motion`` it filmed; the viewing circle,
-    intrinsics and still/moving rule default to the recording's own configuration."""
+    intrinsics and still/moving rule default to the recording's own configuration. For a take
+    (spec v3 section 9, the solo protocol) the viewpoint and framing metrics are its lead's and
+    the clearance is to any performer."""
+    everyone = None
+    if isinstance(motion, Take):
+        everyone = motion.joints.reshape(len(motion.t), -1, 3)  # (T, 13 K, 3)
+        motion = motion.lead
     circle = rec.config.circle if circle is None else circle
     intr = rec.config.intrinsics if intr is None else intr
     quality = rec.config.quality if quality is None else quality
@@ -62,9 +68,10 @@ def frame_metrics(rec: Recording, motion: Motion, circle: ViewingCircle | None =
     err = viewpoint_error(theta, maps.optimal_mask(), maps.azimuths_deg)
     q = read_map(maps.active, theta, maps.azimuths_deg)
     r, lost, uv = screen_error(joints, rec.position, rec.yaw, rec.pitch, intr)
+    near = joints if everyone is None else everyone[rec.frame_index]
     return FrameMetrics(rec.t, theta, err, r, lost, q, uv, np.hypot(rel[:, 0], rel[:, 1]), maps,
                         framed(joints, rec.position, rec.yaw, rec.pitch, intr),
-                        np.linalg.norm(joints - rec.position[:, None, :], axis=2).min(axis=1))
+                        np.linalg.norm(near - rec.position[:, None, :], axis=2).min(axis=1))
 
 
 def framed(joints: np.ndarray, position: np.ndarray, yaw: np.ndarray, pitch: np.ndarray,

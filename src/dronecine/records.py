@@ -86,6 +86,14 @@ class Observation:
     # how old the joints are at ``t`` (s): from their capture, as the sensor's calibrated latency
     # and the frame's arrival tell (0: captured now)
     joints_age: float = 0.0
+    # the take's other performers as observed, ``(M, 13, 3)`` in the same frame as ``joints``
+    # (spec v3 section 9); None: a solo take. The safety guard keeps clear of them too.
+    others: np.ndarray | None = None
+
+    @property
+    def everyone(self) -> np.ndarray:
+        """Every performer's joints, ``(13 (M + 1), 3)``: the subject's first."""
+        return self.joints if self.others is None else np.concatenate([self.joints, self.others.reshape(-1, 3)])
 
     @property
     def joints_t(self) -> float:
@@ -140,7 +148,7 @@ class GroundTruth:
     gimbal_pitch: float  # rad
     frame_index: int  # the subject frame shown
     centroid: np.ndarray  # (3,) true subject centroid
-    joints: np.ndarray | None = None  # (13, 3) the true joints (for the clearance)
+    joints: np.ndarray | None = None  # (13 K, 3) every performer's true joints, the subject's first (the clearance)
 
 
 @dataclass
