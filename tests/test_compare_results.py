@@ -37,3 +37,14 @@ def test_the_same_result_compares_equal_and_a_changed_value_does_not(tmp_path):
     a.write_text(json.dumps(RESULT))
     b.write_text(json.dumps(changed))
     assert compare_results.main([str(a), str(a)]) == 0 and compare_results.main([str(a), str(b)]) == 1
+
+
+def test_a_clip_prefix_compares_only_those_rows():
+    two = copy.deepcopy(RESULT)
+    two["clips"].append({"clip": "b", "method": "paper", "viewpoint_error_deg": 1.0})
+    changed = copy.deepcopy(two)
+    changed["clips"][1]["viewpoint_error_deg"] = 2.0  # only b differs
+    changed["methods"]["paper"]["viewpoint_error_deg"] = 30.0  # and the pooled row
+    n, differ, missing = compare_results.compare(two, changed, clips="a")
+    assert n == 3 and not differ and not missing  # a's three numbers (framed, detection, error)
+    assert compare_results.compare(two, changed, clips="b")[1] == [("clips.b.paper.viewpoint_error_deg", 1.0, 2.0)]

@@ -110,3 +110,24 @@ def test_the_guard_keeps_clear_of_a_partner_the_planner_does_not_film():
     assert s.setpoint_clearance_min_m >= cfg.safety.safe_distance - 1e-6
     # the lead is still what is filmed: the same clip, the same seed, the same frames
     assert rec.clip == blind.clip and len(rec.t) == len(blind.t)
+
+
+def test_evaluate_films_a_scenes_takes_once_each_with_the_clearance_to_anyone(tmp_path, capsys):
+    """A folder with a solo clip and a couple named in scenes.json: Table I has one row per take
+    (never one per file), the couple's named by its scene and flown with both performers."""
+    from dronecine.cli import main
+    from dronecine.motion.normalized import write_motion
+
+    shutil.copy(need(EMBEDDED / "05.asf"), tmp_path / "05.asf")
+    shutil.copy(EMBEDDED / "05_02.amc", tmp_path / "05_02.amc")
+    lead = load_motion(EMBEDDED / "05_02.amc")
+    write_motion(Motion(lead.t, lead.joints, lead.fps, name="lead"), tmp_path / "lead.npz")
+    # the partner dances the lead's steps 3 m to its side
+    write_motion(Motion(lead.t, lead.joints + [0.0, 3.0, 0.0], lead.fps), tmp_path / "partner.npz")
+    (tmp_path / "scenes.json").write_text(json.dumps({"duet": ["lead.npz", "partner.npz"]}))
+    out = tmp_path / "t.json"
+    assert main(["evaluate", str(tmp_path), "--method", "fixed", "--vehicle", "point-mass", "--json", str(out)]) == 0
+    rows = {r["clip"]: r for r in json.loads(out.read_text())["clips"]}
+    assert sorted(rows) == ["05_02", "duet"] and rows["duet"]["performers"] == 2
+    assert "performers" not in rows["05_02"] and rows["duet"]["safety_breaches"] == 0
+    assert "Table I — 2 clips" in capsys.readouterr().out

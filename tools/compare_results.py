@@ -2,6 +2,8 @@
 
     python tools/compare_results.py BEFORE.json AFTER.json [--tolerance 0]
 
+    python tools/compare_results.py BEFORE.json AFTER.json --clips 05_   # only those clip rows
+
 Walks the pooled rows (``methods``) and every clip row (``clips``, matched by clip and method),
 and compares every number (exactly by default). Prints how many values were compared, how many
 differ and the largest differences; exits 1 if any value differs beyond the tolerance, or the two
@@ -33,19 +35,23 @@ def numbers(value: Any, path: str = "") -> Iterator[tuple[str, float]]:
         yield path, math.nan
 
 
-def rows(result: dict) -> dict[str, Any]:
-    out: dict[str, Any] = {f"methods.{m}": row for m, row in result.get("methods", {}).items()}
+def rows(result: dict, clips: str | None = None) -> dict[str, Any]:
+    """The rows to compare; with ``clips`` (a name prefix) only the clip rows whose clip starts with it."""
+    out: dict[str, Any] = {} if clips else {f"methods.{m}": row for m, row in result.get("methods", {}).items()}
     for row in result.get("clips", []):
+        if clips and not str(row["clip"]).startswith(clips):
+            continue
         out[f"clips.{row['clip']}.{row['method']}"] = {k: v for k, v in row.items() if k not in ("clip", "method",
                                                                                                    "source")}
-    if "offline_limit" in result:
+    if "offline_limit" in result and not clips:
         out["offline_limit"] = result["offline_limit"]
     return out
 
 
-def compare(before: dict, after: dict, tolerance: float = 0.0) -> tuple[int, list[tuple[str, float, float]], list[str]]:
+def compare(before: dict, after: dict, tolerance: float = 0.0,
+            clips: str | None = None) -> tuple[int, list[tuple[str, float, float]], list[str]]:
     """(values compared, the values that differ, the rows only one side has)."""
-    a, b = rows(before), rows(after)
+    a, b = rows(before, clips), rows(after, clips)
     missing = sorted(set(a) ^ set(b))
     compared = 0
     differ: list[tuple[str, float, float]] = []
@@ -66,10 +72,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("before")
     p.add_argument("after")
     p.add_argument("--tolerance", type=float, default=0.0, help="largest absolute difference that counts as equal")
+    p.add_argument("--clips", metavar="PREFIX", help="only the clip rows whose clip name starts with PREFIX")
     args = p.parse_args(argv)
     before = json.loads(Path(args.before).read_text())
     after = json.loads(Path(args.after).read_text())
-    compared, differ, missing = compare(before, after, args.tolerance)
+    compared, differ, missing = compare(before, after, args.tolerance, args.clips)
     print(f"{args.before} vs {args.after}: {compared} values compared, {len(differ)} differ"
           f" (tolerance {args.tolerance:g}), {len(missing)} only on one side")
     for path, x, y in sorted(differ, key=lambda d: -abs(d[1] - d[2]))[:10]:

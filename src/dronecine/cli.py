@@ -413,7 +413,7 @@ def _convert(args: argparse.Namespace) -> int:
 
 def _evaluate(args: argparse.Namespace) -> int:
     from dronecine.evaluate import evaluate_motions
-    from dronecine.motion import find_motion_files, load_motion
+    from dronecine.motion import find_takes, load_motion, load_take
     from dronecine.output import write_json
     from dronecine.planners import DEFAULT_METHODS
     from dronecine.report import print_table, progress_bar
@@ -423,14 +423,20 @@ def _evaluate(args: argparse.Namespace) -> int:
         from dronecine.cluster import parse_scheduler
 
         parse_scheduler(args.scheduler)  # a bad address fails before any file is read
-    files = find_motion_files(args.paths)
+    takes = find_takes(args.paths)  # a folder's scenes.json groups the files of one take (spec v3 section 9)
     base = _episode_config(args)
     options = _load_options(args)
     runs = [base] + ([replace(base, feedback="vision")] if args.feedback == "vision" else [])
-    motions = [load_motion(p, **options) for p in files]  # every clip parsed once, bad input fails first
+    # every take parsed once, bad input fails first; a take of several is one row: its lead filmed,
+    # the guard and the clearance seeing everyone
+    motions = [load_motion(files[0], **options) if len(files) == 1 else load_take(files, name, **options)
+               for name, files in takes]
+    if base.vehicle == "px4" and any(len(files) > 1 for _, files in takes):
+        raise OptionError("--vehicle px4 flies takes of one performer; "
+                          f"{next(n for n, f in takes if len(f) > 1)} has several (simulated vehicles fly them)")
     _check_methods(base, methods, motions[0] if motions else None)
     results = []
-    with progress_bar(len(files) * len(methods) * len(runs), "episodes") as advance:
+    with progress_bar(len(motions) * len(methods) * len(runs), "episodes") as advance:
         for cfg in runs:
             def done(row: dict, feedback: str = cfg.feedback) -> None:
                 advance(f"{row['clip']} {row['method']} ({feedback})")

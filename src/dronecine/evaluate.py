@@ -17,10 +17,11 @@ import numpy as np
 from dronecine.camera.base import Detector
 from dronecine.config import EpisodeConfig
 from dronecine.episode import run_episode
+from dronecine.errors import OptionError
 from dronecine.metrics import frame_metrics, pool, summarize
 from dronecine.motion import load_motion
 from dronecine.records import Summary
-from dronecine.skeleton import Motion
+from dronecine.skeleton import Motion, Take
 
 PAPER_TABLE_I: dict[str, dict[str, float]] = {
     "proposed (paper)": {"screen_error_ratio": 0.182, "viewpoint_error_deg": 23.6},
@@ -28,23 +29,28 @@ PAPER_TABLE_I: dict[str, dict[str, float]] = {
 }
 
 
-def evaluate_motion(motion: Motion, cfg: EpisodeConfig, detector: Detector | None = None) -> Summary:
+def evaluate_motion(motion: Motion | Take, cfg: EpisodeConfig, detector: Detector | None = None) -> Summary:
     """One episode's summary (spec section 4)."""
     if cfg.vehicle == "px4":
         from dronecine.sitl import run_px4_episode
 
+        if isinstance(motion, Take):
+            if motion.performers > 1:
+                raise OptionError(f"{motion.name}: --vehicle px4 flies takes of one performer (a couple streamed "
+                                  "to SITL is not built yet)")
+            motion = motion.lead
         rec = run_px4_episode(motion, cfg)
     else:
         rec = run_episode(motion, cfg, detector=detector)
     return summarize(rec, frame_metrics(rec, motion))
 
 
-def _job(args: tuple[Motion, EpisodeConfig]) -> Summary:
+def _job(args: tuple[Motion | Take, EpisodeConfig]) -> Summary:
     motion, cfg = args
     return evaluate_motion(motion, cfg)
 
 
-def _task(motion: Motion, cfg: EpisodeConfig) -> Summary:
+def _task(motion: Motion | Take, cfg: EpisodeConfig) -> Summary:
     """One episode as a Dask task (the motion is scattered to the workers once)."""
     return evaluate_motion(motion, cfg)
 
@@ -61,7 +67,7 @@ def evaluate(paths: Sequence[str | Path], methods: Sequence[str], base: EpisodeC
     return evaluate_motions(motions, methods, base, workers, on_done)
 
 
-def run_episodes(jobs: Sequence[tuple[Motion, EpisodeConfig]], workers: int = 1, scheduler: str | None = None,
+def run_episodes(jobs: Sequence[tuple[Motion | Take, EpisodeConfig]], workers: int = 1, scheduler: str | None = None,
                  on_done: Callable[[int, Summary], None] | None = None) -> tuple[list[Summary], dict | None]:
     """Every ``(motion, config)`` episode's summary, in job order: serially, on ``workers``
     processes, or on a Dask cluster (``scheduler``); ``on_done(k, summary)`` in job order too.
@@ -72,7 +78,7 @@ def run_episodes(jobs: Sequence[tuple[Motion, EpisodeConfig]], workers: int = 1,
     if scheduler is not None:
         from dronecine.cluster import dask_client, run_tasks
 
-        motions: list[Motion] = []
+        motions: list[Motion | Take] = []
         index: dict[int, int] = {}
         for m, _ in jobs:
             if id(m) not in index:
@@ -104,14 +110,15 @@ def run_episodes(jobs: Sequence[tuple[Motion, EpisodeConfig]], workers: int = 1,
     return results, None
 
 
-def offline_limit(motions: Sequence[Motion], cfg: EpisodeConfig) -> dict:
+def offline_limit(motions: Sequence[Motion | Take], cfg: EpisodeConfig) -> dict:
     """The offline limit of every clip: the viewpoint error of the best azimuth path within the
     orbit envelope when the whole clip is known (``planners/offline.py``; the path itself, no
     dynamics), pooled over the clips' camera frames like a Table I row."""
     from dronecine.planners.offline import ERROR_SAMPLE_HZ, plan_offline
 
     clips, errors, frames = {}, [], []
-    for m in motions:
+    for take in motions:
+        m = take.lead if isinstance(take, Take) else take  # the solo table films a take's lead
         plan = plan_offline(m, None, cfg.circle, cfg.airframe, cfg.quality)
         clips[m.name] = plan.cost_deg
         errors.append(plan.cost_deg)
@@ -120,7 +127,7 @@ def offline_limit(motions: Sequence[Motion], cfg: EpisodeConfig) -> dict:
     return {"viewpoint_error_deg": float(np.dot(errors, w) / w.sum()) if w.size else float("nan"), "clips": clips}
 
 
-def evaluate_motions(motions: Sequence[Motion], methods: Sequence[str], base: EpisodeConfig = EpisodeConfig(),
+def evaluate_motions(motions: Sequence[Motion | Take], methods: Sequence[str], base: EpisodeConfig = EpisodeConfig(),
                      workers: int = 1, on_done: Callable[[dict], None] | None = None,
                      scheduler: str | None = None) -> dict:
     """:func:`evaluate` for motions already loaded; ``scheduler`` (``local[:N]`` or
@@ -130,7 +137,10 @@ def evaluate_motions(motions: Sequence[Motion], methods: Sequence[str], base: Ep
 
     def done(k: int, summary: Summary) -> None:
         motion, cfg = jobs[k]
-        rows.append({"clip": motion.name, "source": motion.source, "method": cfg.method, **summary.to_dict()})
+        source = ";".join(motion.sources) if isinstance(motion, Take) else motion.source
+        performers = motion.performers if isinstance(motion, Take) else 1
+        rows.append({"clip": motion.name, "source": source, "method": cfg.method, **summary.to_dict(),
+                     **({"performers": performers} if performers > 1 else {})})
         if on_done:
             on_done(rows[-1])
 

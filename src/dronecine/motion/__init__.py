@@ -6,7 +6,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from dronecine.errors import InputError
@@ -178,7 +178,7 @@ def find_takes(paths: list[str | Path]) -> list[tuple[str, list[Path]]]:
     return takes
 
 
-def load_take(paths: list[str | Path], name: str | None = None, **options) -> Take:
+def load_take(paths: Sequence[str | Path], name: str | None = None, **options) -> Take:
     """The files of one take (the lead first) loaded and put on the lead's clock; ``options`` go
     to :func:`load_motion` for every file."""
     motions = [load_motion(p, **options) for p in paths]
