@@ -131,3 +131,30 @@ def test_evaluate_films_a_scenes_takes_once_each_with_the_clearance_to_anyone(tm
     assert sorted(rows) == ["05_02", "duet"] and rows["duet"]["performers"] == 2
     assert "performers" not in rows["05_02"] and rows["duet"]["safety_breaches"] == 0
     assert "Table I — 2 clips" in capsys.readouterr().out
+
+
+def test_a_takes_start_pose_turns_the_least_that_clears_every_other_performer():
+    """The spec's start pose (in front of the subject) where the partner stands is turned round the
+    subject by the smallest whole degree that puts the partner's every joint the clearance away;
+    a solo take starts where the spec says."""
+    import math
+
+    from dronecine.config import ViewingCircle
+    from dronecine.episode import start_pose
+    from dronecine.safety import nearest_joint_distance
+
+    from .conftest import walking_motion
+
+    lead = walking_motion(duration=2.0, speed=0.5)  # facing +x: the spec's start is (2.5, 0)
+    circle = ViewingCircle()
+    solo, _, _ = start_pose(lead, circle)
+    np.testing.assert_allclose(solo[:2], [2.5, 0.0], atol=1e-12)
+    np.testing.assert_array_equal(start_pose(lead, circle, np.empty((0, 13, 3)), 2.0)[0], solo)
+    partner = t_pose((2.3, 0.2), facing_deg=180.0)[None]  # facing the lead, just inside the circle
+    pos, _, _ = start_pose(lead, circle, partner, 2.0)
+    assert nearest_joint_distance(pos[:2], partner[0]) >= 2.0
+    c = lead.joints[0].mean(axis=0)
+    turn = round(math.degrees(math.atan2(pos[1] - c[1], pos[0] - c[0])))
+    for smaller in range(-abs(turn) + 1, abs(turn)):  # every smaller turn, either way, is too near
+        p = np.array([c[0] + 2.5 * math.cos(math.radians(smaller)), c[1] + 2.5 * math.sin(math.radians(smaller))])
+        assert nearest_joint_distance(p, partner[0]) < 2.0, smaller

@@ -26,6 +26,7 @@ from dronecine.errors import OptionError
 from dronecine.guidance import circle_point, facing_azimuth
 from dronecine.planners import Planner
 from dronecine.records import DetectionRecord, GroundTruth, Observation, Recorder, Recording
+from dronecine.safety import nearest_joint_distance
 from dronecine.skeleton import Motion, Take, centroid, frame_index_at
 from dronecine.vehicles import SimulatedVehicle
 from dronecine.world import fly
@@ -38,11 +39,26 @@ def episode_seed(seed: int, clip: str) -> int:
     return int(np.random.SeedSequence([seed, zlib.crc32(clip.encode("utf-8"))]).generate_state(1)[0])
 
 
-def start_pose(motion: Motion, circle: ViewingCircle) -> tuple[np.ndarray, float, float]:
+def start_pose(motion: Motion, circle: ViewingCircle, others: np.ndarray | None = None,
+               clearance: float = 0.0) -> tuple[np.ndarray, float, float]:
     """Spec section 5: on the circle in front of the subject (azimuth = facing at t = 0), at
-    height H, camera on ``c_0``. Returns (position, yaw, pitch)."""
+    height H, camera on ``c_0``. Returns (position, yaw, pitch).
+
+    With ``others`` (the take's other performers at t = 0, ``(M, 13, 3)``) the azimuth turns from
+    the facing by the smallest angle (1 degree steps, either way) that puts every joint of theirs
+    at least ``clearance`` away horizontally. A deviation from the spec, which places the drone in
+    front of the subject alone: in a couple that is where the partner stands (0.77-0.96 m from
+    it in the five shared salsa takes), a breach before anything has flown."""
     c0 = centroid(motion.joints[0])
-    pos = circle_point(c0, facing_azimuth(motion.joints[0]), circle)
+    facing = facing_azimuth(motion.joints[0])
+    pos = circle_point(c0, facing, circle)
+    if others is not None and len(others):
+        theirs = np.asarray(others, dtype=float).reshape(-1, 3)
+        for turn in sorted(range(-180, 181), key=lambda d: (abs(d), d)):
+            p = circle_point(c0, facing + math.radians(turn), circle)
+            if nearest_joint_distance(p[:2], theirs) >= clearance:
+                pos = p
+                break
     yaw, pitch = CameraAim.feed_forward(pos, c0)
     return pos, yaw, pitch
 
@@ -120,7 +136,9 @@ class SimulatedWorld:
 
     # -- World
     def start(self) -> tuple[Observation, float, float]:
-        pos0, yaw0, pitch0 = start_pose(self.motion, self.cfg.circle)
+        others = np.stack([m.joints[0] for m in self.others]) if self.others else None
+        safety = self.cfg.safety
+        pos0, yaw0, pitch0 = start_pose(self.motion, self.cfg.circle, others, safety.safe_distance + safety.margin)
         self.vehicle.reset(pos0, yaw0)
         self.gimbal = Gimbal(self.cfg.gimbal, pitch0)
         self.i = 0
