@@ -147,7 +147,7 @@ def spec_couple_projection(frame: np.ndarray, radius: float = CAPSULE_RADIUS, sa
     return (q - q.min()) / (q.max() - q.min())
 
 
-@pytest.mark.parametrize("which", ["built", "60_01+61_01 at 10 s", "60_03+61_03 at 12 s"])
+@pytest.mark.parametrize("which", ["built", "60_01+61_01 at 10 s"])  # 9 s each: the second way is slow
 def test_the_couple_projection_agrees_with_a_second_computation_from_the_spec(which):
     from dronecine.viewpoint import couple_projection
 

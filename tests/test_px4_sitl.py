@@ -547,13 +547,13 @@ def test_a_mavlink_link_cut_for_3s_leaves_the_vehicle_to_px4s_failsafe(tmp_path,
     from .proxies import UdpProxy
 
     port = free_udp_port()
-    with Px4Sitl(speed=1.0) as sitl:
+    with Px4Sitl(speed=2.0) as sitl:  # PX4's offboard-loss timeout is its own time; the cut is wall time
         upstream = ("127.0.0.1", int(sitl.api_url.rsplit(":", 1)[1]))
         with UdpProxy(upstream) as proxy:
             stream = Streamer(motion, port)
             try:
                 proc = fly(sitl, port, tmp_path, "--takeoff", "--sensor-pose", behind_subject_pose(motion),
-                           mavlink=f"udpout:127.0.0.1:{proxy.port}")
+                           mavlink=f"udpout:127.0.0.1:{proxy.port}", clock="autopilot")
                 wait_for_event(tmp_path, '"filming"', 120, proc)
                 time.sleep(3.0)
                 proxy.cut(3.0)

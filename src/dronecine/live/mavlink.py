@@ -89,6 +89,11 @@ class Flavour:
     def after_take_off(self, ap: MavlinkAutopilot) -> None:
         """Once at altitude: wait for the hover the flavour's take-off ends in."""
 
+    def took_off(self, ap: MavlinkAutopilot, altitude: float) -> bool:
+        """The climb is done: at ``altitude`` within 0.3 m."""
+        p = ap.state.position_ned
+        return p is not None and -p[2] > altitude - 0.3
+
 
 class Px4Flavour(Flavour):
     def mode_name(self, custom_mode: int) -> str:
@@ -109,6 +114,14 @@ class Px4Flavour(Flavour):
     def after_take_off(self, ap: MavlinkAutopilot) -> None:
         """AUTO.TAKEOFF ends in AUTO.LOITER: wait for it, so OFFBOARD follows a hover."""
         ap.wait_for(lambda: ap.state.mode == "AUTO.LOITER", 10.0)
+
+    def took_off(self, ap: MavlinkAutopilot, altitude: float) -> bool:
+        """At altitude, or PX4 says so itself: AUTO.TAKEOFF handed over to AUTO.LOITER, at least half
+        way up (its own acceptance ends the climb short of MIS_TAKEOFF_ALT: 1.68 m of 2.2 m, seen
+        on SITL under load; the approach then climbs the rest)."""
+        p = ap.state.position_ned
+        return super().took_off(ap, altitude) or (
+            p is not None and ap.state.armed and ap.state.mode == "AUTO.LOITER" and -p[2] > 0.5 * altitude)
 
 
 class ArduPilotFlavour(Flavour):
@@ -416,10 +429,7 @@ class MavlinkAutopilot:
             raise OptionError(f"--mavlink {self.url}: the autopilot sends no local position (no estimate)")
         self.flavour.take_off(self, altitude, deadline)
 
-        def up() -> bool:
-            p = self.state.position_ned
-            return p is not None and -p[2] > altitude - 0.3
-        if not self.wait_for(up, max(deadline - time.monotonic(), 1.0)):
+        if not self.wait_for(lambda: self.flavour.took_off(self, altitude), max(deadline - time.monotonic(), 1.0)):
             p = self.state.position_ned
             up_m = float("nan") if p is None else -float(p[2])
             raise OptionError(f"--mavlink {self.url}: take-off did not reach {altitude:g} m within {timeout:g} s "
