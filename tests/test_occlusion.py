@@ -168,3 +168,22 @@ def test_the_couple_projection_agrees_with_a_second_computation_from_the_spec(wh
     agree = np.abs(ours - theirs) < 1e-6
     assert agree.mean() >= 0.97, (agree.mean(), np.flatnonzero(~agree))
     assert abs(float(np.argmax(ours)) - float(np.argmax(theirs))) <= 1.0 or agree.all()
+
+
+def test_bench_measures_the_couple_map_on_a_couple_in_hold():
+    """``dronecine bench``'s couple map entry runs on the embedded clip (its figures are the bench's;
+    here: that the couple it builds does occlude, so the cost measured is the occlusion test's)."""
+    from dronecine.bench import couple_map_times
+    from dronecine.motion import default_motion_path, load_motion
+
+    motion = load_motion(default_motion_path())
+    r = couple_map_times(motion, frames=2)
+    assert r["frames"] == 2 and r["azimuths"] == 360 and r["q_P_ms_per_frame"] > 0 and r["occlusion_ms_per_frame"] > 0
+    lead = motion.joints[0]
+    c = lead.mean(axis=0)
+    partner = 2 * c - lead + np.array([1.0, 0.0, 0.0])
+    partner[:, 2] = lead[:, 2]
+    th = np.radians(np.arange(360.0))
+    centre = np.stack([lead, partner]).reshape(-1, 3).mean(axis=0)
+    cams = np.stack([centre[0] + 2.5 * np.cos(th), centre[1] + 2.5 * np.sin(th), np.full(360, 2.2)], axis=1)
+    assert visible_fraction(cams, np.stack([lead, partner])).min() < 1.0  # someone is hidden from some azimuth

@@ -131,6 +131,32 @@ def agreement(motion: Motion, path: str | None = None) -> dict[str, Any]:
     return out
 
 
+def couple_map_times(motion: Motion, frames: int = 20) -> dict:
+    """The couple quality map's cost per frame (spec v3 section 9: ``q_P`` over 360 azimuths, the
+    occlusion test inside it): ``motion`` danced by two, the partner mirrored 1 m in front of it,
+    facing it (a salsa's hold), over ``frames`` frames spread across the clip."""
+    from dronecine.occlusion import visible_fraction
+    from dronecine.viewpoint import couple_projection
+
+    k = np.linspace(0, motion.n_frames - 1, frames).astype(int)
+    lead = motion.joints[k]
+    c = lead.mean(axis=1, keepdims=True)
+    partner = 2 * c - lead + np.array([1.0, 0.0, 0.0])  # turned round its centre, then 1 m ahead
+    partner[..., 2] = lead[..., 2]
+    couple = np.stack([lead, partner], axis=1)  # (F, 2, 13, 3)
+    t0 = time.perf_counter()
+    couple_projection(couple)
+    total = time.perf_counter() - t0
+    th = np.radians(np.arange(360.0))
+    cams = np.stack([2.5 * np.cos(th), 2.5 * np.sin(th), np.full(360, 2.2)], axis=1)
+    t0 = time.perf_counter()
+    for f in couple:
+        visible_fraction(cams + f.reshape(-1, 3).mean(axis=0) * [1, 1, 0], f)
+    occ = time.perf_counter() - t0
+    return {"frames": frames, "azimuths": 360, "q_P_ms_per_frame": total / frames * 1e3,
+            "occlusion_ms_per_frame": occ / frames * 1e3}
+
+
 def run_benchmark(motion: Motion) -> dict:
     result: dict = {"clip": motion.name, "duration_s": motion.duration, "planning_cycle_ms": {}, "episode": {}}
     for method in PLANNERS:
@@ -139,6 +165,7 @@ def run_benchmark(motion: Motion) -> dict:
                                                "p95": float(np.percentile(dt, 95) * 1e3)}
     result["plan_offline"] = plan_offline_time(motion)
     result["vision"] = vision_stage_times(motion)
+    result["couple_map"] = couple_map_times(motion)
     for vehicle in VEHICLES:
         cfg = replace(EpisodeConfig(), vehicle=vehicle, method="paper")
         t0 = time.perf_counter()
@@ -163,6 +190,10 @@ def _print(result: dict) -> None:
     console.print(t)
     po = result["plan_offline"]
     console.print(f"plan-offline of a {po['clip_s']:.1f} s take: {po['wall_s']:.2f} s")
+    cm = result["couple_map"]
+    console.print(f"couple quality map q_P ({cm['azimuths']} azimuths, two performers): "
+                  f"{cm['q_P_ms_per_frame']:.1f} ms per frame, of which the occlusion test "
+                  f"{cm['occlusion_ms_per_frame']:.1f} ms")
     v = result["vision"]
     t = Table(title=f"Rendering and vision detection, {v['size']}, one thread, {v['frames']} frames")
     t.add_column("stage")
