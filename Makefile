@@ -18,7 +18,7 @@ demo: $(STAMP)  ## film the embedded CMU clip with the paper's method -> out/dem
 test: $(STAMP)  ## lint, type-check and run the test suite
 	$(BIN)/ruff check src tests tools
 	$(BIN)/mypy
-	$(BIN)/python -m pytest -n 2
+	$(BIN)/python -m pytest -n 2 --dist loadgroup
 
 evaluate: $(STAMP)  ## Table I on ../shared/data/cmu (all four methods, quadrotor, seed 0)
 	$(BIN)/dronecine evaluate ../shared/data/cmu --workers 2 --json out/table1.json

@@ -38,6 +38,10 @@ except OptionError:
     pytest.skip("no PX4 SITL build (../shared/px4)", allow_module_level=True)
 
 os.environ.setdefault("MAVLINK20", "1")
+# one PX4 at a time (make test runs pytest -n 2 --dist loadgroup): two SITL instances and their fly
+# processes on two cores starved SIH's lockstep once ("Preflight Fail: Battery unhealthy", a landing
+# mid-take-off); the other worker runs the rest of the suite meanwhile
+pytestmark = pytest.mark.xdist_group("px4-sitl")
 SHARED_CLIP = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu" / "05_01.amc"
 
 
