@@ -431,8 +431,10 @@ def _evaluate(args: argparse.Namespace) -> int:
     # the guard and the clearance seeing everyone
     motions = [load_motion(files[0], **options) if len(files) == 1 else load_take(files, name, **options)
                for name, files in takes]
-    if base.vehicle == "px4" and any(len(files) > 1 for _, files in takes):
-        raise OptionError("--vehicle px4 flies takes of one performer; "
+    from dronecine.compose import FLOWN
+
+    if not FLOWN[base.vehicle].simulated and any(len(files) > 1 for _, files in takes):
+        raise OptionError(f"--vehicle {base.vehicle} flies takes of one performer; "
                           f"{next(n for n, f in takes if len(f) > 1)} has several (simulated vehicles fly them)")
     _check_methods(base, methods, motions[0] if motions else None)
     results = []

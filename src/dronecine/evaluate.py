@@ -16,11 +16,10 @@ import numpy as np
 
 from dronecine.camera.base import Detector
 from dronecine.config import EpisodeConfig
-from dronecine.episode import run_episode
-from dronecine.errors import OptionError
 from dronecine.metrics import frame_metrics, pool, summarize
 from dronecine.motion import load_motion
 from dronecine.records import Summary
+from dronecine.sitl import run_clip
 from dronecine.skeleton import Motion, Take
 
 PAPER_TABLE_I: dict[str, dict[str, float]] = {
@@ -31,17 +30,7 @@ PAPER_TABLE_I: dict[str, dict[str, float]] = {
 
 def evaluate_motion(motion: Motion | Take, cfg: EpisodeConfig, detector: Detector | None = None) -> Summary:
     """One episode's summary (spec section 4)."""
-    if cfg.vehicle == "px4":
-        from dronecine.sitl import run_px4_episode
-
-        if isinstance(motion, Take):
-            if motion.performers > 1:
-                raise OptionError(f"{motion.name}: --vehicle px4 flies takes of one performer (a couple streamed "
-                                  "to SITL is not built yet)")
-            motion = motion.lead
-        rec = run_px4_episode(motion, cfg)
-    else:
-        rec = run_episode(motion, cfg, detector=detector)
+    rec = run_clip(motion, cfg, detector=detector)
     return summarize(rec, frame_metrics(rec, motion))
 
 

@@ -8,12 +8,11 @@ from pathlib import Path
 import numpy as np
 
 from dronecine.config import EpisodeConfig
-from dronecine.episode import run_episode
-from dronecine.errors import OptionError
 from dronecine.metrics import frame_metrics, summarize
 from dronecine.output import write_json, write_trajectory_csv
 from dronecine.records import Recording
 from dronecine.render import figures
+from dronecine.sitl import run_clip
 from dronecine.skeleton import Motion
 
 
@@ -22,14 +21,7 @@ def film(motion: Motion, cfg: EpisodeConfig, out_dir: str | Path, instant: float
          progress: Callable[[float], None] | None = None) -> dict:
     """Fly, measure and write metrics.json, trajectory.csv, the five figures, report.html (and
     footage.mp4 and overview.mp4 unless ``video`` is False) into ``out_dir``; returns the summary."""
-    if cfg.vehicle == "px4":
-        if cfg.feedback != "geometric":
-            raise OptionError("--vehicle px4 films with geometric feedback only (SITL renders no camera)")
-        from dronecine.sitl import run_px4_episode
-
-        rec = run_px4_episode(motion, cfg, progress=progress)
-    else:
-        rec = run_episode(motion, cfg, progress=progress)
+    rec = run_clip(motion, cfg, progress=progress)
     return write_outputs(rec, motion, cfg, out_dir, instant, video, video_size)
 
 

@@ -23,10 +23,11 @@ from dataclasses import replace
 
 import numpy as np
 
-from dronecine.compose import build_planner, check_take
+from dronecine.camera.base import Detector
+from dronecine.compose import build_planner, check_take, check_vehicle
 from dronecine.config import EpisodeConfig, FlightConfig
-from dronecine.episode import start_pose
-from dronecine.errors import DronecineError
+from dronecine.episode import run_episode, start_pose
+from dronecine.errors import DronecineError, OptionError
 from dronecine.geometry import ned_to_geodetic, zup_to_ned
 from dronecine.live.flight import connect, run_flight
 from dronecine.live.px4_sitl import Px4Sitl
@@ -34,7 +35,7 @@ from dronecine.live.world import LiveWorld, SensorPose
 from dronecine.motion.live import encode
 from dronecine.planners import Planner
 from dronecine.records import Observation, PlanRecord, Recording
-from dronecine.skeleton import Motion, centroid
+from dronecine.skeleton import Motion, Take, centroid
 
 FOLLOW_RATE_HZ = 5.0
 FOLLOW_ANGLE_DEG = {"px4-follow": 180.0, "px4-follow-90": 90.0}
@@ -184,3 +185,18 @@ def to_clip_frame(rec: Recording, pose: SensorPose) -> Recording:
     plans = [PlanRecord(p.t, p.target - d, p.info) for p in rec.plans]
     return replace(rec, position=rec.position - d, position_est=rec.position_est - d, centroid=rec.centroid - d,
                    plans=plans)
+
+
+def run_clip(motion: Motion | Take, cfg: EpisodeConfig, progress: Callable[[float], None] | None = None,
+             detector: Detector | None = None) -> Recording:
+    """One episode on the configuration's vehicle, whichever kind it is (``compose.FLOWN``): a
+    simulated one in-process (:func:`~dronecine.episode.run_episode`), or an autopilot through the
+    live path (:func:`run_px4_episode`, takes of one performer)."""
+    if check_vehicle(cfg).simulated:
+        return run_episode(motion, cfg, detector=detector, progress=progress)
+    if isinstance(motion, Take):
+        if motion.performers > 1:
+            raise OptionError(f"{motion.name}: --vehicle {cfg.vehicle} flies takes of one performer (a couple "
+                              "streamed to SITL is not built yet)")
+        motion = motion.lead
+    return run_px4_episode(motion, cfg, progress=progress)
