@@ -38,11 +38,11 @@ def test_urls():
 def test_json_frames_and_the_kinect_form():
     j = t_pose()
     t, got = parse_json_frame(json.dumps({"t": 1.5, "joints": j.tolist()}).encode())
-    assert t == 1.5 and np.array_equal(got, j)
+    assert t == 1.5 and list(got) == [0] and np.array_equal(got[0], j)  # the single-body form is body 0
     cam = np.zeros((25, 3))
     cam[KINECT_JOINTS.index("ShoulderLeft")] = (-0.2, 1.4, 2.5)  # camera space: x to the sensor's left
     _, w = parse_json_frame(json.dumps({"t": 2.0, "kinect": cam.tolist()}).encode())
-    assert w[3] == pytest.approx([0.2, 2.5, 1.4])  # world = (-x, z, y)
+    assert w[0][3] == pytest.approx([0.2, 2.5, 1.4])  # world = (-x, z, y)
     for bad in (b"\xff", b"[1, 2]", b'{"t": "x", "joints": []}', b'{"t": 1}', b'{"t": 1, "joints": [[1, 2, 3]]}',
                 b'{"t": true, "joints": []}'):
         with pytest.raises(FrameError) as e:
@@ -53,11 +53,53 @@ def test_json_frames_and_the_kinect_form():
 def test_osc_frames():
     j = t_pose()
     t, got = parse_osc_frame("/dronecine/skeleton", (3.0, *j.ravel()))
-    assert t == 3.0 and np.allclose(got, j)
+    assert t == 3.0 and list(got) == [0] and np.allclose(got[0], j)
     with pytest.raises(FrameError):
         parse_osc_frame("/other", (3.0, *j.ravel()))
     with pytest.raises(FrameError):
         parse_osc_frame("/dronecine/skeleton", (3.0, 1.0))
+
+
+def test_several_bodies_by_id_in_json_kinect_and_osc():
+    """Spec v3 section 8: bodies told apart by id, never by their order; a Kinect body mapped."""
+    from dronecine.motion.live import encode_bodies
+
+    a, b = t_pose((0.0, 0.0)), t_pose((1.0, 0.5))
+    t, got = parse_json_frame(json.dumps({"t": 4.0, "bodies": [{"id": 7, "joints": b.tolist()},
+                                                               {"id": 3, "joints": a.tolist()}]}).encode())
+    assert t == 4.0 and sorted(got) == [3, 7] and np.array_equal(got[3], a) and np.array_equal(got[7], b)
+    cam = np.zeros((25, 3))
+    cam[KINECT_JOINTS.index("ShoulderLeft")] = (-0.2, 1.4, 2.5)
+    _, k = parse_json_frame(json.dumps({"t": 5.0, "kinect_bodies": [{"id": 72057594037930000,
+                                                                     "joints": cam.tolist()}]}).encode())
+    assert list(k) == [72057594037930000] and k[72057594037930000][3] == pytest.approx([0.2, 2.5, 1.4])
+    t, got = parse_osc_frame("/dronecine/skeleton", (3.0, 9, *b.ravel()))
+    assert list(got) == [9] and np.allclose(got[9], b)
+    for bad in (b'{"t": 1, "bodies": []}', b'{"t": 1, "bodies": [{"id": 1}]}',
+                b'{"t": 1, "bodies": [{"id": "x", "joints": []}]}',
+                json.dumps({"t": 1, "bodies": [{"id": 1, "joints": a.tolist()}, {"id": 1, "joints": b.tolist()}]}
+                           ).encode()):
+        with pytest.raises(FrameError) as e:
+            parse_json_frame(bad)
+        assert e.value.reason == "malformed", bad
+    # what the sender encodes, the parser reads back, both forms
+    (dgram,) = encode_bodies("udp", 6.0, {0: a, 1: b})
+    t, got = parse_json_frame(dgram)
+    assert t == 6.0 and np.allclose(got[1], b, atol=1e-5)
+    from pythonosc.osc_message import OscMessage
+
+    msgs = [OscMessage(d) for d in encode_bodies("osc", 6.0, {0: a, 1: b})]
+    parsed = [parse_osc_frame(m.address, tuple(m.params)) for m in msgs]
+    assert [sorted(p[1]) for p in parsed] == [[0], [1]] and np.allclose(parsed[1][1][1], b, atol=1e-5)
+
+
+def test_each_body_is_newer_than_its_own_last_frame():
+    """OSC sends one message per body per frame, with the same t: the second body is not 'not newer'."""
+    v = FrameValidator()
+    j = t_pose()
+    assert v.accept(10.0, j, received=100.0, body=0) is not None
+    assert v.accept(10.0, j, received=100.0, body=1) is not None
+    assert v.accept(10.0, j, received=100.01, body=1) is None and v.dropped["not newer"] == 1
 
 
 def test_the_rules_for_what_passes():

@@ -97,7 +97,8 @@ def test_pool_weights_frames_equally():
                 lost_fraction=0.0, jerk_sq=1.0, mean_abs_yaw_rate_deg=1.0, moving_fraction=0.5,
                 detected_fraction=1.0, peak_speed_xy=1.0, peak_accel_xy=1.0, min_distance_m=2.0,
                 setpoint_clearance_min_m=2.0, viewpoint_error_still_deg=5.0, viewpoint_error_moving_deg=15.0,
-                reference_jerk_sq=1.0, clearance_min_m=1.2, safety_breaches=0, framed_fraction=1.0, fused_fraction=1.0)
+                reference_jerk_sq=1.0, clearance_min_m=1.2, safety_breaches=0, framed_fraction=1.0, fused_fraction=1.0,
+                both_framed_fraction=1.0, occluded_fraction=0.0)
     b = dataclasses.replace(a, frames=300, viewpoint_error_deg=30.0, min_distance_m=1.0, viewpoint_error_still_deg=None,
                             moving_fraction=1.0, viewpoint_error_moving_deg=30.0, clearance_min_m=0.8,
                             safety_breaches=1)

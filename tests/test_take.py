@@ -89,7 +89,8 @@ def test_the_guard_keeps_clear_of_a_partner_the_planner_does_not_film():
     from .conftest import walking_motion
 
     lead = walking_motion(duration=8.0, speed=1.0)
-    cfg = replace(EpisodeConfig(method="follow-me", vehicle="point-mass"), disturbances=DISTURBANCE_CHOICES["off"])
+    cfg = replace(EpisodeConfig(method="follow-me", vehicle="point-mass", subject="lead"),
+                  disturbances=DISTURBANCE_CHOICES["off"])
     blind = run_episode(lead, cfg)  # blind to the partner, so its path does not depend on her
     k = int(np.searchsorted(blind.t, 4.0))
     ahead = blind.position[k, :2] - blind.centroid[k, :2]  # where the drone flies, relative to the lead

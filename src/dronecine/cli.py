@@ -164,7 +164,9 @@ def build_parser() -> argparse.ArgumentParser:
     sim_options(e)
 
     f = sub.add_parser("film", help="fly one episode and write metrics, trajectory and figures")
-    f.add_argument("motion", nargs="?", metavar="MOTION", help="default: the embedded CMU 05_02 clip")
+    f.add_argument("motion", nargs="*", metavar="MOTION",
+                   help="default: the embedded CMU 05_02 clip; several files are one take, the lead first, "
+                        "filmed as a couple (evaluation spec section 9)")
     f.add_argument("--method", choices=PLANNERS.names, default="paper", help="default paper")
     f.add_argument("--out", metavar="DIR", default="out/film", help="output folder (default out/film)")
     f.add_argument("--instant", type=_time, help="time (s) of the Fig. 5 quality curves (default: mid-clip)")
@@ -339,6 +341,15 @@ def _load(path: str | None, args: argparse.Namespace):
     return load_motion(path or default_motion_path(), **_load_options(args))
 
 
+def _load_take(paths: list[str], args: argparse.Namespace):
+    """One motion file as a Motion, or several named together as one Take (the lead first)."""
+    from dronecine.motion import load_take
+
+    if len(paths) <= 1:
+        return _load(paths[0] if paths else None, args)
+    return load_take(paths, **_load_options(args))
+
+
 def _settings(args: argparse.Namespace) -> tuple[dict, dict[str, str]]:
     """``--config`` then ``--set`` (and stress's ``--safety NAME=V``, the same as ``--set
     safety.NAME=V``): the settings, and which flag gave each (for the error lines)."""
@@ -412,11 +423,11 @@ def _convert(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from dronecine.evaluate import evaluate_motions
+    from dronecine.evaluate import couple_methods, couples_of, evaluate_motions
     from dronecine.motion import find_takes, load_motion, load_take
     from dronecine.output import write_json
     from dronecine.planners import DEFAULT_METHODS
-    from dronecine.report import print_table, progress_bar
+    from dronecine.report import print_couples, print_table, progress_bar
 
     methods = list(dict.fromkeys(args.method or DEFAULT_METHODS))
     if args.scheduler is not None:
@@ -438,10 +449,11 @@ def _evaluate(args: argparse.Namespace) -> int:
                           f"{next(n for n, f in takes if len(f) > 1)} has several (simulated vehicles fly them)")
     _check_methods(base, methods, motions[0] if motions else None)
     results = []
-    with progress_bar(len(motions) * len(methods) * len(runs), "episodes") as advance:
+    episodes = len(motions) * len(methods) + len(couples_of(motions)) * len(couple_methods(methods))
+    with progress_bar(episodes * len(runs), "episodes") as advance:
         for cfg in runs:
             def done(row: dict, feedback: str = cfg.feedback) -> None:
-                advance(f"{row['clip']} {row['method']} ({feedback})")
+                advance(f"{row['clip']}{' couple' if row.get('couple') else ''} {row['method']} ({feedback})")
 
             results.append(evaluate_motions(motions, methods, cfg, workers=args.workers, on_done=done,
                                             scheduler=args.scheduler))
@@ -450,7 +462,11 @@ def _evaluate(args: argparse.Namespace) -> int:
         # Table I with vision feedback next to the geometric rows
         result["methods_vision"] = results[1]["methods"]
         result["clips_vision"] = results[1]["clips"]
+        if "couples" in results[1]:
+            result["couples_vision"] = results[1]["couples"]
     print_table(result)
+    if "couples" in result:
+        print_couples(result)
     if "cluster" in result:
         c = result["cluster"]
         lost = f", {len(c['workers_lost'])} lost and replaced (their tasks rerun): {' '.join(c['workers_lost'])}" \
@@ -471,7 +487,13 @@ def _film(args: argparse.Namespace) -> int:
     from dronecine.film import film
 
     cfg = replace(_episode_config(args), method=args.method, feedback=args.feedback, render_size=args.video_size)
-    motion = _load(args.motion, args)
+    motion = _load_take(args.motion, args)
+    from dronecine.compose import FLOWN
+    from dronecine.skeleton import Take
+
+    if isinstance(motion, Take) and not FLOWN[cfg.vehicle].simulated:
+        raise OptionError(f"--vehicle {cfg.vehicle} flies takes of one performer; {motion.name} has "
+                          f"{motion.performers} (simulated vehicles fly them)")
     _check_methods(cfg, [args.method], motion)
     from dronecine.report import progress_fraction
 

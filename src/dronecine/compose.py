@@ -25,7 +25,7 @@ from dronecine.planners import PLANNERS, Planner
 from dronecine.planners.base import Rehearsal
 from dronecine.plans import AzimuthPlan
 from dronecine.registry import Registry
-from dronecine.skeleton import Motion
+from dronecine.skeleton import Motion, Take
 from dronecine.vehicles import VEHICLES, SimulatedVehicle
 
 MIN_DURATION_S = 1.0  # a take shorter than this cannot be filmed (the planners' windows need it)
@@ -47,7 +47,7 @@ FLOWN: Registry[VehicleKind] = Registry("vehicle", {
 })
 
 
-def check_take(motion: Motion) -> None:
+def check_take(motion: Motion | Take) -> None:
     """A take every entry point can fly (a one-line error otherwise)."""
     if motion.duration < MIN_DURATION_S:
         raise InputError(motion.source or motion.name,
@@ -63,7 +63,7 @@ def check_vehicle(cfg: EpisodeConfig) -> VehicleKind:
     return kind
 
 
-def build_planner(cfg: EpisodeConfig, motion: Motion | None = None, live: bool = False,
+def build_planner(cfg: EpisodeConfig, motion: Motion | Take | None = None, live: bool = False,
                   plan: AzimuthPlan | None = None) -> Planner:
     """The method ``cfg.method`` with ``cfg.planner_options`` (``--set planner.*``), ready to fly.
 
@@ -115,7 +115,7 @@ class Parts:
     detector: Detector
 
 
-def compose(cfg: EpisodeConfig, motion: Motion | None, period: float, *, seed: int = 0, live: bool = False,
+def compose(cfg: EpisodeConfig, motion: Motion | Take | None, period: float, *, seed: int = 0, live: bool = False,
             planner: Planner | None = None, vehicle: SimulatedVehicle | None = None,
             detector: Detector | None = None) -> Parts:
     """Every part of an episode (``live=False``: a simulated vehicle too) or a live flight, from

@@ -292,6 +292,12 @@ SIMULATION_ONLY_FIELDS: tuple[str, ...] = ("vehicle", "sim_dt", "camera_rate", "
                                            "render_size", "detection_dropout", "px4_speed")
 
 
+SubjectName = Literal["couple", "lead"]
+SUBJECTS: tuple[str, ...] = typing.get_args(SubjectName)
+# the methods that film a take's lead alone whatever the subject (the couple protocol's baseline)
+LEAD_ONLY_METHODS: tuple[str, ...] = ("paper-lead",)
+
+
 @dataclass(frozen=True)
 class EpisodeConfig:
     """Everything behind one episode; serialised into every result.
@@ -322,11 +328,23 @@ class EpisodeConfig:
     subject_filter_hz: float = 1.0  # Hz, natural frequency of the guidance's subject filter (inf: raw)
     px4_speed: float = 1.0  # --vehicle px4: PX4_SIM_SPEED_FACTOR of the SITL instance
     plan: str | None = None  # method rehearsed: a plan file (dronecine plan-offline); None: plan from the clip
+    # who is filmed in a take of several performers (spec v3 section 9): "couple", every performer
+    # (the centroid of all, q_P, all of them framed), or "lead", the first alone (the solo Table I's
+    # protocol; the safety guard sees everyone either way). A solo take is the same under both.
+    subject: SubjectName = "couple"
 
     def __post_init__(self) -> None:
+        if self.subject not in SUBJECTS:
+            raise ValueError(f"episode.subject must be one of {', '.join(SUBJECTS)}, got {self.subject!r}")
         check_ranges(self, "episode", {"seed": (0, 2**63 - 1), "sim_dt": (1e-4, 0.1), "camera_rate": (1.0, 1000.0),
                                        "detection_dropout": (0.0, 1.0), "subject_filter_hz": (1e-3, math.inf),
                                        "px4_speed": (0.1, 100.0)})
+
+    @property
+    def films_couple(self) -> bool:
+        """Whether the planner and the camera see every performer: ``subject`` "couple", and a
+        method that is not blind to the partners by definition (``paper-lead``, spec section 9)."""
+        return self.subject == "couple" and self.method not in LEAD_ONLY_METHODS
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -69,7 +69,7 @@ class Director:
         self.relative = RelativeSubjectEstimator(self.relative_cfg)
         self.relative.t = obs.t
         if obs.camera is not None:  # the framed start view places the subject relative to the drone
-            self.relative.update(obs.camera, obs.own, obs.joints, obs.centroid, gate=False)
+            self.relative.update(obs.camera, obs.own, obs.filmed, obs.centroid, gate=False)
         # the guard's filter of the skeleton's own motion (its frame, before the fused offset), only
         # where the disc is to weigh it apart from the navigation frame's
         self.guard_skeleton = None if self.safety.approach_offset_weight == 1.0 else \
@@ -92,7 +92,8 @@ class Director:
         """``obs`` with the joints moved into the drone's navigation frame by the fused offset."""
         offset = self.relative.offset.copy()
         others = None if obs.others is None else obs.others + offset
-        return Observation(obs.t, obs.joints + offset, obs.own, obs.camera, offset, obs.joints_age, others)
+        return Observation(obs.t, obs.joints + offset, obs.own, obs.camera, offset, obs.joints_age, others, obs.couple,
+                           obs.fresh)
 
     def step(self, obs: Observation) -> Command:
         """One control step at ``obs.t`` (one ``period`` after the previous one)."""
@@ -106,9 +107,9 @@ class Director:
         self._last_t = t
         self.relative.predict(t, dt)
         if obs.camera is not None:
-            self.relative.update(obs.camera, obs.own, obs.joints, obs.centroid)
+            self.relative.update(obs.camera, obs.own, obs.filmed, obs.centroid)
         nav = self.in_navigation_frame(obs)
-        joints = nav.everyone  # the guard keeps clear of every performer (the planner sees its subject)
+        joints = nav.everyone  # the guard keeps clear of every performer (the planner and the aim see the filmed)
         c = nav.centroid
         c_xy, c_vel = self.subject.update(c, dt)
         _, guard_vel = self.guard_subject.update(c, dt)

@@ -40,7 +40,7 @@ def episode_seed(seed: int, clip: str) -> int:
 
 
 def start_pose(motion: Motion, circle: ViewingCircle, others: np.ndarray | None = None,
-               clearance: float = 0.0) -> tuple[np.ndarray, float, float]:
+               clearance: float = 0.0, couple: bool = False) -> tuple[np.ndarray, float, float]:
     """Spec section 5: on the circle in front of the subject (azimuth = facing at t = 0), at
     height H, camera on ``c_0``. Returns (position, yaw, pitch).
 
@@ -48,12 +48,15 @@ def start_pose(motion: Motion, circle: ViewingCircle, others: np.ndarray | None 
     the facing by the smallest angle (1 degree steps, either way) that puts every joint of theirs
     at least ``clearance`` away horizontally. A deviation from the spec, which places the drone in
     front of the subject alone: in a couple that is where the partner stands (0.77-0.96 m from
-    it in the five shared salsa takes), a breach before anything has flown."""
-    c0 = centroid(motion.joints[0])
-    facing = facing_azimuth(motion.joints[0])
+    it in the five shared salsa takes), a breach before anything has flown. With ``couple`` the
+    circle is centred on the couple centroid and the camera looks at it (section 9); the azimuth
+    still starts from the lead's facing."""
+    lead = motion.joints[0]
+    theirs = None if others is None or not len(others) else np.asarray(others, dtype=float).reshape(-1, 3)
+    c0 = centroid(lead) if theirs is None or not couple else centroid(np.concatenate([lead, theirs]))
+    facing = facing_azimuth(lead)
     pos = circle_point(c0, facing, circle)
-    if others is not None and len(others):
-        theirs = np.asarray(others, dtype=float).reshape(-1, 3)
+    if theirs is not None:
         for turn in sorted(range(-180, 181), key=lambda d: (abs(d), d)):
             p = circle_point(c0, facing + math.radians(turn), circle)
             if nearest_joint_distance(p[:2], theirs) >= clearance:
@@ -123,6 +126,8 @@ class SimulatedWorld:
         self.others = list(others or [])
         self.partners = [SubjectSensor(m, cfg.subject_sensor, np.random.default_rng([seed, 0x5EED, 1 + i]))
                          for i, m in enumerate(self.others)]
+        # the couple protocol: the planner, the camera and its aim see every performer
+        self.couple = bool(self.others) and cfg.films_couple
         self.dt = cfg.sim_dt
         self.n_steps = int(math.floor(motion.duration / self.dt + 1e-9)) + 1
         self.cam_every = int(round(1.0 / (cfg.camera_rate * self.dt)))
@@ -138,16 +143,23 @@ class SimulatedWorld:
     def start(self) -> tuple[Observation, float, float]:
         others = np.stack([m.joints[0] for m in self.others]) if self.others else None
         safety = self.cfg.safety
-        pos0, yaw0, pitch0 = start_pose(self.motion, self.cfg.circle, others, safety.safe_distance + safety.margin)
+        pos0, yaw0, pitch0 = start_pose(self.motion, self.cfg.circle, others, safety.safe_distance + safety.margin,
+                                        self.couple)
         self.vehicle.reset(pos0, yaw0)
         self.gimbal = Gimbal(self.cfg.gimbal, pitch0)
         self.i = 0
         # the operator framed the shot: the camera sees the subject at the start (no dropout)
         self._k, self._true = 0, self.vehicle.truth()
-        camera = self.camera.measure(0.0, self._true, self.gimbal.pitch, self.motion.joints[0], self._interval,
+        camera = self.camera.measure(0.0, self._true, self.gimbal.pitch, self._filmed(0), self._interval,
                                      dropout=False)
         return (Observation(0.0, self.subject.joints(0.0, 0), self.vehicle.estimate(self._true), camera,
-                            joints_age=self.subject.age(0.0), others=self._partners(0.0, 0)), yaw0, pitch0)
+                            joints_age=self.subject.age(0.0), others=self._partners(0.0, 0), couple=self.couple),
+                yaw0, pitch0)
+
+    def _filmed(self, k: int) -> np.ndarray:
+        """The true joints the camera films at frame ``k``: the lead's, or every performer's."""
+        joints = self.motion.joints[k]
+        return np.concatenate([joints, *(m.joints[k] for m in self.others)]) if self.couple else joints
 
     def _partners(self, t: float, k: int) -> np.ndarray | None:
         if not self.partners:
@@ -159,19 +171,19 @@ class SimulatedWorld:
             return None
         t = self.i * self.dt
         self._k = self.motion.frame_at(t)
-        joints = self.motion.joints[self._k]
         self._true = self.vehicle.truth()
         est = self.vehicle.estimate(self._true)
         camera = None
         if self.i % self.cam_every == 0:
-            camera = self.camera.measure(t, self._true, self.gimbal.pitch, joints, self._interval)
+            camera = self.camera.measure(t, self._true, self.gimbal.pitch, self._filmed(self._k), self._interval)
         return Observation(t, self.subject.joints(t, self._k), est, camera, joints_age=self.subject.age(t),
-                           others=self._partners(t, self._k))
+                           others=self._partners(t, self._k), couple=self.couple)
 
     def truth(self) -> GroundTruth:
         joints = self.motion.joints[self._k]
         everyone = joints if not self.others else np.concatenate([joints, *(m.joints[self._k] for m in self.others)])
-        return GroundTruth(self.i * self.dt, self._true, self.gimbal.pitch, self._k, centroid(joints), everyone)
+        filmed = everyone if self.couple else joints
+        return GroundTruth(self.i * self.dt, self._true, self.gimbal.pitch, self._k, centroid(filmed), everyone)
 
     def apply(self, command) -> None:
         self.gimbal.step(command.gimbal_pitch, self.dt)
@@ -191,9 +203,10 @@ def run_episode(motion: Motion | Take, cfg: EpisodeConfig = EpisodeConfig(), pla
                 progress: Callable[[float], None] | None = None) -> Recording:
     """Fly one episode and record it.
 
-    ``motion`` is one performer, or a :class:`~dronecine.skeleton.Take` of several: then its lead
-    is the subject the planner and the camera film (spec v3 section 9's solo protocol), and the
-    safety guard and the recorded clearance see every performer.
+    ``motion`` is one performer, or a :class:`~dronecine.skeleton.Take` of several: then the
+    planner and the camera film the couple (spec v3 section 9), or its lead alone with
+    ``cfg.subject`` "lead" or the method ``paper-lead`` (the solo protocol); the safety guard and
+    the recorded clearance see every performer either way.
 
     ``planner``, ``vehicle`` and ``detector`` are built from ``cfg.method``, ``cfg.vehicle`` and
     ``cfg.feedback`` only where the caller gave none; a planner may be any object with the
@@ -201,12 +214,14 @@ def run_episode(motion: Motion | Take, cfg: EpisodeConfig = EpisodeConfig(), pla
     now and then.
     """
     others: list[Motion] = []
-    if isinstance(motion, Take):  # the lead is filmed (and names the episode's seed), the guard sees all
+    filmed: Motion | Take = motion
+    if isinstance(motion, Take):  # the lead names the episode's seed, the guard sees all
         others = [motion.performer(k) for k in range(1, motion.performers)]
+        filmed = motion if others and cfg.films_couple else motion.lead
         motion = motion.lead
     seed = episode_seed(cfg.seed, motion.name)
-    # without a plan file a rehearsed method's rehearsal is the performance itself
-    parts = compose(cfg, motion, cfg.sim_dt, seed=seed, planner=planner, vehicle=vehicle, detector=detector)
+    # without a plan file a rehearsed method's rehearsal is the performance itself (the couple's)
+    parts = compose(cfg, filmed, cfg.sim_dt, seed=seed, planner=planner, vehicle=vehicle, detector=detector)
     assert parts.vehicle is not None
     world = SimulatedWorld(motion, cfg, parts.vehicle, parts.detector, seed, others)
     recorder = Recorder()

@@ -7,6 +7,7 @@ parallel worker processes when asked and the result is identical to a serial run
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
@@ -20,7 +21,7 @@ from dronecine.metrics import frame_metrics, pool, summarize
 from dronecine.motion import load_motion
 from dronecine.records import Summary
 from dronecine.sitl import run_clip
-from dronecine.skeleton import Motion, Take
+from dronecine.skeleton import Motion, Take, centroid
 
 PAPER_TABLE_I: dict[str, dict[str, float]] = {
     "proposed (paper)": {"screen_error_ratio": 0.182, "viewpoint_error_deg": 23.6},
@@ -99,16 +100,26 @@ def run_episodes(jobs: Sequence[tuple[Motion | Take, EpisodeConfig]], workers: i
     return results, None
 
 
-def offline_limit(motions: Sequence[Motion | Take], cfg: EpisodeConfig) -> dict:
+def offline_limit(motions: Sequence[Motion | Take], cfg: EpisodeConfig, couple: bool = False) -> dict:
     """The offline limit of every clip: the viewpoint error of the best azimuth path within the
     orbit envelope when the whole clip is known (``planners/offline.py``; the path itself, no
-    dynamics), pooled over the clips' camera frames like a Table I row."""
+    dynamics), from the episode's start pose, pooled over the clips' camera frames like a Table I
+    row. The solo table's limit is its lead's; ``couple`` gives a take's couple limit (spec v3
+    section 9), round the couple centroid."""
+    from dronecine.episode import start_pose
     from dronecine.planners.offline import ERROR_SAMPLE_HZ, plan_offline
 
     clips, errors, frames = {}, [], []
+    safety = cfg.safety
     for take in motions:
-        m = take.lead if isinstance(take, Take) else take  # the solo table films a take's lead
-        plan = plan_offline(m, None, cfg.circle, cfg.airframe, cfg.quality)
+        m: Motion | Take = take.lead if isinstance(take, Take) and not couple else take
+        lead = take.lead if isinstance(take, Take) else take
+        others = take.joints[0, 1:] if isinstance(take, Take) and take.performers > 1 else None
+        # where the episode starts (a take's start turns clear of the partners: episode.start_pose)
+        pos, _, _ = start_pose(lead, cfg.circle, others, safety.safe_distance + safety.margin, couple)
+        c0 = (take.centroid() if couple and isinstance(take, Take) else centroid(lead.joints))[0]
+        start = math.degrees(math.atan2(pos[1] - c0[1], pos[0] - c0[0]))
+        plan = plan_offline(m, start, cfg.circle, cfg.airframe, cfg.quality)
         clips[m.name] = plan.cost_deg
         errors.append(plan.cost_deg)
         frames.append(int(m.duration * ERROR_SAMPLE_HZ) + 1)
@@ -116,30 +127,65 @@ def offline_limit(motions: Sequence[Motion | Take], cfg: EpisodeConfig) -> dict:
     return {"viewpoint_error_deg": float(np.dot(errors, w) / w.sum()) if w.size else float("nan"), "clips": clips}
 
 
+BASELINE_OF = {"paper": "paper-lead"}  # the couples table flies each method's blind-to-the-partner twin beside it
+
+
+def couple_methods(methods: Sequence[str]) -> list[str]:
+    """The couples table's methods: ``methods``, with ``paper-lead`` after ``paper``."""
+    out: list[str] = []
+    for m in methods:
+        out += [m] + ([BASELINE_OF[m]] if m in BASELINE_OF and BASELINE_OF[m] not in methods else [])
+    return list(dict.fromkeys(out))
+
+
+def couples_of(motions: Sequence[Motion | Take]) -> list[Take]:
+    """The takes of several performers among ``motions``."""
+    return [m for m in motions if isinstance(m, Take) and m.performers > 1]
+
+
 def evaluate_motions(motions: Sequence[Motion | Take], methods: Sequence[str], base: EpisodeConfig = EpisodeConfig(),
                      workers: int = 1, on_done: Callable[[dict], None] | None = None,
-                     scheduler: str | None = None) -> dict:
+                     scheduler: str | None = None, couples: bool = True) -> dict:
     """:func:`evaluate` for motions already loaded; ``scheduler`` (``local[:N]`` or
-    ``tcp://HOST:PORT``) runs the episodes on a Dask cluster instead of ``workers`` processes."""
-    jobs = [(motion, replace(base, method=m)) for motion in motions for m in methods]
+    ``tcp://HOST:PORT``) runs the episodes on a Dask cluster instead of ``workers`` processes.
+
+    Two tables (spec v3 section 9). The solo Table I (``methods``, ``clips``) has one row per
+    take, its lead filmed (``subject`` "lead"), the clearance to anyone. With ``couples`` and takes
+    of several performers among ``motions``, the couples table (``couples``: ``methods`` pooled,
+    ``takes`` per take and method, ``offline_limit``) films each couple as a couple, with
+    ``paper-lead`` beside ``paper``; every episode of both runs in the same pool."""
+    solo = replace(base, subject="lead")
+    jobs = [(motion, replace(solo, method=m)) for motion in motions for m in methods]
+    pairs = couples_of(motions) if couples else []
+    pair_methods = couple_methods(methods)
+    jobs += [(take, replace(base, method=m, subject="couple")) for take in pairs for m in pair_methods]
     rows: list[dict] = []
+    pair_rows: list[dict] = []
 
     def done(k: int, summary: Summary) -> None:
         motion, cfg = jobs[k]
-        source = ";".join(motion.sources) if isinstance(motion, Take) else motion.source
         performers = motion.performers if isinstance(motion, Take) else 1
-        rows.append({"clip": motion.name, "source": source, "method": cfg.method, **summary.to_dict(),
-                     **({"performers": performers} if performers > 1 else {})})
+        row = {"clip": motion.name, "source": motion.source, "method": cfg.method, **summary.to_dict(),
+               **({"performers": performers} if performers > 1 else {})}
+        (rows if cfg.subject == "lead" else pair_rows).append(row)
         if on_done:
-            on_done(rows[-1])
+            on_done(row if cfg.subject == "lead" else {**row, "couple": True})
 
     summaries, cluster_report = run_episodes(jobs, workers, scheduler, done)
-    by_method = {m: pool([s for s, r in zip(summaries, rows, strict=True) if r["method"] == m]).to_dict(with_clips=True)
-                 for m in methods}
+    solo_summaries, pair_summaries = summaries[:len(motions) * len(methods)], summaries[len(motions) * len(methods):]
+
+    def pooled(ss: list[Summary], rs: list[dict], names: Sequence[str]) -> dict:
+        return {m: pool([s for s, r in zip(ss, rs, strict=True) if r["method"] == m]).to_dict(with_clips=True)
+                for m in names}
+
     config = base.to_dict()
     config.pop("method")
-    result = {"methods": by_method, "clips": rows, "config": config, "paper_table_i": PAPER_TABLE_I,
-              "offline_limit": offline_limit(motions, base)}
+    config.pop("subject")
+    result = {"methods": pooled(solo_summaries, rows, methods), "clips": rows, "config": config,
+              "paper_table_i": PAPER_TABLE_I, "offline_limit": offline_limit(motions, base)}
+    if pairs:
+        result["couples"] = {"methods": pooled(pair_summaries, pair_rows, pair_methods), "takes": pair_rows,
+                             "offline_limit": offline_limit(pairs, base, couple=True)}
     if cluster_report is not None:
         result["cluster"] = cluster_report
     return result

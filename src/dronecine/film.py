@@ -13,10 +13,10 @@ from dronecine.output import write_json, write_trajectory_csv
 from dronecine.records import Recording
 from dronecine.render import figures
 from dronecine.sitl import run_clip
-from dronecine.skeleton import Motion
+from dronecine.skeleton import Motion, Take
 
 
-def film(motion: Motion, cfg: EpisodeConfig, out_dir: str | Path, instant: float | None = None,
+def film(motion: Motion | Take, cfg: EpisodeConfig, out_dir: str | Path, instant: float | None = None,
          video: bool = True, video_size: tuple[int, int] = (640, 360),
          progress: Callable[[float], None] | None = None) -> dict:
     """Fly, measure and write metrics.json, trajectory.csv, the five figures, report.html (and
@@ -25,11 +25,12 @@ def film(motion: Motion, cfg: EpisodeConfig, out_dir: str | Path, instant: float
     return write_outputs(rec, motion, cfg, out_dir, instant, video, video_size)
 
 
-def write_outputs(rec: Recording, motion: Motion, cfg: EpisodeConfig, out_dir: str | Path,
+def write_outputs(rec: Recording, motion: Motion | Take, cfg: EpisodeConfig, out_dir: str | Path,
                   instant: float | None = None, video: bool = True, video_size: tuple[int, int] = (640, 360),
                   extra: dict | None = None, source: str | None = None) -> dict:
-    """The film outputs of a recording against ``motion`` (the subject it filmed); ``extra`` keys
-    join the summary. Returns the summary."""
+    """The film outputs of a recording against ``motion`` (the subject it filmed: a take's
+    metrics are the couple's unless ``cfg.subject`` is "lead"); ``extra`` keys join the summary.
+    Returns the summary."""
     fm = frame_metrics(rec, motion)
     summary = {"clip": motion.name, "method": rec.method, "feedback": cfg.feedback, **summarize(rec, fm).to_dict(),
                **(extra or {})}
@@ -47,7 +48,9 @@ def write_outputs(rec: Recording, motion: Motion, cfg: EpisodeConfig, out_dir: s
 
         write_films(rec, fm, motion, out, video_size)
     write_json({"summary": summary, "config": cfg.to_dict(), "source": source or motion.source,
-                "motion_notes": list(motion.notes), "plans": [p.to_dict() for p in rec.plans]}, out / "metrics.json")
+                "motion_notes": list(motion.notes) if isinstance(motion, Motion) else [],
+                **({"performers": list(motion.names)} if isinstance(motion, Take) else {}),
+                "plans": [p.to_dict() for p in rec.plans]}, out / "metrics.json")
     from dronecine.render.html_report import write_report
 
     write_report(out, summary, cfg.to_dict(), videos=video)

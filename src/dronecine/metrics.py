@@ -15,6 +15,7 @@ import numpy as np
 
 from dronecine.camera.pinhole import project
 from dronecine.config import Intrinsics, QualityConfig, ViewingCircle
+from dronecine.occlusion import occluded_fraction
 from dronecine.records import DetectionSummary, Recording, Summary
 from dronecine.skeleton import Motion, Take, centroid
 from dronecine.viewpoint import QualityMaps, quality_maps, read_map, viewpoint_error
@@ -31,8 +32,14 @@ class FrameMetrics:
     screen_uv: np.ndarray  # (N, 2) mean projected joint, NaN when lost
     distance_xy: np.ndarray
     maps: QualityMaps
-    framed: np.ndarray  # (N,) bool, all 13 joints inside the image
-    clearance: np.ndarray  # (N,) m, true 3D distance from the drone to the nearest true joint
+    framed: np.ndarray  # (N,) bool, all 13 joints inside the image (of the subject: the couple's 13 K)
+    clearance: np.ndarray  # (N,) m, true 3D distance from the drone to the nearest true joint of anyone
+    both_framed: np.ndarray  # (N,) bool, every joint of every performer inside the image (v3)
+    occluded: np.ndarray  # (N,) share of all performers' joints hidden from the true camera (v3)
+    subject_centroid: np.ndarray  # (N, 3) the centroid the metrics are about (the couple's, or the lead's)
+    couple_centroid: np.ndarray  # (N, 3) the mean of every performer's centroid (a solo take: the subject's)
+    performer_centroids: np.ndarray  # (N, K, 3) each performer's centroid, the lead first
+    couple: bool = False  # whether the metrics are the couple's (spec v3 section 9)
 
 
 def screen_error(joints: np.ndarray, position: np.ndarray, yaw: np.ndarray, pitch: np.ndarray,
@@ -49,29 +56,51 @@ def screen_error(joints: np.ndarray, position: np.ndarray, yaw: np.ndarray, pitc
 
 
 def frame_metrics(rec: Recording, motion: Motion | Take, circle: ViewingCircle | None = None,
-                  intr: Intrinsics | None = None, quality: QualityConfig | None = None) -> FrameMetrics:
+                  intr: Intrinsics | None = None, quality: QualityConfig | None = None,
+                  subject: str | None = None) -> FrameMetrics:
     """Per-frame metrics of ``rec`` against the true ``motion`` it filmed; the viewing circle,
-    intrinsics and still/moving rule default to the recording's own configuration. For a take
-    (spec v3 section 9, the solo protocol) the viewpoint and framing metrics are its lead's and
-    the clearance is to any performer."""
-    everyone = None
-    if isinstance(motion, Take):
-        everyone = motion.joints.reshape(len(motion.t), -1, 3)  # (T, 13 K, 3)
-        motion = motion.lead
+    intrinsics, still/moving rule and subject default to the recording's own configuration.
+
+    For a take of several performers (spec v3 section 9) ``subject`` "couple" measures the couple:
+    its quality maps (``q_P``, the couple centroid's motion), the azimuth round the couple
+    centroid, the screen error of the centroid of all joints, and framed = every performer's
+    joints in the image. "lead" measures the lead alone (the solo Table I). Either way the
+    clearance is to any performer, and both-framed and occluded are of everyone."""
     circle = rec.config.circle if circle is None else circle
     intr = rec.config.intrinsics if intr is None else intr
     quality = rec.config.quality if quality is None else quality
-    joints = motion.joints[rec.frame_index]
-    rel = rec.position[:, :2] - rec.centroid[:, :2]
+    subject = rec.config.subject if subject is None else subject
+    take = motion if isinstance(motion, Take) and motion.performers > 1 else None
+    if isinstance(motion, Take) and take is None:
+        motion = motion.lead
+    couple = take is not None and subject == "couple"
+    if take is not None:
+        everyone = take.fused[rec.frame_index]  # (N, 13 K, 3)
+        lead = take.lead
+        joints = everyone if couple else lead.joints[rec.frame_index]
+        maps = quality_maps(rec.t, take.t, take.joints if couple else lead.joints, circle, quality)
+    else:
+        assert isinstance(motion, Motion)
+        joints = everyone = motion.joints[rec.frame_index]
+        maps = quality_maps(rec.t, motion.t, motion.joints, circle, quality)
+    c = centroid(joints)
+    rel = rec.position[:, :2] - c[:, :2]
     theta = np.degrees(np.arctan2(rel[:, 1], rel[:, 0])) % 360.0
-    maps = quality_maps(rec.t, motion.t, motion.joints, circle, quality)
     err = viewpoint_error(theta, maps.optimal_mask(), maps.azimuths_deg)
     q = read_map(maps.active, theta, maps.azimuths_deg)
     r, lost, uv = screen_error(joints, rec.position, rec.yaw, rec.pitch, intr)
-    near = joints if everyone is None else everyone[rec.frame_index]
-    return FrameMetrics(rec.t, theta, err, r, lost, q, uv, np.hypot(rel[:, 0], rel[:, 1]), maps,
-                        framed(joints, rec.position, rec.yaw, rec.pitch, intr),
-                        np.linalg.norm(near - rec.position[:, None, :], axis=2).min(axis=1))
+    in_frame = framed(joints, rec.position, rec.yaw, rec.pitch, intr)
+    if take is not None:
+        both = in_frame if couple else framed(everyone, rec.position, rec.yaw, rec.pitch, intr)
+        bodies = take.joints[rec.frame_index]  # (N, K, 13, 3)
+        occluded = np.array([occluded_fraction(p, b) for p, b in zip(rec.position, bodies, strict=True)])
+        each = centroid(bodies)
+    else:
+        both, occluded = in_frame, np.zeros(len(rec.t))
+        each = c[:, None, :]
+    return FrameMetrics(rec.t, theta, err, r, lost, q, uv, np.hypot(rel[:, 0], rel[:, 1]), maps, in_frame,
+                        np.linalg.norm(everyone - rec.position[:, None, :], axis=2).min(axis=1), both, occluded, c,
+                        centroid(everyone), each, couple)
 
 
 def framed(joints: np.ndarray, position: np.ndarray, yaw: np.ndarray, pitch: np.ndarray,
@@ -115,6 +144,8 @@ def summarize(rec: Recording, fm: FrameMetrics) -> Summary:
         clearance_min_m=float(rec.clearance_min),
         safety_breaches=int(rec.clearance_min < rec.config.safety.breach_clearance),
         framed_fraction=float(fm.framed.mean()),
+        both_framed_fraction=float(fm.both_framed.mean()),
+        occluded_fraction=float(fm.occluded.mean()),
         fused_fraction=float(rec.fused.mean()),
         setpoint_clearance_min_m=float(rec.setpoint_clearance_min),
         detection=_detection_summary(rec),
@@ -189,6 +220,8 @@ def pool(summaries: list[Summary]) -> Summary:
         moving_fraction=mean("moving_fraction"),
         detected_fraction=mean("detected_fraction"),
         framed_fraction=mean("framed_fraction"),
+        both_framed_fraction=mean("both_framed_fraction"),
+        occluded_fraction=mean("occluded_fraction"),
         fused_fraction=mean("fused_fraction"),
         clearance_min_m=min(s.clearance_min_m for s in summaries),
         safety_breaches=sum(s.safety_breaches for s in summaries),

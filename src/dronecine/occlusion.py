@@ -53,19 +53,40 @@ def segment_distance(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndar
 
 def hidden_joints(cameras: np.ndarray, performers: np.ndarray, radius: float = CAPSULE_RADIUS) -> np.ndarray:
     """``(A, K, 13)``: whether joint ``j`` of performer ``k`` is hidden from camera ``a`` by another
-    performer's capsule. ``cameras (A, 3)``, ``performers (K, 13, 3)``, one instant."""
+    performer's capsule. ``cameras (A, 3)``, ``performers (K, 13, 3)``, one instant.
+
+    Only ordered pairs of different performers are tested, and a bone is tested exactly only
+    where its midpoint lies within half its length plus ``radius`` of the line of sight (every
+    point of the bone is within half its length of the midpoint, so no bone that passes is
+    culled); ``tests/test_occlusion.py`` checks the result against the test of every bone."""
     cams = np.asarray(cameras, dtype=float).reshape(-1, 3)
     bodies = np.asarray(performers, dtype=float)
-    K = bodies.shape[0]
+    K, J = bodies.shape[:2]
+    hidden = np.zeros((len(cams), K, J), dtype=bool)
     if K < 2:
-        return np.zeros((len(cams), K, bodies.shape[1]), dtype=bool)
+        return hidden
     q0 = bodies[:, SEGMENT_INDEX[:, 0]]  # (K, 12, 3): the bones of every performer
     q1 = bodies[:, SEGMENT_INDEX[:, 1]]
-    d = segment_distance(cams[:, None, None, None, None, :], bodies[None, :, :, None, None, :],
-                         q0[None, None, None], q1[None, None, None])  # (A, K, 13, K', 12)
-    near = (d < radius).any(axis=-1)  # (A, K, 13, K')
-    others = ~np.eye(K, dtype=bool)  # a performer does not hide itself
-    return np.asarray((near & others[None, :, None, :]).any(axis=-1))
+    mid = (q0 + q1) / 2.0
+    reach = np.linalg.norm(q1 - q0, axis=-1) / 2.0 + radius  # (K, 12)
+    for k in range(K):
+        p0 = cams[:, None, :]  # (A, 1, 3) -> the sight lines to k's joints, (A, J, 3)
+        d = bodies[k][None, :, :] - p0
+        dd = np.maximum(_dot(d, d), _EPS)
+        for o in range(K):
+            if o == k:  # a performer does not hide itself
+                continue
+            # distance from each bone's midpoint to each line of sight: (A, J, 12)
+            r = mid[o][None, None, :, :] - p0[:, :, None, :]
+            s = np.clip(_dot(r, d[:, :, None, :]) / dd[..., None], 0.0, 1.0)
+            gap = r - d[:, :, None, :] * s[..., None]
+            near = _dot(gap, gap) < reach[o][None, None, :] ** 2
+            a, j, b = np.nonzero(near)
+            if not a.size:
+                continue
+            exact = segment_distance(cams[a], bodies[k, j], q0[o, b], q1[o, b]) < radius
+            hidden[a[exact], k, j[exact]] = True
+    return hidden
 
 
 def visible_fraction(cameras: np.ndarray, performers: np.ndarray, radius: float = CAPSULE_RADIUS) -> np.ndarray:

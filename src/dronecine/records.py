@@ -89,11 +89,30 @@ class Observation:
     # the take's other performers as observed, ``(M, 13, 3)`` in the same frame as ``joints``
     # (spec v3 section 9); None: a solo take. The safety guard keeps clear of them too.
     others: np.ndarray | None = None
+    # the filmed subject is every performer (spec v3 section 9's couple protocol): the centroid,
+    # the performers and the subject's joints below are the couple's; False: ``joints`` alone
+    couple: bool = False
+    # which of ``others`` the planner and the framing see (M,) (a live body that stopped arriving is
+    # kept by the guard for longer, spec v3 section 8); None: all of them
+    fresh: np.ndarray | None = None
 
     @property
     def everyone(self) -> np.ndarray:
         """Every performer's joints, ``(13 (M + 1), 3)``: the subject's first."""
         return self.joints if self.others is None else np.concatenate([self.joints, self.others.reshape(-1, 3)])
+
+    @property
+    def filmed(self) -> np.ndarray:
+        """The filmed subject's joints, ``(13 K, 3)``: every (fresh) performer's in the couple protocol."""
+        if not self.couple or self.others is None:
+            return self.joints
+        others = self.others if self.fresh is None else self.others[np.asarray(self.fresh, dtype=bool)]
+        return np.concatenate([self.joints, others.reshape(-1, 3)])
+
+    @property
+    def performers(self) -> np.ndarray:
+        """The filmed performers, ``(K, 13, 3)`` (K = 1 unless the couple is filmed)."""
+        return self.filmed.reshape(-1, *self.joints.shape[-2:])
 
     @property
     def joints_t(self) -> float:
@@ -102,12 +121,14 @@ class Observation:
 
     @property
     def centroid(self) -> np.ndarray:
-        return centroid(self.joints)
+        """The filmed subject's centroid: the couple centroid (the mean of the performers'
+        centroids, every performer having 13 joints) in the couple protocol."""
+        return centroid(self.filmed)
 
     @property
     def sensor_centroid(self) -> np.ndarray:
         """The centroid in the skeleton sensor's frame (for displacements and velocities)."""
-        return centroid(self.joints) - self.offset
+        return self.centroid - self.offset
 
 
 @dataclass(frozen=True)
@@ -306,7 +327,9 @@ class Summary:
     detected_fraction: float
     clearance_min_m: float  # v2: true 3D distance to the nearest joint, minimum
     safety_breaches: int  # v2: episodes whose clearance fell below the breach clearance
-    framed_fraction: float  # v2: frames with all 13 joints inside the image
+    framed_fraction: float  # v2: frames with all 13 joints inside the image (the couple's: all of them)
+    both_framed_fraction: float  # v3: frames with every joint of every performer inside the image
+    occluded_fraction: float  # v3: mean share of all performers' joints hidden by another's body
     fused_fraction: float  # frames whose subject position was camera-fused
     setpoint_clearance_min_m: float  # by the drone's relative estimate (what the guard kept)
     detection: DetectionSummary | None = None

@@ -82,6 +82,27 @@ def print_table(result: dict) -> None:
         console.print(d)
 
 
+def print_couples(result: dict) -> None:
+    """The couples table (spec v3 section 9): every method filming the couple, ``paper-lead``
+    filming the lead alone, each measured on the couple; the couple's offline limit under it."""
+    couples = result["couples"]
+    n = len({r["clip"] for r in couples["takes"]})
+    t = Table(title=f"Couples — {n} takes of several performers, measured on the couple, "
+                    f"seed {result['config']['seed']}")
+    for col in ("method", "viewpoint error", "screen error ratio", "quality ratio", "both framed %", "occluded %",
+                "clearance min to anyone (m)", "breaches"):
+        t.add_column(col, justify="right" if col != "method" else "left")
+    for name, s in couples["methods"].items():
+        breaches = f"[bold red]{s['safety_breaches']}[/bold red]" if s["safety_breaches"] else "0"
+        t.add_row(name, f"{s['viewpoint_error_deg']:.1f}°", f"{s['screen_error_ratio']:.3f}",
+                  f"{s['quality_ratio']:.3f}", f"{100 * s['both_framed_fraction']:.1f}",
+                  f"{100 * s['occluded_fraction']:.1f}",
+                  f"{s['clearance_min_m']:.2f}", breaches)
+    t.add_row("[dim]offline limit of the couple (the plan itself)[/dim]",
+              f"[dim]{couples['offline_limit']['viewpoint_error_deg']:.1f}°[/dim]", "", "", "", "", "", "")
+    console.print(t)
+
+
 def print_sweep(result: dict) -> None:
     """One row per method x setting, pooled over clips and seeds; * marks a Pareto front."""
     vision = result.get("config", {}).get("feedback") == "vision"

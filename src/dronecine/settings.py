@@ -80,7 +80,8 @@ SECTIONS: dict[str, Section] = {
 PLANNER = "planner"
 # EpisodeConfig's own scalar fields a user may set, as section "episode"
 EPISODE_FIELDS: dict[str, bool] = {  # name -> simulation only
-    "seed": False, "subject_filter_hz": False, "camera_rate": True, "sim_dt": True, "detection_dropout": True,
+    "seed": False, "subject_filter_hz": False, "subject": False, "camera_rate": True, "sim_dt": True,
+    "detection_dropout": True,
 }
 EPISODE = "episode"
 SIMULATION_ONLY: tuple[str, ...] = (*(n for n, s in SECTIONS.items() if s.simulation_only),

@@ -165,6 +165,16 @@ class Take:
         return int(self.joints.shape[1])
 
     @property
+    def source(self) -> str:
+        """Where the performers came from, one source per performer, ``;``-separated."""
+        return ";".join(self.sources)
+
+    @property
+    def fused(self) -> np.ndarray:
+        """Every performer's joints per frame, ``(T, 13 K, 3)``: their mean is the couple centroid."""
+        return self.joints.reshape(len(self.t), -1, 3)
+
+    @property
     def duration(self) -> float:
         return float(self.t[-1] - self.t[0]) if len(self.t) else 0.0
 

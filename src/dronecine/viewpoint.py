@@ -111,6 +111,13 @@ def couple_projection(joints: np.ndarray, circle: ViewingCircle = ViewingCircle(
     return q[0] if single else q
 
 
+def subject_projection(performers: np.ndarray, circle: ViewingCircle = ViewingCircle()) -> np.ndarray:
+    """The projection descriptor of the filmed subject, ``(K, 13, 3)`` -> ``(n_azimuths,)``: ``q_p``
+    of section 3 for one performer, the couple's ``q_P`` of section 9 for several."""
+    p = np.asarray(performers, dtype=float)
+    return projection_area(p[0], circle) if p.shape[0] == 1 else couple_projection(p, circle)
+
+
 def displacement(times: np.ndarray, t: np.ndarray, joints: np.ndarray, window_s: float) -> np.ndarray:
     """Horizontal centroid displacement ``c_hat(t) - c_hat(t - w)`` at the given ``times``.
 
@@ -150,11 +157,18 @@ class QualityMaps:
 def quality_maps(times: np.ndarray, t: np.ndarray, joints: np.ndarray,
                  circle: ViewingCircle = ViewingCircle(),
                  cfg: QualityConfig = QualityConfig()) -> QualityMaps:
-    """Quality maps at ``times`` for the motion ``(t, joints)`` (sampled causally)."""
+    """Quality maps at ``times`` for the motion ``(t, joints)`` (sampled causally): one performer's
+    ``joints (T, 13, 3)`` (section 3), or a take's ``(T, K, 13, 3)``, whose maps are the couple's
+    (section 9: ``q_P``, and the motion of the couple centroid)."""
     times = np.asarray(times, dtype=float)
     idx = frame_index_at(t, times)
-    q_p = projection_area(joints[idx], circle)
-    d = displacement(times, t, joints, cfg.window_s)
+    j = np.asarray(joints)
+    if j.ndim == 4:  # a take: the couple's descriptor, and the couple centroid's displacement
+        q_p = projection_area(j[idx, 0], circle) if j.shape[1] == 1 else couple_projection(j[idx], circle)
+        j = j.reshape(len(t), -1, 3)  # every performer's 13 joints: their mean is the couple centroid
+    else:
+        q_p = projection_area(j[idx], circle)
+    d = displacement(times, t, j, cfg.window_s)
     q_v = velocity_perpendicular(d, circle)
     speed = np.linalg.norm(d, axis=-1) / cfg.window_s
     moving = speed >= cfg.speed_threshold
@@ -179,5 +193,6 @@ def read_map(active: np.ndarray, theta_deg: np.ndarray, azimuths_deg: np.ndarray
     return (1 - f) * active[rows, i0] + f * active[rows, i1]
 
 
-__all__ = ["QualityConfig", "QualityMaps", "ViewingCircle", "delta180", "displacement", "minmax", "projection_area",
-           "quality_maps", "read_map", "velocity_perpendicular", "viewpoint_error", "wrap180"]
+__all__ = ["QualityConfig", "QualityMaps", "ViewingCircle", "couple_projection", "delta180", "displacement", "minmax",
+           "projection_area", "quality_maps", "read_map", "subject_projection", "velocity_perpendicular",
+           "viewpoint_error", "wrap180"]

@@ -24,6 +24,9 @@ TEXTURE_M = 40.0  # the texture covers 40 m x 40 m and repeats beyond
 LIMB_RADIUS_M = np.array([0.06, 0.13, 0.08, 0.08, 0.05, 0.05, 0.045, 0.045, 0.09, 0.09, 0.065, 0.065])
 HEAD_RADIUS_M = 0.11
 SKIN = np.array([70, 110, 220], float)  # BGR: a red-orange suit, easy to tell from the ground
+# the suits of a take's performers, the lead's first (BGR): distinct hues, so who hides whom can be
+# seen in the footage; a take of more performers than colours repeats them
+SUITS = (SKIN, np.array([200, 120, 40], float), np.array([60, 170, 60], float), np.array([180, 60, 170], float))
 
 
 def ground_texture(seed: int = 7) -> np.ndarray:
@@ -129,20 +132,26 @@ class CameraRenderer:
         return img, mask
 
     def draw_subject(self, img: np.ndarray, mask: np.ndarray, joints: np.ndarray, pose: CameraPose) -> None:
+        """Draw one performer's 13 joints, or a take's ``13 K`` (performer by performer, each in its
+        suit of :data:`SUITS`), farthest part first so that a nearer body hides what is behind it;
+        ``mask`` is the union of every performer's silhouette."""
         uv, z = self.project(joints, pose)
         f = self.intr.focal_px
         items = []
-        for k, (a, b) in enumerate(SEGMENT_INDEX):
-            if z[a] > 0.05 and z[b] > 0.05:
-                items.append(((z[a] + z[b]) / 2, "limb", k, a, b))
-        head = JOINT_INDEX["head"]
-        if z[head] > 0.05:
-            items.append((z[head], "head", -1, head, head))
+        n = len(JOINT_INDEX)
+        for body in range(len(joints) // n):
+            o = body * n
+            for k, (a, b) in enumerate(SEGMENT_INDEX):
+                if z[o + a] > 0.05 and z[o + b] > 0.05:
+                    items.append(((z[o + a] + z[o + b]) / 2, "limb", k, o + a, o + b, body))
+            head = o + JOINT_INDEX["head"]
+            if z[head] > 0.05:
+                items.append((z[head], "head", -1, head, head, body))
         shift = 4  # sub-pixel precision for anti-aliased drawing
         scale = 1 << shift
-        for depth, kind, k, a, b in sorted(items, key=lambda x: -x[0]):
+        for depth, kind, k, a, b, body in sorted(items, key=lambda x: -x[0]):
             shade = float(np.clip(1.25 - 0.12 * depth, 0.55, 1.1))
-            color = tuple(float(c) for c in np.clip(SKIN * shade, 0, 255))
+            color = tuple(float(c) for c in np.clip(SUITS[body % len(SUITS)] * shade, 0, 255))
             if kind == "limb":
                 r = max(1, int(round(LIMB_RADIUS_M[k] * f / depth)))
                 p0 = tuple(int(round(c * scale)) for c in uv[a])

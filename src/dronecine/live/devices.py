@@ -22,7 +22,7 @@ from dronecine.config import FlightConfig, GimbalLimits, SafeAction
 from dronecine.errors import DronecineError, OptionError
 from dronecine.live.flightlog import Sent
 from dronecine.live.mavlink import MavlinkAutopilot
-from dronecine.motion.live import SkeletonFrame, SkeletonReceiver
+from dronecine.motion.live import FRAMING_KEEP_S, GUARD_KEEP_S, SkeletonFrame, SkeletonReceiver
 from dronecine.records import VehicleState
 
 
@@ -63,6 +63,11 @@ class Reading:
     frame: SkeletonFrame
     joints: np.ndarray  # (13, 3) in the drone's local frame
     age: float  # s since the frame arrived, on the loop's clock
+    # the other bodies (spec v3 section 8), by id: kept at their last pose for the guard while
+    # they are at most GUARD_KEEP_S old, ``fresh`` (planner and framing) while FRAMING_KEEP_S
+    others: np.ndarray | None = None  # (M, 13, 3) local frame, ids ascending
+    fresh: np.ndarray | None = None  # (M,) bool
+    ids: tuple[int, ...] = ()
 
 
 class SkeletonSensor:
@@ -79,7 +84,14 @@ class SkeletonSensor:
         stale-or-not, builds its observation and logs on it)."""
         frame = self.rx.latest()
         assert frame is not None, "read() before the first frame"
-        self.last = Reading(frame, self.pose.apply(frame.joints), max(self.clock() - frame.received, 0.0))
+        now = self.clock()
+        kept = [(body, f, max(now - f.received, 0.0)) for body, f in sorted(self.rx.bodies().items())
+                if body != frame.body]
+        kept = [k for k in kept if k[2] <= GUARD_KEEP_S]
+        others = np.stack([self.pose.apply(f.joints) for _, f, _ in kept]) if kept else None
+        fresh = np.array([age <= FRAMING_KEEP_S for _, _, age in kept]) if kept else None
+        self.last = Reading(frame, self.pose.apply(frame.joints), max(now - frame.received, 0.0), others, fresh,
+                            tuple(body for body, _, _ in kept))
         return self.last
 
     def wait_first(self, timeout: float, check: Callable[[], None]) -> None:

@@ -1,9 +1,16 @@
-"""Live skeleton streams (evaluation spec v2, section 8): one UDP datagram per frame.
+"""Live skeleton streams (evaluation spec section 8): one UDP datagram per frame.
 
 * **OSC**: address ``/dronecine/skeleton``, arguments ``t`` then 39 floats ``x0 y0 z0 ... z12``;
+  v3, several bodies: one message per body per frame, arguments ``t``, ``id`` (int), 39 floats;
 * **JSON lines**: ``{"t": 12.345, "joints": [[x, y, z], ... 13 rows]}``, or a Kinect v2 body
   ``{"t": ..., "kinect": [[x, y, z], ... 25 rows]}`` in camera space (mapped as section 1:
-  world ``(-x, z, y)``; live, the floor is where the sensor's calibration puts it).
+  world ``(-x, z, y)``; live, the floor is where the sensor's calibration puts it); v3, several
+  bodies: ``{"t": ..., "bodies": [{"id": 7, "joints": [... 13 rows]}, ...]}`` or
+  ``{"t": ..., "kinect_bodies": [{"id": ..., "joints": [... 25 rows]}, ...]}``.
+
+The single-body forms are body id 0. Bodies are told apart by id, never by their order in a
+message; each body's frames must be newer than its own last (OSC sends one message per body with
+the same ``t``).
 
 Timestamps are seconds on the sender's monotonic clock, joints metres in the sender's world frame
 (Z up). A frame that is malformed, non-finite, not newer than the previous one, or from the future
@@ -30,23 +37,42 @@ from dronecine.skeleton import JOINT_NAMES
 
 OSC_ADDRESS = "/dronecine/skeleton"
 FUTURE_TOLERANCE_S = 0.5
+# a body that stops arriving is kept at its last pose (spec v3 section 8): by the safety guard for
+# GUARD_KEEP_S after its last frame (a person out of the sensor's view is still in the room), by
+# the planner and the framing for FRAMING_KEEP_S
+GUARD_KEEP_S = 2.0
+FRAMING_KEEP_S = 0.5
 MAX_DATAGRAM = 65507
 DROP_REASONS: tuple[str, ...] = ("malformed", "non-finite", "not newer", "from the future")
 _KINECT_INDEX = [KINECT_JOINTS.index(KINECT_MAP[name]) for name in JOINT_NAMES]
 _URL = re.compile(r"^(?P<kind>udp|osc)://(?P<host>[^:/\s]+):(?P<port>[0-9]{1,5})$")
 
 
-def encode(kind: str, t: float, joints: np.ndarray) -> bytes:
-    """One datagram in the spec's form (``kind`` is ``udp`` for JSON lines or ``osc``)."""
+def encode(kind: str, t: float, joints: np.ndarray, body: int | None = None) -> bytes:
+    """One datagram in the spec's form (``kind`` is ``udp`` for JSON lines or ``osc``): one
+    body's 13 joints, with its ``body`` id in OSC's v3 form when given."""
     if kind == "osc":
         from pythonosc.osc_message_builder import OscMessageBuilder
 
         b = OscMessageBuilder(address=OSC_ADDRESS)
         b.add_arg(float(t), "d")  # a double: a float32 would round a monotonic clock to 10 ms
+        if body is not None:
+            b.add_arg(int(body), "i")
         for v in np.asarray(joints, dtype=float).ravel():
             b.add_arg(float(v), "f")
         return b.build().dgram
+    if body is not None:
+        return encode_bodies(kind, t, {body: joints})[0]
     return json.dumps({"t": round(float(t), 6), "joints": np.round(joints, 5).tolist()}).encode("utf-8")
+
+
+def encode_bodies(kind: str, t: float, bodies: dict[int, np.ndarray]) -> list[bytes]:
+    """The datagrams of one frame of several bodies (spec v3): one JSON-lines datagram with
+    ``bodies``, or one OSC message per body with its id."""
+    if kind == "osc":
+        return [encode(kind, t, joints, body) for body, joints in bodies.items()]
+    return [json.dumps({"t": round(float(t), 6), "bodies": [{"id": int(body), "joints": np.round(j, 5).tolist()}
+                                                           for body, j in bodies.items()]}).encode("utf-8")]
 
 
 class FrameError(ValueError):
@@ -55,14 +81,6 @@ class FrameError(ValueError):
     def __init__(self, reason: str, detail: str) -> None:
         super().__init__(f"{reason}: {detail}")
         self.reason = reason
-
-
-@dataclass(frozen=True)
-class SkeletonFrame:
-    t: float  # sender's clock, s
-    received: float  # receiver's clock (monotonic, or the autopilot's), s
-    joints: np.ndarray  # (13, 3) world metres
-    received_wall: float = 0.0  # time.monotonic() at arrival (latencies)
 
 
 def parse_url(url: str, listen: bool = False) -> tuple[str, str, int]:
@@ -84,8 +102,29 @@ def _joints(rows: object, n: int, what: str) -> np.ndarray:
     return a
 
 
-def parse_json_frame(data: bytes) -> tuple[float, np.ndarray]:
-    """``(t, joints (13, 3))`` from one JSON-lines datagram."""
+def _body_id(v: object, where: str) -> int:
+    if not isinstance(v, int) or isinstance(v, bool):
+        raise FrameError("malformed", f"{where}: the body id must be an integer, got {v!r}")
+    return v
+
+
+def _bodies(rows: object, key: str, n: int, kinect: bool) -> dict[int, np.ndarray]:
+    if not isinstance(rows, list) or not rows:
+        raise FrameError("malformed", f'"{key}" must be a non-empty list of {{"id": ..., "joints": [...]}}')
+    out: dict[int, np.ndarray] = {}
+    for k, item in enumerate(rows):
+        if not isinstance(item, dict) or "id" not in item or "joints" not in item:
+            raise FrameError("malformed", f'{key}[{k}] is not {{"id": ..., "joints": [...]}}')
+        body = _body_id(item["id"], f"{key}[{k}]")
+        if body in out:
+            raise FrameError("malformed", f"{key}: body id {body} appears twice")
+        joints = _joints(item["joints"], n, f"{key}[{k}].joints")
+        out[body] = kinect_to_world(joints[_KINECT_INDEX]) if kinect else joints
+    return out
+
+
+def parse_json_frame(data: bytes) -> tuple[float, dict[int, np.ndarray]]:
+    """``(t, {body id: joints (13, 3)})`` from one JSON-lines datagram (single-body forms: id 0)."""
     try:
         frame = json.loads(data.decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
@@ -94,38 +133,57 @@ def parse_json_frame(data: bytes) -> tuple[float, np.ndarray]:
             or isinstance(frame["t"], bool):
         raise FrameError("malformed", 'expected {"t": seconds, "joints": [...]} or {"t": ..., "kinect": [...]}')
     if "joints" in frame:
-        joints = _joints(frame["joints"], len(JOINT_NAMES), "joints")
+        bodies = {0: _joints(frame["joints"], len(JOINT_NAMES), "joints")}
     elif "kinect" in frame:
         cam = _joints(frame["kinect"], len(KINECT_JOINTS), "kinect")[_KINECT_INDEX]
-        joints = kinect_to_world(cam)  # spec section 1
+        bodies = {0: kinect_to_world(cam)}  # spec section 1
+    elif "bodies" in frame:
+        bodies = _bodies(frame["bodies"], "bodies", len(JOINT_NAMES), kinect=False)
+    elif "kinect_bodies" in frame:
+        bodies = _bodies(frame["kinect_bodies"], "kinect_bodies", len(KINECT_JOINTS), kinect=True)
     else:
-        raise FrameError("malformed", 'no "joints" and no "kinect"')
-    return float(frame["t"]), joints
+        raise FrameError("malformed", 'no "joints", "kinect", "bodies" or "kinect_bodies"')
+    return float(frame["t"]), bodies
 
 
-def parse_osc_frame(address: str, args: tuple) -> tuple[float, np.ndarray]:
-    """``(t, joints)`` from one OSC message's address and arguments."""
+def parse_osc_frame(address: str, args: tuple) -> tuple[float, dict[int, np.ndarray]]:
+    """``(t, {body id: joints})`` from one OSC message's address and arguments (without an id: 0)."""
     if address != OSC_ADDRESS:
         raise FrameError("malformed", f"OSC address {address!r}, expected {OSC_ADDRESS}")
-    if len(args) != 1 + 3 * len(JOINT_NAMES) or not all(isinstance(a, int | float) for a in args):
-        raise FrameError("malformed", f"{len(args)} OSC arguments, expected t and {3 * len(JOINT_NAMES)} floats")
-    return float(args[0]), np.asarray(args[1:], dtype=float).reshape(len(JOINT_NAMES), 3)
+    n = 3 * len(JOINT_NAMES)
+    if not all(isinstance(a, int | float) and not isinstance(a, bool) for a in args) or len(args) not in (1 + n, 2 + n):
+        raise FrameError("malformed", f"{len(args)} OSC arguments, expected t, [id,] and {n} floats")
+    body = 0
+    if len(args) == 2 + n:
+        body = _body_id(args[1], "OSC")
+    return float(args[0]), {body: np.asarray(args[-n:], dtype=float).reshape(len(JOINT_NAMES), 3)}
+
+
+@dataclass(frozen=True)
+class SkeletonFrame:
+    t: float  # sender's clock, s
+    received: float  # receiver's clock (monotonic, or the autopilot's), s
+    joints: np.ndarray  # (13, 3) world metres
+    received_wall: float = 0.0  # time.monotonic() at arrival (latencies)
+    body: int = 0  # the body's id (spec v3; 0 for the single-body forms)
 
 
 @dataclass
 class FrameValidator:
-    """The spec's rules for what may pass: finite, newer than the last, not from the future."""
+    """The spec's rules for what may pass: finite, newer than the body's last, not from the future."""
 
-    last_t: float | None = None
+    last_t: dict[int, float] = field(default_factory=dict)  # per body id
     clock_offset: float | None = None  # receiver clock minus sender clock, from the earliest-looking frame
     dropped: dict[str, int] = field(default_factory=lambda: dict.fromkeys(DROP_REASONS, 0))
     accepted: int = 0
 
-    def accept(self, t: float, joints: np.ndarray, received: float, wall: float = 0.0) -> SkeletonFrame | None:
+    def accept(self, t: float, joints: np.ndarray, received: float, wall: float = 0.0,
+               body: int = 0) -> SkeletonFrame | None:
         if not (math.isfinite(t) and np.all(np.isfinite(joints))):
             self.drop("non-finite")
             return None
-        if self.last_t is not None and t <= self.last_t:
+        last = self.last_t.get(body)
+        if last is not None and t <= last:
             self.drop("not newer")
             return None
         offset = received - t
@@ -134,23 +192,27 @@ class FrameValidator:
             return None
         # the sender's clock as the receiver sees it: the smallest transit so far
         self.clock_offset = offset if self.clock_offset is None else min(self.clock_offset, offset)
-        self.last_t = t
+        self.last_t[body] = t
         self.accepted += 1
-        return SkeletonFrame(t, received, joints, wall)
+        return SkeletonFrame(t, received, joints, wall, body)
 
     def drop(self, reason: str) -> None:
         self.dropped[reason] += 1
 
 
 class SkeletonReceiver:
-    """Listens on a UDP port in a thread; :meth:`latest` is the last good frame."""
+    """Listens on a UDP port in a thread; :meth:`latest` is the lead's last good frame and
+    :meth:`bodies` every body's. The lead is body ``lead`` when given, else the lowest id of the
+    first datagram accepted."""
 
-    def __init__(self, url: str, clock=time.monotonic) -> None:
+    def __init__(self, url: str, clock=time.monotonic, lead: int | None = None) -> None:
         self.url = url
         self.kind, host, port = parse_url(url, listen=True)
         self.clock = clock
         self.validator = FrameValidator()
+        self.lead = lead
         self._latest: SkeletonFrame | None = None
+        self._bodies: dict[int, SkeletonFrame] = {}
         self._lock = threading.Lock()
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
@@ -181,21 +243,33 @@ class SkeletonReceiver:
                         msg = OscMessage(data)
                     except (ParseError, IndexError, ValueError, TypeError):
                         raise FrameError("malformed", "not an OSC message") from None
-                    t, joints = parse_osc_frame(msg.address, tuple(msg.params))
+                    t, bodies = parse_osc_frame(msg.address, tuple(msg.params))
                 else:
-                    t, joints = parse_json_frame(data)
+                    t, bodies = parse_json_frame(data)
             except FrameError as err:
                 with self._lock:
                     self.validator.drop(err.reason)
                 continue
             with self._lock:
-                frame = self.validator.accept(t, joints, received, wall)
-                if frame is not None:
-                    self._latest = frame
+                for body in sorted(bodies):
+                    frame = self.validator.accept(t, bodies[body], received, wall, body)
+                    if frame is None:
+                        continue
+                    if self.lead is None:
+                        self.lead = body  # the lowest id of the first frame accepted
+                    self._bodies[body] = frame
+                    if body == self.lead:
+                        self._latest = frame
 
     def latest(self) -> SkeletonFrame | None:
+        """The lead's last good frame."""
         with self._lock:
             return self._latest
+
+    def bodies(self) -> dict[int, SkeletonFrame]:
+        """Every body's last good frame, by id (the lead's among them)."""
+        with self._lock:
+            return dict(self._bodies)
 
     def stale(self, timeout: float, now: float | None = None) -> bool:
         """No good frame for ``timeout`` seconds (or none yet)."""

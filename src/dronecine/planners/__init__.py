@@ -63,6 +63,15 @@ def _paper_no_fold(opts: dict, airframe: AirframeLimits, safety: SafetyConfig, c
     return planner
 
 
+def _paper_lead(opts: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
+    """The couple protocol's baseline (spec v3 section 9): the paper's planner filming a take's
+    lead alone, its planner and framing blind to the partners (``EpisodeConfig.films_couple``),
+    its safety guard not."""
+    planner = _paper(opts, airframe, safety, circle, "paper-lead")
+    planner.name = "paper-lead"
+    return planner
+
+
 def _reactive_10hz(opts: dict, airframe: AirframeLimits, safety: SafetyConfig, circle: ViewingCircle) -> Planner:
     """The honest competitor of a predictive planner: the paper's planner re-planned at 10 Hz
     without Eq. 2's smoothing (alpha = 1), its action region scaled with the shorter cycle."""
@@ -93,7 +102,7 @@ def _rehearsed(opts: dict, airframe: AirframeLimits, safety: SafetyConfig, circl
 
 PLANNERS: Registry[PlannerFactory] = Registry("method", {
     "paper": _paper, "follow-me": _follow_me, "px4-follow": _px4_follow, "px4-follow-90": _px4_follow_90,
-    "fixed": _fixed, "paper-nofold": _paper_no_fold, "reactive-10hz": _reactive_10hz,
+    "fixed": _fixed, "paper-lead": _paper_lead, "paper-nofold": _paper_no_fold, "reactive-10hz": _reactive_10hz,
     "predictive": _predictive, "rehearsed": _rehearsed,
 })
 # what `evaluate` runs when no --method is given: the paper's Table I and the v2 baselines

@@ -19,7 +19,7 @@ import numpy as np
 
 from dronecine.plans import AzimuthPlan
 from dronecine.records import Observation
-from dronecine.skeleton import Motion
+from dronecine.skeleton import Motion, Take
 
 
 class Waypoint(Protocol):
@@ -111,7 +111,7 @@ class Rehearsal(Protocol):
     gives it a plan made from a rehearsal (a plan file, or the plan itself), or else the
     performance itself (in simulation ``run_episode`` gives the clip: the offline limit)."""
 
-    def rehearse(self, motion: Motion | None, plan: str | AzimuthPlan | None) -> None: ...
+    def rehearse(self, motion: Motion | Take | None, plan: str | AzimuthPlan | None) -> None: ...
 
 
 class CentroidHistory:

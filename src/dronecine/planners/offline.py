@@ -48,7 +48,7 @@ from dronecine.config import AirframeLimits, QualityConfig, ViewingCircle
 from dronecine.geometry import delta180
 from dronecine.guidance import facing_azimuth
 from dronecine.plans import AzimuthPlan
-from dronecine.skeleton import Motion, centroid, frame_index_at
+from dronecine.skeleton import Motion, Take, centroid, frame_index_at
 from dronecine.viewpoint import quality_maps
 
 ERROR_SAMPLE_HZ = 30.0  # the camera rate of the evaluation (spec section 4)
@@ -64,7 +64,7 @@ class OfflinePlanConfig:
     centroid_smoothing_s: float = 0.5  # s, sigma of the zero-phase smoothing of the orbit's centre track
 
 
-def error_table(motion: Motion, times: np.ndarray, circle: ViewingCircle, quality: QualityConfig,
+def error_table(motion: Motion | Take, times: np.ndarray, circle: ViewingCircle, quality: QualityConfig,
                 step_deg: float) -> np.ndarray:
     """``(len(times), A)`` viewpoint error (deg) of every grid azimuth at every time."""
     grid = np.arange(0.0, 360.0, step_deg)
@@ -159,13 +159,20 @@ def dp_azimuth(cost: np.ndarray, i0: int, big_j: int, effort: np.ndarray, allowe
     return path, moves
 
 
-def plan_offline(motion: Motion, start_azimuth_deg: float | None = None, circle: ViewingCircle = ViewingCircle(),
-                 airframe: AirframeLimits = AirframeLimits(), quality: QualityConfig = QualityConfig(),
-                 cfg: OfflinePlanConfig = OfflinePlanConfig()) -> AzimuthPlan:
+def plan_offline(motion: Motion | Take, start_azimuth_deg: float | None = None,
+                 circle: ViewingCircle = ViewingCircle(), airframe: AirframeLimits = AirframeLimits(),
+                 quality: QualityConfig = QualityConfig(), cfg: OfflinePlanConfig = OfflinePlanConfig()) -> AzimuthPlan:
     """The optimal azimuth path for ``motion`` (see the module docstring), from
-    ``start_azimuth_deg`` (default: the spec's start pose, the side the subject faces at t = 0)."""
+    ``start_azimuth_deg`` (default: the spec's start pose, the side the subject faces at t = 0).
+
+    For a take of several performers it is the couple's (spec v3 section 9): the error is against
+    the couple's quality maps, and the orbit's centre is the couple centroid; the rehearsal poses
+    a performance is aligned against are the lead's (every performer is on its clock)."""
+    if isinstance(motion, Take) and motion.performers == 1:
+        motion = motion.lead
+    lead = motion.lead if isinstance(motion, Take) else motion
     if start_azimuth_deg is None:
-        start_azimuth_deg = math.degrees(facing_azimuth(motion.joints[0]))
+        start_azimuth_deg = math.degrees(facing_azimuth(lead.joints[0]))
     step = cfg.step_deg
     n_az = int(round(360.0 / step))
     if abs(n_az * step - 360.0) > 1e-9:
@@ -186,7 +193,7 @@ def plan_offline(motion: Motion, start_azimuth_deg: float | None = None, circle:
     speeds = np.arange(-big_j, big_j + 1)
     # the drone flies the orbit *and* the subject's own motion: a moving state whose world speed
     # |c_dot + R omega t(theta)| exceeds the airframe's (times speed_margin) is not allowed
-    cxy = centroid(motion.joints)[:, :2]
+    cxy = (motion.centroid() if isinstance(motion, Take) else centroid(motion.joints))[:, :2]
     track = np.stack([np.interp(t_grid, motion.t, cxy[:, 0]), np.interp(t_grid, motion.t, cxy[:, 1])], axis=1)
     if cfg.centroid_smoothing_s > 0:  # the centre to orbit: the travel, without the hips' sway
         track = gaussian_filter1d(track, cfg.centroid_smoothing_s / dt, axis=0, mode="nearest")
@@ -203,7 +210,7 @@ def plan_offline(motion: Motion, start_azimuth_deg: float | None = None, circle:
     unwrapped = start_azimuth_deg + np.concatenate([[0.0], np.cumsum(moves[1:] * step)])
     cost = float(np.sum(e[np.arange(n_steps + 1), path] * weights))
     rt = np.arange(0.0, motion.duration + 1e-9, 1.0 / ERROR_SAMPLE_HZ)
-    rj = motion.joints[frame_index_at(motion.t, rt)]
+    rj = lead.joints[frame_index_at(motion.t, rt)]
     return AzimuthPlan(t_grid, unwrapped, motion.name, cost, centroid_xy=track, rehearsal_t=rt, rehearsal_joints=rj,
                        info={
         "dt_s": dt, "step_deg": step, "max_rate_deg_s": big_j * step / dt,

@@ -33,7 +33,7 @@ import numpy as np
 from dronecine.config import AirframeLimits, SafetyConfig, ViewingCircle, check_ranges
 from dronecine.geometry import wrap180
 from dronecine.planners.base import CentroidHistory, Observation, OrbitWaypoint
-from dronecine.viewpoint import projection_area, velocity_perpendicular
+from dronecine.viewpoint import subject_projection, velocity_perpendicular
 
 SUBJECT_VELOCITY_WINDOW_S = 0.25  # s, for the direction the drone already orbits in
 MIN_RAMP_S = 0.05  # s
@@ -161,7 +161,7 @@ class PaperPlanner:
         """The planner's active quality map over the circle, whether moving, the displacement."""
         d = self.history.displacement(self.cfg.window_s)
         moving = float(np.hypot(*d)) / self.cfg.window_s >= self.cfg.speed_threshold
-        q = velocity_perpendicular(d, self.circle) if moving else projection_area(obs.joints, self.circle)
+        q = velocity_perpendicular(d, self.circle) if moving else subject_projection(obs.performers, self.circle)
         if self.cfg.fold_180:
             q = fold_180(q)
         return q, moving, d

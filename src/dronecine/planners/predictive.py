@@ -34,7 +34,7 @@ from dronecine.planners.prediction import (
     predicted_window,
     window_moving_probability,
 )
-from dronecine.viewpoint import projection_area
+from dronecine.viewpoint import subject_projection
 
 SUBJECT_VELOCITY_WINDOW_S = 0.25  # s
 REANCHOR_DEG = 45.0  # the plan restarts from the vehicle when its reference is this far away
@@ -114,7 +114,7 @@ class PredictivePlanner:
     def _still_map(self, obs: Observation) -> np.ndarray:
         """The folded projection-area map, averaged over the last ``still_map_s`` (exponentially):
         the present pose's own optimum wobbles with every breath and sway of the arms."""
-        q = fold_180(projection_area(obs.joints, self.circle))
+        q = fold_180(subject_projection(obs.performers, self.circle))
         if self.q_still is None or self.q_t is None:
             self.q_still = q
         else:

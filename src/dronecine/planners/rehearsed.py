@@ -27,7 +27,7 @@ from dronecine.planners.base import Observation, OrbitWaypoint, Waypoint
 from dronecine.planners.offline import OfflinePlanConfig, plan_offline
 from dronecine.planners.predictive import PredictiveConfig, PredictivePlanner
 from dronecine.plans import AzimuthPlan, read_plan
-from dronecine.skeleton import Motion
+from dronecine.skeleton import Motion, Take
 
 
 @dataclass(frozen=True)
@@ -54,12 +54,12 @@ class RehearsedPlanner:
         self.quality = quality
         self.given = plan  # a plan from a rehearsal: the performance is aligned against it
         self.plan_data: AzimuthPlan | None = plan
-        self.motion: Motion | None = None
+        self.motion: Motion | Take | None = None
         self.offset: np.ndarray | None = None
         self.aligner: RehearsalAligner | None = None
         self.fallback = PredictivePlanner(PredictiveConfig(), airframe, circle, safety, quality)
 
-    def rehearse(self, motion: Motion | None, plan: str | AzimuthPlan | None) -> None:
+    def rehearse(self, motion: Motion | Take | None, plan: str | AzimuthPlan | None) -> None:
         """A plan from a rehearsal to fly (a plan file or the plan; aligned against the
         performance), or else the choreography itself to plan for at :meth:`reset` (no alignment:
         the offline limit)."""

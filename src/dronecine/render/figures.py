@@ -19,6 +19,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from dronecine.camera.renderer import SUITS  # noqa: E402
 from dronecine.files import atomic_path  # noqa: E402
 from dronecine.metrics import FrameMetrics  # noqa: E402
 from dronecine.records import Recording  # noqa: E402
@@ -31,11 +32,24 @@ def _save(fig, path: str | Path) -> None:
     plt.close(fig)
 
 
+def suit_colour(k: int) -> tuple[float, float, float]:
+    """Performer ``k``'s suit colour (the footage's) as matplotlib RGB."""
+    b, g, r = SUITS[k % len(SUITS)]
+    return (r / 255.0, g / 255.0, b / 255.0)
+
+
 def top_view(rec: Recording, fm: FrameMetrics, path: str | Path, every: float = 0.5) -> None:
-    c = rec.centroid
+    c = fm.subject_centroid
     radius = rec.config.circle.radius
     fig, ax = plt.subplots(figsize=(7, 7))
-    ax.plot(c[:, 0], c[:, 1], color="tab:green", lw=2, label="subject centroid")
+    performers = fm.performer_centroids.shape[1]
+    if performers > 1:  # every performer in the footage's colours, the filmed centre in green
+        for k in range(performers):
+            p = fm.performer_centroids[:, k]
+            ax.plot(p[:, 0], p[:, 1], color=suit_colour(k), lw=1.6, label="lead" if k == 0 else f"performer {k + 1}")
+            ax.scatter(p[-1, 0], p[-1, 1], s=30, color=suit_colour(k), zorder=3)
+    ax.plot(c[:, 0], c[:, 1], color="tab:green", lw=2,
+            label="couple centroid" if fm.couple else "subject centroid")
     ax.plot(rec.position[:, 0], rec.position[:, 1], color="black", lw=1.2, label="camera path (true)")
     ax.plot(rec.position_est[:, 0], rec.position_est[:, 1], color="gray", lw=0.8, ls=":",
             label="camera path (estimated)")
@@ -52,7 +66,8 @@ def top_view(rec: Recording, fm: FrameMetrics, path: str | Path, every: float = 
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(f"Top view — {rec.clip}, method {rec.method}")
+    ax.set_title(f"Top view — {rec.clip}, method {rec.method}"
+                 + (f", filming the couple (occluded {100 * fm.occluded.mean():.1f} %)" if fm.couple else ""))
     ax.legend(loc="best", fontsize=8)
     ax.grid(alpha=0.3)
     _save(fig, path)
@@ -94,7 +109,8 @@ def quality_map(rec: Recording, fm: FrameMetrics, path: str | Path) -> None:
     ax.set_xlabel("t (s)")
     ax.set_ylabel("azimuth (deg)")
     ax.set_ylim(0, 360)
-    ax.set_title("Active viewpoint quality over time (yellow = high)")
+    ax.set_title("Active viewpoint quality " + ("of the couple ($q_P$ with occlusion, spec v3 section 9) "
+                                                if fm.couple else "") + "over time (yellow = high)")
     ax.legend(fontsize=8, loc="upper right")
     fig.tight_layout()
     _save(fig, path)

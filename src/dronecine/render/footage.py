@@ -9,11 +9,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from dronecine.camera.renderer import CameraPose, CameraRenderer, render_size
+from dronecine.camera.renderer import SUITS, CameraPose, CameraRenderer, render_size
 from dronecine.metrics import FrameMetrics
 from dronecine.records import Recording
 from dronecine.render.video import video_writer
-from dronecine.skeleton import Motion
+from dronecine.skeleton import Motion, Take
 
 DEFAULT_SIZE = (640, 360)
 
@@ -21,8 +21,9 @@ DEFAULT_SIZE = (640, 360)
 class TopView:
     """A square map of the episode (metres -> pixels), drawn with OpenCV."""
 
-    def __init__(self, rec: Recording, size: int, radius: float) -> None:
-        c = rec.centroid
+    def __init__(self, rec: Recording, size: int, radius: float, centre: np.ndarray | None = None,
+                 performers: np.ndarray | None = None) -> None:
+        c = rec.centroid if centre is None else centre
         pts = np.concatenate([c[:, :2], rec.position[:, :2]])
         lo, hi = pts.min(axis=0) - radius * 0.6, pts.max(axis=0) + radius * 0.6
         span = float(max(hi - lo)) or 1.0
@@ -41,6 +42,8 @@ class TopView:
                 p, q = self.px(np.stack([a + off, b + off]))
                 cv2.line(base, tuple(p), tuple(q), (232, 232, 232), 1)
         cv2.polylines(base, [self.subject.reshape(-1, 1, 2)], False, (60, 160, 60), 2, cv2.LINE_AA)
+        # a take's performers (N, K, 3), each drawn where it is in its suit's colour
+        self.performers = None if performers is None or performers.shape[1] < 2 else self.px(performers[..., :2])
         self.base = base
 
     def px(self, xy: np.ndarray) -> np.ndarray:
@@ -59,6 +62,10 @@ class TopView:
                       + 0.6 * np.array([np.cos(yaw), np.sin(yaw)]))
         cv2.arrowedLine(img, tuple(cam), tuple(tip), (200, 90, 20), 2, cv2.LINE_AA, tipLength=0.3)
         cv2.circle(img, tuple(self.subject[i]), 5, (60, 160, 60), -1, cv2.LINE_AA)
+        if self.performers is not None:
+            for k, p in enumerate(self.performers[i]):
+                suit = tuple(int(v) for v in SUITS[k % len(SUITS)])
+                cv2.circle(img, tuple(p), 7, suit, -1, cv2.LINE_AA)
         return img
 
 
@@ -72,24 +79,28 @@ def _text(img: np.ndarray, lines: list[str]) -> None:
         cv2.putText(img, line, (8, 18 + 18 * k), font, scale, (255, 255, 255), 1, cv2.LINE_AA)
 
 
-def write_films(rec: Recording, fm: FrameMetrics, motion: Motion, out_dir: str | Path,
+def write_films(rec: Recording, fm: FrameMetrics, motion: Motion | Take, out_dir: str | Path,
                 size: tuple[int, int] = DEFAULT_SIZE) -> None:
-    """Render ``footage.mp4`` and ``overview.mp4`` at the camera rate into ``out_dir``."""
+    """Render ``footage.mp4`` and ``overview.mp4`` at the camera rate into ``out_dir``: every
+    performer of a take in the footage, each in its own suit."""
     w, h = size
     renderer = CameraRenderer(render_size(w, h, rec.config.intrinsics.hfov_deg))
-    top = TopView(rec, h, rec.config.circle.radius)
+    top = TopView(rec, h, rec.config.circle.radius, fm.subject_centroid, fm.performer_centroids)
+    bodies = motion.fused if isinstance(motion, Take) else motion.joints
     fps = 1.0 / float(np.median(np.diff(rec.t)))
     opt = fm.maps.optimal_mask()
     out = Path(out_dir)
     with video_writer(out / "footage.mp4", w, h, fps) as footage, \
             video_writer(out / "overview.mp4", w + h, h, fps) as overview:
         for i in range(len(rec.t)):
-            joints = motion.joints[rec.frame_index[i]]
+            joints = bodies[rec.frame_index[i]]
             img, _ = renderer.render(joints, CameraPose(rec.position[i], float(rec.yaw[i]), float(rec.pitch[i])))
             footage(img)
-            panel = top.frame(i, float(rec.yaw[i]), fm.maps.azimuths_deg[opt[i]], rec.centroid[i, :2])
+            panel = top.frame(i, float(rec.yaw[i]), fm.maps.azimuths_deg[opt[i]], fm.subject_centroid[i, :2])
             view = img.copy()
             _text(view, [f"t = {rec.t[i]:5.2f} s   method {rec.method}",
                          f"viewpoint error {fm.viewpoint_error_deg[i]:4.1f} deg",
-                         f"screen error {fm.screen_error_ratio[i]:.3f}" + ("  LOST" if fm.lost[i] else "")])
+                         f"screen error {fm.screen_error_ratio[i]:.3f}" + ("  LOST" if fm.lost[i] else "")]
+                  + ([f"occluded {100 * fm.occluded[i]:4.1f} %" + ("" if fm.both_framed[i] else "  CUT")]
+                     if fm.performer_centroids.shape[1] > 1 else []))
             overview(np.concatenate([panel, view], axis=1))
