@@ -4,6 +4,7 @@ the stale state, and `dronecine stream` end to end in both forms."""
 from __future__ import annotations
 
 import json
+import math
 import socket
 import threading
 import time
@@ -182,3 +183,36 @@ def test_stream_command_and_bad_input(capsys, embedded_motion, tmp_path):
     assert main(["stream", str(EMBEDDED / "05_02.amc"), "--to", "udp://127.0.0.1:9", "--rate", "0"]) == 2
     assert "dronecine:" in capsys.readouterr().err
     assert encode("udp", 1.0, t_pose())[:1] == b"{"
+
+
+def test_bodies_by_id_and_a_vanished_one_kept_2s_by_the_guard_half_a_second_by_the_framing():
+    """Spec v3 section 8: the lead is the lowest id of the first frame whatever the order in the
+    message; a body that stops arriving is kept at its last pose by the guard for 2 s after its
+    last frame, by the planner and the framing for 0.5 s."""
+    from dronecine.live.devices import SensorPose, SkeletonSensor
+    from dronecine.records import Observation, VehicleState
+
+    now = [100.0]
+    a, b = t_pose((0.0, 0.0)), t_pose((1.0, 0.0), facing_deg=180.0)
+
+    def frame(t: float, bodies: dict) -> bytes:
+        return json.dumps({"t": t, "bodies": [{"id": i, "joints": j.tolist()} for i, j in bodies.items()]}).encode()
+
+    with SkeletonReceiver("udp://127.0.0.1:0", clock=lambda: now[0]) as rx:
+        port = rx.address[1]
+        _send(port, frame(1.0, {4: b, 2: a}))  # the partner listed first
+        assert _wait(lambda: rx.counts["accepted"] == 2)
+        assert rx.lead == 2 and np.array_equal(rx.latest().joints, a)
+        sensor = SkeletonSensor(rx, SensorPose(1.0, 0.0, 0.0, 0.0), lambda: now[0])
+        own = VehicleState(0.0, np.array([4.0, 0.0, 2.2]), np.zeros(3), math.pi)
+        _send(port, frame(1.1, {2: a}))  # from here on the partner is gone
+        assert _wait(lambda: rx.counts["accepted"] == 3)
+        for dt, guard, framing in ((0.4, True, True), (1.0, True, False), (1.9, True, False), (2.1, False, False)):
+            now[0] = 100.0 + dt
+            r = sensor.read()
+            assert (r.others is not None) == guard, dt
+            if guard:
+                assert r.ids == (4,) and np.allclose(r.others[0], b + [1.0, 0.0, 0.0])  # at its last pose, placed
+                assert bool(r.fresh[0]) == framing, dt
+            obs = Observation(0.0, r.joints, own, others=r.others, couple=True, fresh=r.fresh)
+            assert len(obs.everyone) == (26 if guard else 13) and len(obs.filmed) == (26 if framing else 13)

@@ -612,3 +612,54 @@ def test_a_px4_battery_failsafe_takes_the_vehicle_and_dronecine_lets_it(tmp_path
     assert not [s for s in log.steps if s.get("sent") and s["wall"] > ended["wall"]]  # nothing sent after it
     assert all(s["mode"] == "OFFBOARD" for s in log.steps if s["phase"] == "film")
     assert not [e for e in log.events if e["what"].startswith("mode ")]  # no safe mode asked for over PX4's
+
+
+def sitl_couple():
+    """60_01 + 61_01, the shared salsa couple, for 12 s; without ../shared the embedded clip danced
+    by two, the partner 0.9 m in front of the lead facing it (as the bench's couple)."""
+    from dronecine.motion import load_take
+    from dronecine.skeleton import Take, make_take
+
+    cmu = SHARED_CLIP.parent
+    if (cmu / "61_01.amc").exists():
+        take = load_take([cmu / "60_01.amc", cmu / "61_01.amc"])
+    else:
+        from dronecine.skeleton import Motion
+
+        lead = load_motion(default_motion_path())
+        f = facing(lead.joints[0])
+        c = centroid(lead.joints[0])
+        # the partner: the lead turned half round about a point 0.45 m in front of it
+        pivot = c + 0.45 * np.array([f[0], f[1], 0.0]) / np.hypot(*f)
+        mirrored = 2 * pivot[None, None, :] - lead.joints
+        mirrored[..., 2] = lead.joints[..., 2]
+        take = make_take([lead, Motion(lead.t, mirrored, lead.fps, name="partner")], name="05_02-duet")
+    n = int(np.searchsorted(take.t, 12.0))
+    return Take(take.t[:n], take.joints[:n], take.names, take.fps, take.name, take.sources)
+
+
+def test_a_streamed_couple_is_filmed_on_px4_clear_of_both_by_ground_truth(tmp_path):
+    """Two performers streamed as bodies 0 and 1 into the live path (the receiver tells them apart by
+    id), PX4 SITL flying the paper's method filming the couple: setpoints at >= 20 Hz, OFFBOARD held,
+    and by SIH's ground truth no joint of either dancer within 1 m of the vehicle, on the way to the
+    start pose and while filming."""
+    from dronecine.config import EpisodeConfig
+    from dronecine.metrics import frame_metrics, summarize
+    from dronecine.sitl import run_px4_episode
+
+    take = sitl_couple()
+    cfg = EpisodeConfig(method="paper", vehicle="px4", px4_speed=2.0)
+    rec = run_px4_episode(take, cfg, log_dir=str(tmp_path))
+    log = read_flight_log(tmp_path)
+    _, replayed, live = replay(log)
+    assert live["setpoint_rate_hz"] >= 20.0 and live["offboard_fraction"] == 1.0
+    film = [s for s in log.steps if s["phase"] == "film"]
+    assert film and all(s.get("body_ids") == [1] for s in film)  # the partner arrived, by its id
+    for k, who in enumerate(take.names):  # every step with truth, approach included, to each dancer
+        d = [float(np.min(np.linalg.norm(np.array(s["subject"])[13 * k:13 * (k + 1)] - np.array(s["truth"][:3]),
+                                         axis=1))) for s in log.steps if "truth" in s and s.get("subject")]
+        assert d and min(d) >= 1.0, (who, min(d))
+    assert rec.clearance_min >= 1.0
+    s = summarize(rec, frame_metrics(rec, take))
+    assert s.safety_breaches == 0 and np.isfinite(s.screen_error_ratio)
+    assert replayed.performers == 2  # review replays it as the couple it was

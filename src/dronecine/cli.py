@@ -197,7 +197,8 @@ def build_parser() -> argparse.ArgumentParser:
     motion_options(w)
 
     st = sub.add_parser("stream", help="replay a motion file as a live skeleton stream (JSON lines or OSC over UDP)")
-    st.add_argument("motion", metavar="MOTION")
+    st.add_argument("motion", nargs="+", metavar="MOTION",
+                    help="several files are one take, sent as bodies 0, 1, ... (the lead first; spec section 8 v3)")
     st.add_argument("--to", required=True, metavar="udp://HOST:PORT|osc://HOST:PORT",
                     help="udp:// sends JSON lines, osc:// OSC messages (evaluation spec section 8)")
     st.add_argument("--rate", type=_rate, default=30.0, metavar="HZ", help="frames per second (default 30)")
@@ -442,11 +443,6 @@ def _evaluate(args: argparse.Namespace) -> int:
     # the guard and the clearance seeing everyone
     motions = [load_motion(files[0], **options) if len(files) == 1 else load_take(files, name, **options)
                for name, files in takes]
-    from dronecine.compose import FLOWN
-
-    if not FLOWN[base.vehicle].simulated and any(len(files) > 1 for _, files in takes):
-        raise OptionError(f"--vehicle {base.vehicle} flies takes of one performer; "
-                          f"{next(n for n, f in takes if len(f) > 1)} has several (simulated vehicles fly them)")
     _check_methods(base, methods, motions[0] if motions else None)
     results = []
     episodes = len(motions) * len(methods) + len(couples_of(motions)) * len(couple_methods(methods))
@@ -488,12 +484,6 @@ def _film(args: argparse.Namespace) -> int:
 
     cfg = replace(_episode_config(args), method=args.method, feedback=args.feedback, render_size=args.video_size)
     motion = _load_take(args.motion, args)
-    from dronecine.compose import FLOWN
-    from dronecine.skeleton import Take
-
-    if isinstance(motion, Take) and not FLOWN[cfg.vehicle].simulated:
-        raise OptionError(f"--vehicle {cfg.vehicle} flies takes of one performer; {motion.name} has "
-                          f"{motion.performers} (simulated vehicles fly them)")
     _check_methods(cfg, [args.method], motion)
     from dronecine.report import progress_fraction
 
@@ -510,12 +500,14 @@ def _stream(args: argparse.Namespace) -> int:
     from dronecine.config import SUBJECT_PROFILES
     from dronecine.motion.live import parse_url
     from dronecine.report import err_console
+    from dronecine.skeleton import Take
     from dronecine.stream import stream
 
     parse_url(args.to)  # a bad address fails before the file is read
-    motion = _load(args.motion, args)
+    motion = _load_take(args.motion, args)
     profile = SUBJECT_PROFILES[args.profile] if args.profile != "truth" else None
-    err_console.print(f"streaming {motion.name} ({motion.duration:.1f} s) to {args.to} at "
+    bodies = f", {motion.performers} bodies" if isinstance(motion, Take) else ""
+    err_console.print(f"streaming {motion.name} ({motion.duration:.1f} s{bodies}) to {args.to} at "
                       f"{profile.rate_hz if profile and profile.rate_hz else args.rate:g} Hz" +
                       (", looping" if args.loop else "") + " — Ctrl-C stops")
     r = stream(motion, args.to, args.rate, args.speed, args.loop, args.stop_after, profile)

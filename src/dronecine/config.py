@@ -424,6 +424,9 @@ class FlightConfig:
     # sensor's pose, since a constant delay cannot be read from the sender's stamps; it tells the
     # planners how old a pose is (Observation.joints_age) together with the time since arrival
     sensor_latency_s: float = 0.0
+    # the lead's body id in a stream of several (spec v3 section 8); None: the lowest id of the
+    # first frame received
+    lead_body: int | None = None
 
     def __post_init__(self) -> None:
         # the CLI's own option checks come first; these hold for --set flight.* and the Python API

@@ -26,7 +26,7 @@ from dronecine.errors import OptionError
 from dronecine.guidance import circle_point, facing_azimuth
 from dronecine.planners import Planner
 from dronecine.records import DetectionRecord, GroundTruth, Observation, Recorder, Recording
-from dronecine.safety import nearest_joint_distance
+from dronecine.safety import clear_azimuth
 from dronecine.skeleton import Motion, Take, centroid, frame_index_at
 from dronecine.vehicles import SimulatedVehicle
 from dronecine.world import fly
@@ -54,14 +54,7 @@ def start_pose(motion: Motion, circle: ViewingCircle, others: np.ndarray | None 
     lead = motion.joints[0]
     theirs = None if others is None or not len(others) else np.asarray(others, dtype=float).reshape(-1, 3)
     c0 = centroid(lead) if theirs is None or not couple else centroid(np.concatenate([lead, theirs]))
-    facing = facing_azimuth(lead)
-    pos = circle_point(c0, facing, circle)
-    if theirs is not None:
-        for turn in sorted(range(-180, 181), key=lambda d: (abs(d), d)):
-            p = circle_point(c0, facing + math.radians(turn), circle)
-            if nearest_joint_distance(p[:2], theirs) >= clearance:
-                pos = p
-                break
+    pos = circle_point(c0, clear_azimuth(c0, facing_azimuth(lead), circle, theirs, clearance), circle)
     yaw, pitch = CameraAim.feed_forward(pos, c0)
     return pos, yaw, pitch
 

@@ -31,13 +31,15 @@ from dronecine.errors import InputError
 from dronecine.film import write_outputs
 from dronecine.live.flightlog import FlightLog, live_figures, read_flight_log
 from dronecine.records import GroundTruth, Observation, Recorder, Recording
-from dronecine.skeleton import Motion, centroid
+from dronecine.skeleton import JOINT_NAMES, Motion, Take, centroid
 
 MIN_FILM_STEPS = 10
 
 
-def replay(log: FlightLog) -> tuple[Recording, Motion, dict]:
-    """The recording and the filmed subject of a flight log, and the live-only figures."""
+def replay(log: FlightLog) -> tuple[Recording, Motion | Take, dict]:
+    """The recording and the filmed subject of a flight log, and the live-only figures. A flight
+    over several bodies whose truth the log holds (every performer's joints, the lead's first) is
+    replayed as a take, measured as it was filmed (the couple, or the lead)."""
     try:
         cfg = EpisodeConfig.from_dict(log.header.get("config", {}))
     except (TypeError, ValueError) as exc:  # a header this version cannot fly (a value out of range)
@@ -52,19 +54,30 @@ def replay(log: FlightLog) -> tuple[Recording, Motion, dict]:
     latency = float(log.header.get("flight", {}).get("sensor_latency_s", 0.0))
     steps = log.film_records()
     subject = [s.subject if s.subject is not None else s.joints for s in steps]
+    n = len(JOINT_NAMES)
+    performers = min(len(j) for j in subject) // n
+    subject = [j[:performers * n] for j in subject]  # the bodies the whole flight knew
+    couple = performers > 1 and cfg.films_couple
     recorder = Recorder()
     for k, s in enumerate(steps):
         assert s.command is not None  # film_records holds the steps with a director's command
         obs = Observation(s.t, s.joints, s.own, s.camera, joints_age=s.age + latency)
         vehicle = s.truth if has_truth and s.truth is not None else s.own
-        truth = GroundTruth(s.t, vehicle, s.pitch, k, centroid(subject[k]), subject[k])
+        filmed = subject[k] if couple else subject[k][:n]
+        truth = GroundTruth(s.t, vehicle, s.pitch, k, centroid(filmed), subject[k])
         recorder.record(obs, s.command, truth)
     method = str(log.header.get("method", cfg.method))
     clip = str(log.header.get("clip", "live"))
     rec = recorder.finish(clip, cfg, method=method)
     t = np.array([s.t for s in steps], dtype=float)
-    motion = Motion(t - t[0], np.stack(subject), fps=float(1.0 / np.median(np.diff(t))), name=clip,
-                    source=str(log.path))
+    fps = float(1.0 / np.median(np.diff(t)))
+    motion: Motion | Take
+    if performers > 1:
+        joints = np.stack(subject).reshape(len(t), performers, n, 3)
+        motion = Take(t - t[0], joints, tuple(clip if k == 0 else f"{clip}-body{k}" for k in range(performers)), fps,
+                      clip, (str(log.path),) * performers)
+    else:
+        motion = Motion(t - t[0], np.stack(subject), fps=fps, name=clip, source=str(log.path))
     # the recording's times on the motion's clock (frame k at t[k] - t[0])
     rec.t = rec.t - t[0]
     return rec, motion, live_figures(log)

@@ -50,7 +50,7 @@ import numpy as np
 
 from dronecine.config import AirframeLimits, SafetyConfig
 from dronecine.geometry import wrap_pi
-from dronecine.guidance import BRAKE_FRACTION, keep_out, stopping_speed
+from dronecine.guidance import BRAKE_FRACTION, circle_point, keep_out, stopping_speed
 
 ARC_BAND = 1.1  # nearer the centre than this factor of the routing circle, the route follows its arc
 ARC_LOOKAHEAD = math.radians(20.0)  # how far ahead along the arc the route heads (a chord of 20 deg
@@ -64,6 +64,22 @@ REACH_MEMORY_S = 1.0  # s: the disc keeps the body's largest reach this long (an
 def nearest_joint_distance(point_xy: np.ndarray, joints: np.ndarray) -> float:
     """Horizontal distance from a point to the nearest of the joints ``(13, 3)``."""
     return float(np.min(np.hypot(joints[:, 0] - point_xy[0], joints[:, 1] - point_xy[1])))
+
+
+def clear_azimuth(center: np.ndarray, azimuth: float, circle, others: np.ndarray | None, clearance: float) -> float:
+    """The azimuth (rad) on ``circle`` round ``center`` nearest ``azimuth`` (whole degrees, either
+    way, the smaller turn first) whose point is at least ``clearance`` horizontally from every joint
+    of ``others`` ``(..., 3)``; ``azimuth`` itself without others or where none is clear. The start
+    pose of a take of several performers (the spec's is in front of the lead: where the partner
+    stands)."""
+    if others is None or not np.size(others):
+        return azimuth
+    theirs = np.asarray(others, dtype=float).reshape(-1, 3)
+    for turn in sorted(range(-180, 181), key=lambda d: (abs(d), d)):
+        a = azimuth + math.radians(turn)
+        if nearest_joint_distance(circle_point(center, a, circle)[:2], theirs) >= clearance:
+            return a
+    return azimuth
 
 
 def project_out(point_xy: np.ndarray, joints: np.ndarray, distance: float, iterations: int = 8) -> np.ndarray:

@@ -27,15 +27,15 @@ from dronecine.camera.base import Detector
 from dronecine.compose import build_planner, check_take, check_vehicle
 from dronecine.config import EpisodeConfig, FlightConfig
 from dronecine.episode import run_episode, start_pose
-from dronecine.errors import DronecineError, OptionError
+from dronecine.errors import DronecineError
 from dronecine.geometry import ned_to_geodetic, zup_to_ned
 from dronecine.live.flight import connect, run_flight
 from dronecine.live.px4_sitl import Px4Sitl
 from dronecine.live.world import LiveWorld, SensorPose
-from dronecine.motion.live import encode
+from dronecine.motion.live import encode, encode_bodies
 from dronecine.planners import Planner
 from dronecine.records import Observation, PlanRecord, Recording
-from dronecine.skeleton import Motion, Take, centroid
+from dronecine.skeleton import Motion, Take, centroid, frame_index_at
 
 FOLLOW_RATE_HZ = 5.0
 FOLLOW_ANGLE_DEG = {"px4-follow": 180.0, "px4-follow-90": 90.0}
@@ -87,9 +87,9 @@ class Px4FollowTarget:
 
 class _ClipFeed:
     """The clip as a live stream: the first frame until ``go()``, then the clip in (autopilot)
-    time, one JSON-lines datagram per 1/30 s."""
+    time, one JSON-lines datagram per 1/30 s (a take's performers as bodies 0, 1, ...)."""
 
-    def __init__(self, motion: Motion, clock: Callable[[], float], speed: float) -> None:
+    def __init__(self, motion: Motion | Take, clock: Callable[[], float], speed: float) -> None:
         self.motion = motion
         self.clock = clock
         self.speed = speed
@@ -118,8 +118,13 @@ class _ClipFeed:
                     time.sleep(min((due - now) / self.speed, 0.01))
                     continue
                 clip_t = 0.0 if self._start is None else now - self._start
-                joints = self.motion.joints[self.motion.frame_at(min(max(clip_t, 0.0), self.motion.duration))]
-                sock.sendto(encode("udp", now, joints), (self.address[0], self.address[1]))
+                k = int(frame_index_at(self.motion.t, min(max(clip_t, 0.0), self.motion.duration)))
+                joints = self.motion.joints[k]
+                if isinstance(self.motion, Take):
+                    for dgram in encode_bodies("udp", now, dict(enumerate(joints))):
+                        sock.sendto(dgram, (self.address[0], self.address[1]))
+                else:
+                    sock.sendto(encode("udp", now, joints), (self.address[0], self.address[1]))
                 due += 1.0 / STREAM_RATE_HZ
         finally:
             sock.close()
@@ -130,14 +135,21 @@ class _ClipFeed:
             self._thread.join(timeout=1.0)
 
 
-def run_px4_episode(motion: Motion, cfg: EpisodeConfig, planner: Planner | None = None,
+def run_px4_episode(motion: Motion | Take, cfg: EpisodeConfig, planner: Planner | None = None,
                     progress: Callable[[float], None] | None = None, log_dir: str | None = None,
                     flight: FlightConfig | None = None) -> Recording:
-    """Fly ``motion`` with PX4 SITL (speed ``cfg.px4_speed``) and record it from ground truth."""
+    """Fly ``motion`` with PX4 SITL (speed ``cfg.px4_speed``) and record it from ground truth. A
+    take of several performers is streamed as bodies 0, 1, ... (the lead first), filmed as
+    ``cfg`` says (the couple, or the lead alone), and its ground truth is every performer's."""
+    if isinstance(motion, Take) and motion.performers == 1:
+        motion = motion.lead
     check_take(motion)
+    take = motion if isinstance(motion, Take) else None
+    lead = take.lead if take is not None else motion
+    assert isinstance(lead, Motion)
     method = cfg.method
-    if planner is None:
-        planner = build_planner(cfg, motion)
+    if planner is None:  # a rehearsed method rehearses what it films
+        planner = build_planner(cfg, motion if take is not None and cfg.films_couple else lead)
     follow = Px4FollowTarget(FOLLOW_ANGLE_DEG[method]) if method in FOLLOW_ANGLE_DEG else None
     speed = cfg.px4_speed
     flight = flight or FlightConfig(duration_s=motion.duration, takeoff=True, at_end="hold", clock="autopilot")
@@ -148,13 +160,16 @@ def run_px4_episode(motion: Motion, cfg: EpisodeConfig, planner: Planner | None 
             home = ap.estimate()
             if home is None:
                 raise DronecineError(f"PX4 SITL instance {sitl.instance} sends no position estimate")
-            pos0, _, _ = start_pose(motion, cfg.circle)
+            safety = cfg.safety
+            others = None if take is None else take.joints[0, 1:]
+            pos0, _, _ = start_pose(lead, cfg.circle, others, safety.safe_distance + safety.margin,
+                                    take is not None and cfg.films_couple)
             pose = SensorPose(float(home.position[0] - pos0[0]), float(home.position[1] - pos0[1]), 0.0, 0.0)
-            local = pose.apply(motion.joints)
+            local = pose.apply(lead.joints if take is None else take.fused)  # every performer, the lead first
             feed = _ClipFeed(motion, lambda: ap.autopilot_time() or 0.0, speed)
 
             def truth(t: float) -> tuple[int, np.ndarray]:
-                k = motion.frame_at(min(max(t, 0.0), motion.duration))
+                k = lead.frame_at(min(max(t, 0.0), lead.duration))
                 return k, local[k]
 
             def status(s: dict) -> None:
@@ -164,7 +179,7 @@ def run_px4_episode(motion: Motion, cfg: EpisodeConfig, planner: Planner | None 
             try:
                 result = run_flight(ap, "udp://127.0.0.1:0", cfg, flight, planner, log_dir, pose, status,
                                     subject_truth=truth, follow=follow, on_filming=feed.go,
-                                    on_listening=feed.listening, clip=motion.name)
+                                    on_listening=feed.listening, clip=lead.name)
             finally:
                 feed.close()
         finally:
@@ -191,12 +206,7 @@ def run_clip(motion: Motion | Take, cfg: EpisodeConfig, progress: Callable[[floa
              detector: Detector | None = None) -> Recording:
     """One episode on the configuration's vehicle, whichever kind it is (``compose.FLOWN``): a
     simulated one in-process (:func:`~dronecine.episode.run_episode`), or an autopilot through the
-    live path (:func:`run_px4_episode`, takes of one performer)."""
+    live path (:func:`run_px4_episode`, a take's performers streamed as bodies)."""
     if check_vehicle(cfg).simulated:
         return run_episode(motion, cfg, detector=detector, progress=progress)
-    if isinstance(motion, Take):
-        if motion.performers > 1:
-            raise OptionError(f"{motion.name}: --vehicle {cfg.vehicle} flies takes of one performer (a couple "
-                              "streamed to SITL is not built yet)")
-        motion = motion.lead
     return run_px4_episode(motion, cfg, progress=progress)

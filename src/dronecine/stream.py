@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from dronecine.config import SubjectSensorConfig
-from dronecine.motion.live import encode, parse_url
-from dronecine.skeleton import Motion
+from dronecine.motion.live import encode, encode_bodies, parse_url
+from dronecine.skeleton import Motion, Take
 
 
 @dataclass(frozen=True)
@@ -30,11 +30,13 @@ class StreamReport:
     loops: int
 
 
-def stream(motion: Motion, url: str, rate: float = 30.0, speed: float = 1.0, loop: bool = False,
+def stream(motion: Motion | Take, url: str, rate: float = 30.0, speed: float = 1.0, loop: bool = False,
            stop_after: float | None = None, profile: SubjectSensorConfig | None = None, seed: int = 0,
            clock: Callable[[], float] = time.monotonic, sleep: Callable[[float], None] = time.sleep,
            on_frame: Callable[[int], None] | None = None) -> StreamReport:
-    """Send ``motion`` to ``url`` in real time; returns what was sent."""
+    """Send ``motion`` to ``url`` in real time; returns what was sent. A take of several performers
+    is sent as bodies 0, 1, ... (the lead first) in the spec's v3 form: one JSON-lines datagram
+    per frame, or one OSC message per body per frame."""
     kind, host, port = parse_url(url)
     if profile is not None and profile.rate_hz:
         rate = profile.rate_hz
@@ -61,14 +63,19 @@ def stream(motion: Motion, url: str, rate: float = 30.0, speed: float = 1.0, loo
                     break
                 loops = int(clip_t // motion.duration)
                 clip_t = clip_t % motion.duration
-            joints = motion.joints[motion.frame_at(max(clip_t, 0.0))]
+            frame = int(np.searchsorted(motion.t, max(clip_t, 0.0) + 1e-9, side="right")) - 1
+            joints = motion.joints[min(max(frame, 0), len(motion.t) - 1)]  # (13, 3), or (K, 13, 3)
             if noise > 0:
                 joints = joints + rng.normal(0.0, noise, joints.shape)
             k += 1
             if drop > 0 and rng.random() < drop:
                 skipped += 1
                 continue
-            sock.sendto(encode(kind, now - delay, joints), (host, port))
+            if isinstance(motion, Take) and motion.performers > 1:
+                for dgram in encode_bodies(kind, now - delay, dict(enumerate(joints))):
+                    sock.sendto(dgram, (host, port))
+            else:
+                sock.sendto(encode(kind, now - delay, joints.reshape(-1, 3)), (host, port))
             sent += 1
             if on_frame is not None:
                 on_frame(sent)

@@ -25,23 +25,28 @@ from dronecine.geometry import wrap_pi
 from dronecine.guidance import facing_azimuth
 from dronecine.planners.base import OrbitWaypoint
 from dronecine.records import Command, Observation
+from dronecine.safety import clear_azimuth
 
 HEADING_TOLERANCE_DEG = 10.0  # the start pose is reached facing the subject
 SPEED_TOLERANCE = 1.0  # m/s: the vehicle moves with the subject within this
 
 
 class ApproachPlanner:
-    """Hold the point on the viewing circle in front of the subject, as it was facing at the start."""
+    """Hold the point on the viewing circle in front of the subject, as it was facing at the start
+    (turned, as a simulated episode's start, by the least whole degree that puts every other
+    performer's joints ``clearance`` away: :func:`~dronecine.safety.clear_azimuth`)."""
 
     name = "approach"
 
-    def __init__(self, circle: ViewingCircle, period: float = 0.1) -> None:
+    def __init__(self, circle: ViewingCircle, period: float = 0.1, clearance: float = 0.0) -> None:
         self.circle = circle
         self.period = period
+        self.clearance = clearance
         self.azimuth_deg = 0.0
 
     def reset(self, obs: Observation) -> None:
-        self.azimuth_deg = math.degrees(facing_azimuth(obs.joints))
+        self.azimuth_deg = math.degrees(clear_azimuth(obs.centroid, facing_azimuth(obs.joints), self.circle,
+                                                      obs.others, self.clearance))
 
     def observe(self, obs: Observation) -> None:
         pass

@@ -69,6 +69,11 @@ class Reading:
     fresh: np.ndarray | None = None  # (M,) bool
     ids: tuple[int, ...] = ()
 
+    @property
+    def everyone(self) -> np.ndarray:
+        """Every body kept, ``(13 (M + 1), 3)`` local frame: the lead's first."""
+        return self.joints if self.others is None else np.concatenate([self.joints, self.others.reshape(-1, 3)])
+
 
 class SkeletonSensor:
     """The receiver and the sensor's pose; :meth:`read` is the tick's one reading."""

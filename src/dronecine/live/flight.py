@@ -101,7 +101,7 @@ def run_flight(autopilot: MavlinkAutopilot, skeleton_url: str, cfg: EpisodeConfi
     ``record`` keeps the flight's Recording in memory for the result (an episode on SITL); a
     flight with a log does without it — the log is its record, and memory stays flat however
     long it flies."""
-    rx = SkeletonReceiver(skeleton_url, clock=loop_clock(autopilot, flight))
+    rx = SkeletonReceiver(skeleton_url, clock=loop_clock(autopilot, flight), lead=flight.lead_body)
     log = None
     try:
         if on_listening is not None:
@@ -113,7 +113,8 @@ def run_flight(autopilot: MavlinkAutopilot, skeleton_url: str, cfg: EpisodeConfi
                   "camera": "ground truth model" if subject_truth is not None else ("video" if video else "model")}
         log = FlightLogWriter(log_dir, header) if log_dir is not None else None
         period = 1.0 / flight.control_hz
-        approach = build_director(approach_config(cfg, flight), ApproachPlanner(cfg.circle), period)
+        clear = cfg.safety.safe_distance + cfg.safety.margin  # the start turns clear of the other performers
+        approach = build_director(approach_config(cfg, flight), ApproachPlanner(cfg.circle, clearance=clear), period)
         world = LiveWorld(autopilot, rx, cfg, flight, log, sensor_pose, subject_truth, cfg.seed, status, video,
                           on_filming, follow, approach)
         director = build_director(cfg, planner, world.period)

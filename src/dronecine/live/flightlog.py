@@ -110,6 +110,8 @@ class StepRecord:
     subject: np.ndarray | None = None  # the true joints, where the world knows them
     camera: CameraMeasurement | None = None
     command: Command | None = None  # the director's, None in a hold
+    others: np.ndarray | None = None  # (M, 13, 3) the other bodies as the guard kept them (spec v3)
+    body_ids: tuple[int, ...] = ()  # their ids
 
     def to_json(self) -> dict:
         rec: dict = {"t": self.t, "wall": self.wall, "phase": self.phase, "mode": self.mode, "joints": self.joints,
@@ -121,6 +123,9 @@ class StepRecord:
             rec["truth"] = _state(self.truth)
         if self.subject is not None:
             rec["subject"] = self.subject
+        if self.others is not None:
+            rec["others"] = self.others
+            rec["body_ids"] = list(self.body_ids)
         cam = self.camera
         rec["camera"] = None if cam is None else {
             "uv": cam.uv, "pitch": cam.pitch, "bearing": cam.bearing, "range": cam.range,
@@ -170,7 +175,9 @@ class StepRecord:
                    sent_wall=float(d.get("sent_wall") or 0.0), pitch=float(d.get("pitch") or 0.0),
                    truth=None if d.get("truth") is None else _read_state(t, d["truth"]),
                    subject=None if d.get("subject") is None else np.array(d["subject"], dtype=float),
-                   camera=camera, command=command)
+                   camera=camera, command=command,
+                   others=None if d.get("others") is None else np.array(d["others"], dtype=float),
+                   body_ids=tuple(int(i) for i in d.get("body_ids") or ()))
 
 
 class FlightLogWriter:

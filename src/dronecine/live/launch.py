@@ -47,7 +47,7 @@ def take_control(world: LiveWorld) -> None:
     if f.takeoff and not (ap.state.armed and est.position[2] > 0.5):
         # the autopilot's take-off climbs straight up, and no guard flies it: nobody may stand there
         safety = world.cfg.safety
-        near = nearest_joint_distance(est.position[:2], world.skeleton.read().joints)
+        near = nearest_joint_distance(est.position[:2], world.skeleton.read().everyone)  # anyone
         if near < safety.safe_distance + safety.margin:
             raise FlightAborted(f"a performer is {near:.2f} m from the take-off point (safety.safe_distance "
                                 f"{safety.safe_distance:g} m + margin {safety.margin:g} m): not taking off")

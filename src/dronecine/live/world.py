@@ -141,18 +141,23 @@ class LiveWorld:
         reading = self.skeleton.last
         assert reading is not None
         joints, truth = reading.joints, self.ap.truth()
+        couple = reading.others is not None and self.cfg.films_couple  # spec v3 section 9: film every body
+        seen = reading.everyone
         filming = self.phase != "approach" and self.subject_truth is not None
-        index, true_joints = self.subject_truth(t) if filming and self.subject_truth else (self.k, joints)
+        # the true joints of every performer (the lead's first), where the world knows them
+        index, true_joints = self.subject_truth(t) if filming and self.subject_truth else (self.k, seen)
+        true_filmed = true_joints if couple else true_joints[:len(joints)]
         camera = None
         if framed or self.k % self.flight.camera_every == 0:
             interval, pitch = self.period * self.flight.camera_every, self.link.gimbal.pitch
             if truth is not None:
-                camera = self.camera.measure(t, truth, pitch, true_joints, interval, dropout=not framed)
+                camera = self.camera.measure(t, truth, pitch, true_filmed, interval, dropout=not framed)
             elif self.video is not None:
-                camera = self.video.measure(t, est, pitch, joints, interval)
+                camera = self.video.measure(t, est, pitch, seen if couple else joints, interval)
         self._truth = GroundTruth(t, truth if truth is not None else est, self.link.gimbal.pitch, index,
-                                  centroid(true_joints), true_joints)
-        self._obs = Observation(t, joints, est, camera, joints_age=reading.age + self.flight.sensor_latency_s)
+                                  centroid(true_filmed), true_joints)
+        self._obs = Observation(t, joints, est, camera, joints_age=reading.age + self.flight.sensor_latency_s,
+                                others=reading.others, couple=couple, fresh=reading.fresh)
         return self._obs
 
     # -- World --------------------------------------------------------------------------------
@@ -272,7 +277,8 @@ class LiveWorld:
             frame_t=frame.t, frame_received=frame.received, frame_received_wall=frame.received_wall, own=obs.own,
             age=reading.age, sent=None if sent is None else sent[0],
             sent_wall=time.monotonic() if sent is None else sent[1], pitch=self.link.gimbal.pitch,
-            truth=self.ap.truth(), subject=subject, camera=obs.camera if cmd is not None else None, command=cmd)
+            truth=self.ap.truth(), subject=subject, camera=obs.camera if cmd is not None else None, command=cmd,
+            others=reading.others, body_ids=reading.ids)
         if self.log is not None:
             self.log.step(step)
         wall = time.monotonic()
