@@ -250,3 +250,44 @@ def test_the_footage_shows_each_performer_in_its_own_suit():
         centre = float((near.sum(axis=0) * cols).sum() / near.sum())
         # seen from +x looking towards -x the image's right is +y: the lead (y = -0.6) is on the left
         assert (centre < img.shape[1] / 2) == (k == 0), (k, centre)
+
+
+def test_stress_takes_of_two_include_a_dancer_crossing_between_the_drone_and_the_other():
+    """``stress --couples``: a crossing's second dancer walks straight across the line from the lead
+    to the drone, at half the window exactly on it; flown, it passes between them, and the guard
+    keeps the drone clear of both (the invariants of every stress episode)."""
+    from dronecine.occlusion import segment_distance
+    from dronecine.skeleton import centroid
+    from dronecine.stress import StressCase, case_take, run_case
+
+    from .conftest import walking_motion
+
+    lead = walking_motion(duration=8.0, speed=0.0)  # a dancer standing, facing +x
+    case = StressCase(seed=3, clip=0, start_s=0.0, method="paper", wind_mps=0.0, drift_sigma_m=0.0, dropout=0.0,
+                      delay_s=0.0, partner_kind="crossing", partner_distance_m=1.2, partner_bearing_deg=90.0,
+                      partner_speed=1.0)
+    take = case_take(case, [lead], [])
+    walker = centroid(take.joints[:, 1])
+    mid = int(np.searchsorted(take.t, take.duration / 2))
+    c0 = centroid(lead.joints[0])
+    np.testing.assert_allclose(walker[mid, :2], c0[:2] + [1.2, 0.0], atol=0.05)  # on the line, 1.2 m ahead
+    assert walker[0, 1] < -2.9 and walker[-1, 1] > 2.9  # from 3 m to one side to 3 m to the other
+    row = run_case((case, take, "point-mass", EpisodeConfig(disturbances=CALM)))
+    assert row["violations"] == [] and row["clearance_min_m"] >= 1.0
+    rec = run_episode(take, replace(EpisodeConfig(method="paper", vehicle="point-mass", disturbances=CALM),
+                                    seed=3))
+    lead_c = centroid(take.joints[rec.frame_index, 0])
+    walker_c = centroid(take.joints[rec.frame_index, 1])
+    between = segment_distance(rec.position * [1, 1, 0], lead_c * [1, 1, 0], walker_c * [1, 1, 0],
+                               walker_c * [1, 1, 0])
+    assert between.min() < 0.3  # it did walk between them
+
+
+def test_stress_draws_every_kind_of_take_of_two():
+    from dronecine.stress import PARTNER_KINDS, draw_case
+
+    kinds = {draw_case(s, 3, [10.0, 12.0, 9.0], ["paper"], couples=[15.0], two=True).partner_kind for s in range(40)}
+    assert kinds == set(PARTNER_KINDS)
+    assert {draw_case(s, 3, [10.0, 12.0, 9.0], ["paper"], two=True).partner_kind for s in range(40)} == \
+        {"pair", "crossing"}
+    assert draw_case(1, 3, [10.0, 12.0, 9.0], ["paper"]).partner_kind == ""  # solo stress unchanged

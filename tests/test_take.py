@@ -159,3 +159,69 @@ def test_a_takes_start_pose_turns_the_least_that_clears_every_other_performer():
     for smaller in range(-abs(turn) + 1, abs(turn)):  # every smaller turn, either way, is too near
         p = np.array([c[0] + 2.5 * math.cos(math.radians(smaller)), c[1] + 2.5 * math.sin(math.radians(smaller))])
         assert nearest_joint_distance(p, partner[0]) < 2.0, smaller
+
+
+def test_a_take_round_trips_through_the_normalized_csv_and_npz_with_its_performers(tmp_path, capsys):
+    """``convert A B OUT``: a performer column (CSV) or axis (NPZ), read back exactly as the take;
+    a file of one performer's reader says what such a file is, in one line."""
+    from dronecine.cli import main
+    from dronecine.motion import load_performance
+    from dronecine.motion.normalized import write_motion
+
+    lead = walker(30.0, 2.0, 1.0, name="lead")
+    partner = walker(30.0, 2.0, -0.5, name="partner")
+    partner = Motion(partner.t, partner.joints + [0.0, 1.5, 0.0], partner.fps, name="partner")
+    write_motion(lead, tmp_path / "lead.npz")
+    write_motion(partner, tmp_path / "partner.npz")
+    for ext in ("csv", "npz"):
+        out = tmp_path / f"duet.{ext}"
+        assert main(["convert", str(tmp_path / "lead.npz"), str(tmp_path / "partner.npz"), str(out)]) == 0
+        assert "2 performers (lead, partner)" in capsys.readouterr().out
+        take = load_performance([out])
+        assert take.names == ("lead", "partner") and take.performers == 2
+        np.testing.assert_array_equal(take.joints[:, 0], lead.joints)
+        np.testing.assert_array_equal(take.joints[:, 1], partner.joints)
+        np.testing.assert_array_equal(take.t, lead.t)
+        with pytest.raises(InputError, match="a take of several performers"):
+            load_motion(out)
+    text = (tmp_path / "duet.csv").read_text().splitlines()
+    assert text[0].startswith("t,performer,head_x") and text[1].split(",")[1] == "lead"
+    (tmp_path / "bad.csv").write_text("\n".join(text[:4] + text[5:]) + "\n")  # a frame without its partner row
+    with pytest.raises(InputError, match=r"bad.csv:5: frame t = 0.0333+ has 1 performers' rows, expected 2"):
+        load_performance([tmp_path / "bad.csv"])
+
+
+@pytest.mark.skipif(not (CMU.parent / "kinect" / "Ges01_wavehand.csv").exists(), reason="needs ../shared/data/kinect")
+def test_a_kinect_csv_with_a_body_column_is_a_take_on_one_clock_and_floor(tmp_path):
+    """The real Labanotation-Suite recording, written again with a body column (timestamp, body id,
+    25 x 4) and a second body 1 m to the sensor's left (camera x + 1 m: world x - 1 m) that starts
+    a few frames later: a take whose lead is the recording as it was, the partner that body."""
+    from dronecine.motion import load_performance
+    from dronecine.motion.kinect import load_kinect_csv
+
+    src = CMU.parent / "kinect" / "Ges01_wavehand.csv"
+    rows = [r.rstrip().rstrip(",").split(",") for r in src.read_text().splitlines() if r.strip()]
+    lines = []
+    for k, r in enumerate(rows):
+        lines.append(",".join([r[0], "72057594037928000", *r[1:]]))
+        if k >= 3:  # the second body is tracked from the fourth frame on
+            moved = [str(float(v) + 1.0) if i % 4 == 0 else v for i, v in enumerate(r[1:])]
+            lines.append(",".join([r[0], "72057594037928001", *moved]))
+    (tmp_path / "two.csv").write_text("\n".join(lines) + "\n")
+    take = load_performance([tmp_path / "two.csv"])
+    solo = load_kinect_csv(src)
+    assert take.performers == 2 and take.names == ("two-body72057594037928000", "two-body72057594037928001")
+    # the take is the span both are tracked in, on the lead's clock; the lead is the recording as
+    # one body reads it (the same grid) but for the floor, one for both: the lowest foot of either,
+    # which the second body's own resampling grid puts a hair lower (the same raw feet)
+    late = (float(rows[3][0]) - float(rows[0][0])) / 1e7
+    k0 = int(np.searchsorted(solo.t, late - 1e-9))
+    same = solo.joints[k0:k0 + len(take.t)]
+    np.testing.assert_allclose(take.joints[:, 0, :, :2], same[..., :2], atol=1e-12)
+    dz = take.joints[:, 0, :, 2] - same[..., 2]
+    assert dz.std() < 1e-12 and 0.0 <= dz.mean() < 1e-3
+    # the second body, resampled on the lead's clock: 1 m along world -x (to within the resampling)
+    shift = take.joints[:, 1] - take.joints[:, 0]
+    np.testing.assert_allclose(shift.mean(axis=(0, 1)), [-1.0, 0.0, 0.0], atol=0.01)
+    with pytest.raises(InputError, match="holds 2 bodies"):
+        load_motion(tmp_path / "two.csv")

@@ -145,8 +145,10 @@ def build_parser() -> argparse.ArgumentParser:
                              "off, no-wind or no-estimate (ablations; tables are comparable only with 'on')")
         settings_options(sp)
 
-    c = sub.add_parser("convert", help="write a motion as the normalized 13-joint CSV or NPZ")
-    c.add_argument("motion", metavar="MOTION")
+    c = sub.add_parser("convert", help="write a motion (or a take of several) as the normalized 13-joint CSV or NPZ")
+    c.add_argument("motion", nargs="+", metavar="MOTION",
+                   help="several files (or one that holds several performers) are one take, the lead first: "
+                        "written with a performer column (CSV) or axis (NPZ)")
     c.add_argument("out", metavar="OUT", help="OUT.csv or OUT.npz")
     motion_options(c)
 
@@ -219,6 +221,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--replay", type=_seed, metavar="EPISODE_SEED", help="run the one episode of this seed")
     s.add_argument("--workers", type=_positive_int, default=1, help="parallel worker processes (default 1)")
     s.add_argument("--json", metavar="FILE", help="write every episode and its figures as JSON")
+    s.add_argument("--couples", action="store_true",
+                   help="takes of two performers, filmed as a couple: the folders' recorded couples (scenes.json), "
+                        "solo clips danced side by side, and a dancer crossing between the drone and the other")
     s.add_argument("--safety", action="append", default=[], metavar="NAME=V",
                    help="a safety guard setting, e.g. approach_offset_weight=0: the same as --set safety.NAME=V "
                         "(repeatable; default: the spec's)")
@@ -343,12 +348,11 @@ def _load(path: str | None, args: argparse.Namespace):
 
 
 def _load_take(paths: list[str], args: argparse.Namespace):
-    """One motion file as a Motion, or several named together as one Take (the lead first)."""
-    from dronecine.motion import load_take
+    """One motion file as a Motion, a file of several performers or several files named together
+    (the lead first) as one Take."""
+    from dronecine.motion import default_motion_path, load_performance
 
-    if len(paths) <= 1:
-        return _load(paths[0] if paths else None, args)
-    return load_take(paths, **_load_options(args))
+    return load_performance(paths or [default_motion_path()], **_load_options(args))
 
 
 def _settings(args: argparse.Namespace) -> tuple[dict, dict[str, str]]:
@@ -417,15 +421,21 @@ def _convert(args: argparse.Namespace) -> int:
 
     if Path(args.out).suffix.lower() not in (".csv", ".npz"):
         raise OptionError(f"OUT must end in .csv or .npz, got {args.out!r}")
-    motion = _load(args.motion, args)
+    from dronecine.skeleton import Take
+
+    motion = _load_take(args.motion, args)
     write_motion(motion, args.out)
-    print(f"wrote {args.out}: {motion.n_frames} frames, {motion.duration:.2f} s at {motion.fps:g} Hz, 13 joints")
+    if isinstance(motion, Take):
+        print(f"wrote {args.out}: {len(motion.t)} frames, {motion.duration:.2f} s at {motion.fps:g} Hz, "
+              f"{motion.performers} performers ({', '.join(motion.names)}) x 13 joints")
+    else:
+        print(f"wrote {args.out}: {motion.n_frames} frames, {motion.duration:.2f} s at {motion.fps:g} Hz, 13 joints")
     return 0
 
 
 def _evaluate(args: argparse.Namespace) -> int:
     from dronecine.evaluate import couple_methods, couples_of, evaluate_motions
-    from dronecine.motion import find_takes, load_motion, load_take
+    from dronecine.motion import find_takes, load_performance
     from dronecine.output import write_json
     from dronecine.planners import DEFAULT_METHODS
     from dronecine.report import print_couples, print_table, progress_bar
@@ -441,8 +451,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     runs = [base] + ([replace(base, feedback="vision")] if args.feedback == "vision" else [])
     # every take parsed once, bad input fails first; a take of several is one row: its lead filmed,
     # the guard and the clearance seeing everyone
-    motions = [load_motion(files[0], **options) if len(files) == 1 else load_take(files, name, **options)
-               for name, files in takes]
+    motions = [load_performance(files, name, **options) for name, files in takes]
     _check_methods(base, methods, motions[0] if motions else None)
     results = []
     episodes = len(motions) * len(methods) + len(couples_of(motions)) * len(couple_methods(methods))
@@ -614,16 +623,30 @@ def _stress(args: argparse.Namespace) -> int:
 
     # --safety NAME=V is --set safety.NAME=V, through the same parser
     base, settings = _configured(args)
-    files = find_motion_files(args.paths) if args.paths else [default_motion_path()]
     options = _load_options(args)
-    motions = [load_motion(p, **options) for p in files]
+    couples = []
+    if args.couples:  # the folders' takes: the couples, and every performer as a solo clip to pair
+        from dronecine.motion import find_takes, load_performance
+        from dronecine.skeleton import Take
+
+        motions = []
+        for name, group in find_takes(args.paths) if args.paths else [("05_02", [default_motion_path()])]:
+            take = load_performance(group, name, **options)
+            if isinstance(take, Take):
+                couples.append(take)
+                motions += [take.performer(k) for k in range(take.performers)]
+            else:
+                motions.append(take)
+    else:
+        files = find_motion_files(args.paths) if args.paths else [default_motion_path()]
+        motions = [load_motion(p, **options) for p in files]
     n = 1 if args.replay is not None else args.episodes
     with progress_bar(n, "stress episodes") as advance:
         def done(row: dict) -> None:
             advance(f"{row['clip_name']} {row['method']}" + (" VIOLATION" if row["violations"] else ""))
 
         result = stress(motions, args.episodes, args.vehicle, args.seed, args.workers, args.method, args.replay,
-                        on_done=done, base=base, settings=settings)
+                        on_done=done, base=base, settings=settings, couples=couples, two=args.couples)
     print_stress(result)
     if args.json:
         write_json(result, args.json)

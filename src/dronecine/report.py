@@ -130,8 +130,10 @@ def print_stress(result: dict) -> None:
 
     changed = result.get("settings") or {}
     guard = "; " + describe(changed) if changed else ""
+    takes = result.get("takes") or {}
+    two = (" — takes of two: " + ", ".join(f"{n} {k}" for k, n in takes.items())) if takes else ""
     t = Table(title=f"dronecine stress — {result['episodes']} episodes, {result['vehicle']}, seed {result['seed']}"
-                    f"{guard}")
+                    f"{guard}{two}")
     for col in ("invariant", "violations", "episode seeds (first 5)"):
         t.add_column(col, justify="left" if col != "violations" else "right")
     for kind, seeds in result["violations"].items():
@@ -140,7 +142,8 @@ def print_stress(result: dict) -> None:
     cases = result["cases"]
     if cases:
         worst = min(cases, key=lambda r: r["clearance_min_m"])
-        console.print(f"minimum true clearance {worst['clearance_min_m']:.2f} m (episode seed {worst['seed']}, "
+        console.print(f"minimum true clearance{' to anyone' if takes else ''} {worst['clearance_min_m']:.2f} m "
+                      f"(episode seed {worst['seed']}, "
                       f"{worst['clip_name']}, {worst['method']}, wind {worst['wind_mps']:.1f} m/s, drift "
                       f"{worst['drift_sigma_m']:.2f} m); longest loss of the subject "
                       f"{max(r['longest_loss_s'] for r in cases):.2f} s")

@@ -13,6 +13,14 @@ subject-sensor delay of 0-0.3 s, flies it, and checks, over every step of the cl
 * ``not-reacquired``: every stretch with the subject out of the image (by truth) ends within
   ``REACQUIRE_S``.
 
+With ``two`` (``dronecine stress --couples``) every episode films a take of two performers, the
+couple protocol (spec v3 section 9), and the clearance invariants are to either of them. The
+take is drawn from three kinds: a recorded couple (a folder's ``scenes.json``), a *pair* (a solo
+clip danced beside another one, placed 1.0-2.5 m away at a random bearing and turn), or a
+*crossing*: the lead's clip, and a second dancer who walks at 0.5-1.5 m/s straight across the
+line from the lead to the drone's start (a 0.8-2.2 m in front of the lead), from 3 m to one side
+to 3 m to the other, so that one dancer walks between the drone and the other.
+
 The table counts violations by kind with the episode seeds that reproduce them
 (``dronecine stress --replay SEED``); the command exits 1 if there is any. ``--set SECTION.NAME=V``
 (``--safety NAME=V`` is ``--set safety.NAME=V``) runs with other settings: a candidate default is
@@ -35,9 +43,10 @@ from dronecine.config import (
     SubjectSensorConfig,
 )
 from dronecine.episode import run_episode
+from dronecine.guidance import facing_azimuth
 from dronecine.metrics import frame_metrics
 from dronecine.planners import PLANNERS
-from dronecine.skeleton import Motion
+from dronecine.skeleton import Motion, Take, centroid, make_take
 
 KINDS: tuple[str, ...] = ("non-finite", "envelope", "setpoint-clearance", "clearance", "not-reacquired")
 WINDOW_S = 8.0  # s of a clip per episode (the whole clip when shorter)
@@ -57,16 +66,45 @@ class StressCase:
     drift_sigma_m: float
     dropout: float
     delay_s: float
+    # a second performer (``--couples``): "" none, "couple" a recorded couple (``clip`` indexes the
+    # couples), "pair" clip ``partner`` placed beside, "crossing" a dancer walking across
+    partner_kind: str = ""
+    partner: int = -1
+    partner_distance_m: float = 0.0  # pair: from the lead's centroid; crossing: the crossing point ahead
+    partner_bearing_deg: float = 0.0  # pair: where round the lead; crossing: the walk's direction (+-90)
+    partner_turn_deg: float = 0.0  # pair: the partner's clip turned about its own centroid
+    partner_speed: float = 0.0  # crossing: m/s
 
 
-def draw_case(seed: int, n_clips: int, durations: Sequence[float], methods: Sequence[str]) -> StressCase:
+PARTNER_KINDS: tuple[str, ...] = ("couple", "pair", "crossing")
+
+
+def draw_case(seed: int, n_clips: int, durations: Sequence[float], methods: Sequence[str],
+              couples: Sequence[float] = (), two: bool = False) -> StressCase:
+    """One case from ``seed``; with ``two`` a second performer too (``couples``: the recorded
+    couples' durations, drawn from as one kind of take among three when there are any)."""
     rng = np.random.default_rng(seed)
     clip = int(rng.integers(n_clips))
     slack = max(durations[clip] - WINDOW_S, 0.0)
-    return StressCase(seed=seed, clip=clip, start_s=float(rng.uniform(0.0, slack)),
+    case = StressCase(seed=seed, clip=clip, start_s=float(rng.uniform(0.0, slack)),
                       method=str(methods[int(rng.integers(len(methods)))]), wind_mps=float(rng.uniform(0.0, 8.0)),
                       drift_sigma_m=float(rng.uniform(0.0, 1.5)), dropout=float(rng.uniform(0.0, 0.3)),
                       delay_s=float(rng.uniform(0.0, 0.3)))
+    if not two:
+        return case
+    kinds = PARTNER_KINDS if couples else PARTNER_KINDS[1:]
+    kind = str(kinds[int(rng.integers(len(kinds)))])
+    if kind == "couple":
+        k = int(rng.integers(len(couples)))
+        return replace(case, clip=k, start_s=float(rng.uniform(0.0, max(couples[k] - WINDOW_S, 0.0))),
+                       partner_kind=kind)
+    if kind == "pair":
+        return replace(case, partner_kind=kind, partner=int(rng.integers(n_clips)),
+                       partner_distance_m=float(rng.uniform(1.0, 2.5)),
+                       partner_bearing_deg=float(rng.uniform(-180.0, 180.0)),
+                       partner_turn_deg=float(rng.uniform(-180.0, 180.0)))
+    return replace(case, partner_kind=kind, partner_distance_m=float(rng.uniform(0.8, 2.2)),
+                   partner_bearing_deg=float(rng.choice([-90.0, 90.0])), partner_speed=float(rng.uniform(0.5, 1.5)))
 
 
 def case_seeds(seed: int, episodes: int) -> list[int]:
@@ -83,6 +121,47 @@ def window(motion: Motion, start_s: float) -> Motion:
     return Motion(t=t, joints=motion.joints[k0:k1], fps=motion.fps, name=motion.name, source=motion.source)
 
 
+def _turned(joints: np.ndarray, about: np.ndarray, deg: float, shift: np.ndarray) -> np.ndarray:
+    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return (joints - about) @ R.T + about + shift
+
+
+def case_take(case: StressCase, motions: Sequence[Motion], couples: Sequence[Take]) -> Motion | Take:
+    """The case's window of its clip, with its second performer (``couples``: the recorded ones)."""
+    if case.partner_kind == "couple":
+        couple = couples[case.clip]
+        lead = window(couple.lead, case.start_s)
+        partner = window(couple.performer(1), case.start_s)
+        return make_take([lead, partner], name=couple.name)
+    lead = window(motions[case.clip], case.start_s)
+    if not case.partner_kind:
+        return lead
+    c0 = centroid(lead.joints[0])
+    if case.partner_kind == "pair":
+        other = motions[case.partner]
+        k = np.minimum(np.arange(len(lead.t)), other.n_frames - 1)  # the partner's clip from its start, held
+        joints = other.joints[k]
+        a = math.radians(case.partner_bearing_deg)
+        spot = c0 + case.partner_distance_m * np.array([math.cos(a), math.sin(a), 0.0])
+        own = centroid(joints[0])
+        shift = np.array([spot[0] - own[0], spot[1] - own[1], 0.0])
+        partner = Motion(lead.t, _turned(joints, np.array([own[0], own[1], 0.0]), case.partner_turn_deg, shift),
+                         lead.fps, name=f"{other.name}-beside")
+        return make_take([lead, partner], name=f"{lead.name}+{other.name}")
+    # crossing: a still pose of the lead's clip (its first), walking across the line to the drone's start
+    f = facing_azimuth(lead.joints[0])
+    ahead = np.array([math.cos(f), math.sin(f), 0.0])
+    side = np.array([-ahead[1], ahead[0], 0.0]) * math.copysign(1.0, case.partner_bearing_deg)
+    cross = c0 + case.partner_distance_m * ahead  # where it crosses the line, at half the walk
+    walk = case.partner_speed * (lead.t - lead.duration / 2)  # from one side, through the line, to the other
+    walk = np.clip(walk, -3.0, 3.0)
+    pose = lead.joints[0] - np.array([c0[0], c0[1], 0.0])
+    joints = pose[None] + (cross * np.array([1.0, 1.0, 0.0]))[None, None, :] + walk[:, None, None] * side
+    partner = Motion(lead.t, joints, lead.fps, name="crossing")
+    return make_take([lead, partner], name=f"{lead.name}+crossing")
+
+
 def case_config(case: StressCase, vehicle: str, base: EpisodeConfig = EpisodeConfig()) -> EpisodeConfig:
     """``base`` (every setting, ``--set``) with the case's draws: wind, drift, dropout, delay."""
     est = base.disturbances.estimate
@@ -95,10 +174,10 @@ def case_config(case: StressCase, vehicle: str, base: EpisodeConfig = EpisodeCon
                    subject_sensor=SubjectSensorConfig(delay_s=case.delay_s))
 
 
-def run_case(args: tuple[StressCase, Motion, str, EpisodeConfig]) -> dict:
-    """Fly one case; its parameters, its worst figures and the invariants it broke."""
-    case, motion, vehicle, base = args
-    clip = window(motion, case.start_s)
+def run_case(args: tuple[StressCase, Motion | Take, str, EpisodeConfig]) -> dict:
+    """Fly one case (its clip already windowed, a take with its partner); its parameters, its
+    worst figures and the invariants it broke."""
+    case, clip, vehicle, base = args
     cfg = case_config(case, vehicle, base)
     rec = run_episode(clip, cfg)
     env = cfg.airframe
@@ -136,15 +215,17 @@ def _longest_run(flags: np.ndarray) -> int:
 def stress(motions: Sequence[Motion], episodes: int, vehicle: str = "point-mass", seed: int = 0,
            workers: int = 1, methods: Sequence[str] | None = None, replay: int | None = None,
            on_done: Callable[[dict], None] | None = None, base: EpisodeConfig = EpisodeConfig(),
-           settings: dict | None = None) -> dict:
+           settings: dict | None = None, couples: Sequence[Take] = (), two: bool = False) -> dict:
     """Run the stress episodes (or the one ``replay`` seed) on ``base``, every setting but the
-    randomized ones (``settings``: what was changed, for the record); the JSON-ready result."""
+    randomized ones (``settings``: what was changed, for the record); the JSON-ready result.
+    ``two`` flies takes of two performers (``couples``: the recorded ones, drawn among them)."""
     usable = [m for m in motions if m.duration >= MIN_DURATION_S]
+    pairs = [c for c in couples if c.duration >= MIN_DURATION_S] if two else []
     methods = list(methods or PLANNERS.names)
     seeds = [replay] if replay is not None else case_seeds(seed, episodes)
     durations = [m.duration for m in usable]
-    cases = [draw_case(s, len(usable), durations, methods) for s in seeds]
-    jobs = [(c, usable[c.clip], vehicle, base) for c in cases]
+    cases = [draw_case(s, len(usable), durations, methods, [c.duration for c in pairs], two) for s in seeds]
+    jobs = [(c, case_take(c, usable, pairs), vehicle, base) for c in cases]
     results: list[dict] = []
     if workers <= 1:
         for job in jobs:
@@ -158,7 +239,8 @@ def stress(motions: Sequence[Motion], episodes: int, vehicle: str = "point-mass"
                 if on_done:
                     on_done(res)
     by_kind = {k: [r["seed"] for r in results if k in r["violations"]] for k in KINDS}
-    return {"episodes": len(results), "vehicle": vehicle, "seed": seed, "methods": methods,
+    return {"episodes": len(results), "vehicle": vehicle, "seed": seed, "methods": methods, "couples": two,
+            "takes": {k: sum(r["partner_kind"] == k for r in results) for k in PARTNER_KINDS} if two else None,
             "safety": asdict(base.safety), "settings": dict(settings or {}), "config": base.to_dict(),
             "violations": by_kind, "clearance_min_m": min((r["clearance_min_m"] for r in results), default=math.inf),
             "projected_max_m": max((r["projected_max_m"] for r in results), default=0.0),

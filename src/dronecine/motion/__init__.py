@@ -178,6 +178,38 @@ def find_takes(paths: list[str | Path]) -> list[tuple[str, list[Path]]]:
     return takes
 
 
+def read_take_file(path: str | Path, fmt: str | None = None) -> Take | None:
+    """The take one file holds when it holds several performers (the normalized CSV/NPZ with a
+    performer column or axis; a Kinect CSV with a body column and several bodies); None for a
+    file of one performer."""
+    check_readable(path)
+    fmt = fmt or detect_format(path)
+    if fmt in ("csv", "npz"):
+        from dronecine.motion.normalized import read_normalized_take
+
+        return read_normalized_take(path)
+    if fmt == "kinect":
+        from dronecine.motion.kinect import load_kinect_csv_bodies, read_kinect_csv
+
+        if len(read_kinect_csv(path)) < 2:
+            return None
+        bodies = [validate_motion(m) for m in load_kinect_csv_bodies(path)]
+        try:
+            return make_take(bodies, Path(path).name.split(".")[0])
+        except ValueError as exc:
+            raise InputError(path, f"{exc}: the bodies are not one take") from None
+    return None
+
+
+def load_performance(paths: Sequence[str | Path], name: str | None = None, **options) -> Motion | Take:
+    """What a user names as one take: a file of one performer is a Motion; a file that holds
+    several (:func:`read_take_file`), or several files named together (the lead first), a Take."""
+    if len(paths) == 1:
+        take = read_take_file(paths[0], options.get("fmt"))
+        return take if take is not None else load_motion(paths[0], **options)
+    return load_take(paths, name, **options)
+
+
 def load_take(paths: Sequence[str | Path], name: str | None = None, **options) -> Take:
     """The files of one take (the lead first) loaded and put on the lead's clock; ``options`` go
     to :func:`load_motion` for every file."""
