@@ -76,3 +76,42 @@ def test_a_subject_lost_and_seen_again_elsewhere_is_found_again():
             found_again.append(uv is not None and np.linalg.norm(uv - silhouette_center(truth)) < 5)
     assert det.reacquired >= 1
     assert all(found_again)
+
+
+def _two_discs(n: int = 40):
+    """The panning background with two discs in two suits' colours (the lead's red-orange, the
+    partner's blue), 160 px apart, each moving on its own (against the ground: 6 and 5 px a frame)."""
+    from dronecine.camera.renderer import SUITS
+
+    tex = ground_texture(3)[:600, :900]
+    for k in range(n):
+        x0, y0 = 100 + 3 * k, 60 + k
+        img = np.ascontiguousarray(tex[y0:y0 + 360, x0:x0 + 640])
+        truth = np.zeros((360, 640), np.uint8)
+        for c, suit in (((200 + 3 * k, 180), SUITS[0]), ((360 + 2 * k, 200), SUITS[1])):
+            cv2.circle(img, c, 28, tuple(float(v) for v in suit), -1, cv2.LINE_AA)
+            cv2.circle(truth, c, 28, 255, -1)
+        yield img, truth
+
+
+def test_a_couple_is_found_as_the_union_of_both_performers_masks():
+    """Filming a couple the vision detector hands the PID the centre of both performers' union
+    mask; filming one, it follows one of them (the centre of the union is between the two)."""
+    from dronecine.camera.vision import VisionConfig
+
+    intr = Intrinsics(640, 360)
+    for bodies in (2, 1):
+        det = MotionDetector(VisionConfig(bodies=bodies))
+        errors, ious = [], []
+        for k, (img, truth) in enumerate(_two_discs()):
+            uv = det.locate(CameraView(k / 30, np.zeros(3), 0.0, 0.0, intr, np.zeros((26, 3)), img))
+            if k < 10 or uv is None:
+                continue
+            errors.append(np.linalg.norm(uv - silhouette_center(truth)))
+            a, b = det.mask > 0, truth > 0
+            ious.append((a & b).sum() / (a | b).sum())
+        if bodies == 2:
+            assert len(errors) >= 25 and np.median(errors) < 4.0 and np.mean(ious) > 0.75
+            assert len(det.hues) == 2
+        else:
+            assert np.median(errors) > 30.0 and np.mean(ious) < 0.6  # one disc: half the union

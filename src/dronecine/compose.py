@@ -95,8 +95,11 @@ def build_vehicle(cfg: EpisodeConfig, duration: float, seed: int) -> SimulatedVe
     return VEHICLES[cfg.vehicle](cfg.disturbances, duration, cfg.sim_dt, seed)
 
 
-def build_detector(cfg: EpisodeConfig) -> Detector:
-    return FEEDBACKS[cfg.feedback]()
+def build_detector(cfg: EpisodeConfig, motion: Motion | Take | None = None) -> Detector:
+    """The camera feedback ``cfg.feedback``, for the subject filmed: a take filmed as a couple
+    gives the vision detector the union of its performers' masks."""
+    bodies = motion.performers if isinstance(motion, Take) and cfg.films_couple else 1
+    return FEEDBACKS[cfg.feedback](bodies)
 
 
 def build_director(cfg: EpisodeConfig, planner: Planner, period: float) -> Director:
@@ -131,7 +134,7 @@ def compose(cfg: EpisodeConfig, motion: Motion | Take | None, period: float, *, 
         assert motion is not None, "a simulated episode needs its take"
         vehicle = build_vehicle(cfg, motion.duration, seed)
     if detector is None:
-        detector = build_detector(cfg)
+        detector = build_detector(cfg, motion)
     return Parts(planner, build_director(cfg, planner, period), vehicle, detector)
 
 

@@ -49,10 +49,15 @@ def screen_position(joints: np.ndarray, position: np.ndarray, yaw: float, pitch:
     return m
 
 
-def _vision() -> Detector:
-    from dronecine.camera.vision import MotionDetector
+def _vision(bodies: int = 1) -> Detector:
+    from dronecine.camera.vision import MotionDetector, VisionConfig
 
-    return MotionDetector()
+    return MotionDetector(VisionConfig(bodies=bodies))
 
 
-FEEDBACKS: Registry[Callable[[], Detector]] = Registry("feedback", {"geometric": GeometricDetector, "vision": _vision})
+def _geometric(bodies: int = 1) -> Detector:
+    return GeometricDetector()  # the mean projected joint of whatever it is given: a couple's all joints
+
+
+# feedback name -> factory(bodies): the detector of a subject of so many performers filmed together
+FEEDBACKS: Registry[Callable[[int], Detector]] = Registry("feedback", {"geometric": _geometric, "vision": _vision})

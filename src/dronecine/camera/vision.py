@@ -9,6 +9,11 @@ edges, which are grown into the whole body by their colour (frame differencing o
 coloured body only sees its edges); the binary mask's centre goes to the same PID as the
 geometric detector.
 
+Filming a couple (``bodies`` > 1, spec v3 section 9) the mask is the *union*: every moving
+component within the gate, up to ``bodies`` of them by score, each grown by its own colour (a
+performer's suit), and when nothing moves each colour's region nearest the last centre; the
+centre handed to the PID is the union's.
+
 When nothing moves (the subject still), the detector follows the region of the colour the last
 moving mask had, near where it was (counted in ``held``). After ``reacquire_after`` frames in a
 row without a mask it looks again from the image centre, where the camera aims the subject's
@@ -45,6 +50,7 @@ class VisionConfig:
     min_saturation: int = 100  # of 255: colour is only trusted where it is vivid
     hue_tolerance: int = 12  # OpenCV hue units (of 180): the moving pixels' colour, grown into the body
     reacquire_after: int = 5  # frames without a mask, after which the search starts again at the image centre
+    bodies: int = 1  # performers filmed together: the mask is the union of up to this many (spec v3 section 9)
 
 
 class MotionDetector:
@@ -64,6 +70,7 @@ class MotionDetector:
         self.misses = 0
         self.hsv: np.ndarray | None = None
         self.hue: int | None = None  # colour of the last moving mask
+        self.hues: list[int] = []  # a couple's: one colour per performer seen moving
         self.held = 0  # frames followed by colour alone (no motion)
         self.streak = 0  # frames without a mask in a row
         self.reacquired = 0  # times the search started again at the image centre
@@ -123,6 +130,8 @@ class MotionDetector:
         motion = cv2.morphologyEx(motion, cv2.MORPH_CLOSE, np.ones((15, 15), np.uint8))
         n, labels, stats, centroids = cv2.connectedComponentsWithStats(motion, connectivity=8)
         min_area = cfg.min_area_frac * gray.size
+        if cfg.bodies > 1:
+            return self._union(n, labels, stats, centroids, gray)
         best, best_score = -1, -np.inf
         for k in range(1, n):
             area = stats[k, cv2.CC_STAT_AREA]
@@ -146,6 +155,90 @@ class MotionDetector:
         center = silhouette_center(mask)
         self.last_center = center
         return center
+
+    def _union(self, n: int, labels: np.ndarray, stats: np.ndarray, centroids: np.ndarray,
+               gray: np.ndarray) -> np.ndarray | None:
+        """A couple's mask: up to ``bodies`` moving components near the last centre, each grown
+        by its own colour, united (by colour alone when nothing moves)."""
+        cfg = self.cfg
+        scored = []
+        for k in range(1, n):
+            area = stats[k, cv2.CC_STAT_AREA]
+            if area < cfg.min_area_frac * gray.size or area > cfg.max_area_frac * gray.size:
+                continue
+            dist = float(np.linalg.norm(centroids[k] - self.last_center)) if self.last_center is not None else 0.0
+            if dist > cfg.gate_frac * gray.shape[1]:
+                continue
+            scored.append((float(area) - 4.0 * dist * dist / max(gray.shape[1], 1), k))
+        if not scored:
+            return self._union_by_colour()
+        mask = np.zeros(gray.shape, np.uint8)
+        for _, k in sorted(scored, reverse=True)[:cfg.bodies]:
+            moving = (labels == k).astype(np.uint8) * 255
+            mask |= self._grow(moving)
+        self.mask = self.last_mask = mask
+        center = silhouette_center(mask)
+        self.last_center = center
+        return center
+
+    def _grow(self, motion: np.ndarray) -> np.ndarray:
+        """One performer's moving edges grown by the colour they have, learnt per performer."""
+        if self.hsv is None:
+            return motion
+        hue, sat = self.hsv[..., 0].astype(np.int16), self.hsv[..., 1]
+        sel = (motion > 0) & (sat > self.cfg.min_saturation)
+        if sel.sum() < 20:
+            return motion
+        h = int(np.median(hue[sel]))
+        near = [c for c in self.hues if min(abs(h - c), 180 - abs(h - c)) <= self.cfg.hue_tolerance]
+        if not near:
+            if len(self.hues) >= self.cfg.bodies:
+                return motion  # a colour no performer has: the bare motion mask
+            self.hues.append(h)
+            near = [h]
+        body = self._hue_mask(near[0])
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(body, connectivity=8)
+        if n <= 1:
+            return motion
+        overlap = np.bincount(labels[motion > 0], minlength=n)[1:]
+        k = 1 + int(np.argmax(overlap))
+        if overlap[k - 1] == 0 or stats[k, cv2.CC_STAT_AREA] > self.cfg.max_area_frac * body.size:
+            return motion
+        return (labels == k).astype(np.uint8) * 255
+
+    def _union_by_colour(self) -> np.ndarray | None:
+        """Nothing moved: each learnt colour's region nearest the last centre, united."""
+        if not self.hues or self.last_center is None or self.hsv is None:
+            return None
+        h, w = self.hsv.shape[:2]
+        mask = np.zeros((h, w), np.uint8)
+        for hue in self.hues:
+            n, labels, stats, centroids = cv2.connectedComponentsWithStats(self._hue_mask(hue), connectivity=8)
+            best, best_d = -1, self.cfg.gate_frac * w
+            for k in range(1, n):
+                area = stats[k, cv2.CC_STAT_AREA]
+                if area < self.cfg.min_area_frac * h * w or area > self.cfg.max_area_frac * h * w:
+                    continue
+                d = float(np.linalg.norm(centroids[k] - self.last_center))
+                if d < best_d:
+                    best, best_d = k, d
+            if best >= 0:
+                mask |= (labels == best).astype(np.uint8) * 255
+        if not mask.any():
+            return None
+        self.mask = mask
+        self.held += 1
+        center = silhouette_center(mask)
+        self.last_center = center
+        return None if center is None else center.copy()
+
+    def _hue_mask(self, hue_value: int) -> np.ndarray:
+        assert self.hsv is not None
+        hue = self.hsv[..., 0].astype(np.int16)
+        dh = np.abs(hue - hue_value)
+        dh = np.minimum(dh, 180 - dh)
+        body = ((dh <= self.cfg.hue_tolerance) & (self.hsv[..., 1] > self.cfg.min_saturation)).astype(np.uint8) * 255
+        return cv2.morphologyEx(body, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
 
     def _complete(self, motion: np.ndarray) -> np.ndarray | None:
         """Grow the moving edges into the whole subject: the connected region of the colour of
