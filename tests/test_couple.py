@@ -291,3 +291,14 @@ def test_stress_draws_every_kind_of_take_of_two():
     assert {draw_case(s, 3, [10.0, 12.0, 9.0], ["paper"], two=True).partner_kind for s in range(40)} == \
         {"pair", "crossing"}
     assert draw_case(1, 3, [10.0, 12.0, 9.0], ["paper"]).partner_kind == ""  # solo stress unchanged
+
+
+def test_the_couples_visibility_is_lowest_looking_along_the_line_through_them():
+    """Two performers one behind the other along x: seen from +x or -x the front one hides the
+    back one; seen from +y or -y nobody is hidden."""
+    from dronecine.viewpoint import couple_visibility
+
+    pair = np.stack([t_pose((-0.5, 0.0)), t_pose((0.5, 0.0), facing_deg=180.0)])
+    v = couple_visibility(pair)
+    assert v[0] < 0.7 and v[180] < 0.7 and v[90] == 1.0 and v[270] == 1.0
+    assert v.min() >= 0.0 and v.max() == 1.0

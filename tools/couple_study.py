@@ -63,7 +63,7 @@ def bounds(takes: list[Take], radii: list[float], rate: float = 30.0) -> dict:
         times = np.arange(0.0, take.duration + 1e-9, 1.0 / rate)
         maps = quality_maps(times, take.t, take.joints, circle)
         optimal = maps.optimal_mask()
-        idx = frame_index_at(take.t, times)
+        idx = np.asarray(frame_index_at(take.t, times))
         row: dict = {"frames": len(times), "moving_fraction": float(maps.moving.mean())}
         for r in radii:
             oracle, anyview, mean = [], [], []

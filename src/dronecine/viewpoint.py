@@ -111,6 +111,18 @@ def couple_projection(joints: np.ndarray, circle: ViewingCircle = ViewingCircle(
     return q[0] if single else q
 
 
+def couple_visibility(performers: np.ndarray, circle: ViewingCircle = ViewingCircle(),
+                      radius: float = CAPSULE_RADIUS) -> np.ndarray:
+    """``min over k of v_k(theta)``, the visible fraction of the worst-seen performer from every
+    azimuth of the circle round the couple centroid, for one frame ``(K, 13, 3)`` -> ``(A,)``."""
+    p = np.asarray(performers, dtype=float)
+    c = p.reshape(-1, 3).mean(axis=0)
+    th = np.radians(circle.azimuths_deg)
+    cams = np.stack([c[0] + circle.radius * np.cos(th), c[1] + circle.radius * np.sin(th),
+                     np.full(th.shape, circle.height)], axis=1)
+    return visible_fraction(cams, p, radius).min(axis=1)
+
+
 def subject_projection(performers: np.ndarray, circle: ViewingCircle = ViewingCircle()) -> np.ndarray:
     """The projection descriptor of the filmed subject, ``(K, 13, 3)`` -> ``(n_azimuths,)``: ``q_p``
     of section 3 for one performer, the couple's ``q_P`` of section 9 for several."""
@@ -193,6 +205,6 @@ def read_map(active: np.ndarray, theta_deg: np.ndarray, azimuths_deg: np.ndarray
     return (1 - f) * active[rows, i0] + f * active[rows, i1]
 
 
-__all__ = ["QualityConfig", "QualityMaps", "ViewingCircle", "couple_projection", "delta180", "displacement", "minmax",
-           "projection_area", "quality_maps", "read_map", "subject_projection", "velocity_perpendicular",
-           "viewpoint_error", "wrap180"]
+__all__ = ["QualityConfig", "QualityMaps", "ViewingCircle", "couple_projection", "couple_visibility", "delta180",
+           "displacement", "minmax", "projection_area", "quality_maps", "read_map", "subject_projection",
+           "velocity_perpendicular", "viewpoint_error", "wrap180"]

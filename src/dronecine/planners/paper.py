@@ -33,7 +33,7 @@ import numpy as np
 from dronecine.config import AirframeLimits, SafetyConfig, ViewingCircle, check_ranges
 from dronecine.geometry import wrap180
 from dronecine.planners.base import CentroidHistory, Observation, OrbitWaypoint
-from dronecine.viewpoint import subject_projection, velocity_perpendicular
+from dronecine.viewpoint import couple_visibility, subject_projection, velocity_perpendicular
 
 SUBJECT_VELOCITY_WINDOW_S = 0.25  # s, for the direction the drone already orbits in
 MIN_RAMP_S = 0.05  # s
@@ -55,6 +55,9 @@ class PaperPlannerConfig:
     window_s: float = 0.5  # s, displacement window of the still/moving rule
     speed_threshold: float = 0.3  # m/s, the planner's own still/moving threshold
     fold_180: bool = True  # score an azimuth by the better of itself and its opposite (paper: maps are 180-symmetric)
+    # filming a couple while it moves, weigh q_v by the worst-seen performer's visible fraction (off:
+    # spec v3 section 9, q_v alone; an experiment for the occlusion target, docs/method.md section 18)
+    visibility_moving: bool = False
 
     def __post_init__(self) -> None:
         check_ranges(self, "planner", {"period": (0.02, 10.0), "alpha": (0.0, 1.0), "s_dec": (0.0, 100.0),
@@ -162,6 +165,8 @@ class PaperPlanner:
         d = self.history.displacement(self.cfg.window_s)
         moving = float(np.hypot(*d)) / self.cfg.window_s >= self.cfg.speed_threshold
         q = velocity_perpendicular(d, self.circle) if moving else subject_projection(obs.performers, self.circle)
+        if moving and self.cfg.visibility_moving and obs.performers.shape[0] > 1:
+            q = q * couple_visibility(obs.performers, self.circle)
         if self.cfg.fold_180:
             q = fold_180(q)
         return q, moving, d
