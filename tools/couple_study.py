@@ -144,12 +144,12 @@ def check(take: Take, method: str, every: int) -> dict:
         bodies = take.joints[rec.frame_index[i]]
         theirs = spec_hidden(rec.position[i], bodies).mean()
         worst = max(worst, abs(theirs - fm.occluded[i]))
-        occ_agree += abs(theirs - fm.occluded[i]) < 1e-9
+        occ_agree += int(abs(theirs - fm.occluded[i]) < 1e-9)
         inside = spec_in_image(bodies.reshape(-1, 3), rec.position[i], float(rec.yaw[i]), float(rec.pitch[i]), cfg)
-        framed_agree += bool(inside.all()) == bool(fm.both_framed[i])
+        framed_agree += int(bool(inside.all()) == bool(fm.both_framed[i]))
     n = len(frames)
     out = {"take": take.name, "method": method, "frames_checked": n, "occluded_agree": occ_agree,
-           "occluded_max_difference": worst, "both_framed_agree": framed_agree,
+           "occluded_max_difference": float(worst), "both_framed_agree": framed_agree,
            "occluded_fraction": float(fm.occluded.mean()), "both_framed_fraction": float(fm.both_framed.mean())}
     print(json.dumps(out, indent=1))
     return out

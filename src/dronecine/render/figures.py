@@ -109,8 +109,8 @@ def quality_map(rec: Recording, fm: FrameMetrics, path: str | Path) -> None:
     ax.set_xlabel("t (s)")
     ax.set_ylabel("azimuth (deg)")
     ax.set_ylim(0, 360)
-    ax.set_title("Active viewpoint quality " + ("of the couple ($q_P$ with occlusion, spec v3 section 9) "
-                                                if fm.couple else "") + "over time (yellow = high)")
+    ax.set_title("Active viewpoint quality of the couple ($q_P$ still, $q_v$ moving; yellow = high)" if fm.couple
+                 else "Active viewpoint quality over time (yellow = high)")
     ax.legend(fontsize=8, loc="upper right")
     fig.tight_layout()
     _save(fig, path)
