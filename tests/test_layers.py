@@ -18,7 +18,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "dronecine"
 # bottom first; a module is named by its path under dronecine/, a package by its folder
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("errors",),
-    ("geometry", "files", "registry", "config"),
+    ("geometry", "files", "registry", "config", "auth"),
     ("settings",),
     ("skeleton", "camera.pinhole"),
     ("occlusion",),

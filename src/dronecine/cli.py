@@ -207,6 +207,8 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--speed", type=_rate, default=1.0, metavar="X", help="play the clip X times as fast (default 1)")
     st.add_argument("--loop", action="store_true", help="start again at the end")
     st.add_argument("--stop-after", type=_time, metavar="S", help="stop after S seconds")
+    st.add_argument("--key", metavar="FILE", help="sign every datagram with this key (dronecine keygen)")
+    st.add_argument("--sender", metavar="ID", help="the sender id in signed datagrams (default: this host's name)")
     st.add_argument("--profile", choices=tuple(SUBJECT_PROFILES), default="truth",
                     help="kinect: 30 Hz, 0.1 s late, 1.5 cm noise, 5 %% of the frames not sent")
     motion_options(st)
@@ -263,7 +265,23 @@ def build_parser() -> argparse.ArgumentParser:
     fl.add_argument("--video", metavar="SOURCE",
                     help="camera frames for the vision detector (a file, RTSP/UDP URL or device OpenCV opens)")
     fl.add_argument("--seed", type=_seed, default=0, help="seed of the modelled camera's noise (default 0)")
+    fl.add_argument("--skeleton-key", metavar="FILE",
+                    help="accept only skeleton frames signed with this key (dronecine keygen; stream --key); "
+                         "the rest is dropped and counted: unsigned, bad signature, replayed")
+    fl.add_argument("--skeleton-from", metavar="HOST[:PORT]",
+                    help="accept skeleton datagrams from this sender only (no security on its own: it catches a "
+                         "second sender by mistake)")
+    fl.add_argument("--insecure-stream", action="store_true",
+                    help="listen for an unsigned skeleton stream on a non-loopback address (anyone on that network "
+                         "could steer the drone)")
+    fl.add_argument("--mavlink-key", metavar="FILE",
+                    help="MAVLink 2 signing with this key: ours signed, the autopilot's checked, unsigned refused; "
+                         "the key's timestamp is kept in FILE.timestamp")
     settings_options(fl, ", flight (the live loop's own: approach_speed, warmup_s, ...)")
+
+    kg = sub.add_parser("keygen", help="write a new shared key file (readable by its owner only) for signed "
+                                       "skeleton streams and MAVLink 2 signing")
+    kg.add_argument("file", metavar="FILE", help="the key file to create (never overwritten)")
 
     rv = sub.add_parser("review", help="the film outputs (metrics, figures, report, videos) of a flight log")
     rv.add_argument("log", metavar="LOG", help="a flight log folder or its flight.jsonl")
@@ -312,7 +330,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
         commands = {"convert": _convert, "evaluate": _evaluate, "film": _film, "bench": _bench, "info": _info,
                     "plan-offline": _plan_offline, "rehearsal-check": _rehearsal_check, "sitl": _sitl,
-                    "stress": _stress, "sweep": _sweep, "stream": _stream, "fly": _fly, "review": _review}
+                    "stress": _stress, "sweep": _sweep, "stream": _stream, "fly": _fly, "review": _review,
+                    "keygen": _keygen}
         return commands[args.command](args)
     except DronecineError as exc:
         print(f"{PROG}: {exc}", file=sys.stderr)
@@ -513,28 +532,51 @@ def _stream(args: argparse.Namespace) -> int:
     from dronecine.stream import stream
 
     parse_url(args.to)  # a bad address fails before the file is read
+    signer = None
+    if args.key:
+        import socket
+
+        from dronecine.auth import read_key
+        from dronecine.motion.live import Signer
+
+        signer = Signer(read_key(args.key, "--key"), args.sender or socket.gethostname())
     motion = _load_take(args.motion, args)
     profile = SUBJECT_PROFILES[args.profile] if args.profile != "truth" else None
     bodies = f", {motion.performers} bodies" if isinstance(motion, Take) else ""
     err_console.print(f"streaming {motion.name} ({motion.duration:.1f} s{bodies}) to {args.to} at "
                       f"{profile.rate_hz if profile and profile.rate_hz else args.rate:g} Hz" +
                       (", looping" if args.loop else "") + " — Ctrl-C stops")
-    r = stream(motion, args.to, args.rate, args.speed, args.loop, args.stop_after, profile)
+    r = stream(motion, args.to, args.rate, args.speed, args.loop, args.stop_after, profile, signer=signer)
     print(f"sent {r.sent} frames in {r.seconds:.1f} s" + (f", {r.skipped} dropped by the profile" if r.skipped else "")
           + (f", {r.loops} loops" if r.loops else ""))
     return 0
 
 
 def _fly(args: argparse.Namespace) -> int:
+    import ipaddress
+
+    from dronecine.auth import read_key
     from dronecine.compose import build_planner
     from dronecine.config import EpisodeConfig, FlightConfig
     from dronecine.live.devices import SensorPose
     from dronecine.live.flight import connect, run_flight
+    from dronecine.live.mavlink import Signing
     from dronecine.motion.live import parse_url
     from dronecine.report import flight_status, print_flight
     from dronecine.settings import set_fields, with_source
 
-    parse_url(args.skeleton_url, listen=True)
+    _, host, _ = parse_url(args.skeleton_url, listen=True)
+    skeleton_key = read_key(args.skeleton_key, "--skeleton-key") if args.skeleton_key else None
+    skeleton_from = _source(args.skeleton_from) if args.skeleton_from else None
+    signing = Signing(Path(args.mavlink_key), read_key(args.mavlink_key, "--mavlink-key")) if args.mavlink_key else None
+    try:
+        loopback = host == "localhost" or ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        loopback = False
+    if skeleton_key is None and not loopback and not args.insecure_stream:
+        raise OptionError(f"--skeleton {args.skeleton_url}: an unsigned stream on a non-loopback address lets anyone "
+                          "on that network steer the drone; give --skeleton-key FILE (dronecine keygen), or "
+                          "--insecure-stream")
     pose = SensorPose.parse(args.sensor_pose)
     flags = {"duration_s": "--duration", "lost_timeout_s": "--lost-timeout", "geofence_m": "--geofence",
              "max_alt_m": "--max-alt", "first_frame_timeout_s": "--timeout", "sensor_latency_s": "--sensor-latency"}
@@ -561,18 +603,47 @@ def _fly(args: argparse.Namespace) -> int:
         from dronecine.camera.video import VideoCamera
 
         video = VideoCamera(args.video, cfg.intrinsics.hfov_deg)
-    ap = connect(args.mavlink, args.timeout, args.speed if args.clock == "autopilot" else None)
+    ap = connect(args.mavlink, args.timeout, args.speed if args.clock == "autopilot" else None, signing)
+    if skeleton_key is None:  # once, on start (after the link: a bad option or no autopilot is still one line)
+        from dronecine.report import err_console
+
+        err_console.print(f"note: the skeleton stream on {args.skeleton_url} is unauthenticated: any sender that can "
+                          "reach it steers the drone (dronecine keygen FILE; stream --key FILE; fly --skeleton-key "
+                          "FILE)")
     try:
         with flight_status() as status:
             # the flight log is the record (dronecine review): nothing kept in memory as it flies
             result = run_flight(ap, args.skeleton_url, cfg, flight, planner, args.log, pose, status, video,
-                                record=False)
+                                record=False, skeleton_key=skeleton_key, skeleton_from=skeleton_from)
     finally:
         ap.close()
         if video is not None:
             video.close()
     print_flight(result)
     return 0 if result.end_reason.startswith(("filmed", "interrupted")) else 1
+
+
+def _keygen(args: argparse.Namespace) -> int:
+    from dronecine.auth import generate_key
+
+    generate_key(args.file)
+    print(f"wrote {args.file}: a 256-bit key, readable by its owner only; give it to stream --key and "
+          f"fly --skeleton-key (or --mavlink-key)")
+    return 0
+
+
+def _source(text: str) -> tuple[str, int | None]:
+    """``--skeleton-from HOST[:PORT]`` -> (address, port or None)."""
+    import socket
+
+    host, _, port = text.rpartition(":") if ":" in text else (text, "", "")
+    try:
+        address = socket.gethostbyname(host)
+    except OSError:
+        raise OptionError(f"--skeleton-from {text!r}: cannot resolve {host!r}") from None
+    if port and not (port.isdigit() and 0 < int(port) < 65536):
+        raise OptionError(f"--skeleton-from {text!r}: the port must be 1..65535")
+    return address, int(port) if port else None
 
 
 def _review(args: argparse.Namespace) -> int:

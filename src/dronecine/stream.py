@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dronecine.config import SubjectSensorConfig
-from dronecine.motion.live import encode, encode_bodies, parse_url
+from dronecine.motion.live import Signer, encode, encode_bodies, parse_url
 from dronecine.skeleton import Motion, Take
 
 
@@ -33,7 +33,7 @@ class StreamReport:
 def stream(motion: Motion | Take, url: str, rate: float = 30.0, speed: float = 1.0, loop: bool = False,
            stop_after: float | None = None, profile: SubjectSensorConfig | None = None, seed: int = 0,
            clock: Callable[[], float] = time.monotonic, sleep: Callable[[float], None] = time.sleep,
-           on_frame: Callable[[int], None] | None = None) -> StreamReport:
+           on_frame: Callable[[int], None] | None = None, signer: Signer | None = None) -> StreamReport:
     """Send ``motion`` to ``url`` in real time; returns what was sent. A take of several performers
     is sent as bodies 0, 1, ... (the lead first) in the spec's v3 form: one JSON-lines datagram
     per frame, or one OSC message per body per frame."""
@@ -72,10 +72,10 @@ def stream(motion: Motion | Take, url: str, rate: float = 30.0, speed: float = 1
                 skipped += 1
                 continue
             if isinstance(motion, Take) and motion.performers > 1:
-                for dgram in encode_bodies(kind, now - delay, dict(enumerate(joints))):
+                for dgram in encode_bodies(kind, now - delay, dict(enumerate(joints)), signer):
                     sock.sendto(dgram, (host, port))
             else:
-                sock.sendto(encode(kind, now - delay, joints.reshape(-1, 3)), (host, port))
+                sock.sendto(encode(kind, now - delay, joints.reshape(-1, 3), signer=signer), (host, port))
             sent += 1
             if on_frame is not None:
                 on_frame(sent)

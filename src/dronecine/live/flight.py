@@ -23,7 +23,7 @@ from dronecine.errors import OptionError
 from dronecine.live.approach import ApproachPlanner
 from dronecine.live.devices import SensorPose
 from dronecine.live.flightlog import FlightLogWriter
-from dronecine.live.mavlink import MavlinkAutopilot
+from dronecine.live.mavlink import MavlinkAutopilot, Signing
 from dronecine.live.world import AutopilotFollow, LiveWorld, loop_clock
 from dronecine.motion.live import SkeletonReceiver
 from dronecine.planners.base import Planner
@@ -68,9 +68,10 @@ class FlightResult:
     log: Path | None
 
 
-def connect(url: str, timeout: float, speed: float | None = None) -> MavlinkAutopilot:
-    """Open the link and wait for the autopilot's heartbeat and its first timed message."""
-    ap = MavlinkAutopilot(url, speed=speed)
+def connect(url: str, timeout: float, speed: float | None = None, signing: Signing | None = None) -> MavlinkAutopilot:
+    """Open the link (MAVLink 2 signed with ``signing``) and wait for the autopilot's heartbeat and
+    its first timed message."""
+    ap = MavlinkAutopilot(url, speed=speed, signing=signing)
     try:
         ap.wait_heartbeat(timeout)
         if not ap.wait_for(lambda: ap.state.boot_s is not None, timeout):
@@ -95,13 +96,15 @@ def run_flight(autopilot: MavlinkAutopilot, skeleton_url: str, cfg: EpisodeConfi
                subject_truth: Callable[[float], tuple[int, np.ndarray]] | None = None,
                follow: AutopilotFollow | None = None, on_filming: Callable[[], None] | None = None,
                on_listening: Callable[[tuple], None] | None = None, clip: str = "live",
-               record: bool = True) -> FlightResult:
+               record: bool = True, skeleton_key: bytes | None = None,
+               skeleton_from: tuple[str, int | None] | None = None) -> FlightResult:
     """One live flight with ``planner`` through the same :class:`~dronecine.director.Director` as
     simulation; the autopilot is left in a safe mode whatever ends it (an error included).
     ``record`` keeps the flight's Recording in memory for the result (an episode on SITL); a
     flight with a log does without it — the log is its record, and memory stays flat however
     long it flies."""
-    rx = SkeletonReceiver(skeleton_url, clock=loop_clock(autopilot, flight), lead=flight.lead_body)
+    rx = SkeletonReceiver(skeleton_url, clock=loop_clock(autopilot, flight), lead=flight.lead_body,
+                          key=skeleton_key, source=skeleton_from)
     log = None
     try:
         if on_listening is not None:
@@ -110,7 +113,9 @@ def run_flight(autopilot: MavlinkAutopilot, skeleton_url: str, cfg: EpisodeConfi
         header = {"config": cfg.flight_dict(), "flight": asdict(flight), "method": method,
                   "autopilot": {"flavour": autopilot.flavour.name, "url": autopilot.url},
                   "skeleton": skeleton_url, "sensor_pose": asdict(sensor_pose), "clip": clip,
-                  "camera": "ground truth model" if subject_truth is not None else ("video" if video else "model")}
+                  "camera": "ground truth model" if subject_truth is not None else ("video" if video else "model"),
+                  "stream_auth": "hmac-sha256" if skeleton_key is not None else None,
+                  "mavlink_signing": autopilot.signing is not None}
         log = FlightLogWriter(log_dir, header) if log_dir is not None else None
         period = 1.0 / flight.control_hz
         clear = cfg.safety.safe_distance + cfg.safety.margin  # the start turns clear of the other performers

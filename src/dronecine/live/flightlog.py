@@ -206,8 +206,9 @@ class FlightLogWriter:
     def event(self, t: float, wall: float, what: str, **extra: Any) -> None:
         self._write({"kind": "event", "t": t, "wall": wall, "what": what, **extra}, flush=True)
 
-    def end(self, t: float, reason: str) -> None:
-        self._write({"kind": "end", "t": t, "reason": reason}, flush=True)
+    def end(self, t: float, reason: str, stream: dict | None = None) -> None:
+        """The flight's end: why, and the skeleton stream's counts (accepted, dropped by reason)."""
+        self._write({"kind": "end", "t": t, "reason": reason, **({"stream": stream} if stream else {})}, flush=True)
         self.close()
 
     def close(self) -> None:
@@ -313,4 +314,15 @@ def live_figures(log: FlightLog) -> dict:
         "hold_s": float(sum(1 for s in filming if s["phase"] == "hold") / max(rate, 1e-9)) if rate else 0.0,
         "events": [{"t": e["t"], "what": e["what"]} for e in log.events],
         "end_reason": None if log.end is None else log.end.get("reason"),
+        "stream_dropped": stream_dropped(None if log.end is None else log.end.get("stream")),
     }
+
+
+def stream_dropped(counts: dict | None) -> dict | None:
+    """The skeleton frames dropped, by reason, with ``unauthenticated`` (unsigned and bad
+    signature together) and ``replayed``; None when the log does not say (an older log)."""
+    if counts is None:
+        return None
+    dropped = {k: int(v) for k, v in counts.items() if k != "accepted"}
+    return {**dropped, "unauthenticated": dropped.get("unsigned", 0) + dropped.get("bad signature", 0),
+            "replayed": dropped.get("replayed", 0)}

@@ -34,11 +34,13 @@ import threading
 import time
 from collections import deque
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from dronecine.config import SafeAction
 from dronecine.errors import OptionError
+from dronecine.files import atomic_output
 from dronecine.geometry import geodetic_to_ned, ned_to_zup, quaternion_yaw, wrap_pi, zup_to_ned
 from dronecine.records import VehicleState
 
@@ -181,10 +183,45 @@ class LinkState:
     system_status: int = 0  # HEARTBEAT.system_status (MAV_STATE): CRITICAL or EMERGENCY in a failsafe
 
 
+SIGNING_EPOCH = 1420070400.0  # 2015-01-01 00:00:00 UTC: MAVLink 2 signing timestamps count from it
+SIGNING_TICK_S = 1e-5  # in units of 10 microseconds
+
+
+@dataclass
+class Signing:
+    """MAVLink 2 signing with the key in ``path`` (``--mavlink-key``): the key, and its timestamp
+    kept between flights in ``<path>.timestamp`` (the signing specification: a link's timestamps
+    never go back, so a restarted ground station starts above the last one it used)."""
+
+    path: Path
+    key: bytes
+    link_id: int = 0
+
+    @property
+    def timestamp_file(self) -> Path:
+        return self.path.with_name(self.path.name + ".timestamp")
+
+    def initial_timestamp(self) -> int:
+        now = int((time.time() - SIGNING_EPOCH) / SIGNING_TICK_S)
+        try:
+            kept = int(self.timestamp_file.read_text(encoding="ascii").strip())
+        except (OSError, ValueError):
+            kept = 0
+        return max(now, kept + 1)
+
+    def keep_timestamp(self, timestamp: int) -> None:
+        try:
+            with atomic_output(self.timestamp_file) as fh:
+                fh.write(f"{timestamp}\n")
+        except OSError:
+            pass  # a read-only key folder: the next flight starts from the clock, still above this one
+
+
 class MavlinkAutopilot:
     """The link to one autopilot. ``with MavlinkAutopilot(url) as ap: ap.wait_heartbeat(10)``."""
 
-    def __init__(self, url: str, clock=time.monotonic, speed: float | None = None) -> None:
+    def __init__(self, url: str, clock=time.monotonic, speed: float | None = None,
+                 signing: Signing | None = None) -> None:
         from pymavlink import mavutil
 
         self.url = url
@@ -199,6 +236,15 @@ class MavlinkAutopilot:
             raise OptionError(f"--mavlink {url}: {exc.strerror or exc}") from None
         except Exception as exc:  # pymavlink raises bare exceptions for unresolvable hosts and the like
             raise OptionError(f"--mavlink {url}: {exc}") from None
+        self.signing = signing
+        self.refused = 0  # incoming messages refused for want of a good signature
+        if signing is not None:  # MAVLink 2 signing: ours signed, theirs checked, unsigned ones refused
+            def refuse(mav, msg_id: int) -> bool:
+                self.refused += 1
+                return False
+
+            self.conn.setup_signing(signing.key, sign_outgoing=True, allow_unsigned_callback=refuse,
+                                    initial_timestamp=signing.initial_timestamp(), link_id=signing.link_id)
         self.state = LinkState()
         self.flavour: Flavour = PX4
         self.target = (1, 1)
@@ -218,7 +264,8 @@ class MavlinkAutopilot:
             while self.state.heartbeat_at == -math.inf:
                 left = deadline - time.monotonic()
                 if left <= 0:
-                    raise OptionError(f"--mavlink {self.url}: no autopilot HEARTBEAT within {timeout:g} s")
+                    raise OptionError(f"--mavlink {self.url}: no autopilot HEARTBEAT within {timeout:g} s"
+                                      + self._signing_trouble())
                 self._cond.wait(min(left, 0.1))
 
     def _run(self) -> None:
@@ -321,9 +368,26 @@ class MavlinkAutopilot:
             except OSError:
                 pass
 
+    def _signing_trouble(self) -> str:
+        """Why no message got through a signed link, when that is why."""
+        if self.signing is None:
+            return ""
+        sig = self.conn.mav.signing
+        bad = int(sig.badsig_count)
+        unsigned = max(self.refused - bad, 0)
+        if bad:
+            return (f": the autopilot signs with another key ({bad} messages with a bad signature refused; "
+                    f"--mavlink-key {self.signing.path})")
+        if unsigned:
+            return (f": the autopilot does not sign ({unsigned} unsigned messages refused; enable MAVLink 2 signing "
+                    f"on it with this key, or fly without --mavlink-key)")
+        return ""
+
     def close(self) -> None:
         self._running = False
         self._thread.join(timeout=1.0)
+        if self.signing is not None:  # the signing specification: timestamps never go back, across flights too
+            self.signing.keep_timestamp(int(self.conn.mav.signing.timestamp))
         try:
             self.conn.close()
         except OSError:

@@ -252,7 +252,7 @@ class LiveWorld:
         if action is not None and (had or (self.interrupted and not stop_commanding)):
             self.link.safe(action)
         if self.log is not None:
-            self.log.end(self.now(), reason)
+            self.log.end(self.now(), reason, stream=dict(self.skeleton.rx.counts))
 
     def abort(self, reason: str) -> None:
         """The flight cannot go on (an error before or during it): hold, log, stop commanding."""

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+import dronecine.auth as auth
 from dronecine.errors import OptionError
 from dronecine.motion.kinect import KINECT_JOINTS, KINECT_MAP, kinect_to_world
 from dronecine.skeleton import JOINT_NAMES
@@ -43,14 +44,31 @@ FUTURE_TOLERANCE_S = 0.5
 GUARD_KEEP_S = 2.0
 FRAMING_KEEP_S = 0.5
 MAX_DATAGRAM = 65507
-DROP_REASONS: tuple[str, ...] = ("malformed", "non-finite", "not newer", "from the future")
+# the last four only with a key (``unsigned``, ``bad signature``, ``replayed``) or a pinned source
+DROP_REASONS: tuple[str, ...] = ("malformed", "non-finite", "not newer", "from the future", "unsigned",
+                                 "bad signature", "replayed", "wrong source")
+UNAUTHENTICATED: tuple[str, ...] = ("unsigned", "bad signature")
 _KINECT_INDEX = [KINECT_JOINTS.index(KINECT_MAP[name]) for name in JOINT_NAMES]
 _URL = re.compile(r"^(?P<kind>udp|osc)://(?P<host>[^:/\s]+):(?P<port>[0-9]{1,5})$")
 
 
-def encode(kind: str, t: float, joints: np.ndarray, body: int | None = None) -> bytes:
+class Signer:
+    """Signs a sender's datagrams (:mod:`dronecine.auth`): its ``sender`` id and a counter that
+    starts at the Unix time in microseconds, so that it keeps increasing across restarts."""
+
+    def __init__(self, key: bytes, sender: str, counter: int | None = None) -> None:
+        self.key = key
+        self.sender = sender
+        self.counter = time.time_ns() // 1000 if counter is None else counter
+
+    def next(self) -> int:
+        self.counter += 1
+        return self.counter
+
+
+def encode(kind: str, t: float, joints: np.ndarray, body: int | None = None, signer: Signer | None = None) -> bytes:
     """One datagram in the spec's form (``kind`` is ``udp`` for JSON lines or ``osc``): one
-    body's 13 joints, with its ``body`` id in OSC's v3 form when given."""
+    body's 13 joints, with its ``body`` id in OSC's v3 form when given, signed by ``signer``."""
     if kind == "osc":
         from pythonosc.osc_message_builder import OscMessageBuilder
 
@@ -60,19 +78,81 @@ def encode(kind: str, t: float, joints: np.ndarray, body: int | None = None) -> 
             b.add_arg(int(body), "i")
         for v in np.asarray(joints, dtype=float).ravel():
             b.add_arg(float(v), "f")
+        if signer is not None:
+            b.add_arg(signer.sender, "s")
+            b.add_arg(signer.next(), "h")
+            b.add_arg(auth.mac(signer.key, b.build().dgram), "b")
         return b.build().dgram
     if body is not None:
-        return encode_bodies(kind, t, {body: joints})[0]
-    return json.dumps({"t": round(float(t), 6), "joints": np.round(joints, 5).tolist()}).encode("utf-8")
+        return encode_bodies(kind, t, {body: joints}, signer)[0]
+    return _json({"t": round(float(t), 6), "joints": np.round(joints, 5).tolist()}, signer)
 
 
-def encode_bodies(kind: str, t: float, bodies: dict[int, np.ndarray]) -> list[bytes]:
+def _json(frame: dict, signer: Signer | None) -> bytes:
+    if signer is None:
+        return json.dumps(frame).encode("utf-8")
+    body = json.dumps({**frame, "sender": signer.sender, "counter": signer.next()}).encode("utf-8")
+    return auth.sign_json(signer.key, body)
+
+
+def encode_bodies(kind: str, t: float, bodies: dict[int, np.ndarray], signer: Signer | None = None) -> list[bytes]:
     """The datagrams of one frame of several bodies (spec v3): one JSON-lines datagram with
-    ``bodies``, or one OSC message per body with its id."""
+    ``bodies``, or one OSC message per body with its id; signed by ``signer``."""
     if kind == "osc":
-        return [encode(kind, t, joints, body) for body, joints in bodies.items()]
-    return [json.dumps({"t": round(float(t), 6), "bodies": [{"id": int(body), "joints": np.round(j, 5).tolist()}
-                                                           for body, j in bodies.items()]}).encode("utf-8")]
+        return [encode(kind, t, joints, body, signer) for body, joints in bodies.items()]
+    return [_json({"t": round(float(t), 6), "bodies": [{"id": int(body), "joints": np.round(j, 5).tolist()}
+                                                      for body, j in bodies.items()]}, signer)]
+
+
+class Authenticator:
+    """What a receiver with a key lets through: a datagram whose HMAC verifies and whose counter
+    is above its sender's last (:mod:`dronecine.auth`); a FrameError says why not."""
+
+    def __init__(self, key: bytes) -> None:
+        self.key = key
+        self.last: dict[str, int] = {}  # sender -> the highest counter accepted
+
+    def check(self, kind: str, data: bytes) -> bytes | tuple[str, tuple]:
+        """The JSON bytes to parse, or the OSC ``(address, arguments)`` without the signature's."""
+        if kind == "osc":
+            from pythonosc.osc_message import OscMessage, ParseError
+
+            split = auth.osc_unsigned(data)
+            if split is None:
+                raise FrameError("unsigned", "no HMAC argument")
+            unsigned, digest = split
+            if not auth.verify(self.key, unsigned, digest):
+                raise FrameError("bad signature", "the HMAC does not verify")
+            try:
+                msg = OscMessage(unsigned)
+            except (ParseError, IndexError, ValueError, TypeError):
+                raise FrameError("malformed", "not an OSC message") from None
+            params = tuple(msg.params)
+            if len(params) < 2 or not isinstance(params[-2], str) or not isinstance(params[-1], int):
+                raise FrameError("malformed", "a signed OSC message ends with sender, counter, HMAC")
+            self._fresh(params[-2], params[-1])
+            return msg.address, params[:-2]
+        split_json = auth.split_json(data)
+        if split_json is None:
+            raise FrameError("unsigned", 'no "hmac" member')
+        body, digest = split_json
+        if not auth.verify(self.key, body, digest):
+            raise FrameError("bad signature", "the HMAC does not verify")
+        try:
+            frame = json.loads(body.decode("utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError):
+            raise FrameError("malformed", "not JSON") from None
+        sender, counter = (frame.get("sender"), frame.get("counter")) if isinstance(frame, dict) else (None, None)
+        if not isinstance(sender, str) or not isinstance(counter, int) or isinstance(counter, bool):
+            raise FrameError("malformed", 'a signed frame has "sender" (a string) and "counter" (an integer)')
+        self._fresh(sender, counter)
+        return body
+
+    def _fresh(self, sender: str, counter: int) -> None:
+        last = self.last.get(sender)
+        if last is not None and counter <= last:
+            raise FrameError("replayed", f"counter {counter} of {sender!r} is not above {last}")
+        self.last[sender] = counter
 
 
 class FrameError(ValueError):
@@ -151,6 +231,9 @@ def parse_osc_frame(address: str, args: tuple) -> tuple[float, dict[int, np.ndar
     if address != OSC_ADDRESS:
         raise FrameError("malformed", f"OSC address {address!r}, expected {OSC_ADDRESS}")
     n = 3 * len(JOINT_NAMES)
+    if len(args) in (4 + n, 5 + n) and isinstance(args[-3], str) and isinstance(args[-2], int) \
+            and isinstance(args[-1], bytes):
+        args = args[:-3]  # a signed message read without a key: its sender, counter and HMAC
     if not all(isinstance(a, int | float) and not isinstance(a, bool) for a in args) or len(args) not in (1 + n, 2 + n):
         raise FrameError("malformed", f"{len(args)} OSC arguments, expected t, [id,] and {n} floats")
     body = 0
@@ -205,12 +288,15 @@ class SkeletonReceiver:
     :meth:`bodies` every body's. The lead is body ``lead`` when given, else the lowest id of the
     first datagram accepted."""
 
-    def __init__(self, url: str, clock=time.monotonic, lead: int | None = None) -> None:
+    def __init__(self, url: str, clock=time.monotonic, lead: int | None = None, key: bytes | None = None,
+                 source: tuple[str, int | None] | None = None) -> None:
         self.url = url
         self.kind, host, port = parse_url(url, listen=True)
         self.clock = clock
         self.validator = FrameValidator()
         self.lead = lead
+        self.auth = Authenticator(key) if key is not None else None  # only frames that verify
+        self.source = source  # (host, port or None): datagrams from anywhere else are dropped
         self._latest: SkeletonFrame | None = None
         self._bodies: dict[int, SkeletonFrame] = {}
         self._lock = threading.Lock()
@@ -231,21 +317,30 @@ class SkeletonReceiver:
 
         while self._running:
             try:
-                data, _ = self._sock.recvfrom(MAX_DATAGRAM)
+                data, sender = self._sock.recvfrom(MAX_DATAGRAM)
             except TimeoutError:
                 continue
             except OSError:
                 break
             received, wall = self.clock(), time.monotonic()
             try:
+                if self.source is not None and (sender[0] != self.source[0]
+                                                or self.source[1] not in (None, sender[1])):
+                    raise FrameError("wrong source", f"from {sender[0]}:{sender[1]}")
+                checked = self.auth.check(self.kind, data) if self.auth is not None else data
                 if self.kind == "osc":
-                    try:
-                        msg = OscMessage(data)
-                    except (ParseError, IndexError, ValueError, TypeError):
-                        raise FrameError("malformed", "not an OSC message") from None
-                    t, bodies = parse_osc_frame(msg.address, tuple(msg.params))
+                    if isinstance(checked, tuple):
+                        address, params = checked
+                    else:
+                        try:
+                            msg = OscMessage(data)
+                        except (ParseError, IndexError, ValueError, TypeError):
+                            raise FrameError("malformed", "not an OSC message") from None
+                        address, params = msg.address, tuple(msg.params)
+                    t, bodies = parse_osc_frame(address, params)
                 else:
-                    t, bodies = parse_json_frame(data)
+                    assert isinstance(checked, bytes)
+                    t, bodies = parse_json_frame(checked)
             except FrameError as err:
                 with self._lock:
                     self.validator.drop(err.reason)
