@@ -663,3 +663,105 @@ def test_a_streamed_couple_is_filmed_on_px4_clear_of_both_by_ground_truth(tmp_pa
     s = summarize(rec, frame_metrics(rec, take))
     assert s.safety_breaches == 0 and np.isfinite(s.screen_error_ratio)
     assert replayed.performers == 2  # review replays it as the couple it was
+
+
+class SignedStreamer(Streamer):
+    """The performer's stream, signed with ``key``; every datagram kept, so that a replayer can
+    send the capture again."""
+
+    def __init__(self, motion, port: int, key: bytes) -> None:
+        from dronecine.motion.live import Signer
+
+        self.signer = Signer(key, "performers-sensor")
+        self.capture: list[bytes] = []
+        super().__init__(motion, port)
+
+    def run(self) -> None:
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        start = time.monotonic()
+        k = 0
+        while not self.stopped.is_set():
+            now = time.monotonic()
+            data = encode("udp", now, self.joints(now, start), signer=self.signer)
+            sock.sendto(data, ("127.0.0.1", self.port))
+            self.capture.append(data)
+            self.sent += 1
+            k += 1
+            time.sleep(max(start + k / 30.0 - time.monotonic(), 0.0))
+        sock.close()
+
+
+def test_only_the_signed_stream_steers_an_injected_and_a_replayed_one_are_dropped(tmp_path, embedded_motion):
+    """The performer's stream signed; a second process injecting well-formed, newer, unsigned
+    frames of another clip (the embedded one reversed, 3 m aside) at 30 Hz to the same port; and a
+    replay of the signed capture, 2 s late. Every injected and every replayed datagram is dropped and
+    counted by its reason, and every pose the director saw is one the performer's sensor sent."""
+    from dronecine.auth import generate_key, read_key
+    from dronecine.motion.normalized import write_motion
+    from dronecine.skeleton import Motion
+
+    key_file = tmp_path / "stream.key"
+    generate_key(key_file)
+    key = read_key(key_file, "--key")
+    other = Motion(embedded_motion.t, embedded_motion.joints[::-1] + [3.0, 0.0, 0.0], embedded_motion.fps,
+                   name="intruder")
+    write_motion(other, tmp_path / "intruder.npz")
+    port = free_udp_port()
+    log = tmp_path / "log"
+    with Px4Sitl(speed=2.0) as sitl:
+        signed = SignedStreamer(embedded_motion, port, key)
+        injector = replayer = None
+        stop_replay = threading.Event()
+        replayed = [0]
+        try:
+            proc = fly(sitl, port, log, "--takeoff", "--duration", "16", "--skeleton-key", str(key_file),
+                       "--sensor-pose", behind_subject_pose(embedded_motion), clock="autopilot")
+            deadline = time.monotonic() + 30
+            while not (log / "flight.jsonl").exists():  # the receiver listens before the log is begun
+                assert time.monotonic() < deadline and proc.poll() is None, "fly did not start"
+                time.sleep(0.1)
+            injector = subprocess.Popen([sys.executable, "-m", "dronecine", "stream", str(tmp_path / "intruder.npz"),
+                                         "--to", f"udp://127.0.0.1:{port}", "--loop", "--rate", "30"],
+                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+            def resend() -> None:
+                with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+                    k = 0
+                    while not stop_replay.is_set():
+                        if k < len(signed.capture) - 60:  # two seconds behind the performer's stream
+                            s.sendto(signed.capture[k], ("127.0.0.1", port))
+                            replayed[0] += 1
+                            k += 1
+                        time.sleep(1 / 30)
+            replayer = threading.Thread(target=resend, daemon=True)
+            replayer.start()
+            wait_for_event(log, '"filming"', 120, proc)
+            time.sleep(3.0)
+            # both stop while fly still listens (8 s of its 16 are left): every datagram of theirs arrived
+            stop_replay.set()
+            replayer.join()
+            injector.send_signal(signal.SIGINT)
+            out_i, _ = injector.communicate(timeout=20)
+            code, out, err = finish(proc, 90)
+        finally:
+            stop_replay.set()
+            signed.stop()
+            if injector is not None and injector.poll() is None:
+                injector.kill()
+                injector.wait()
+    assert code == 0, err
+    assert "unauthenticated" not in out  # a keyed stream is not announced as unauthenticated
+    injected = int(out_i.split("sent ")[1].split(" ")[0])
+    flight = read_flight_log(log)
+    counts = flight.end["stream"]
+    assert injected >= 300 and counts["unsigned"] == injected, (counts, injected)
+    assert replayed[0] >= 60 and counts["replayed"] == replayed[0], (counts, replayed[0])
+    assert counts["bad signature"] == 0 and counts["accepted"] >= 300
+    _, _, live = replay(flight)
+    assert live["stream_dropped"]["unauthenticated"] == injected and live["stream_dropped"]["replayed"] == replayed[0]
+    # every pose the director saw was sent by the performer's sensor: none of the intruder's
+    pose = [float(v) for v in behind_subject_pose(embedded_motion).split(",")]
+    sent = embedded_motion.joints + np.array([pose[0], pose[1], pose[2]])
+    for s in flight.steps[::25]:
+        nearest = np.abs(sent - np.array(s["joints"])[None]).max(axis=(1, 2)).min()
+        assert nearest < 1e-4, nearest

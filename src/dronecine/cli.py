@@ -548,7 +548,7 @@ def _stream(args: argparse.Namespace) -> int:
                       (", looping" if args.loop else "") + " — Ctrl-C stops")
     r = stream(motion, args.to, args.rate, args.speed, args.loop, args.stop_after, profile, signer=signer)
     print(f"sent {r.sent} frames in {r.seconds:.1f} s" + (f", {r.skipped} dropped by the profile" if r.skipped else "")
-          + (f", {r.loops} loops" if r.loops else ""))
+          + (f", {r.loops} loops" if r.loops else "") + (", stopped by Ctrl-C" if r.interrupted else ""), flush=True)
     return 0
 
 
@@ -604,12 +604,9 @@ def _fly(args: argparse.Namespace) -> int:
 
         video = VideoCamera(args.video, cfg.intrinsics.hfov_deg)
     ap = connect(args.mavlink, args.timeout, args.speed if args.clock == "autopilot" else None, signing)
-    if skeleton_key is None:  # once, on start (after the link: a bad option or no autopilot is still one line)
-        from dronecine.report import err_console
-
-        err_console.print(f"note: the skeleton stream on {args.skeleton_url} is unauthenticated: any sender that can "
-                          "reach it steers the drone (dronecine keygen FILE; stream --key FILE; fly --skeleton-key "
-                          "FILE)")
+    if skeleton_key is None:  # once, on start (on stdout: an error stays the one line on stderr)
+        print(f"note: the skeleton stream on {args.skeleton_url} is unauthenticated: any sender that can reach it "
+              "steers the drone (dronecine keygen FILE; stream --key FILE; fly --skeleton-key FILE)", flush=True)
     try:
         with flight_status() as status:
             # the flight log is the record (dronecine review): nothing kept in memory as it flies

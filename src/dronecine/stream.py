@@ -28,6 +28,7 @@ class StreamReport:
     skipped: int  # dropped by the profile
     seconds: float
     loops: int
+    interrupted: bool = False  # stopped by Ctrl-C (the way to end a looping stream)
 
 
 def stream(motion: Motion | Take, url: str, rate: float = 30.0, speed: float = 1.0, loop: bool = False,
@@ -79,6 +80,8 @@ def stream(motion: Motion | Take, url: str, rate: float = 30.0, speed: float = 1
             sent += 1
             if on_frame is not None:
                 on_frame(sent)
+    except KeyboardInterrupt:  # Ctrl-C ends the stream, and what was sent is still reported
+        return StreamReport(sent, skipped, clock() - start, loops, interrupted=True)
     finally:
         sock.close()
     return StreamReport(sent, skipped, clock() - start, loops)
