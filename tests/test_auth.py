@@ -271,3 +271,12 @@ def test_wrong_source_option_is_one_line():
     assert _source("127.0.0.1:9870") == ("127.0.0.1", 9870) and _source("localhost") == ("127.0.0.1", None)
     with pytest.raises(OptionError, match="the port must be"):
         _source("127.0.0.1:x")
+
+
+def test_bench_measures_the_cost_of_letting_a_signed_frame_through(embedded_motion):
+    """``dronecine bench``'s figure (its numbers are the bench's): every signed frame it times does
+    verify (a frame that did not would raise), in both forms."""
+    from dronecine.bench import verify_times
+
+    out = verify_times(embedded_motion, frames=20)
+    assert out["json"]["verify_us"] > 0 and out["osc"]["verify_us"] > 0

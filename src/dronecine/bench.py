@@ -157,6 +157,41 @@ def couple_map_times(motion: Motion, frames: int = 20) -> dict:
             "occlusion_ms_per_frame": occ / frames * 1e3}
 
 
+def verify_times(motion: Motion, frames: int = 2000) -> dict:
+    """The cost of letting one signed skeleton datagram through (:mod:`dronecine.auth`: the HMAC
+    check and the replay check, then the parse), and of the parse alone, per form, in µs."""
+    from dronecine.motion.live import Authenticator, Signer, encode, parse_json_frame
+
+    key = bytes(range(32))
+    out: dict = {"frames": frames}
+    for kind in ("udp", "osc"):
+        signer = Signer(key, "bench", counter=0)
+        poses = motion.joints[np.arange(frames) % motion.n_frames]
+        signed = [encode(kind, 1.0 + k * 1e-3, poses[k], signer=signer) for k in range(frames)]
+        plain = [encode(kind, 1.0 + k * 1e-3, poses[k]) for k in range(frames)]
+        auth = Authenticator(key)
+        t0 = time.perf_counter()
+        for data in signed:
+            auth.check(kind, data)
+        verify = time.perf_counter() - t0
+        if kind == "udp":
+            t0 = time.perf_counter()
+            for data in plain:
+                parse_json_frame(data)
+        else:
+            from pythonosc.osc_message import OscMessage
+
+            from dronecine.motion.live import parse_osc_frame
+
+            t0 = time.perf_counter()
+            for data in plain:
+                m = OscMessage(data)
+                parse_osc_frame(m.address, tuple(m.params))
+        parse = time.perf_counter() - t0
+        out["json" if kind == "udp" else "osc"] = {"verify_us": verify / frames * 1e6, "parse_us": parse / frames * 1e6}
+    return out
+
+
 def run_benchmark(motion: Motion) -> dict:
     result: dict = {"clip": motion.name, "duration_s": motion.duration, "planning_cycle_ms": {}, "episode": {}}
     for method in PLANNERS:
@@ -166,6 +201,7 @@ def run_benchmark(motion: Motion) -> dict:
     result["plan_offline"] = plan_offline_time(motion)
     result["vision"] = vision_stage_times(motion)
     result["couple_map"] = couple_map_times(motion)
+    result["stream_auth"] = verify_times(motion)
     for vehicle in VEHICLES:
         cfg = replace(EpisodeConfig(), vehicle=vehicle, method="paper")
         t0 = time.perf_counter()
@@ -194,6 +230,9 @@ def _print(result: dict) -> None:
     console.print(f"couple quality map q_P ({cm['azimuths']} azimuths, two performers): "
                   f"{cm['q_P_ms_per_frame']:.1f} ms per frame, of which the occlusion test "
                   f"{cm['occlusion_ms_per_frame']:.1f} ms")
+    sa = result["stream_auth"]
+    console.print("signed skeleton datagram: HMAC and replay check " + ", ".join(
+        f"{k} {sa[k]['verify_us']:.1f} µs (the frame's parse {sa[k]['parse_us']:.1f} µs)" for k in ("json", "osc")))
     v = result["vision"]
     t = Table(title=f"Rendering and vision detection, {v['size']}, one thread, {v['frames']} frames")
     t.add_column("stage")
