@@ -53,10 +53,14 @@ def replay(log: FlightLog) -> tuple[Recording, Motion | Take, dict]:
     # sensor latency the flight was told (as LiveWorld computes it)
     latency = float(log.header.get("flight", {}).get("sensor_latency_s", 0.0))
     steps = log.film_records()
-    subject = [s.subject if s.subject is not None else s.joints for s in steps]
+    # every performer, the lead first: the truth where the log has it (SITL), else the bodies the
+    # director was given (the lead's and the others the guard kept), so the clearance is to anyone
+    subject = [s.subject if s.subject is not None else
+               (s.joints if s.others is None else np.concatenate([s.joints, s.others.reshape(-1, 3)])) for s in steps]
     n = len(JOINT_NAMES)
     performers = min(len(j) for j in subject) // n
-    subject = [j[:performers * n] for j in subject]  # the bodies the whole flight knew
+    everyone = subject  # each step's, for the clearance to anyone
+    subject = [j[:performers * n] for j in subject]  # the bodies the whole flight knew: the take replayed
     couple = performers > 1 and cfg.films_couple
     recorder = Recorder()
     for k, s in enumerate(steps):
@@ -64,7 +68,7 @@ def replay(log: FlightLog) -> tuple[Recording, Motion | Take, dict]:
         obs = Observation(s.t, s.joints, s.own, s.camera, joints_age=s.age + latency)
         vehicle = s.truth if has_truth and s.truth is not None else s.own
         filmed = subject[k] if couple else subject[k][:n]
-        truth = GroundTruth(s.t, vehicle, s.pitch, k, centroid(filmed), subject[k])
+        truth = GroundTruth(s.t, vehicle, s.pitch, k, centroid(filmed), everyone[k])
         recorder.record(obs, s.command, truth)
     method = str(log.header.get("method", cfg.method))
     clip = str(log.header.get("clip", "live"))
