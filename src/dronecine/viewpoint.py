@@ -15,6 +15,7 @@ optimal set is where it reaches its maximum.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -78,7 +79,10 @@ def projection_spread(joints: np.ndarray, center: np.ndarray, circle: ViewingCir
     if front.all():  # every joint in front of every camera (the usual case): no NaN to skip
         q = (x / z).var(axis=1) + (y / z).var(axis=1)  # (T, A)
     else:
-        with np.errstate(divide="ignore", invalid="ignore"):
+        # a camera with no joint of a performer in front of it (it stands in a partner's body) sees
+        # no spread of it: 0, without numpy's warning about the empty slice
+        with np.errstate(divide="ignore", invalid="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
             xn = np.where(front, x / np.where(front, z, 1.0), np.nan)
             yn = np.where(front, y / np.where(front, z, 1.0), np.nan)
             q = np.nanvar(xn, axis=1) + np.nanvar(yn, axis=1)
