@@ -62,7 +62,8 @@ class Px4FollowTarget:
                             ("FLW_TGT_FA", self.angle)):
             if not ap.param_set(name, float(value)):
                 raise DronecineError(f"PX4 did not confirm parameter {name}")
-        self._send(world, 0.0, centroid(world.skeleton.read().joints))
+        reading = world.skeleton.read()
+        self._send(world, 0.0, centroid(reading.everyone if world.cfg.films_couple else reading.joints))
         if not ap.set_mode(self.mode):
             raise DronecineError(f"PX4 refused {self.mode} (mode {ap.mode})")
         self.active = True

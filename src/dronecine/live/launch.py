@@ -24,7 +24,6 @@ from dronecine.director import Director
 from dronecine.live.approach import arrived
 from dronecine.live.devices import FlightAborted
 from dronecine.safety import nearest_joint_distance
-from dronecine.skeleton import centroid
 
 if TYPE_CHECKING:
     from dronecine.live.world import LiveWorld
@@ -77,7 +76,7 @@ def approach(world: LiveWorld, director: Director) -> None:
     f = world.flight
     reading = world.skeleton.read()
     est = world.link.estimate()
-    yaw, pitch = CameraAim.feed_forward(est.position, centroid(reading.joints))
+    yaw, pitch = CameraAim.feed_forward(est.position, world.filmed_centroid(reading))
     world.restart_clock()
     director.reset(world.observation(0.0, est), yaw, pitch)
     t_end = world.clock() + f.approach_timeout_s

@@ -32,7 +32,7 @@ from dronecine.camera.sensor import ModelledCamera
 from dronecine.config import EpisodeConfig, FlightConfig, SafeAction
 from dronecine.director import Director
 from dronecine.live import launch
-from dronecine.live.devices import AutopilotLink, FlightAborted, SensorPose, SkeletonSensor
+from dronecine.live.devices import AutopilotLink, FlightAborted, Reading, SensorPose, SkeletonSensor
 from dronecine.live.flightlog import FlightLogWriter, Sent, StepRecord
 from dronecine.live.mavlink import MavlinkAutopilot
 from dronecine.live.supervisor import Status, Supervisor
@@ -160,6 +160,13 @@ class LiveWorld:
                                 others=reading.others, couple=couple, fresh=reading.fresh)
         return self._obs
 
+    def filmed_centroid(self, reading: Reading) -> np.ndarray:
+        """The centroid of what is filmed in ``reading``: the couple's (every fresh body) or the lead's."""
+        if reading.others is None or not self.cfg.films_couple:
+            return centroid(reading.joints)
+        fresh = reading.others if reading.fresh is None else reading.others[np.asarray(reading.fresh, dtype=bool)]
+        return centroid(np.concatenate([reading.joints, fresh.reshape(-1, 3)]))
+
     # -- World --------------------------------------------------------------------------------
     def start(self) -> tuple[Observation, float, float]:
         self.ap.request_streams()
@@ -179,7 +186,7 @@ class LiveWorld:
                    max_alt_m=self.flight.max_alt_m)
         if self.on_filming is not None:
             self.on_filming()
-        yaw, pitch = CameraAim.feed_forward(est.position, centroid(reading.joints))
+        yaw, pitch = CameraAim.feed_forward(est.position, self.filmed_centroid(reading))
         self.link.frame_camera(pitch)
         return self.observation(0.0, est, framed=True), yaw, pitch
 
@@ -204,8 +211,9 @@ class LiveWorld:
                 self._hold, self.phase = est.position.copy(), "hold"
                 self.event(d.reason)
             assert self._hold is not None
-            joints = self.skeleton.last.joints if self.skeleton.last is not None else est.position[None]
-            yaw, pitch = CameraAim.feed_forward(self._hold, centroid(joints))
+            last = self.skeleton.last
+            joints = last.joints if last is not None else est.position[None]
+            yaw, pitch = CameraAim.feed_forward(self._hold, self.filmed_centroid(last) if last else centroid(joints))
             self.link.point_camera(pitch, self.period)
             sent = self.link.send(self._hold, np.zeros(3), yaw) if self.commanding else None
             self._log(Observation(t, joints, est, None), None, sent)
