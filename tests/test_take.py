@@ -225,3 +225,32 @@ def test_a_kinect_csv_with_a_body_column_is_a_take_on_one_clock_and_floor(tmp_pa
     np.testing.assert_allclose(shift.mean(axis=(0, 1)), [-1.0, 0.0, 0.0], atol=0.01)
     with pytest.raises(InputError, match="holds 2 bodies"):
         load_motion(tmp_path / "two.csv")
+
+
+@pytest.mark.skipif(not (CMU.parent / "c3d" / "85_02.c3d").exists(), reason="needs ../shared/data/c3d")
+def test_a_c3d_file_of_two_vicon_subjects_is_a_take(tmp_path):
+    """Vicon's convention for several subjects in one file: each subject's labels carry its name as
+    a prefix. The shared trial's 41 markers written again beside a copy 1 m along x under another
+    prefix: a take whose lead is the trial as one subject reads it, the partner 1 m along x."""
+    import ezc3d
+
+    from dronecine.motion import load_performance
+
+    src = CMU.parent / "c3d" / "85_02.c3d"
+    c = ezc3d.c3d(str(src))
+    labels = [str(s) for s in c["parameters"]["POINT"]["LABELS"]["value"]]
+    pts = np.array(c["data"]["points"])
+    two = ezc3d.c3d()
+    two["parameters"]["POINT"]["RATE"]["value"] = [float(np.ravel(c["parameters"]["POINT"]["RATE"]["value"])[0])]
+    two["parameters"]["POINT"]["UNITS"]["value"] = ["mm"]
+    two["parameters"]["POINT"]["LABELS"]["value"] = labels + [s.replace("Male:", "Partner:") for s in labels]
+    two["data"]["points"] = np.concatenate([pts, pts + np.array([1000.0, 0.0, 0.0, 0.0])[:, None, None]], axis=1)
+    two.write(str(tmp_path / "duet.c3d"))
+    take = load_performance([tmp_path / "duet.c3d"])
+    solo = load_motion(src)
+    assert take.names == ("duet-Male", "duet-Partner")
+    np.testing.assert_allclose(take.joints[:, 0], solo.joints, atol=1e-9)
+    shift = np.broadcast_to([1.0, 0.0, 0.0], solo.joints.shape)
+    np.testing.assert_allclose(take.joints[:, 1] - take.joints[:, 0], shift, atol=1e-9)
+    with pytest.raises(InputError, match="holds 2 subjects"):
+        load_motion(tmp_path / "duet.c3d")

@@ -180,25 +180,31 @@ def find_takes(paths: list[str | Path]) -> list[tuple[str, list[Path]]]:
 
 def read_take_file(path: str | Path, fmt: str | None = None) -> Take | None:
     """The take one file holds when it holds several performers (the normalized CSV/NPZ with a
-    performer column or axis; a Kinect CSV with a body column and several bodies); None for a
-    file of one performer."""
+    performer column or axis; a Kinect CSV with a body column and several bodies; a C3D file with
+    several Vicon subject prefixes); None for a file of one performer."""
     check_readable(path)
     fmt = fmt or detect_format(path)
     if fmt in ("csv", "npz"):
         from dronecine.motion.normalized import read_normalized_take
 
         return read_normalized_take(path)
+    bodies: list[Motion] = []
     if fmt == "kinect":
         from dronecine.motion.kinect import load_kinect_csv_bodies, read_kinect_csv
 
         if len(read_kinect_csv(path)) < 2:
             return None
-        bodies = [validate_motion(m) for m in load_kinect_csv_bodies(path)]
-        try:
-            return make_take(bodies, Path(path).name.split(".")[0])
-        except ValueError as exc:
-            raise InputError(path, f"{exc}: the bodies are not one take") from None
-    return None
+        bodies = load_kinect_csv_bodies(path)
+    elif fmt == "c3d":
+        from dronecine.motion.c3d import load_c3d_subjects
+
+        bodies = load_c3d_subjects(path)
+    if len(bodies) < 2:
+        return None
+    try:
+        return make_take([validate_motion(m) for m in bodies], Path(path).name.split(".")[0])
+    except ValueError as exc:
+        raise InputError(path, f"{exc}: the bodies are not one take") from None
 
 
 def load_performance(paths: Sequence[str | Path], name: str | None = None, **options) -> Motion | Take:

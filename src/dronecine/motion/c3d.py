@@ -1,5 +1,9 @@
 """CMU Vicon markers (C3D) through ezc3d, mapped to the 13 joints (spec section 1).
 
+Several subjects in one file follow Vicon's convention: each subject's labels carry its name as a
+prefix (``Alice:LFWT``, ``Bob:LFWT``); every prefix with a whole marker set is a performer of one
+take (:func:`load_c3d_subjects`).
+
 Labels may carry a subject prefix (``Male:LFWT``); a duplicated label uses its first
 occurrence; a marker sample is missing when it is NaN or its residual is negative. A joint
 averages its available markers; a joint with none in a frame is a gap, filled when at most
@@ -90,14 +94,39 @@ def _check_size(path: Path, data: bytes) -> None:
         raise InputError(path, f"truncated C3D: {len(data)} bytes, the header's {frames} frames need {expected}")
 
 
+def _subjects(labels: list[str], markers: dict[str, tuple[str, ...]]) -> dict[str, dict[str, int]]:
+    """The label prefixes (Vicon's ``Subject:Marker``; "" for none) whose markers cover every
+    joint, each with its marker -> column index (a duplicated label: its first occurrence)."""
+    by_prefix: dict[str, dict[str, int]] = {}
+    for i, label in enumerate(labels):
+        prefix, _, marker = label.rpartition(":")
+        by_prefix.setdefault(prefix.strip(), {}).setdefault(marker.strip().upper(), i)
+    return {prefix: index for prefix, index in by_prefix.items()
+            if all(any(m in index for m in markers[name]) for name in JOINT_NAMES)}
+
+
 def load_c3d(path: str | Path, markers: dict[str, tuple[str, ...]] | None = None,
              max_gap_s: float = MAX_GAP_S) -> Motion:
+    """One subject's motion; a file of several subjects (Vicon's label prefixes, each with a
+    whole marker set) is a take, read by :func:`load_c3d_subjects`."""
+    motions = load_c3d_subjects(path, markers, max_gap_s)
+    if len(motions) > 1:
+        raise InputError(path, f"holds {len(motions)} subjects ({', '.join(m.name for m in motions)}): a take of "
+                               "several performers, which film, evaluate, stream, stress and convert read as one")
+    return motions[0]
+
+
+def load_c3d_subjects(path: str | Path, markers: dict[str, tuple[str, ...]] | None = None,
+                      max_gap_s: float = MAX_GAP_S) -> list[Motion]:
+    """Every subject of a C3D file, in the order their labels first appear: the labels' Vicon
+    subject prefixes (``Alice:LFWT``, ``Bob:LFWT``) that each carry the whole marker set; a file
+    without prefixes, or with one subject, gives one motion (as the CMU files do)."""
     p = Path(path)
     c = _read(p)
     try:
         labels = [str(s).strip() for s in c["parameters"]["POINT"]["LABELS"]["value"]]
         rate = float(np.ravel(c["parameters"]["POINT"]["RATE"]["value"])[0])
-        units = str(c["parameters"]["POINT"].get("UNITS", {"value": ["mm"]})["value"][0]).strip().lower()
+        units = str((list(c["parameters"]["POINT"].get("UNITS", {}).get("value", [])) or ["mm"])[0]).strip().lower()
         pts = np.asarray(c["data"]["points"], dtype=float)  # (4, M, T)
         res = np.asarray(c["data"]["meta_points"]["residuals"], dtype=float)  # (1, M, T)
     except (KeyError, IndexError, ValueError, TypeError) as exc:
@@ -109,15 +138,24 @@ def load_c3d(path: str | Path, markers: dict[str, tuple[str, ...]] | None = None
     scale = UNIT_SCALE.get(units)
     if scale is None:
         raise InputError(p, f"unknown point units {units!r}")
-    index: dict[str, int] = {}
-    for i, label in enumerate(labels):
-        index.setdefault(label.split(":")[-1].strip().upper(), i)  # first occurrence of a duplicate
     markers = markers or CMU_MARKERS
+    subjects = _subjects(labels, markers)
+    if len(subjects) < 2:  # one subject (whatever its prefix): every label, its prefix stripped
+        index: dict[str, int] = {}
+        for i, label in enumerate(labels):
+            index.setdefault(label.split(":")[-1].strip().upper(), i)  # first occurrence of a duplicate
+        subjects = {"": index}
     xyz = pts[:3].transpose(2, 1, 0) * scale  # (T, M, 3)
     missing = np.asarray(~np.isfinite(xyz).all(axis=2))
     if res.size:
         missing |= res[0].T < 0
     xyz = np.where(missing[..., None], np.nan, xyz)
+    return [_subject(p, xyz, index, markers, rate, max_gap_s, prefix if len(subjects) > 1 else "")
+            for prefix, index in subjects.items()]
+
+
+def _subject(p: Path, xyz: np.ndarray, index: dict[str, int], markers: dict[str, tuple[str, ...]], rate: float,
+             max_gap_s: float, prefix: str) -> Motion:
     n = xyz.shape[0]
     joints = np.full((n, len(JOINT_NAMES), 3), np.nan)
     for j, name in enumerate(JOINT_NAMES):
@@ -128,7 +166,8 @@ def load_c3d(path: str | Path, markers: dict[str, tuple[str, ...]] | None = None
             joints[:, j] = np.nanmean(xyz[:, cols], axis=1)
     t = np.arange(n) / rate
     joints, notes = fill_gaps(t, joints, max_gap_s, str(p), JOINT_NAMES)
-    return Motion(t=t, joints=joints, fps=rate, name=clip_name(p), source=str(p), notes=tuple(notes))
+    name = clip_name(p) if not prefix else f"{clip_name(p)}-{prefix}"
+    return Motion(t=t, joints=joints, fps=rate, name=name, source=str(p), notes=tuple(notes))
 
 
 @contextlib.contextmanager
