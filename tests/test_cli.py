@@ -273,3 +273,27 @@ def test_disturbances_option_reaches_the_episode(tmp_path):
     cfg = json.loads(out.read_text())["config"]["disturbances"]
     assert cfg["wind"]["enabled"] is False and cfg["estimate"]["enabled"] is True
     assert main(["evaluate", str(EMBEDDED / "05_02.amc"), "--vehicle", "px4", "--disturbances", "off"]) == 2
+
+
+def test_evaluate_compare_prints_both_vehicles_and_their_differences(tmp_path, capsys):
+    """``--compare VEHICLE``: the same clips, methods and seed flown on a second vehicle, its table
+    kept beside the first, with the difference and ratio per method and metric — each table the
+    one a run on that vehicle alone gives."""
+    import json
+
+    from dronecine.motion import default_motion_path, load_motion
+    from dronecine.motion.normalized import write_motion
+    from dronecine.skeleton import Motion
+
+    m = load_motion(default_motion_path())
+    write_motion(Motion(m.t[:600], m.joints[:600], m.fps, name="short"), tmp_path / "short.npz")
+    out, alone = tmp_path / "c.json", tmp_path / "a.json"
+    assert main(["evaluate", str(tmp_path / "short.npz"), "--method", "fixed", "--vehicle", "point-mass",
+                 "--compare", "quadrotor", "--json", str(out)]) == 0
+    assert "point-mass against quadrotor" in capsys.readouterr().out
+    assert main(["evaluate", str(tmp_path / "short.npz"), "--method", "fixed", "--json", str(alone)]) == 0
+    r, q = json.loads(out.read_text()), json.loads(alone.read_text())
+    assert r["compare"]["vehicle"] == "quadrotor" and r["compare"]["methods"] == q["methods"]
+    d = r["compare"]["per_method"]["fixed"]["viewpoint_error_deg"]["difference"]
+    assert d == r["methods"]["fixed"]["viewpoint_error_deg"] - q["methods"]["fixed"]["viewpoint_error_deg"]
+    assert main(["evaluate", str(tmp_path / "short.npz"), "--compare", "quadrotor"]) == 2  # the same vehicle

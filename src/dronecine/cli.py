@@ -158,6 +158,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"repeatable (default: {', '.join(DEFAULT_METHODS)})")
     e.add_argument("--json", metavar="FILE", help="write the full result as JSON")
     e.add_argument("--plane", metavar="FILE.png", help="draw every method on the viewpoint-error / jerk plane")
+    e.add_argument("--compare", choices=FLOWN.names, metavar="VEHICLE",
+                   help="also fly the same clips, methods and seed on VEHICLE and print both tables with the "
+                        "differences per metric (e.g. --vehicle px4 --compare quadrotor: SITL against the simulation)")
     e.add_argument("--workers", type=_positive_int, default=1, help="parallel worker processes (default 1)")
     e.add_argument("--scheduler", metavar="local[:N]|tcp://HOST:PORT",
                    help="run the episodes on Dask: a local cluster of N processes (default 2) or an existing "
@@ -472,16 +475,28 @@ def _evaluate(args: argparse.Namespace) -> int:
     # the guard and the clearance seeing everyone
     motions = [load_performance(files, name, **options) for name, files in takes]
     _check_methods(base, methods, motions[0] if motions else None)
+    if args.compare is not None:
+        if args.compare == base.vehicle:
+            raise OptionError(f"--compare {args.compare}: the same vehicle as --vehicle")
+        if args.feedback == "vision":
+            raise OptionError("--compare flies geometric feedback (--vehicle px4 has no rendered camera)")
+        runs.append(replace(base, vehicle=args.compare))
     results = []
     episodes = len(motions) * len(methods) + len(couples_of(motions)) * len(couple_methods(methods))
     with progress_bar(episodes * len(runs), "episodes") as advance:
         for cfg in runs:
-            def done(row: dict, feedback: str = cfg.feedback) -> None:
-                advance(f"{row['clip']}{' couple' if row.get('couple') else ''} {row['method']} ({feedback})")
+            def done(row: dict, feedback: str = cfg.feedback, vehicle: str = cfg.vehicle) -> None:
+                advance(f"{row['clip']}{' couple' if row.get('couple') else ''} {row['method']} ({vehicle}, "
+                        f"{feedback})")
 
             results.append(evaluate_motions(motions, methods, cfg, workers=args.workers, on_done=done,
                                             scheduler=args.scheduler))
     result = results[0]
+    if args.compare is not None:
+        from dronecine.evaluate import compare_results
+
+        result["compare"] = compare_results(result, results[1])
+        results = results[:1]
     if len(results) > 1:
         # Table I with vision feedback next to the geometric rows
         result["methods_vision"] = results[1]["methods"]
@@ -491,6 +506,10 @@ def _evaluate(args: argparse.Namespace) -> int:
     print_table(result)
     if "couples" in result:
         print_couples(result)
+    if "compare" in result:
+        from dronecine.report import print_comparison
+
+        print_comparison(result)
     if "cluster" in result:
         c = result["cluster"]
         lost = f", {len(c['workers_lost'])} lost and replaced (their tasks rerun): {' '.join(c['workers_lost'])}" \

@@ -127,6 +127,26 @@ def offline_limit(motions: Sequence[Motion | Take], cfg: EpisodeConfig, couple: 
     return {"viewpoint_error_deg": float(np.dot(errors, w) / w.sum()) if w.size else float("nan"), "clips": clips}
 
 
+COMPARED = ("screen_error_ratio", "viewpoint_error_deg", "quality_ratio", "lost_fraction", "framed_fraction",
+            "both_framed_fraction", "occluded_fraction", "jerk_sq", "reference_jerk_sq", "clearance_min_m",
+            "safety_breaches", "min_distance_m", "mean_abs_yaw_rate_deg")
+
+
+def compare_results(result: dict, other: dict) -> dict:
+    """``other`` (the same clips, methods and seed on another vehicle) beside ``result``: its pooled
+    rows, its rows per clip, and per method and metric the difference ``result - other`` and the
+    ratio ``result / other``."""
+    diff: dict = {}
+    for method, row in result["methods"].items():
+        theirs = other["methods"].get(method)
+        if theirs is None:
+            continue
+        diff[method] = {k: {"difference": row[k] - theirs[k],
+                            "ratio": row[k] / theirs[k] if theirs[k] else None} for k in COMPARED if k in row}
+    return {"vehicle": other["config"]["vehicle"], "methods": other["methods"], "clips": other["clips"],
+            "per_method": diff}
+
+
 BASELINE_OF = {"paper": "paper-lead"}  # the couples table flies each method's blind-to-the-partner twin beside it
 
 
