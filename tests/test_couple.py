@@ -7,6 +7,7 @@ import json
 import math
 import shutil
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -302,3 +303,32 @@ def test_the_couples_visibility_is_lowest_looking_along_the_line_through_them():
     v = couple_visibility(pair)
     assert v[0] < 0.7 and v[180] < 0.7 and v[90] == 1.0 and v[270] == 1.0
     assert v.min() >= 0.0 and v.max() == 1.0
+
+
+@pytest.mark.skipif(not (Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu" / "scenes.json").exists(),
+                    reason="needs ../shared/data/cmu")
+@pytest.mark.parametrize("seed", [2614757762, 575919545])
+def test_stress_episodes_that_drove_the_reference_to_the_speed_limit_keep_the_jerk_limit(seed):
+    """Two episodes of ``stress ../shared/data/cmu --couples`` (a dancer crossing, with
+    ``rehearsed``; a couple, with ``px4-follow``) in which the reference reached 4 m/s while
+    turning: the clip of the velocity at the limit was a jerk spike (94 and 57 m/s^3 against
+    12). The acceleration that adds speed now comes down first, within the jerk limit."""
+    from dronecine.motion import find_takes, load_performance
+    from dronecine.planners import PLANNERS
+    from dronecine.skeleton import Take
+    from dronecine.stress import case_take, draw_case, run_case
+
+    cmu = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu"
+    motions, couples = [], []
+    for name, files in find_takes([cmu]):
+        take = load_performance(files, name)
+        if isinstance(take, Take):
+            couples.append(take)
+            motions += [take.performer(k) for k in range(take.performers)]
+        else:
+            motions.append(take)
+    case = draw_case(seed, len(motions), [m.duration for m in motions], list(PLANNERS.names),
+                     [c.duration for c in couples], two=True)
+    row = run_case((case, case_take(case, motions, couples), "point-mass", EpisodeConfig()))
+    assert row["peak_speed_xy"] > 3.99  # the episode does reach the limit
+    assert row["violations"] == [] and row["peak_jerk_xy"] <= EpisodeConfig().airframe.max_jerk_xy * (1 + 1e-6)

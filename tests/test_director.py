@@ -190,3 +190,4 @@ def test_the_guard_is_told_the_vehicle_and_its_reference_each_as_what_it_is():
         own = VehicleState(1 / 120, np.array([own_x, 0.0, 2.2]), np.zeros(3), math.pi)
         director.step(Observation(1 / 120, joints, own))
         assert director.guard.radius == pytest.approx(expected, abs=1e-3), own_x
+

@@ -23,6 +23,7 @@ from dronecine.skeleton import facing
 
 POSITION_GAIN = 2.5  # 1/s: near the goal the reference closes the gap with a 0.4 s time constant
 VELOCITY_GAIN = 10.0  # 1/s: the velocity loop, 4x the position gain (critically damped)
+SPEED_JERK_FRACTION = 0.8  # of the jerk limit, for ramping the speed-adding acceleration to zero at max speed
 BRAKE_FRACTION = 0.8  # of the acceleration limit used when planning to stop (the rest is margin)
 YAW_GAIN = 8.0  # 1/s: the yaw reference closes a heading error with a 0.125 s time constant
 
@@ -144,6 +145,21 @@ class ReferenceShaper:
         v_pred = self.v[:2] + a_now * float(np.hypot(*a_now)) / (2.0 * env.max_jerk_xy)
         a_des = _limit(VELOCITY_GAIN * (v_des - v_pred), env.max_accel_xy)
         a_new = a_now + _limit(a_des - a_now, env.max_jerk_xy * dt)
+        # near the speed limit, the acceleration that adds speed stays under the speed at which the
+        # jerk limit can still take it to zero by the limit, and bringing it there comes first in the
+        # jerk budget (a clip of the velocity at the limit is a jerk spike: it was, by up to
+        # 94 m/s^3, in stress episodes of two dancers that drove the reference to 4 m/s)
+        speed = float(np.hypot(*self.v[:2]))
+        if speed > 1e-9:
+            u = self.v[:2] / speed
+            ahead = speed + max(float(a_now @ u), 0.0) * dt  # the speed this step reaches
+            cap = math.sqrt(2.0 * SPEED_JERK_FRACTION * env.max_jerk_xy * max(env.max_speed_xy - ahead, 0.0))
+            if float(a_new @ u) > cap:
+                budget = env.max_jerk_xy * dt
+                d = a_des - a_now
+                d_along = max(min(float(d @ u), cap - float(a_now @ u)), -budget)
+                perp = d - float(d @ u) * u
+                a_new = a_now + d_along * u + _limit(perp, math.sqrt(max(budget**2 - d_along**2, 0.0)))
         a_new = _limit(a_new, env.max_accel_xy)
         v_new = _limit(self.v[:2] + a_new * dt, env.max_speed_xy)
         a_new = (v_new - self.v[:2]) / dt
