@@ -113,7 +113,8 @@ def test_the_rules_for_what_passes():
     assert v.accept(10.1, bad, received=100.1) is None  # non-finite
     assert v.accept(20.0, j, received=100.2) is None  # 9.8 s ahead of the sender's clock: from the future
     assert v.accept(10.2, j, received=100.2) is not None
-    assert v.dropped == {"malformed": 0, "non-finite": 1, "not newer": 2, "from the future": 1}
+    assert v.dropped == {"malformed": 0, "non-finite": 1, "not newer": 2, "from the future": 1, "unsigned": 0,
+                         "bad signature": 0, "replayed": 0, "wrong source": 0}
     assert v.accepted == 2
 
 
