@@ -62,11 +62,12 @@ def fly(sitl: Px4Sitl, port: int, log: Path, pose: str, duration: float, *extra:
 
 
 def review(log: Path) -> dict:
+    """review's summary of the flight log; {"error": ...} when it has none (filming never began)."""
     out = log / "review"
     r = subprocess.run([*DC, "review", str(log), "--out", str(out), "--no-video"], capture_output=True, text=True,
                        timeout=600)
     if r.returncode != 0:
-        raise SystemExit(f"review failed: {r.stderr}")
+        return {"error": r.stderr.strip()}
     return json.loads((out / "metrics.json").read_text())["summary"]
 
 
@@ -191,10 +192,11 @@ def injection(args: argparse.Namespace) -> dict:
             end = flight.end or {}
             rows.append({"attacked": attacked, "exit": r.returncode, "end": end.get("reason"),
                          "stream": end.get("stream"), "replayed_sent": replayer.sent if replayer else 0,
-                         "viewpoint_error_deg": summary["viewpoint_error_deg"],
-                         "clearance_min_m": summary["clearance_min_m"],
-                         "screen_error_ratio": summary["screen_error_ratio"],
-                         "stream_dropped": summary.get("stream_dropped")})
+                         "viewpoint_error_deg": summary.get("viewpoint_error_deg"),
+                         "clearance_min_m": summary.get("clearance_min_m"),
+                         "screen_error_ratio": summary.get("screen_error_ratio"),
+                         "stream_dropped": summary.get("stream_dropped"), "review_error": summary.get("error"),
+                         "events": [e["what"] for e in flight.events][-6:]})
             print(json.dumps(rows[-1]), flush=True)
     return {"runs": rows}
 
