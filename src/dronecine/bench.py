@@ -188,7 +188,17 @@ def verify_times(motion: Motion, frames: int = 2000) -> dict:
                 m = OscMessage(data)
                 parse_osc_frame(m.address, tuple(m.params))
         parse = time.perf_counter() - t0
-        out["json" if kind == "udp" else "osc"] = {"verify_us": verify / frames * 1e6, "parse_us": parse / frames * 1e6}
+        from dronecine.auth import osc_unsigned, split_json
+        from dronecine.auth import verify as verify_mac
+
+        pairs = [(split_json(d) if kind == "udp" else osc_unsigned(d)) for d in signed]
+        t0 = time.perf_counter()
+        for pair in pairs:
+            assert pair is not None
+            verify_mac(key, pair[0], pair[1])
+        mac_only = time.perf_counter() - t0
+        out["json" if kind == "udp" else "osc"] = {"verify_us": verify / frames * 1e6, "parse_us": parse / frames * 1e6,
+                                                   "hmac_us": mac_only / frames * 1e6}
     return out
 
 
@@ -231,8 +241,9 @@ def _print(result: dict) -> None:
                   f"{cm['q_P_ms_per_frame']:.1f} ms per frame, of which the occlusion test "
                   f"{cm['occlusion_ms_per_frame']:.1f} ms")
     sa = result["stream_auth"]
-    console.print("signed skeleton datagram: HMAC and replay check " + ", ".join(
-        f"{k} {sa[k]['verify_us']:.1f} µs (the frame's parse {sa[k]['parse_us']:.1f} µs)" for k in ("json", "osc")))
+    console.print("signed skeleton datagram, the whole check (HMAC, replay, the signed part's parse) / the HMAC alone: "
+                  + ", ".join(f"{k} {sa[k]['verify_us']:.1f} / {sa[k]['hmac_us']:.1f} µs (an unsigned frame's parse "
+                              f"{sa[k]['parse_us']:.1f} µs)" for k in ("json", "osc")))
     v = result["vision"]
     t = Table(title=f"Rendering and vision detection, {v['size']}, one thread, {v['frames']} frames")
     t.add_column("stage")
