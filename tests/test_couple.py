@@ -332,3 +332,25 @@ def test_stress_episodes_that_drove_the_reference_to_the_speed_limit_keep_the_je
     row = run_case((case, case_take(case, motions, couples), "point-mass", EpisodeConfig()))
     assert row["peak_speed_xy"] > 3.99  # the episode does reach the limit
     assert row["violations"] == [] and row["peak_jerk_xy"] <= EpisodeConfig().airframe.max_jerk_xy * (1 + 1e-6)
+
+
+def test_a_couples_start_pose_is_clear_of_every_performer_the_lead_too():
+    """Round the couple centroid the lead is nearer than R: the start turns clear of everyone by
+    the clearance, the lead included (a live take-off there is refused otherwise); where nowhere on
+    the circle is that clear, it is the point farthest from everyone."""
+    from dronecine.episode import start_pose
+    from dronecine.safety import nearest_joint_distance
+
+    circle = EpisodeConfig().circle
+    lead, partner = t_pose((0.0, 0.0)), t_pose((1.2, 0.0), facing_deg=180.0)  # face to face, 1.2 m apart
+    everyone = np.concatenate([lead, partner])
+    c = everyone.mean(axis=0)
+    pos, _, _ = start_pose(still(lead, 1.0), circle, partner[None], 1.85, couple=True)
+    assert nearest_joint_distance(pos[:2], everyone) >= 1.85
+    assert np.hypot(*(pos[:2] - c[:2])) == pytest.approx(2.5)
+    # 2.0 m: no point of the circle is that far from both; the start is the farthest there is
+    pos, _, _ = start_pose(still(lead, 1.0), circle, partner[None], 2.0, couple=True)
+    th = np.radians(np.arange(0.0, 360.0, 0.25))
+    ring = np.stack([c[0] + 2.5 * np.cos(th), c[1] + 2.5 * np.sin(th)], axis=1)
+    farthest = max(nearest_joint_distance(p, everyone) for p in ring)
+    assert nearest_joint_distance(pos[:2], everyone) == pytest.approx(farthest, abs=0.02)

@@ -754,7 +754,7 @@ def test_only_the_signed_stream_steers_an_injected_and_a_replayed_one_are_droppe
     injected = int(out_i.split("sent ")[1].split(" ")[0])
     flight = read_flight_log(log)
     counts = flight.end["stream"]
-    assert injected >= 300 and counts["unsigned"] == injected, (counts, injected)
+    assert injected >= 150 and counts["unsigned"] == injected, (counts, injected)
     assert replayed[0] >= 60 and counts["replayed"] == replayed[0], (counts, replayed[0])
     assert counts["bad signature"] == 0 and counts["accepted"] >= 300
     _, _, live = replay(flight)

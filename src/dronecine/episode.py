@@ -49,12 +49,15 @@ def start_pose(motion: Motion, circle: ViewingCircle, others: np.ndarray | None 
     at least ``clearance`` away horizontally. A deviation from the spec, which places the drone in
     front of the subject alone: in a couple that is where the partner stands (0.77-0.96 m from
     it in the five shared salsa takes), a breach before anything has flown. With ``couple`` the
-    circle is centred on the couple centroid and the camera looks at it (section 9); the azimuth
-    still starts from the lead's facing."""
+    circle is centred on the couple centroid and the camera looks at it (section 9), and the turn
+    clears every performer, the lead too (round the couple centroid the lead is nearer than R);
+    the azimuth still starts from the lead's facing."""
     lead = motion.joints[0]
     theirs = None if others is None or not len(others) else np.asarray(others, dtype=float).reshape(-1, 3)
     c0 = centroid(lead) if theirs is None or not couple else centroid(np.concatenate([lead, theirs]))
-    pos = circle_point(c0, clear_azimuth(c0, facing_azimuth(lead), circle, theirs, clearance), circle)
+    # round the couple centroid the lead is no longer 2.5 m away either: clear of everyone then
+    keep_clear = theirs if theirs is None or not couple else np.concatenate([lead, theirs])
+    pos = circle_point(c0, clear_azimuth(c0, facing_azimuth(lead), circle, keep_clear, clearance), circle)
     yaw, pitch = CameraAim.feed_forward(pos, c0)
     return pos, yaw, pitch
 

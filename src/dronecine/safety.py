@@ -69,17 +69,22 @@ def nearest_joint_distance(point_xy: np.ndarray, joints: np.ndarray) -> float:
 def clear_azimuth(center: np.ndarray, azimuth: float, circle, others: np.ndarray | None, clearance: float) -> float:
     """The azimuth (rad) on ``circle`` round ``center`` nearest ``azimuth`` (whole degrees, either
     way, the smaller turn first) whose point is at least ``clearance`` horizontally from every joint
-    of ``others`` ``(..., 3)``; ``azimuth`` itself without others or where none is clear. The start
+    of ``others`` ``(..., 3)``; ``azimuth`` itself without others; where none is clear, the one
+    farthest from them. The start
     pose of a take of several performers (the spec's is in front of the lead: where the partner
     stands)."""
     if others is None or not np.size(others):
         return azimuth
     theirs = np.asarray(others, dtype=float).reshape(-1, 3)
+    best, best_d = azimuth, -math.inf
     for turn in sorted(range(-180, 181), key=lambda d: (abs(d), d)):
         a = azimuth + math.radians(turn)
-        if nearest_joint_distance(circle_point(center, a, circle)[:2], theirs) >= clearance:
+        d = nearest_joint_distance(circle_point(center, a, circle)[:2], theirs)
+        if d >= clearance:
             return a
-    return azimuth
+        if d > best_d + 1e-12:
+            best, best_d = a, d
+    return best  # nowhere on the circle is clear: the farthest from everyone
 
 
 def project_out(point_xy: np.ndarray, joints: np.ndarray, distance: float, iterations: int = 8) -> np.ndarray:

@@ -45,8 +45,9 @@ class ApproachPlanner:
         self.azimuth_deg = 0.0
 
     def reset(self, obs: Observation) -> None:
+        clear_of = obs.everyone if obs.couple else obs.others  # round the couple: clear of the lead too
         self.azimuth_deg = math.degrees(clear_azimuth(obs.centroid, facing_azimuth(obs.joints), self.circle,
-                                                      obs.others, self.clearance))
+                                                      clear_of, self.clearance))
 
     def observe(self, obs: Observation) -> None:
         pass
