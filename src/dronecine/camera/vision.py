@@ -196,7 +196,11 @@ class MotionDetector:
                 return motion  # a colour no performer has: the bare motion mask
             self.hues.append(h)
             near = [h]
-        body = self._hue_mask(near[0])
+        return self._region_of(motion, self._hue_mask(near[0]))
+
+    def _region_of(self, motion: np.ndarray, body: np.ndarray) -> np.ndarray:
+        """The connected region of ``body`` (a colour's mask) that overlaps ``motion`` most; the
+        bare motion mask when none does, or when that region is too large to be a performer."""
         n, labels, stats, _ = cv2.connectedComponentsWithStats(body, connectivity=8)
         if n <= 1:
             return motion
@@ -206,6 +210,29 @@ class MotionDetector:
             return motion
         return (labels == k).astype(np.uint8) * 255
 
+    def _nearest_region(self, body: np.ndarray) -> np.ndarray | None:
+        """The region of ``body`` of a performer's size nearest the last centre, within the gate."""
+        assert self.last_center is not None
+        n, labels, stats, centroids = cv2.connectedComponentsWithStats(body, connectivity=8)
+        h, w = labels.shape
+        best, best_d = -1, self.cfg.gate_frac * w
+        for k in range(1, n):
+            area = stats[k, cv2.CC_STAT_AREA]
+            if area < self.cfg.min_area_frac * h * w or area > self.cfg.max_area_frac * h * w:
+                continue
+            d = float(np.linalg.norm(centroids[k] - self.last_center))
+            if d < best_d:
+                best, best_d = k, d
+        return None if best < 0 else (labels == best).astype(np.uint8) * 255
+
+    def _hold_on(self, mask: np.ndarray) -> np.ndarray | None:
+        """Follow ``mask`` found by colour alone (nothing moved): its centre, counted as held."""
+        self.mask = mask
+        self.held += 1
+        center = silhouette_center(mask)
+        self.last_center = center
+        return None if center is None else center.copy()
+
     def _union_by_colour(self) -> np.ndarray | None:
         """Nothing moved: each learnt colour's region nearest the last centre, united."""
         if not self.hues or self.last_center is None or self.hsv is None:
@@ -213,24 +240,10 @@ class MotionDetector:
         h, w = self.hsv.shape[:2]
         mask = np.zeros((h, w), np.uint8)
         for hue in self.hues:
-            n, labels, stats, centroids = cv2.connectedComponentsWithStats(self._hue_mask(hue), connectivity=8)
-            best, best_d = -1, self.cfg.gate_frac * w
-            for k in range(1, n):
-                area = stats[k, cv2.CC_STAT_AREA]
-                if area < self.cfg.min_area_frac * h * w or area > self.cfg.max_area_frac * h * w:
-                    continue
-                d = float(np.linalg.norm(centroids[k] - self.last_center))
-                if d < best_d:
-                    best, best_d = k, d
-            if best >= 0:
-                mask |= (labels == best).astype(np.uint8) * 255
-        if not mask.any():
-            return None
-        self.mask = mask
-        self.held += 1
-        center = silhouette_center(mask)
-        self.last_center = center
-        return None if center is None else center.copy()
+            region = self._nearest_region(self._hue_mask(hue))
+            if region is not None:
+                mask |= region
+        return self._hold_on(mask) if mask.any() else None
 
     def _hue_mask(self, hue_value: int) -> np.ndarray:
         assert self.hsv is not None
@@ -254,49 +267,20 @@ class MotionDetector:
         if self.hue is not None and min(abs(h - self.hue), 180 - abs(h - self.hue)) > self.cfg.hue_tolerance:
             return motion  # what moved is not the colour the subject had: keep the bare motion mask
         self.hue = h if self.hue is None else self.hue
-        body = self._colour_mask()
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(body, connectivity=8)
-        if n <= 1:
-            return motion
-        overlap = np.bincount(labels[motion > 0], minlength=n)[1:]
-        k = 1 + int(np.argmax(overlap))
-        if overlap[k - 1] == 0 or stats[k, cv2.CC_STAT_AREA] > self.cfg.max_area_frac * body.size:
-            return motion
-        return (labels == k).astype(np.uint8) * 255
+        return self._region_of(motion, self._colour_mask())
 
     def _colour_mask(self) -> np.ndarray:
         if self.hsv is None or self.hue is None:
             raise RuntimeError("colour mask before a colour was learnt")
-        hue = self.hsv[..., 0].astype(np.int16)
-        sat = self.hsv[..., 1]
-        dh = np.abs(hue - self.hue)
-        dh = np.minimum(dh, 180 - dh)
-        body = ((dh <= self.cfg.hue_tolerance) & (sat > self.cfg.min_saturation)).astype(np.uint8) * 255
-        return cv2.morphologyEx(body, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
+        return self._hue_mask(self.hue)
 
     def _by_colour(self) -> np.ndarray | None:
         """No motion this frame (the subject is still): follow the region of the colour the last
         moving mask had, near where it was. None when there is no such region."""
         if self.hue is None or self.last_center is None:
             return None
-        n, labels, stats, centroids = cv2.connectedComponentsWithStats(self._colour_mask(), connectivity=8)
-        h, w = labels.shape
-        best, best_d = -1, self.cfg.gate_frac * w
-        for k in range(1, n):
-            area = stats[k, cv2.CC_STAT_AREA]
-            if area < self.cfg.min_area_frac * h * w or area > self.cfg.max_area_frac * h * w:
-                continue
-            d = float(np.linalg.norm(centroids[k] - self.last_center))
-            if d < best_d:
-                best, best_d = k, d
-        if best < 0:
-            return None
-        mask = (labels == best).astype(np.uint8) * 255
-        self.mask = mask
-        self.held += 1
-        center = silhouette_center(mask)
-        self.last_center = center
-        return None if center is None else center.copy()
+        region = self._nearest_region(self._colour_mask())
+        return None if region is None else self._hold_on(region)
 
     def _homography(self, prev: np.ndarray, gray: np.ndarray) -> np.ndarray | None:
         cfg = self.cfg

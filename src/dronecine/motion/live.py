@@ -117,12 +117,7 @@ class Authenticator:
         if kind == "osc":
             from pythonosc.osc_message import OscMessage, ParseError
 
-            split = auth.osc_unsigned(data)
-            if split is None:
-                raise FrameError("unsigned", "no HMAC argument")
-            unsigned, digest = split
-            if not auth.verify(self.key, unsigned, digest):
-                raise FrameError("bad signature", "the HMAC does not verify")
+            unsigned = self._verified(auth.osc_unsigned(data), "no HMAC argument")
             try:
                 msg = OscMessage(unsigned)
             except (ParseError, IndexError, ValueError, TypeError):
@@ -132,12 +127,7 @@ class Authenticator:
                 raise FrameError("malformed", "a signed OSC message ends with sender, counter, HMAC")
             self._fresh(params[-2], params[-1])
             return msg.address, params[:-2]
-        split_json = auth.split_json(data)
-        if split_json is None:
-            raise FrameError("unsigned", 'no "hmac" member')
-        body, digest = split_json
-        if not auth.verify(self.key, body, digest):
-            raise FrameError("bad signature", "the HMAC does not verify")
+        body = self._verified(auth.split_json(data), 'no "hmac" member')
         try:
             frame = json.loads(body.decode("utf-8"))
         except (UnicodeDecodeError, json.JSONDecodeError):
@@ -147,6 +137,15 @@ class Authenticator:
             raise FrameError("malformed", 'a signed frame has "sender" (a string) and "counter" (an integer)')
         self._fresh(sender, counter)
         return body
+
+    def _verified(self, split: tuple[bytes, bytes] | None, missing: str) -> bytes:
+        """The signed part of a datagram whose HMAC verifies (``split``: it and the HMAC)."""
+        if split is None:
+            raise FrameError("unsigned", missing)
+        signed, digest = split
+        if not auth.verify(self.key, signed, digest):
+            raise FrameError("bad signature", "the HMAC does not verify")
+        return signed
 
     def _fresh(self, sender: str, counter: int) -> None:
         last = self.last.get(sender)
