@@ -312,7 +312,9 @@ def test_stress_episodes_that_drove_the_reference_to_the_speed_limit_keep_the_je
     """Two episodes of ``stress ../shared/data/cmu --couples`` (a dancer crossing, with
     ``rehearsed``; a couple, with ``px4-follow``) in which the reference reached 4 m/s while
     turning: the clip of the velocity at the limit was a jerk spike (94 and 57 m/s^3 against
-    12). The acceleration that adds speed now comes down first, within the jerk limit."""
+    12). The acceleration that adds speed now comes down first, within the jerk limit. (Since the
+    trajectories are tracked with feed-forward these episodes no longer reach the limit; the
+    mechanism itself is tested at the limit in ``test_jerk_limited.py``.)"""
     from dronecine.motion import find_takes, load_performance
     from dronecine.planners import PLANNERS
     from dronecine.skeleton import Take
@@ -330,7 +332,7 @@ def test_stress_episodes_that_drove_the_reference_to_the_speed_limit_keep_the_je
     case = draw_case(seed, len(motions), [m.duration for m in motions], list(PLANNERS.names),
                      [c.duration for c in couples], two=True)
     row = run_case((case, case_take(case, motions, couples), "point-mass", EpisodeConfig()))
-    assert row["peak_speed_xy"] > 3.99  # the episode does reach the limit
+    assert row["peak_speed_xy"] <= EpisodeConfig().airframe.max_speed_xy * (1 + 1e-6)
     assert row["violations"] == [] and row["peak_jerk_xy"] <= EpisodeConfig().airframe.max_jerk_xy * (1 + 1e-6)
 
 

@@ -18,7 +18,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "dronecine"
 # bottom first; a module is named by its path under dronecine/, a package by its folder
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("errors",),
-    ("geometry", "files", "registry", "config", "auth"),
+    ("geometry", "files", "registry", "config", "auth", "jerk_limited"),
     ("settings",),
     ("skeleton", "camera.pinhole"),
     ("occlusion",),
@@ -32,7 +32,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("episode", "live"),
     ("sitl",),
     ("cluster",),
-    ("evaluate", "output", "render", "report"),
+    ("evaluate", "output", "render", "report", "tracking"),
     ("film", "bench", "stress", "sweep", "stream", "rehearsal_check"),
     ("review",),
     ("cli", "__init__"),

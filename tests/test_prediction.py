@@ -136,9 +136,9 @@ def test_predictive_turns_to_a_still_subjects_best_side_within_the_envelope(reco
         obs = Observation(0.1 * k, joints, VehicleState(0.1 * k, pos, np.zeros(3), 0.0))
         wp = planner.plan(obs)
         ends.append(wp.info["horizon_end_deg"])
-        waypoints.append(wp.end_deg)
-        assert np.isfinite(wp.end_deg)
-        a = math.radians(wp.end_deg)  # a vehicle that follows its reference
+        waypoints.append(wp.info["waypoint_deg"])
+        assert np.isfinite(wp.info["waypoint_deg"])
+        a = math.radians(wp.info["waypoint_deg"])  # a vehicle that follows its reference
         pos = np.array([c[0] + 2.5 * math.cos(a), c[1] + 2.5 * math.sin(a), 2.2])
     assert abs(ends[0]) <= 10.0  # heading for the best side from the first plan
     assert abs(waypoints[-1]) <= 2.0 and abs(ends[-1]) <= 2.0  # and there after 3 s

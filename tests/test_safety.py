@@ -11,7 +11,8 @@ import pytest
 from dronecine.camera.pinhole import camera_axes, look_at_angles
 from dronecine.config import AirframeLimits, EstimateErrorConfig, Intrinsics, RelativeSensingConfig, SafetyConfig
 from dronecine.geometry import wrap_pi
-from dronecine.guidance import ReferenceShaper, stopping_speed
+from dronecine.guidance import ReferenceShaper
+from dronecine.jerk_limited import stopping_speed
 from dronecine.records import CameraMeasurement, VehicleState
 from dronecine.relative import RelativeSubjectEstimator, subject_height
 from dronecine.safety import SafetyGuard, nearest_joint_distance
@@ -194,62 +195,79 @@ def test_the_disc_grows_with_the_approach_speed_the_offset_weight_keeps(weight):
     assert guard.radius == pytest.approx(still + approach * safety.reaction_s)
 
 
-class _Swing:
-    """An orbit command swinging +-15 deg at 0.25 Hz round the drone's start azimuth."""
-
-    name, period = "swing", 0.1
-
-    def reset(self, obs):
-        rel = obs.own.position[:2] - obs.centroid[:2]
-        self.start = (math.degrees(math.atan2(rel[1], rel[0])), obs.t)
-
-    def observe(self, obs):
-        pass
-
-    def azimuth(self, t):
-        a0, t0 = self.start
-        return a0 + 15.0 * math.sin(2 * math.pi * 0.25 * max(t - t0 - 1.0, 0.0))
-
-    def plan(self, obs):
-        from dronecine.planners import OrbitWaypoint
-
-        return OrbitWaypoint(obs.t, self.azimuth(obs.t), self.azimuth(obs.t + self.period), self.period, 2.5, 2.2)
-
-
-def test_an_orbit_swing_round_a_still_subject_is_flown_without_overshoot_when_noise_does_not_grow_the_disc(
-        embedded_motion):
+def test_the_orbit_probe_is_flown_as_planned_on_the_planned_circle(embedded_motion):
     """Closed loop (quadrotor, no wind or estimate error, relative sensing on): a subject standing
-    still and a gentle orbit swing. With the disc grown by the skeleton's own motion alone
-    (approach_offset_weight 0) the drone swings at most 1.35 x the command and within 0.3 s of
-    it; with the navigation frame's (1, the default), the fused offset's noise makes the disc
-    breathe and the swing overshoots further (±24.8° for ±15° in docs/method.md 8c). Truth keeps its
-    clearance."""
+    still and a trajectory swinging +-15 deg at 0.25 Hz round it (issue 20's probe). Tracked with
+    feed-forward, on a standoff that does not breathe with the estimate's noise, it is flown within
+    +-16.5 deg and at most 0.15 s late, on the planned 2.5 m circle (the still pose is clear there);
+    with the guard's approach term counting the fused offset's noise (weight 1) it still is."""
     from dataclasses import replace
 
-    from dronecine.config import DISTURBANCE_CHOICES, EpisodeConfig
-    from dronecine.episode import run_episode
-    from dronecine.metrics import frame_metrics
-    from dronecine.skeleton import Motion
+    from dronecine.config import EpisodeConfig
+    from dronecine.tracking import probe
 
-    t = np.arange(0.0, 10.0, 1.0 / embedded_motion.fps)
-    still = Motion(t, np.repeat(embedded_motion.joints[:1], t.size, axis=0), embedded_motion.fps, "still", "held")
-    swings = {}
     for weight in (0.0, 1.0):
-        cfg = EpisodeConfig(disturbances=DISTURBANCE_CHOICES["off"])
+        cfg = EpisodeConfig()
         cfg = replace(cfg, safety=replace(cfg.safety, approach_offset_weight=weight))
-        planner = _Swing()
-        rec = run_episode(still, cfg, planner=planner)
-        assert rec.clearance_min >= cfg.safety.breach_clearance
-        flown = np.degrees(np.unwrap(np.radians(frame_metrics(rec, still).theta_deg)))
-        sel = rec.t > 3.0
-        a0 = planner.start[0]
-        flown = flown[sel] - a0 - 360.0 * np.round((flown[sel][0] - a0) / 360.0)
-        lags = np.arange(0.0, 1.0, 0.02)
-        dev = [np.mean(np.abs(flown - np.array([planner.azimuth(x - d) - a0 for x in rec.t[sel]]))) for d in lags]
-        swings[weight] = (np.ptp(flown) / 2, lags[int(np.argmin(dev))])
-    amplitude, lag = swings[0.0]
-    assert 15.0 * 0.9 <= amplitude <= 15.0 * 1.35 and lag <= 0.3
-    assert swings[1.0][0] > amplitude + 2.0  # the offset's noise in the approach term is what overshoots
+        r = probe(embedded_motion, 15.0, 0.25, cfg)
+        assert 15.0 * 0.95 <= r["swing_deg"] <= 16.5 and r["late_s"] <= 0.15, (weight, r)
+        assert r["distance_m"] == pytest.approx(cfg.circle.radius, abs=0.1)
+
+
+def test_the_standoff_is_the_planned_radius_where_clear_and_what_a_joint_demands_elsewhere():
+    """Hand-computed: the ray from the centre along the azimuth leaves a joint's circle of radius D
+    at ``b + sqrt(b^2 - |q|^2 + D^2)``."""
+    from dronecine.safety import standoff_radius
+
+    c = np.zeros(2)
+    joints = np.array([[2.0, 0.0], [2.0, 0.6], [-0.3, 0.0]])
+    assert standoff_radius(joints[:1], c, 0.0, 2.5, 1.0) == pytest.approx(3.0)
+    assert standoff_radius(joints[1:2], c, 0.0, 2.5, 1.0) == pytest.approx(2.0 + math.sqrt(4.0 - 4.36 + 1.0))
+    assert standoff_radius(joints, c, 0.0, 2.5, 1.0) == pytest.approx(3.0)  # the farthest demand
+    assert standoff_radius(joints, c, math.pi / 2, 2.5, 1.0) == 2.5  # clear that way: the planned radius
+    assert standoff_radius(joints, c, math.pi, 0.5, 1.0) == pytest.approx(1.3)  # the joint behind the centre
+
+
+def test_the_standoff_goes_out_at_once_and_comes_back_slowly():
+    """An arm swung out towards the drone pushes the trajectory out that step; withdrawn, the
+    standoff comes back at STANDOFF_RELEASE (the estimate's noise cannot make it breathe)."""
+    from dronecine.safety import STANDOFF_RELEASE
+
+    safety = SafetyConfig(approach_offset_weight=0.0)
+    guard = SafetyGuard(AirframeLimits(), safety)
+    body = t_pose()
+    c = body[:, :2].mean(axis=0)
+    drone = c + np.array([2.5, 0.0])
+    guard.update(body, np.zeros(2), drone, drone, 0.0, np.zeros(2))
+    base = guard.standoff(c, 0.0, 2.5)
+    arm = body.copy()
+    arm[np.argmax(arm[:, 0])] += np.array([1.2, 0.0, 0.0])  # a hand 1.2 m further towards the drone
+    guard.update(arm, np.zeros(2), drone, drone, 0.1, np.zeros(2))
+    out = guard.standoff(c, 0.0, 2.5)
+    reach = float(arm[:, 0].max() - c[0])
+    assert out == pytest.approx(max(2.5, reach + guard.clearance), abs=1e-9) and out > base + 0.3
+    guard.update(body, np.zeros(2), drone, drone, 1.1, np.zeros(2))
+    assert guard.standoff(c, 0.0, 2.5) == pytest.approx(max(base, out - STANDOFF_RELEASE * 1.0))
+    guard.update(body, np.zeros(2), drone, drone, 20.0, np.zeros(2))
+    assert guard.standoff(c, 0.0, 2.5) == pytest.approx(base)
+
+
+def test_the_joint_barrier_stops_a_reference_short_of_a_joint():
+    """A trajectory straight at a still subject (a planner's bad idea): the reference tracking it
+    under the joint barrier slows to a stop no nearer than the safe distance, within the envelope."""
+    env, safety = AirframeLimits(), SafetyConfig()
+    guard = SafetyGuard(env, safety)
+    joints = t_pose()
+    shaper = ReferenceShaper(env, np.array([4.0, 0.0, 2.2]), math.pi)
+    nearest, prev_v = [], np.zeros(2)
+    for i in range(int(6 / DT)):
+        guard.update(joints, np.zeros(2), shaper.p[:2], shaper.p[:2], i * DT)
+        sp = shaper.step(np.array([0.0, 0.0, 2.2]), np.zeros(3), math.pi, DT, guard=guard.barrier)
+        nearest.append(nearest_joint_distance(sp.position[:2], joints))
+        assert math.hypot(*(sp.velocity[:2] - prev_v)) / DT <= env.max_accel_xy + 1e-6
+        prev_v = sp.velocity[:2].copy()
+    assert min(nearest) >= safety.safe_distance - 0.02
+    assert nearest[-1] < safety.safe_distance + 0.3  # and it did come in to it
 
 
 def test_v2_estimate_is_smooth_and_its_velocity_is_its_derivative():

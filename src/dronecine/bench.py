@@ -202,6 +202,18 @@ def verify_times(motion: Motion, frames: int = 2000) -> dict:
     return out
 
 
+TRACKED_METHODS = ("paper", "predictive", "rehearsed")
+
+
+def tracking_figures(motion: Motion) -> dict:
+    """How closely the flight follows the plan (``dronecine.tracking``): the orbit probe (±15° at
+    0.25 Hz round the clip's first pose) and, per orbiting method on the clip, the flown azimuth's
+    lag behind its plan state and the viewpoint error each scores."""
+    from dronecine.tracking import plan_lag, probe
+
+    return {"probe": probe(motion, 15.0, 0.25), **{m: plan_lag(motion, m) for m in TRACKED_METHODS}}
+
+
 def run_benchmark(motion: Motion) -> dict:
     result: dict = {"clip": motion.name, "duration_s": motion.duration, "planning_cycle_ms": {}, "episode": {}}
     for method in PLANNERS:
@@ -220,6 +232,7 @@ def run_benchmark(motion: Motion) -> dict:
         result["episode"][vehicle] = {"wall_s": wall, "x_real_time": motion.duration / wall,
                                       "sim_steps": rec.sim_steps, "us_per_step": wall / rec.sim_steps * 1e6}
     result["agreement"] = agreement(motion)
+    result["tracking"] = tracking_figures(motion)
     _print(result)
     return result
 
@@ -262,6 +275,18 @@ def _print(result: dict) -> None:
     console.print(f"fast quadrotor vs RotorPy's integration (closed loop, no wind): position RMS "
                   f"{a['position_rms_m'] * 1000:.2f} mm, max {a['position_max_m'] * 1000:.2f} mm; viewpoint error "
                   + " vs ".join(f"{v:.2f}°" for v in a["viewpoint_error_deg"].values()))
+    tr = result["tracking"]
+    pr = tr["probe"]
+    console.print(f"orbit probe ±{pr['amplitude_deg']:g}° at {pr['frequency_hz']:g} Hz: flown ±{pr['swing_deg']:.1f}°, "
+                  f"{pr['late_s']:.2f} s late, {pr['residual_deg']:.2f}° apart after that, at {pr['distance_m']:.2f} m")
+    t = Table(title=f"Flown against the plan — {result['clip']}")
+    for col in ("method", "lag (s)", "|flown − plan| (°)", "viewpoint error flown / plan (°)"):
+        t.add_column(col, justify="right" if col != "method" else "left")
+    for m in TRACKED_METHODS:
+        r = tr[m]
+        t.add_row(m, f"{r['lag_s']:.2f}", f"{r['gap_deg']:.1f}",
+                  f"{r['flown_error_deg']:.1f} / {r['plan_error_deg']:.1f}")
+    console.print(t)
 
 
 def live_latency(motion: Motion, seconds: float = 60.0, method: str = "paper") -> dict:

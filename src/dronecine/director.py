@@ -36,7 +36,7 @@ import numpy as np
 from dronecine.camera.aim import CameraAim
 from dronecine.config import AirframeLimits, FramingConfig, RelativeSensingConfig, SafetyConfig
 from dronecine.guidance import ReferenceShaper, SubjectFilter
-from dronecine.planners.base import Planner, Waypoint, WorldWaypoint
+from dronecine.planners.base import Planner, Trajectory, Waypoint, WorldWaypoint
 from dronecine.records import Command, Observation, PlanRecord
 from dronecine.relative import RelativeSubjectEstimator
 from dronecine.safety import SafetyGuard, nearest_joint_distance, project_out
@@ -82,11 +82,23 @@ class Director:
         self.shaper = ReferenceShaper(self.airframe, obs.own.position, obs.own.yaw)
         self.planner.reset(obs)
         self.waypoint: Waypoint = WorldWaypoint(obs.t, obs.own.position.copy())
+        self.trajectory: Trajectory | None = None  # the waypoint, if a trajectory (tracked with feed-forward)
         self.subject = SubjectFilter(self.subject_filter_hz * 2 * math.pi, c)
         self.guard_subject = SubjectFilter(self.safety.subject_filter_hz * 2 * math.pi, c)
         self.next_plan = obs.t
         self._last_t = obs.t
         self._started = True
+
+    def target(self, t: float, c_xy: np.ndarray, c_vel: np.ndarray,
+               hold: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """The waypoint's position, velocity and acceleration at ``t``. A trajectory is flown at
+        the standoff the guard gives its azimuth, with its velocity and acceleration fed forward;
+        a point goal is kept out onto the guard's routing circle (no acceleration)."""
+        if self.trajectory is not None:
+            s = self.trajectory.orbit(t, c_xy, c_vel)
+            return s.world(self.guard.standoff(s.center, s.azimuth, s.radius, hold))
+        goal, goal_vel = self.waypoint.goal(t, c_xy, c_vel)
+        return self.guard.keep_out(goal), np.asarray(goal_vel), None
 
     def in_navigation_frame(self, obs: Observation) -> Observation:
         """``obs`` with the joints moved into the drone's navigation frame by the fused offset."""
@@ -124,14 +136,15 @@ class Director:
         plan = None
         if t >= self.next_plan - 1e-9:
             self.waypoint = self.planner.plan(nav)
-            target, _ = self.waypoint.goal(t + self.planner.period, c_xy, c_vel)
-            plan = PlanRecord(t, self.guard.keep_out(target), dict(self.waypoint.info))
+            self.trajectory = self.waypoint if isinstance(self.waypoint, Trajectory) else None
+            target, _, _ = self.target(t + self.planner.period, c_xy, c_vel, hold=False)
+            plan = PlanRecord(t, target, dict(self.waypoint.info))
             self.next_plan += self.planner.period
-        goal, goal_vel = self.waypoint.goal(t, c_xy, c_vel)
-        goal = self.guard.keep_out(goal)
+        goal, goal_vel, goal_acc = self.target(t, c_xy, c_vel)
         self.goal, self.subject_velocity = goal, np.asarray(c_vel)  # read by a world that waits for a pose
         yaw_cmd, pitch_cmd = self.aim.command(obs.own.position, c)
-        sp = self.shaper.step(goal, np.asarray(goal_vel), yaw_cmd, dt, guard=self.guard)
+        guard = self.guard if self.trajectory is None else self.guard.barrier
+        sp = self.shaper.step(goal, goal_vel, yaw_cmd, dt, guard=guard, goal_acceleration=goal_acc)
         clearance = nearest_joint_distance(sp.position[:2], joints)
         projected = 0.0
         if clearance < self.safety.safe_distance:  # the guard's last resort: move the position only

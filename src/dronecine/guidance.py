@@ -18,13 +18,10 @@ import numpy as np
 
 from dronecine.config import AirframeLimits, ViewingCircle
 from dronecine.geometry import wrap_pi
+from dronecine.jerk_limited import Limits, accelerate, approach_velocity, limit, norm
 from dronecine.records import Setpoint
 from dronecine.skeleton import facing
 
-POSITION_GAIN = 2.5  # 1/s: near the goal the reference closes the gap with a 0.4 s time constant
-VELOCITY_GAIN = 10.0  # 1/s: the velocity loop, 4x the position gain (critically damped)
-SPEED_JERK_FRACTION = 0.8  # of the jerk limit, for ramping the speed-adding acceleration to zero at max speed
-BRAKE_FRACTION = 0.8  # of the acceleration limit used when planning to stop (the rest is margin)
 YAW_GAIN = 8.0  # 1/s: the yaw reference closes a heading error with a 0.125 s time constant
 
 
@@ -38,16 +35,6 @@ def circle_point(center: np.ndarray, azimuth: float, circle: ViewingCircle) -> n
     """The viewpoint at ``azimuth`` on the viewing circle around ``center``, at the circle's height."""
     return np.array([center[0] + circle.radius * math.cos(azimuth), center[1] + circle.radius * math.sin(azimuth),
                      circle.height])
-
-
-def stopping_speed(distance: float, accel: float, jerk: float) -> float:
-    """The largest speed from which a jerk-limited stop (decelerating at ``accel`` after a ramp
-    of ``accel / jerk`` seconds) ends within ``distance``: the root of
-    ``v^2 / (2 a) + v a / j = d``."""
-    if distance <= 0.0:
-        return 0.0
-    tj = accel / jerk
-    return accel * (-tj + math.sqrt(tj * tj + 2.0 * distance / accel))
 
 
 def keep_out(point: np.ndarray, center_xy: np.ndarray, radius: float) -> np.ndarray:
@@ -93,11 +80,6 @@ def clamp(x: float, lo: float, hi: float) -> float:
     return lo if x < lo else hi if x > hi else x
 
 
-def _limit(v: np.ndarray, m: float) -> np.ndarray:
-    n = math.hypot(float(v[0]), float(v[1])) if len(v) == 2 else float(np.linalg.norm(v))
-    return v if n <= m or n == 0.0 else v * (m / n)
-
-
 class VelocityGuard(Protocol):
     """Bounds the reference's desired horizontal velocity (a safety guard)."""
 
@@ -105,64 +87,41 @@ class VelocityGuard(Protocol):
         """The point to head for now and the path length to the goal (around what it guards)."""
         ...
 
-    def constrain(self, position_xy: np.ndarray, velocity_xy: np.ndarray) -> np.ndarray:
-        """The desired velocity, bounded."""
+    def constrain(self, position_xy: np.ndarray, velocity_xy: np.ndarray,
+                  state: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+        """The desired velocity, bounded; ``state`` is the reference's velocity and acceleration."""
         ...
 
 
 class ReferenceShaper:
-    """Kinematic reference generator within the :class:`~dronecine.config.AirframeLimits`."""
+    """Kinematic reference generator within the :class:`~dronecine.config.AirframeLimits`: the
+    horizontal reference is a :class:`~dronecine.jerk_limited` state tracking the goal (routed and
+    bounded by the guard), with the goal's velocity and acceleration fed forward."""
 
     def __init__(self, airframe: AirframeLimits, position: np.ndarray, yaw: float) -> None:
         self.env = airframe
+        self.limits = Limits(airframe.max_speed_xy, airframe.max_accel_xy, airframe.max_jerk_xy)
         self.p = np.array(position, dtype=float)
         self.v = np.zeros(3)
         self.a = np.zeros(3)
         self.yaw = float(yaw)
         self.yaw_rate = 0.0
 
-    def desired_velocity(self, goal: np.ndarray, goal_velocity: np.ndarray,
-                         guard: VelocityGuard | None = None) -> np.ndarray:
+    def desired_velocity(self, goal: np.ndarray, goal_velocity: np.ndarray, guard: VelocityGuard | None = None,
+                         goal_acceleration: np.ndarray | None = None) -> np.ndarray:
         """Horizontal velocity towards ``goal``: stopping-aware, plus the goal's own velocity."""
-        env = self.env
-        head_for, dist = (goal[:2], float(np.hypot(*(goal[:2] - self.p[:2])))) if guard is None else \
-            guard.route(self.p[:2], goal[:2])
-        e = head_for - self.p[:2]
-        n = float(np.hypot(*e))
-        a_brake = BRAKE_FRACTION * env.max_accel_xy
-        speed = min(env.max_speed_xy, stopping_speed(dist, a_brake, env.max_jerk_xy), POSITION_GAIN * dist)
-        v_des = (e / n * speed if n > 1e-9 else np.zeros(2)) + goal_velocity[:2]
-        v_des = _limit(v_des, env.max_speed_xy)
-        return v_des if guard is None else guard.constrain(self.p[:2], v_des)
+        head_for, dist = (goal[:2], norm(goal[:2] - self.p[:2])) if guard is None else guard.route(self.p[:2], goal[:2])
+        ff = None if goal_acceleration is None else np.asarray(goal_acceleration, dtype=float)[:2]
+        v_des = approach_velocity(head_for - self.p[:2], dist, self.v[:2], self.a[:2],
+                                  np.asarray(goal_velocity, dtype=float)[:2], self.limits, ff)
+        return v_des if guard is None else guard.constrain(self.p[:2], v_des, (self.v[:2], self.a[:2]))
 
     def step(self, goal: np.ndarray, goal_velocity: np.ndarray, yaw_goal: float, dt: float,
-             guard: VelocityGuard | None = None) -> Setpoint:
+             guard: VelocityGuard | None = None, goal_acceleration: np.ndarray | None = None) -> Setpoint:
         env = self.env
-        v_des = self.desired_velocity(goal, goal_velocity, guard)
-        # velocity loop: aim at the velocity the current acceleration would reach if ramped to
-        # zero at the jerk limit, so the jerk-limited acceleration never overshoots it
-        a_now = self.a[:2]
-        v_pred = self.v[:2] + a_now * float(np.hypot(*a_now)) / (2.0 * env.max_jerk_xy)
-        a_des = _limit(VELOCITY_GAIN * (v_des - v_pred), env.max_accel_xy)
-        a_new = a_now + _limit(a_des - a_now, env.max_jerk_xy * dt)
-        # near the speed limit, the acceleration that adds speed stays under the speed at which the
-        # jerk limit can still take it to zero by the limit, and bringing it there comes first in the
-        # jerk budget (a clip of the velocity at the limit is a jerk spike: it was, by up to
-        # 94 m/s^3, in stress episodes of two dancers that drove the reference to 4 m/s)
-        speed = float(np.hypot(*self.v[:2]))
-        if speed > 1e-9:
-            u = self.v[:2] / speed
-            ahead = speed + max(float(a_now @ u), 0.0) * dt  # the speed this step reaches
-            cap = math.sqrt(2.0 * SPEED_JERK_FRACTION * env.max_jerk_xy * max(env.max_speed_xy - ahead, 0.0))
-            if float(a_new @ u) > cap:
-                budget = env.max_jerk_xy * dt
-                d = a_des - a_now
-                d_along = max(min(float(d @ u), cap - float(a_now @ u)), -budget)
-                perp = d - float(d @ u) * u
-                a_new = a_now + d_along * u + _limit(perp, math.sqrt(max(budget**2 - d_along**2, 0.0)))
-        a_new = _limit(a_new, env.max_accel_xy)
-        v_new = _limit(self.v[:2] + a_new * dt, env.max_speed_xy)
-        a_new = (v_new - self.v[:2]) / dt
+        v_des = self.desired_velocity(goal, goal_velocity, guard, goal_acceleration)
+        ff = np.zeros(2) if goal_acceleration is None else np.asarray(goal_acceleration, dtype=float)[:2]
+        v_new, a_new = accelerate(self.v[:2], self.a[:2], v_des, ff, self.limits, dt)
         # vertical: same idea, one axis, no jerk limit
         ez = goal[2] - self.p[2]
         vz_des = math.copysign(min(env.max_speed_z, math.sqrt(2 * 0.7 * env.max_accel_z * abs(ez)),
@@ -181,3 +140,7 @@ class ReferenceShaper:
         self.yaw = self.yaw + rate * dt
         self.yaw_rate = rate
         return Setpoint(self.p.copy(), self.v.copy(), self.a.copy(), self.yaw, self.yaw_rate)
+
+
+__all__ = ["ReferenceShaper", "SubjectFilter", "VelocityGuard", "circle_point", "clamp", "facing_azimuth",
+           "keep_out", "limit"]

@@ -13,10 +13,13 @@ from collections.abc import Callable
 from dronecine.config import AirframeLimits, SafetyConfig, ViewingCircle
 from dronecine.errors import OptionError
 from dronecine.planners.base import (
+    AzimuthTrajectory,
     Observation,
     OffsetWaypoint,
+    OrbitState,
     OrbitWaypoint,
     Planner,
+    Trajectory,
     Waypoint,
     WorldWaypoint,
 )
@@ -109,5 +112,5 @@ PLANNERS: Registry[PlannerFactory] = Registry("method", {
 DEFAULT_METHODS: tuple[str, ...] = ("paper", "follow-me", "px4-follow", "px4-follow-90", "fixed")
 
 
-__all__ = ["DEFAULT_METHODS", "PLANNERS", "Observation", "OffsetWaypoint", "OrbitWaypoint", "Planner",
-           "PlannerFactory", "Waypoint", "WorldWaypoint"]
+__all__ = ["DEFAULT_METHODS", "PLANNERS", "AzimuthTrajectory", "Observation", "OffsetWaypoint", "OrbitState",
+           "OrbitWaypoint", "Planner", "PlannerFactory", "Trajectory", "Waypoint", "WorldWaypoint"]

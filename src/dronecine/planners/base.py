@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from dronecine.plans import AzimuthPlan
 from dronecine.records import Observation
@@ -33,6 +34,55 @@ class Waypoint(Protocol):
     info: dict
 
     def goal(self, t: float, c_xy: np.ndarray, c_vel_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+@dataclass(frozen=True)
+class OrbitState:
+    """Where a trajectory in the subject's frame is at one time: the centre it orbits (the
+    subject, or where a rehearsal puts it) with its velocity and acceleration, the azimuth round it
+    (rad, counter-clockwise from +x) with its rate and acceleration, the radius and the height.
+
+    :meth:`world` is the point with its velocity and acceleration in the navigation frame, by
+    differentiating ``c + r (cos θ, sin θ)`` at constant ``r``: the feed-forward the director
+    tracks it with."""
+
+    center: np.ndarray  # (2,)
+    center_velocity: np.ndarray  # (2,)
+    center_acceleration: np.ndarray  # (2,)
+    azimuth: float  # rad
+    rate: float  # rad/s
+    accel: float  # rad/s^2
+    radius: float  # m
+    height: float  # m
+
+    def world(self, radius: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position, velocity and acceleration (3,) at ``radius`` (default the planned one)."""
+        r = self.radius if radius is None else radius
+        ca, sa = math.cos(self.azimuth), math.sin(self.azimuth)
+        w, dw = self.rate, self.accel
+        c, cv, cacc = self.center, self.center_velocity, self.center_acceleration
+        p = np.array([c[0] + r * ca, c[1] + r * sa, self.height])
+        v = np.array([cv[0] - r * w * sa, cv[1] + r * w * ca, 0.0])
+        a = np.array([cacc[0] - r * (w * w * ca + dw * sa), cacc[1] - r * (w * w * sa - dw * ca), 0.0])
+        return p, v, a
+
+
+@runtime_checkable
+class Trajectory(Protocol):
+    """A waypoint that is a time-parameterized path in the subject's frame (issue 20): the
+    director tracks :meth:`orbit` with position, velocity and acceleration feed-forward, and the
+    safety guard constrains its radius (the standoff a joint demands), not the reference."""
+
+    t0: float
+    info: dict
+
+    def goal(self, t: float, c_xy: np.ndarray, c_vel_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def orbit(self, t: float, c_xy: np.ndarray, c_vel_xy: np.ndarray) -> OrbitState: ...
+
+
+ZERO2 = np.zeros(2)
+ZERO2.setflags(write=False)
 
 
 @dataclass
@@ -61,6 +111,12 @@ class OffsetWaypoint:
         return (np.array([c_xy[0] + self.offset[0], c_xy[1] + self.offset[1], self.height]),
                 np.array([c_vel_xy[0], c_vel_xy[1], 0.0]))
 
+    def orbit(self, t: float, c_xy: np.ndarray, c_vel_xy: np.ndarray) -> OrbitState:
+        """The offset as a still point of the subject's frame (its bearing and distance)."""
+        return OrbitState(np.asarray(c_xy, dtype=float)[:2], np.asarray(c_vel_xy, dtype=float)[:2], ZERO2,
+                          math.atan2(self.offset[1], self.offset[0]), 0.0, 0.0, float(np.hypot(*self.offset)),
+                          self.height)
+
 
 @dataclass
 class OrbitWaypoint:
@@ -81,14 +137,53 @@ class OrbitWaypoint:
         return self.start_deg + f * (self.end_deg - self.start_deg)
 
     def goal(self, t: float, c_xy: np.ndarray, c_vel_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        a = math.radians(self.azimuth_deg(t))
+        p, v, _ = self.orbit(t, c_xy, c_vel_xy).world()
+        return p, v
+
+    def orbit(self, t: float, c_xy: np.ndarray, c_vel_xy: np.ndarray) -> OrbitState:
+        """The ramp's azimuth and rate (no acceleration: a waypoint, not a planned trajectory)."""
         moving = self.duration > 0 and self.t0 <= t < self.t0 + self.duration
         omega = math.radians(self.end_deg - self.start_deg) / self.duration if moving else 0.0
-        radial = np.array([math.cos(a), math.sin(a)])
-        tangent = np.array([-radial[1], radial[0]])
-        pos = np.array([*(c_xy + self.radius * radial), self.height])
-        vel = np.array([*(c_vel_xy + self.radius * omega * tangent), 0.0])
-        return pos, vel
+        return OrbitState(np.asarray(c_xy, dtype=float)[:2], np.asarray(c_vel_xy, dtype=float)[:2], ZERO2,
+                          math.radians(self.azimuth_deg(t)), omega, 0.0, self.radius, self.height)
+
+
+@dataclass
+class AzimuthTrajectory:
+    """A planned azimuth path round the subject as observed: ``azimuth_deg`` (unwrapped) at
+    ``t0 + tau`` for ``tau`` on ``taus``, as a cubic spline (continuous rate and acceleration,
+    the first rate the plan's own), at ``radius`` and ``height``; held at its last azimuth, at rate
+    zero, past the horizon (a planner re-plans long before)."""
+
+    t0: float
+    taus: np.ndarray
+    azimuth_deg: np.ndarray
+    radius: float
+    height: float
+    start_rate_deg: float = 0.0
+    info: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.spline = CubicSpline(self.taus, np.radians(self.azimuth_deg),
+                                  bc_type=((1, math.radians(self.start_rate_deg)), (2, 0.0)))
+        self.horizon = float(self.taus[-1])
+
+    def azimuth_at(self, t: float) -> tuple[float, float, float]:
+        """Azimuth (rad), rate and acceleration at ``t``."""
+        tau = t - self.t0
+        if tau >= self.horizon:
+            return float(self.spline(self.horizon)), 0.0, 0.0
+        tau = max(tau, 0.0)
+        return float(self.spline(tau)), float(self.spline(tau, 1)), float(self.spline(tau, 2))
+
+    def goal(self, t: float, c_xy: np.ndarray, c_vel_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        p, v, _ = self.orbit(t, c_xy, c_vel_xy).world()
+        return p, v
+
+    def orbit(self, t: float, c_xy: np.ndarray, c_vel_xy: np.ndarray) -> OrbitState:
+        a, w, dw = self.azimuth_at(t)
+        return OrbitState(np.asarray(c_xy, dtype=float)[:2], np.asarray(c_vel_xy, dtype=float)[:2], ZERO2,
+                          a, w, dw, self.radius, self.height)
 
 
 class Planner(Protocol):
@@ -150,5 +245,5 @@ class CentroidHistory:
         return self.c[-1] - self.at(max(now - window, self.t[0]))
 
 
-__all__ = ["CentroidHistory", "Observation", "OffsetWaypoint", "OrbitWaypoint", "Planner", "Rehearsal", "Waypoint",
-           "WorldWaypoint"]
+__all__ = ["AzimuthTrajectory", "CentroidHistory", "Observation", "OffsetWaypoint", "OrbitState", "OrbitWaypoint",
+           "Planner", "Rehearsal", "Trajectory", "Waypoint", "WorldWaypoint"]

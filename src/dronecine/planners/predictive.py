@@ -11,9 +11,10 @@ of the metric (spec section 3) under the prediction of ``planners/prediction.py`
 the error against the optimum perpendicular to the *predicted* window displacement (the part of
 the metric's 0.5 s window already seen, plus the recent velocity extended; its direction trusted
 less the further ahead, a direction drawn uniformly costing 45° at every azimuth), ``e_still``
-against the projection area's optimum of the present pose (held over the horizon). Then it
-flies the first part of that path: an orbit waypoint from the path's azimuth at ``t + lead`` to
-``t + lead + period``, with the same guidance, safety guard and camera aim as every method.
+against the projection area's optimum of the present pose (held over the horizon). The path is
+the trajectory it hands the director (an :class:`~dronecine.planners.base.AzimuthTrajectory`,
+``lead`` early for the vehicle's own lag), tracked with feed-forward under the same safety guard
+and camera aim as every method, until the next plan replaces it.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ import numpy as np
 
 from dronecine.config import AirframeLimits, QualityConfig, SafetyConfig, ViewingCircle, check_ranges
 from dronecine.geometry import delta180, wrap180
-from dronecine.planners.base import CentroidHistory, Observation, OrbitWaypoint
+from dronecine.planners.base import AzimuthTrajectory, CentroidHistory, Observation
 from dronecine.planners.offline import OfflinePlanConfig, cost_to_go, dp_azimuth, speed_grid
 from dronecine.planners.paper import fold_180
 from dronecine.planners.prediction import (
@@ -45,7 +46,7 @@ UNKNOWN_DIRECTION_ERROR_DEG = 45.0  # the mean of delta180 over a uniform direct
 class PredictiveConfig:
     period: float = 0.1  # s, re-planned at 10 Hz
     horizon_s: float = 1.5  # s
-    lead_s: float = 0.3  # s, as rehearsed: the vehicle trails its reference
+    lead_s: float = 0.1  # s, the vehicle's own lag behind a trajectory it tracks (the orbit probe's, `dronecine bench`)
     envelope: OfflinePlanConfig = OfflinePlanConfig()  # the orbit envelope, as the offline plan's
     step_deg: float = 2.0  # azimuth grid (the offline plan's 1 deg costs 4x the time)
     effort: float = 0.002  # weight of (deg per step)^2
@@ -172,7 +173,7 @@ class PredictivePlanner:
             path, moves = np.concatenate([path, rest[1:]]), np.concatenate([moves, rest_moves[1:]])
         return path, moves, float(p[0])
 
-    def plan(self, obs: Observation) -> OrbitWaypoint:
+    def plan(self, obs: Observation) -> AzimuthTrajectory:
         self.history.add(obs.joints_t, obs.sensor_centroid)
         if self.cfg.adapt_prior_s > 0:  # the metric's rule on the window that ends at the last pose
             w = self.quality.window_s
@@ -202,11 +203,12 @@ class PredictivePlanner:
                                      j0)
         az = theta0 + np.concatenate([[0.0], np.cumsum(moves[1:] * step)])
         self.ref = (float(np.interp(self.period, self.taus, az)), float(moves[1] * step / self.dt))
-        start = float(np.interp(self.cfg.lead_s, self.taus, az))
-        end = float(np.interp(self.cfg.lead_s + self.period, self.taus, az))
         radius = max(self.circle.radius, self.safety.safe_distance)
-        return OrbitWaypoint(obs.t, start, end, self.period, radius, self.circle.height, info={
-            "theta0_deg": theta0, "waypoint_deg": end, "p_moving": p_now, "horizon_end_deg": float(az[-1])})
+        # the plan itself is the trajectory the director tracks (with feed-forward), ``lead_s``
+        # early for the vehicle's own lag behind its reference
+        return AzimuthTrajectory(obs.t - self.cfg.lead_s, self.taus, az, radius, self.circle.height, rate, info={
+            "theta0_deg": theta0, "waypoint_deg": float(np.interp(self.cfg.lead_s + self.period, self.taus, az)),
+            "p_moving": p_now, "horizon_end_deg": float(az[-1])})
 
 
 __all__ = ["PredictiveConfig", "PredictivePlanner", "mix"]

@@ -37,7 +37,7 @@ import numpy as np
 
 from dronecine.config import AirframeLimits, ViewingCircle, check_ranges
 from dronecine.geometry import wrap_pi
-from dronecine.guidance import POSITION_GAIN, VELOCITY_GAIN, stopping_speed
+from dronecine.jerk_limited import JerkLimited, Limits
 from dronecine.planners.base import Observation, WorldWaypoint
 
 
@@ -125,26 +125,26 @@ class SecondOrderReferenceModel:
 
 class JerkLimitedAngle:
     """A jerk-limited trajectory of one angle towards a target it can stop on (PX4's orbit angle
-    ``VelocitySmoothing`` with ``computeMaxSpeedFromDistance``)."""
+    ``VelocitySmoothing`` with ``computeMaxSpeedFromDistance``): the shared
+    :class:`~dronecine.jerk_limited.JerkLimited` on one axis."""
 
     def __init__(self, angle: float) -> None:
-        self.angle = angle
-        self.rate = 0.0
-        self.accel = 0.0
+        self.state = JerkLimited(np.array([angle]))
+
+    @property
+    def angle(self) -> float:
+        return float(self.state.p[0])
+
+    @property
+    def rate(self) -> float:
+        return float(self.state.v[0])
+
+    @property
+    def accel(self) -> float:
+        return float(self.state.a[0])
 
     def step(self, target: float, max_rate: float, max_accel: float, max_jerk: float, dt: float) -> None:
-        remaining = target - self.angle
-        ahead = abs(remaining)
-        if self.accel * remaining > 0:  # still accelerating towards it: the ramp-down covers ground first
-            t0 = abs(self.accel) / max_jerk
-            ahead -= abs(self.rate) * t0 + abs(self.accel) * t0 * t0 / 2 - max_jerk * t0**3 / 6
-        want = math.copysign(min(max_rate, stopping_speed(ahead, max_accel, max_jerk),
-                                 POSITION_GAIN * abs(remaining)), remaining)
-        rate_pred = self.rate + self.accel * abs(self.accel) / (2.0 * max_jerk)
-        accel_des = float(np.clip(VELOCITY_GAIN * (want - rate_pred), -max_accel, max_accel))
-        self.accel += float(np.clip(accel_des - self.accel, -max_jerk * dt, max_jerk * dt))
-        self.rate = float(np.clip(self.rate + self.accel * dt, -max_rate, max_rate))
-        self.angle += self.rate * dt
+        self.state.step(np.array([target]), np.zeros(1), None, Limits(max_rate, max_accel, max_jerk), dt)
 
 
 def update_course(course: float, velocity: np.ndarray, deadband: float,

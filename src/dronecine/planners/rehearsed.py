@@ -20,10 +20,11 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from dronecine.config import AirframeLimits, QualityConfig, SafetyConfig, ViewingCircle, check_ranges
 from dronecine.planners.alignment import AlignmentConfig, RehearsalAligner
-from dronecine.planners.base import Observation, OrbitWaypoint, Waypoint
+from dronecine.planners.base import Observation, OrbitState, OrbitWaypoint, Waypoint
 from dronecine.planners.offline import OfflinePlanConfig, plan_offline
 from dronecine.planners.predictive import PredictiveConfig, PredictivePlanner
 from dronecine.plans import AzimuthPlan, read_plan
@@ -33,7 +34,7 @@ from dronecine.skeleton import Motion, Take
 @dataclass(frozen=True)
 class RehearsedConfig:
     period: float = 0.1  # s
-    lead_s: float = 0.3  # s, how far ahead on the plan the reference is put
+    lead_s: float = 0.1  # s, how far ahead on the plan the reference is put (the vehicle's lag behind it)
     offset_tau_s: float = 1.0  # s, low-pass of the rehearsal-to-observation offset
 
     def __post_init__(self) -> None:
@@ -57,6 +58,7 @@ class RehearsedPlanner:
         self.motion: Motion | Take | None = None
         self.offset: np.ndarray | None = None
         self.aligner: RehearsalAligner | None = None
+        self.splines: tuple[AzimuthPlan, PlanSplines] | None = None
         self.fallback = PredictivePlanner(PredictiveConfig(), airframe, circle, safety, quality)
 
     def rehearse(self, motion: Motion | Take | None, plan: str | AzimuthPlan | None) -> None:
@@ -135,19 +137,42 @@ class RehearsedPlanner:
             self.offset = raw
         else:
             self.offset = self.offset + (raw - self.offset) * (1.0 - math.exp(-self.period / self.cfg.offset_tau_s))
-        return RehearsalWaypoint(obs.t, self.plan_data, self.offset.copy(), self.cfg.lead_s + tau - obs.t, radius,
+        if self.splines is None or self.splines[0] is not self.plan_data:
+            self.splines = (self.plan_data, PlanSplines(self.plan_data))
+        return RehearsalWaypoint(obs.t, self.splines[1], self.offset.copy(), self.cfg.lead_s + tau - obs.t, radius,
                                  self.circle.height, info={"waypoint_deg": self.plan_data.at(t + self.period)[0],
                                                            "plan_t": tau, "aligned": True})
+
+
+class PlanSplines:
+    """A plan's azimuth (rad) and centroid track as cubic splines over its time, so a trajectory
+    along it has a continuous rate and acceleration to feed forward; held (at rate zero) outside."""
+
+    def __init__(self, plan: AzimuthPlan) -> None:
+        self.t0, self.t1 = float(plan.t[0]), float(plan.t[-1])
+        self.azimuth = CubicSpline(plan.t, np.radians(plan.azimuth_deg), bc_type="natural")
+        self.centroid = None if plan.centroid_xy is None else CubicSpline(plan.t, plan.centroid_xy, bc_type="natural")
+
+    def at(self, tau: float) -> tuple[float, float, float, np.ndarray, np.ndarray, np.ndarray]:
+        """Azimuth, rate, acceleration; centroid, its velocity and acceleration at ``tau``."""
+        inside = self.t0 < tau < self.t1
+        tau = min(max(tau, self.t0), self.t1)
+        s, c = self.azimuth, self.centroid
+        assert c is not None
+        if not inside:
+            return float(s(tau)), 0.0, 0.0, c(tau), np.zeros(2), np.zeros(2)
+        return float(s(tau)), float(s(tau, 1)), float(s(tau, 2)), c(tau), c(tau, 1), c(tau, 2)
 
 
 @dataclass
 class RehearsalWaypoint:
     """The plan's azimuth around the rehearsal's subject position ``lead`` ahead, moved into the
     drone's frame by ``offset``: the drone goes where the dancer *will* be, not where the
-    filtered observation says they were."""
+    filtered observation says they were. A trajectory: the plan's rate and acceleration, and the
+    rehearsal centroid's, are fed forward."""
 
     t0: float
-    plan: AzimuthPlan
+    plan: PlanSplines
     offset: np.ndarray
     lead: float
     radius: float
@@ -155,15 +180,12 @@ class RehearsalWaypoint:
     info: dict = field(default_factory=dict)
 
     def goal(self, t: float, c_xy: np.ndarray, c_vel_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        tau = t + self.lead
-        az_deg, rate_deg = self.plan.at(tau)
-        c, c_dot = self.plan.centroid_at(tau)
-        a, omega = math.radians(az_deg), math.radians(rate_deg)
-        radial = np.array([math.cos(a), math.sin(a)])
-        tangent = np.array([-radial[1], radial[0]])
-        pos = np.array([*(c + self.offset + self.radius * radial), self.height])
-        vel = np.array([*(c_dot + self.radius * omega * tangent), 0.0])
-        return pos, vel
+        p, v, _ = self.orbit(t, c_xy, c_vel_xy).world()
+        return p, v
+
+    def orbit(self, t: float, c_xy: np.ndarray, c_vel_xy: np.ndarray) -> OrbitState:
+        a, w, dw, c, c_dot, c_ddot = self.plan.at(t + self.lead)
+        return OrbitState(c + self.offset, c_dot, c_ddot, a, w, dw, self.radius, self.height)
 
 
 __all__ = ["RehearsalWaypoint", "RehearsedConfig", "RehearsedPlanner"]

@@ -1,0 +1,145 @@
+"""Jerk-limited tracking: the one mechanism behind every reference dronecine generates.
+
+A state ``(p, v, a)`` (any number of axes: the horizontal reference, an orbit angle) follows a
+target ``(p*, v*, a*)`` within a speed ``V``, an acceleration ``A`` and a jerk ``J`` limit.
+Each step of ``dt``:
+
+1. **Desired velocity** (:func:`approach_velocity`): the target's velocity plus a closing velocity
+   along the error ``e = p* - p`` of size ``min(V, s(d), k_p d)``, where ``s(d)`` is the largest
+   speed from which a jerk-limited stop ends within ``d`` (:func:`stopping_speed`, decelerating at
+   ``BRAKE_FRACTION · A``) and ``d`` is the distance *less what the current acceleration still
+   covers while it ramps down to zero* (:func:`ramp_distance`). Without that correction a state
+   accelerating towards a still target reaches it with speed left and overshoots it (by 3.5 cm
+   for a 2 m step at the spec's limits).
+2. **Desired acceleration**: the target's acceleration fed forward, plus ``k_v (v_des - v_pred)``.
+   ``v_pred = v + (a - a*) |a - a*| / (2 J)`` is the velocity the state will have once its
+   acceleration has been ramped onto the target's at the jerk limit, so the loop never overshoots
+   the velocity it asks for. On a target that is itself feasible (a planned trajectory) the
+   feedback terms are zero and the state *is* the target: no lag.
+3. **Limits**: the change of acceleration within ``J dt``; near the speed limit the acceleration
+   that adds speed is held under ``sqrt(2 · SPEED_JERK_FRACTION · J · (V - speed))`` (the speed at
+   which the jerk limit can still bring it to zero by ``V``) and bringing it there comes first in
+   the jerk budget, since a clip of the velocity at ``V`` would be a jerk spike; then ``A`` and ``V``.
+
+With ``k_v = 4 k_p`` the linear loop is critically damped. ``guidance.ReferenceShaper`` runs it on
+the horizontal reference (routed by the safety guard) and ``planners.px4_follow`` on PX4's orbit
+angle (whose ``VelocitySmoothing`` is the same kind of jerk-limited trajectory).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+POSITION_GAIN = 2.5  # 1/s: near the target the state closes the gap with a 0.4 s time constant
+VELOCITY_GAIN = 10.0  # 1/s: the velocity loop, 4x the position gain (critically damped)
+SPEED_JERK_FRACTION = 0.8  # of the jerk limit, for ramping the speed-adding acceleration to zero at max speed
+BRAKE_FRACTION = 0.8  # of the acceleration limit used when planning to stop (the rest is margin)
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Speed ``V``, acceleration ``A`` and jerk ``J`` bounds of one tracked state (norms over its axes)."""
+
+    speed: float
+    accel: float
+    jerk: float
+
+
+def stopping_speed(distance: float, accel: float, jerk: float) -> float:
+    """The largest speed from which a jerk-limited stop (decelerating at ``accel`` after a ramp
+    of ``accel / jerk`` seconds) ends within ``distance``: the root of
+    ``v^2 / (2 a) + v a / j = d``."""
+    if distance <= 0.0:
+        return 0.0
+    tj = accel / jerk
+    return accel * (-tj + math.sqrt(tj * tj + 2.0 * distance / accel))
+
+
+def ramp_distance(speed: float, accel: float, jerk: float) -> float:
+    """How far a state moving at ``speed`` and accelerating at ``accel`` (both along the way it
+    goes; a negative ``accel`` is braking) still travels while the acceleration ramps to zero at
+    ``jerk``: ``v t + a t^2 / 2 - sign(a) j t^3 / 6`` with ``t = |a| / j``."""
+    t = abs(accel) / jerk
+    return speed * t + accel * t * t / 2.0 - math.copysign(jerk * t**3 / 6.0, accel)
+
+
+def norm(v: np.ndarray) -> float:
+    """The Euclidean norm of a short vector (``np.linalg.norm`` costs microseconds a call)."""
+    return math.hypot(*(float(x) for x in v))
+
+
+def limit(v: np.ndarray, m: float) -> np.ndarray:
+    """``v`` scaled down to norm ``m`` if longer."""
+    n = norm(v)
+    return v if n <= m or n == 0.0 else v * (m / n)
+
+
+def approach_velocity(error: np.ndarray, distance: float, velocity: np.ndarray, acceleration: np.ndarray,
+                      target_velocity: np.ndarray, lim: Limits,
+                      target_acceleration: np.ndarray | None = None) -> np.ndarray:
+    """Step 1 (module docstring): the target's velocity plus the closing velocity along ``error``
+    (the way to head now) for a stop within ``distance`` (the path length left, which a route
+    round an obstacle makes longer than ``|error|``)."""
+    n = norm(error)
+    if n <= 1e-9:
+        return limit(np.array(target_velocity, dtype=float), lim.speed)
+    u = error / n
+    relative_v = float((velocity - target_velocity) @ u)
+    relative_a = acceleration if target_acceleration is None else acceleration - target_acceleration
+    ahead = distance - ramp_distance(max(relative_v, 0.0), float(relative_a @ u), lim.jerk)
+    speed = min(lim.speed, stopping_speed(ahead, BRAKE_FRACTION * lim.accel, lim.jerk), POSITION_GAIN * max(ahead, 0.0))
+    return limit(u * speed + target_velocity, lim.speed)
+
+
+def accelerate(velocity: np.ndarray, acceleration: np.ndarray, desired_velocity: np.ndarray,
+               feed_forward: np.ndarray, lim: Limits, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Steps 2 and 3 (module docstring): the new velocity and acceleration after ``dt``."""
+    a_now = acceleration
+    da = a_now - feed_forward
+    v_pred = velocity + da * (norm(da) / (2.0 * lim.jerk))
+    a_des = limit(feed_forward + VELOCITY_GAIN * (desired_velocity - v_pred), lim.accel)
+    budget = lim.jerk * dt
+    a_new = a_now + limit(a_des - a_now, budget)
+    speed = norm(velocity)
+    if speed > 1e-9:
+        u = velocity / speed
+        ahead = speed + max(float(a_now @ u), 0.0) * dt  # the speed this step reaches
+        cap = math.sqrt(2.0 * SPEED_JERK_FRACTION * lim.jerk * max(lim.speed - ahead, 0.0))
+        if float(a_new @ u) > cap:
+            d = a_des - a_now
+            d_along = max(min(float(d @ u), cap - float(a_now @ u)), -budget)
+            perp = d - float(d @ u) * u
+            a_new = a_now + d_along * u + limit(perp, math.sqrt(max(budget**2 - d_along**2, 0.0)))
+    a_new = limit(a_new, lim.accel)
+    v_new = limit(velocity + a_new * dt, lim.speed)
+    return v_new, (v_new - velocity) / dt
+
+
+class JerkLimited:
+    """A state ``(p, v, a)`` tracking a target within :class:`Limits` (module docstring)."""
+
+    def __init__(self, position: np.ndarray, velocity: np.ndarray | None = None) -> None:
+        self.p = np.array(position, dtype=float)
+        self.v = np.zeros_like(self.p) if velocity is None else np.array(velocity, dtype=float)
+        self.a = np.zeros_like(self.p)
+
+    def step(self, target: np.ndarray, target_velocity: np.ndarray, target_acceleration: np.ndarray | None,
+             lim: Limits, dt: float) -> None:
+        """Track ``target`` directly (no route round anything)."""
+        error = np.asarray(target, dtype=float) - self.p
+        v_des = approach_velocity(error, norm(error), self.v, self.a, np.asarray(target_velocity, dtype=float), lim,
+                                  target_acceleration)
+        self.follow(v_des, target_acceleration, lim, dt)
+
+    def follow(self, desired_velocity: np.ndarray, feed_forward: np.ndarray | None, lim: Limits, dt: float) -> None:
+        """Steps 2 and 3 towards ``desired_velocity``, then move."""
+        ff = np.zeros_like(self.p) if feed_forward is None else np.asarray(feed_forward, dtype=float)
+        self.v, self.a = accelerate(self.v, self.a, desired_velocity, ff, lim, dt)
+        self.p = self.p + self.v * dt
+
+
+__all__ = ["BRAKE_FRACTION", "POSITION_GAIN", "SPEED_JERK_FRACTION", "VELOCITY_GAIN", "JerkLimited", "Limits",
+           "accelerate", "approach_velocity", "limit", "norm", "ramp_distance", "stopping_speed"]
