@@ -14,6 +14,15 @@ clearance of each, and the drops by reason.
     python tools/live_checks.py couple [--a ../shared/data/cmu/60_01.amc --b ../shared/data/cmu/61_01.amc]
         [--duration 30] [--speed 1]
     python tools/live_checks.py injection [--clip ../shared/data/cmu/05_01.amc] [--runs 2] [--duration 20]
+    python tools/live_checks.py tracking [--clip ../shared/data/cmu/05_01.amc] [--method predictive]
+        [--duration 30] [--speed 1]
+
+``tracking``: a streamed clip filmed by ``fly --method M``, once with the setpoints' acceleration
+fed forward to PX4 (``--set flight.acceleration_ff=true``, type mask 0) and once without
+(``false``, type mask 0b000111000000). From each log: the
+commanded azimuth (the director's setpoint round the subject as it saw it) against the flown one
+(SIH's ground truth of the vehicle round the streamed subject), the delay that lines them up
+best and the mean gap left, the distance flown, and review's viewpoint and screen errors.
 """
 
 from __future__ import annotations
@@ -201,6 +210,59 @@ def injection(args: argparse.Namespace) -> dict:
     return {"runs": rows}
 
 
+def azimuth_lag(flight) -> dict:
+    """Commanded against flown azimuth over the filming steps of a flight log (module docstring)."""
+    t, cmd, flown, dist = [], [], [], []
+    for s in flight.steps:
+        if s.get("phase") != "film" or "truth" not in s or s.get("setpoint") is None:
+            continue
+        c = np.array(s["joints"])[:, :2].mean(axis=0)
+        truth_c = np.array(s["subject"])[:, :2].mean(axis=0) if s.get("subject") is not None else c
+        sp, tr = np.array(s["setpoint"][:2]) - c, np.array(s["truth"][:2]) - truth_c
+        t.append(s["t"])
+        cmd.append(np.arctan2(sp[1], sp[0]))
+        flown.append(np.arctan2(tr[1], tr[0]))
+        dist.append(float(np.hypot(*tr)))
+    ts = np.array(t)
+    cmd_deg, flown_deg = np.degrees(np.unwrap(cmd)), np.degrees(np.unwrap(flown))
+    flown_deg -= 360.0 * np.round((flown_deg[0] - cmd_deg[0]) / 360.0)
+    sel = ts > ts[0] + 2.0
+    delays = np.round(np.arange(-0.5, 1.51, 0.02), 2)
+    gaps = [float(np.mean(np.abs(flown_deg[sel] - np.interp(ts[sel] - d, ts, cmd_deg)))) for d in delays]
+    k = int(np.argmin(gaps))
+    return {"lag_s": float(delays[k]), "gap_at_lag_deg": gaps[k],
+            "gap_deg": float(np.mean(np.abs(flown_deg[sel] - cmd_deg[sel]))),
+            "commanded_swing_deg": float(np.ptp(cmd_deg[sel]) / 2), "distance_m": float(np.mean(dist)),
+            "steps": int(sel.sum())}
+
+
+def tracking(args: argparse.Namespace) -> dict:
+    motion = load_motion(args.clip)
+    pose = pose_in_front(motion.joints[0])
+    rows = {}
+    for name, extra in (("acceleration fed forward", ("--set", "flight.acceleration_ff=true")),
+                        ("no acceleration", ("--set", "flight.acceleration_ff=false"))):
+        port = free_port()
+        with tempfile.TemporaryDirectory(prefix="dronecine-tracking-") as tmp, Px4Sitl(speed=args.speed) as sitl:
+            log = Path(tmp) / "log"
+            stream = subprocess.Popen([*DC, "stream", str(args.clip), "--to", f"udp://127.0.0.1:{port}", "--loop"],
+                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            try:
+                r = fly(sitl, port, log, pose, args.duration, "--method", args.method, *extra)
+            finally:
+                stream.send_signal(signal.SIGINT)
+                stream.communicate(timeout=20)
+            flight = read_flight_log(log)
+            live = live_figures(flight)
+            summary = review(log)
+            rows[name] = {"exit": r.returncode, "setpoint_rate_hz": live["setpoint_rate_hz"],
+                          "offboard_fraction": live["offboard_fraction"], **azimuth_lag(flight),
+                          "review": {k: summary.get(k) for k in ("viewpoint_error_deg", "screen_error_ratio",
+                                                                 "clearance_min_m", "safety_breaches")}}
+        print(json.dumps({name: rows[name]}, indent=1), flush=True)
+    return {"clip": str(args.clip), "method": args.method, "runs": rows}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="what", required=True)
@@ -216,8 +278,14 @@ def main() -> int:
     i.add_argument("--duration", type=float, default=20.0)
     i.add_argument("--speed", type=float, default=1.0)
     i.add_argument("--json", type=Path)
+    k = sub.add_parser("tracking")
+    k.add_argument("--clip", type=Path, default=CMU / "05_01.amc")
+    k.add_argument("--method", default="predictive")
+    k.add_argument("--duration", type=float, default=30.0)
+    k.add_argument("--speed", type=float, default=1.0)
+    k.add_argument("--json", type=Path)
     args = ap.parse_args()
-    out = couple(args) if args.what == "couple" else injection(args)
+    out = {"couple": couple, "injection": injection, "tracking": tracking}[args.what](args)
     if args.json:
         args.json.write_text(json.dumps(out, indent=1) + "\n")
     return 0

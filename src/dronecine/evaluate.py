@@ -129,7 +129,7 @@ def offline_limit(motions: Sequence[Motion | Take], cfg: EpisodeConfig, couple: 
 
 COMPARED = ("screen_error_ratio", "viewpoint_error_deg", "quality_ratio", "lost_fraction", "framed_fraction",
             "both_framed_fraction", "occluded_fraction", "jerk_sq", "reference_jerk_sq", "clearance_min_m",
-            "safety_breaches", "min_distance_m", "mean_abs_yaw_rate_deg")
+            "safety_breaches", "min_distance_m", "mean_distance_m", "mean_abs_yaw_rate_deg")
 
 
 def compare_results(result: dict, other: dict) -> dict:

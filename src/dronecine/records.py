@@ -333,6 +333,7 @@ class Summary:
     fused_fraction: float  # frames whose subject position was camera-fused
     setpoint_clearance_min_m: float  # by the drone's relative estimate (what the guard kept)
     detection: DetectionSummary | None = None
+    mean_distance_m: float = float("nan")  # issue 20: the mean horizontal distance to the centroid filmed
     clips: int = 1
 
     def to_dict(self, with_clips: bool = False) -> dict[str, Any]:
