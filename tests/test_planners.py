@@ -221,3 +221,48 @@ def test_the_centroid_history_is_bounded_and_reads_as_an_unbounded_one():
     assert len(everything.t) == 30 * 600
     assert 30 * CentroidHistory.KEEP_S <= len(bounded.t) <= 30 * CentroidHistory.KEEP_S + 2
     assert bounded.t[0] <= bounded.t[-1] - CentroidHistory.KEEP_S
+
+
+def test_a_trajectorys_velocity_and_acceleration_are_the_derivatives_of_its_position():
+    """``OrbitState.world``: the feed-forward the director tracks is the derivative of the path
+    (central differences of the position of an AzimuthTrajectory round a centre that accelerates)."""
+    from dronecine.planners.base import AzimuthTrajectory, OrbitState
+
+    taus = np.linspace(0.0, 1.5, 16)
+    traj = AzimuthTrajectory(10.0, taus, 30.0 + 40.0 * np.sin(2.0 * taus), 2.5, 2.2, start_rate_deg=80.0)
+
+    def state(t: float) -> OrbitState:
+        s = traj.orbit(t, np.zeros(2), np.zeros(2))
+        c = np.array([0.3 * t * t, -0.2 * t])  # a centre with velocity and acceleration
+        return OrbitState(c, np.array([0.6 * t, -0.2]), np.array([0.6, 0.0]), s.azimuth, s.rate, s.accel, s.radius,
+                          s.height)
+
+    h = 1e-4
+    for t in (10.2, 10.7, 11.3):
+        p, v, a = state(t).world()
+        pp, pm = state(t + h).world()[0], state(t - h).world()[0]
+        assert v == pytest.approx((pp - pm) / (2 * h), abs=1e-5)
+        assert a == pytest.approx((pp - 2 * p + pm) / (h * h), abs=1e-3)
+    # the plan's own start: the first azimuth and rate
+    s0 = traj.orbit(10.0, np.zeros(2), np.zeros(2))
+    assert math.degrees(s0.azimuth) == pytest.approx(30.0) and math.degrees(s0.rate) == pytest.approx(80.0)
+
+
+def test_predictive_hands_over_its_plan_as_a_trajectory_a_lead_early():
+    """The trajectory predictive returns is its DP plan (re-planned from where the last plan put
+    the reference), shifted ``lead_s`` early."""
+    from dronecine.planners.base import AzimuthTrajectory
+
+    planner = make_planner("predictive")
+    joints = t_pose()
+    c = joints.mean(axis=0)
+    pos = np.array([c[0] + 2.5 * math.cos(0.7), c[1] + 2.5 * math.sin(0.7), 2.2])
+    obs = Observation(0.0, joints, VehicleState(0.0, pos, np.zeros(3), 0.0))
+    planner.reset(obs)
+    wp = planner.plan(obs)
+    assert isinstance(wp, AzimuthTrajectory)
+    lead = planner.cfg.lead_s
+    assert wp.t0 == pytest.approx(-lead)
+    assert math.degrees(wp.orbit(-lead, c[:2], np.zeros(2)).azimuth) == pytest.approx(wp.info["theta0_deg"])
+    assert math.degrees(wp.orbit(planner.period, c[:2], np.zeros(2)).azimuth) == pytest.approx(
+        wp.info["waypoint_deg"], abs=0.5)
