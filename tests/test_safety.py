@@ -195,12 +195,12 @@ def test_the_disc_grows_with_the_approach_speed_the_offset_weight_keeps(weight):
     assert guard.radius == pytest.approx(still + approach * safety.reaction_s)
 
 
-def test_the_orbit_probe_is_flown_as_planned_on_the_planned_circle(embedded_motion):
+def test_the_orbit_probe_is_flown_as_planned(embedded_motion):
     """Closed loop (quadrotor, no wind or estimate error, relative sensing on): a subject standing
     still and a trajectory swinging +-15 deg at 0.25 Hz round it (issue 20's probe). Tracked with
     feed-forward, on a standoff that does not breathe with the estimate's noise, it is flown within
-    +-16.5 deg and at most 0.15 s late, on the planned 2.5 m circle (the still pose is clear there);
-    with the guard's approach term counting the fused offset's noise (weight 1) it still is."""
+    +-16.5 deg and at most 0.15 s late, on the routing circle (the planned 2.5 m circle is inside
+    the disc); with the guard's approach term counting the fused offset's noise (weight 1) too."""
     from dataclasses import replace
 
     from dronecine.config import EpisodeConfig
@@ -211,63 +211,35 @@ def test_the_orbit_probe_is_flown_as_planned_on_the_planned_circle(embedded_moti
         cfg = replace(cfg, safety=replace(cfg.safety, approach_offset_weight=weight))
         r = probe(embedded_motion, 15.0, 0.25, cfg)
         assert 15.0 * 0.95 <= r["swing_deg"] <= 16.5 and r["late_s"] <= 0.15, (weight, r)
-        assert r["distance_m"] == pytest.approx(cfg.circle.radius, abs=0.1)
-
-
-def test_the_standoff_is_the_planned_radius_where_clear_and_what_a_joint_demands_elsewhere():
-    """Hand-computed: the ray from the centre along the azimuth leaves a joint's circle of radius D
-    at ``b + sqrt(b^2 - |q|^2 + D^2)``."""
-    from dronecine.safety import standoff_radius
-
-    c = np.zeros(2)
-    joints = np.array([[2.0, 0.0], [2.0, 0.6], [-0.3, 0.0]])
-    assert standoff_radius(joints[:1], c, 0.0, 2.5, 1.0) == pytest.approx(3.0)
-    assert standoff_radius(joints[1:2], c, 0.0, 2.5, 1.0) == pytest.approx(2.0 + math.sqrt(4.0 - 4.36 + 1.0))
-    assert standoff_radius(joints, c, 0.0, 2.5, 1.0) == pytest.approx(3.0)  # the farthest demand
-    assert standoff_radius(joints, c, math.pi / 2, 2.5, 1.0) == 2.5  # clear that way: the planned radius
-    assert standoff_radius(joints, c, math.pi, 0.5, 1.0) == pytest.approx(1.3)  # the joint behind the centre
+        assert cfg.circle.radius < r["distance_m"] < 3.5
 
 
 def test_the_standoff_goes_out_at_once_and_comes_back_slowly():
-    """An arm swung out towards the drone pushes the trajectory out that step; withdrawn, the
-    standoff comes back at STANDOFF_RELEASE (the estimate's noise cannot make it breathe)."""
-    from dronecine.safety import STANDOFF_RELEASE
+    """A trajectory's radius is its own or the routing circle's: an arm swung out towards the
+    drone grows the disc and pushes the trajectory out that step; once the disc is back (its reach
+    memory is 1 s), the standoff comes back at STANDOFF_RELEASE, so noise cannot make it breathe."""
+    from dronecine.safety import REACH_MEMORY_S, STANDOFF_RELEASE
 
-    safety = SafetyConfig(approach_offset_weight=0.0)
+    safety = SafetyConfig()
     guard = SafetyGuard(AirframeLimits(), safety)
     body = t_pose()
     c = body[:, :2].mean(axis=0)
-    drone = c + np.array([2.5, 0.0])
+    drone = c + np.array([3.5, 0.0])
     guard.update(body, np.zeros(2), drone, drone, 0.0, np.zeros(2))
-    base = guard.standoff(c, 0.0, 2.5)
+    base = guard.standoff(2.5)
+    assert base == pytest.approx(max(2.5, guard.routing_radius))
+    assert guard.standoff(10.0, hold=False) == 10.0  # a planned radius outside it is flown as planned
     arm = body.copy()
     arm[np.argmax(arm[:, 0])] += np.array([1.2, 0.0, 0.0])  # a hand 1.2 m further towards the drone
     guard.update(arm, np.zeros(2), drone, drone, 0.1, np.zeros(2))
-    out = guard.standoff(c, 0.0, 2.5)
-    reach = float(arm[:, 0].max() - c[0])
-    assert out == pytest.approx(max(2.5, reach + guard.clearance), abs=1e-9) and out > base + 0.3
-    guard.update(body, np.zeros(2), drone, drone, 1.1, np.zeros(2))
-    assert guard.standoff(c, 0.0, 2.5) == pytest.approx(max(base, out - STANDOFF_RELEASE * 1.0))
-    guard.update(body, np.zeros(2), drone, drone, 20.0, np.zeros(2))
-    assert guard.standoff(c, 0.0, 2.5) == pytest.approx(base)
-
-
-def test_the_joint_barrier_stops_a_reference_short_of_a_joint():
-    """A trajectory straight at a still subject (a planner's bad idea): the reference tracking it
-    under the joint barrier slows to a stop no nearer than the safe distance, within the envelope."""
-    env, safety = AirframeLimits(), SafetyConfig()
-    guard = SafetyGuard(env, safety)
-    joints = t_pose()
-    shaper = ReferenceShaper(env, np.array([4.0, 0.0, 2.2]), math.pi)
-    nearest, prev_v = [], np.zeros(2)
-    for i in range(int(6 / DT)):
-        guard.update(joints, np.zeros(2), shaper.p[:2], shaper.p[:2], i * DT)
-        sp = shaper.step(np.array([0.0, 0.0, 2.2]), np.zeros(3), math.pi, DT, guard=guard.barrier)
-        nearest.append(nearest_joint_distance(sp.position[:2], joints))
-        assert math.hypot(*(sp.velocity[:2] - prev_v)) / DT <= env.max_accel_xy + 1e-6
-        prev_v = sp.velocity[:2].copy()
-    assert min(nearest) >= safety.safe_distance - 0.02
-    assert nearest[-1] < safety.safe_distance + 0.3  # and it did come in to it
+    out = guard.standoff(2.5)
+    assert out == pytest.approx(guard.routing_radius) and out > base + 0.3
+    t_back = 0.1 + REACH_MEMORY_S + 0.05  # the disc has forgotten the arm
+    guard.update(body, np.zeros(2), drone, drone, t_back, np.zeros(2))
+    assert guard.routing_radius == pytest.approx(base)
+    assert guard.standoff(2.5) == pytest.approx(out - STANDOFF_RELEASE * (t_back - 0.1))
+    guard.update(body, np.zeros(2), drone, drone, 30.0, np.zeros(2))
+    assert guard.standoff(2.5) == pytest.approx(base)
 
 
 def test_v2_estimate_is_smooth_and_its_velocity_is_its_derivative():

@@ -92,11 +92,12 @@ class Director:
     def target(self, t: float, c_xy: np.ndarray, c_vel: np.ndarray,
                hold: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """The waypoint's position, velocity and acceleration at ``t``. A trajectory is flown at
-        the standoff the guard gives its azimuth, with its velocity and acceleration fed forward;
-        a point goal is kept out onto the guard's routing circle (no acceleration)."""
+        the guard's standoff (its radius, or the routing circle's where larger), with its velocity
+        and acceleration fed forward; a point goal is kept out onto the routing circle (no
+        acceleration). Both go through the guard's route and barrier."""
         if self.trajectory is not None:
             s = self.trajectory.orbit(t, c_xy, c_vel)
-            return s.world(self.guard.standoff(s.center, s.azimuth, s.radius, hold))
+            return s.world(self.guard.standoff(s.radius, hold))
         goal, goal_vel = self.waypoint.goal(t, c_xy, c_vel)
         return self.guard.keep_out(goal), np.asarray(goal_vel), None
 
@@ -143,8 +144,7 @@ class Director:
         goal, goal_vel, goal_acc = self.target(t, c_xy, c_vel)
         self.goal, self.subject_velocity = goal, np.asarray(c_vel)  # read by a world that waits for a pose
         yaw_cmd, pitch_cmd = self.aim.command(obs.own.position, c)
-        guard = self.guard if self.trajectory is None else self.guard.barrier
-        sp = self.shaper.step(goal, goal_vel, yaw_cmd, dt, guard=guard, goal_acceleration=goal_acc)
+        sp = self.shaper.step(goal, goal_vel, yaw_cmd, dt, guard=self.guard, goal_acceleration=goal_acc)
         clearance = nearest_joint_distance(sp.position[:2], joints)
         projected = 0.0
         if clearance < self.safety.safe_distance:  # the guard's last resort: move the position only

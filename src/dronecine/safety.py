@@ -51,7 +51,7 @@ import numpy as np
 from dronecine.config import AirframeLimits, SafetyConfig
 from dronecine.geometry import wrap_pi
 from dronecine.guidance import circle_point, keep_out
-from dronecine.jerk_limited import BRAKE_FRACTION, ramp_distance, stopping_speed
+from dronecine.jerk_limited import BRAKE_FRACTION, stopping_speed
 
 ARC_BAND = 1.1  # nearer the centre than this factor of the routing circle, the route follows its arc
 ARC_LOOKAHEAD = math.radians(20.0)  # how far ahead along the arc the route heads (a chord of 20 deg
@@ -61,24 +61,6 @@ EXIT_GAIN = 2.0  # 1/s: inside the disc, the reference moves out at this rate ti
 MAX_TRACKING_MARGIN = 1.0  # m
 REACH_MEMORY_S = 1.0  # s: the disc keeps the body's largest reach this long (an arm swung out comes back)
 STANDOFF_RELEASE = 0.25  # m/s: a trajectory's standoff comes back in no faster than this (it goes out at once)
-BARRIER_JOINTS = 3  # the per-joint barrier bounds the approach to this many nearest joints, nearest first
-
-
-def standoff_radius(joints_xy: np.ndarray, center_xy: np.ndarray, azimuth: float, radius: float,
-                    clearance: float) -> float:
-    """The smallest radius ``>= radius`` along ``azimuth`` from ``center_xy`` whose point is at
-    least ``clearance`` horizontally from every joint ``(N, 2)``: the ray from the centre leaves
-    joint ``j``'s circle at ``r_j = b + sqrt(b^2 - |q|^2 + D^2)``, ``q`` the joint from the centre and
-    ``b = q . u`` (only joints whose circle the ray crosses, ahead of the centre, count)."""
-    u0, u1 = math.cos(azimuth), math.sin(azimuth)
-    qx = joints_xy[:, 0] - center_xy[0]
-    qy = joints_xy[:, 1] - center_xy[1]
-    b = qx * u0 + qy * u1
-    disc = b * b - (qx * qx + qy * qy) + clearance * clearance
-    if not np.any(disc > 0.0):
-        return radius
-    far = b[disc > 0.0] + np.sqrt(disc[disc > 0.0])
-    return max(radius, float(far.max()))
 
 
 def nearest_joint_distance(point_xy: np.ndarray, joints: np.ndarray) -> float:
@@ -136,12 +118,8 @@ class SafetyGuard:
         self.velocity = np.zeros(2)
         self.radius = safety.safe_distance
         self.active = False  # the stopping-distance bound changed the reference this step
-        self.joints = np.zeros((0, 3))
-        self.tracking = 0.0
-        self.approach = 0.0
         self.t = 0.0
         self.held: tuple[float, float] | None = None  # (t, radius): the trajectory's standoff, released slowly
-        self.barrier = JointBarrier(self)
 
     def update(self, joints: np.ndarray, subject_velocity: np.ndarray, vehicle_xy: np.ndarray,
                reference_xy: np.ndarray, t: float = 0.0, skeleton_velocity: np.ndarray | None = None) -> None:
@@ -175,32 +153,26 @@ class SafetyGuard:
         approach = max(float(v_approach @ toward) / n, 0.0) if n > 1e-9 else 0.0
         self.radius = self.cfg.safe_distance + reach + tracking + self.cfg.margin + approach * self.cfg.reaction_s
         self.active = False
-        self.joints, self.tracking, self.approach, self.t = joints, tracking, approach, t
+        self.t = t
 
     @property
-    def clearance(self) -> float:
-        """How far from every joint a trajectory keeps: the safe distance, the tracking error, the
-        margin and the approach allowance (the disc's terms but the reach, which the joints are)."""
-        return self.cfg.safe_distance + self.tracking + self.cfg.margin + self.approach * self.cfg.reaction_s
+    def routing_radius(self) -> float:
+        """The routing circle's radius: the disc's times ``route_clearance``."""
+        return self.radius * self.cfg.route_clearance
 
-    def standoff(self, center_xy: np.ndarray, azimuth: float, radius: float, hold: bool = True) -> float:
-        """The radius a trajectory at ``azimuth`` round ``center_xy`` flies: its own ``radius``
-        wherever that is :attr:`clearance` from every joint, else as far out as the joints demand
-        (:func:`standoff_radius`). It goes out at once and comes back in at ``STANDOFF_RELEASE``,
-        so the estimate's noise on a still subject does not make it breathe. ``hold=False`` asks
-        without moving that memory (for the record of a plan's target)."""
-        need = standoff_radius(self.joints[:, :2], center_xy, azimuth, radius, self.clearance)
+    def standoff(self, radius: float, hold: bool = True) -> float:
+        """The radius a trajectory flies (issue 20): its own ``radius``, or the routing circle's
+        where that is larger: the routing circle as a constraint on the trajectory itself rather
+        than on a reference that trails it. It goes out at once and comes back in at
+        ``STANDOFF_RELEASE``, so the disc's noise on a still subject does not make it breathe.
+        ``hold=False`` asks without moving that memory (for the record of a plan's target)."""
+        need = max(radius, self.routing_radius)
         if self.held is not None:
             t0, r0 = self.held
             need = max(need, min(r0 - STANDOFF_RELEASE * max(self.t - t0, 0.0), r0))
         if hold:
             self.held = (self.t, need)
         return need
-
-    @property
-    def routing_radius(self) -> float:
-        """The routing circle's radius: the disc's times ``route_clearance``."""
-        return self.radius * self.cfg.route_clearance
 
     def keep_out(self, point: np.ndarray) -> np.ndarray:
         """``point`` pushed radially out onto the routing circle (for the planners' targets)."""
@@ -268,48 +240,6 @@ class SafetyGuard:
             t_norm = float(np.hypot(*t_vec))
             v = r_part * out + (t_vec / t_norm * min(t_norm, t_room) if t_norm > 1e-12 else 0.0)
         return v
-
-
-class JointBarrier:
-    """The guard's rules for a reference tracking a trajectory (a
-    :class:`~dronecine.guidance.VelocityGuard`): no route (the trajectory goes round the subject
-    itself, on its standoff), and the velocity's approach to each of the nearest joints, relative
-    to the subject, at most the speed from which a jerk-limited stop ends ``safe_distance`` plus
-    the tracking error from it; nearer, the reference moves out."""
-
-    def __init__(self, guard: SafetyGuard) -> None:
-        self.guard = guard
-
-    def route(self, position_xy: np.ndarray, goal_xy: np.ndarray) -> tuple[np.ndarray, float]:
-        return goal_xy, float(np.hypot(*(goal_xy - position_xy)))
-
-    def constrain(self, position_xy: np.ndarray, velocity_xy: np.ndarray,
-                  state: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
-        """``velocity_xy`` with its approach to the nearest joints bounded; ``state`` is the
-        reference's own velocity and acceleration now (the stop is planned from them)."""
-        g = self.guard
-        ref_v, ref_a = (np.asarray(velocity_xy, dtype=float), np.zeros(2)) if state is None else state
-        env = g.airframe
-        joints = g.joints
-        if not len(joints):
-            return velocity_xy
-        hard = g.cfg.safe_distance + g.tracking
-        d = np.hypot(joints[:, 0] - position_xy[0], joints[:, 1] - position_xy[1])
-        v = np.asarray(velocity_xy, dtype=float)
-        for k in np.argsort(d)[:BARRIER_JOINTS]:
-            dk = float(d[k])
-            out = (position_xy - joints[k, :2]) / dk if dk > 1e-9 else np.array([1.0, 0.0])
-            # less what the reference still covers inwards while its acceleration ramps down
-            inward = -float((ref_v - g.velocity) @ out)
-            gap = dk - hard - ramp_distance(max(inward, 0.0), -float(ref_a @ out), env.max_jerk_xy)
-            v_min = -stopping_speed(gap, BRAKE_FRACTION * env.max_accel_xy, env.max_jerk_xy) if gap >= 0 else \
-                min(EXIT_GAIN * -gap, env.max_speed_xy)
-            radial = float((v - g.velocity) @ out)
-            if radial < v_min:
-                v = v + (v_min - radial) * out
-                g.active = True
-        speed = float(np.hypot(*v))
-        return v if speed <= env.max_speed_xy else v * (env.max_speed_xy / speed)
 
 
 def _segment_enters(a: np.ndarray, b: np.ndarray, r: float) -> bool:
