@@ -417,9 +417,11 @@ class FlightConfig:
     # the way to the start pose is flown gently: an autopilot trails its reference by about half
     # a second (PX4 SIH: 0.45 s, measured), so the speed bounds how far inside its path it cuts
     approach_speed: float = 1.5  # m/s
-    # the reference's acceleration as feed-forward too: PX4 SIH then tracks a 1.5 m/s circle with
-    # 0.85 m instead of 1.1 m error, but framed worse (05_02 on SITL: screen error 0.178 vs 0.098)
-    acceleration_ff: bool = False
+    # the reference's acceleration as feed-forward too (SET_POSITION_TARGET_LOCAL_NED type mask 0).
+    # Off until issue 20 (05_02 on SITL framed worse with it: screen error 0.178 vs 0.098, when the
+    # reference was a lagging chase of waypoints); with planned trajectories it takes predictive's
+    # flown-vs-commanded lag on SITL from 0.38 s to 0.08 s (`python tools/live_checks.py tracking`)
+    acceleration_ff: bool = True
     clock: ClockName = "wall"
     # the skeleton sensor's own latency, from the pose to the datagram (s): a calibration like the
     # sensor's pose, since a constant delay cannot be read from the sender's stamps; it tells the

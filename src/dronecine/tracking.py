@@ -99,8 +99,12 @@ def _unwrap_deg(a: np.ndarray) -> np.ndarray:
 
 
 def best_delay(t: np.ndarray, flown_deg: np.ndarray, command_deg, delays: np.ndarray) -> tuple[float, float]:
-    """The delay that lines ``command_deg(t - d)`` up best with ``flown_deg`` and the mean gap there."""
-    gaps = [float(np.mean(np.abs(wrap180(flown_deg - command_deg(t - d))))) for d in delays]
+    """The delay that lines ``command_deg(t - d)`` up best with ``flown_deg`` and the mean gap there
+    (over the frames where the delayed command exists: NaN before the first plan)."""
+    gaps = []
+    for d in delays:
+        g = np.abs(wrap180(flown_deg - command_deg(t - d)))
+        gaps.append(float(np.mean(g[np.isfinite(g)])) if np.isfinite(g).any() else math.inf)
     k = int(np.argmin(gaps))
     return float(delays[k]), gaps[k]
 
