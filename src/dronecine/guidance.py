@@ -18,7 +18,7 @@ import numpy as np
 
 from dronecine.config import AirframeLimits, ViewingCircle
 from dronecine.geometry import wrap_pi
-from dronecine.jerk_limited import Limits, accelerate, approach_velocity, limit, norm
+from dronecine.jerk_limited import Limits, accelerate, approach_velocity, norm
 from dronecine.records import Setpoint
 from dronecine.skeleton import facing
 
@@ -87,9 +87,8 @@ class VelocityGuard(Protocol):
         """The point to head for now and the path length to the goal (around what it guards)."""
         ...
 
-    def constrain(self, position_xy: np.ndarray, velocity_xy: np.ndarray,
-                  state: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
-        """The desired velocity, bounded; ``state`` is the reference's velocity and acceleration."""
+    def constrain(self, position_xy: np.ndarray, velocity_xy: np.ndarray) -> np.ndarray:
+        """The desired velocity, bounded."""
         ...
 
 
@@ -108,20 +107,19 @@ class ReferenceShaper:
         self.yaw_rate = 0.0
 
     def desired_velocity(self, goal: np.ndarray, goal_velocity: np.ndarray, guard: VelocityGuard | None = None,
-                         goal_acceleration: np.ndarray | None = None) -> np.ndarray:
+                         goal_acceleration_xy: np.ndarray | None = None) -> np.ndarray:
         """Horizontal velocity towards ``goal``: stopping-aware, plus the goal's own velocity."""
         head_for, dist = (goal[:2], norm(goal[:2] - self.p[:2])) if guard is None else guard.route(self.p[:2], goal[:2])
-        ff = None if goal_acceleration is None else np.asarray(goal_acceleration, dtype=float)[:2]
         v_des = approach_velocity(head_for - self.p[:2], dist, self.v[:2], self.a[:2],
-                                  np.asarray(goal_velocity, dtype=float)[:2], self.limits, ff)
-        return v_des if guard is None else guard.constrain(self.p[:2], v_des, (self.v[:2], self.a[:2]))
+                                  np.asarray(goal_velocity, dtype=float)[:2], self.limits, goal_acceleration_xy)
+        return v_des if guard is None else guard.constrain(self.p[:2], v_des)
 
     def step(self, goal: np.ndarray, goal_velocity: np.ndarray, yaw_goal: float, dt: float,
              guard: VelocityGuard | None = None, goal_acceleration: np.ndarray | None = None) -> Setpoint:
         env = self.env
-        v_des = self.desired_velocity(goal, goal_velocity, guard, goal_acceleration)
-        ff = np.zeros(2) if goal_acceleration is None else np.asarray(goal_acceleration, dtype=float)[:2]
-        v_new, a_new = accelerate(self.v[:2], self.a[:2], v_des, ff, self.limits, dt)
+        ff = None if goal_acceleration is None else np.asarray(goal_acceleration, dtype=float)[:2]
+        v_des = self.desired_velocity(goal, goal_velocity, guard, ff)
+        v_new, a_new = accelerate(self.v[:2], self.a[:2], v_des, np.zeros(2) if ff is None else ff, self.limits, dt)
         # vertical: same idea, one axis, no jerk limit
         ez = goal[2] - self.p[2]
         vz_des = math.copysign(min(env.max_speed_z, math.sqrt(2 * 0.7 * env.max_accel_z * abs(ez)),
@@ -143,4 +141,4 @@ class ReferenceShaper:
 
 
 __all__ = ["ReferenceShaper", "SubjectFilter", "VelocityGuard", "circle_point", "clamp", "facing_azimuth",
-           "keep_out", "limit"]
+           "keep_out"]

@@ -169,7 +169,7 @@ class SafetyGuard:
         need = max(radius, self.routing_radius)
         if self.held is not None:
             t0, r0 = self.held
-            need = max(need, min(r0 - STANDOFF_RELEASE * max(self.t - t0, 0.0), r0))
+            need = max(need, r0 - STANDOFF_RELEASE * max(self.t - t0, 0.0))
         if hold:
             self.held = (self.t, need)
         return need
@@ -203,11 +203,9 @@ class SafetyGuard:
         rest = float(np.hypot(*(tangent_point - position_xy))) + arc + max(float(np.hypot(*rel_g)) - r, 0.0)
         return tangent_point, rest
 
-    def constrain(self, position_xy: np.ndarray, velocity_xy: np.ndarray,
-                  state: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    def constrain(self, position_xy: np.ndarray, velocity_xy: np.ndarray) -> np.ndarray:
         """Bound the inward speed relative to the subject by the stopping distance to the disc,
-        and, near the routing circle, the speed round it by what the airframe can turn
-        (``state``, the reference's velocity and acceleration, is not needed here)."""
+        and, near the routing circle, the speed round it by what the airframe can turn."""
         rel = position_xy - self.center
         d = float(np.hypot(*rel))
         out = rel / d if d > 1e-9 else np.array([1.0, 0.0])

@@ -33,15 +33,13 @@ from dronecine.config import DISTURBANCE_CHOICES, EpisodeConfig
 from dronecine.episode import run_episode
 from dronecine.geometry import wrap180
 from dronecine.metrics import frame_metrics
-from dronecine.planners.base import Observation, OrbitState, Planner, Waypoint
+from dronecine.planners.base import ZERO2, Observation, OrbitGoal, OrbitState, Planner, Waypoint
 from dronecine.skeleton import Motion, Take
 from dronecine.viewpoint import viewpoint_error
 
-ZERO2 = np.zeros(2)
-
 
 @dataclass
-class SwingTrajectory:
+class SwingTrajectory(OrbitGoal):
     """The probe's command as a trajectory (see the module docstring)."""
 
     t0: float
@@ -59,10 +57,6 @@ class SwingTrajectory:
             return self.a0, 0.0, 0.0
         return (self.a0 + self.amplitude * math.sin(w * s), self.amplitude * w * math.cos(w * s),
                 -self.amplitude * w * w * math.sin(w * s))
-
-    def goal(self, t: float, c_xy: np.ndarray, c_vel_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        p, v, _ = self.orbit(t, c_xy, c_vel_xy).world()
-        return p, v
 
     def orbit(self, t: float, c_xy: np.ndarray, c_vel_xy: np.ndarray) -> OrbitState:
         a, w, dw = self.azimuth(t)

@@ -85,6 +85,18 @@ ZERO2 = np.zeros(2)
 ZERO2.setflags(write=False)
 
 
+class OrbitGoal:
+    """A trajectory's point goal (the :class:`Waypoint` view of it): :meth:`orbit`'s position and
+    velocity at its planned radius."""
+
+    def orbit(self, t: float, c_xy: np.ndarray, c_vel_xy: np.ndarray) -> OrbitState:
+        raise NotImplementedError
+
+    def goal(self, t: float, c_xy: np.ndarray, c_vel_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        p, v, _ = self.orbit(t, c_xy, c_vel_xy).world()
+        return p, v
+
+
 @dataclass
 class WorldWaypoint:
     """A world-frame point moving with ``velocity`` from ``t0`` on."""
@@ -119,7 +131,7 @@ class OffsetWaypoint:
 
 
 @dataclass
-class OrbitWaypoint:
+class OrbitWaypoint(OrbitGoal):
     """A point on the circle of ``radius`` around the subject whose azimuth moves from
     ``start_deg`` to ``end_deg`` (unwrapped) over ``duration`` seconds from ``t0``, then holds:
     the drone flies around the subject, not across the circle."""
@@ -136,10 +148,6 @@ class OrbitWaypoint:
         f = min(max((t - self.t0) / self.duration, 0.0), 1.0) if self.duration > 0 else 1.0
         return self.start_deg + f * (self.end_deg - self.start_deg)
 
-    def goal(self, t: float, c_xy: np.ndarray, c_vel_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        p, v, _ = self.orbit(t, c_xy, c_vel_xy).world()
-        return p, v
-
     def orbit(self, t: float, c_xy: np.ndarray, c_vel_xy: np.ndarray) -> OrbitState:
         """The ramp's azimuth and rate (no acceleration: a waypoint, not a planned trajectory)."""
         moving = self.duration > 0 and self.t0 <= t < self.t0 + self.duration
@@ -149,7 +157,7 @@ class OrbitWaypoint:
 
 
 @dataclass
-class AzimuthTrajectory:
+class AzimuthTrajectory(OrbitGoal):
     """A planned azimuth path round the subject as observed: ``azimuth_deg`` (unwrapped) at
     ``t0 + tau`` for ``tau`` on ``taus``, as a cubic spline (continuous rate and acceleration,
     the first rate the plan's own), at ``radius`` and ``height``; held at its last azimuth, at rate
@@ -175,10 +183,6 @@ class AzimuthTrajectory:
             return float(self.spline(self.horizon)), 0.0, 0.0
         tau = max(tau, 0.0)
         return float(self.spline(tau)), float(self.spline(tau, 1)), float(self.spline(tau, 2))
-
-    def goal(self, t: float, c_xy: np.ndarray, c_vel_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        p, v, _ = self.orbit(t, c_xy, c_vel_xy).world()
-        return p, v
 
     def orbit(self, t: float, c_xy: np.ndarray, c_vel_xy: np.ndarray) -> OrbitState:
         a, w, dw = self.azimuth_at(t)
@@ -245,5 +249,5 @@ class CentroidHistory:
         return self.c[-1] - self.at(max(now - window, self.t[0]))
 
 
-__all__ = ["AzimuthTrajectory", "CentroidHistory", "Observation", "OffsetWaypoint", "OrbitState", "OrbitWaypoint",
-           "Planner", "Rehearsal", "Trajectory", "Waypoint", "WorldWaypoint"]
+__all__ = ["AzimuthTrajectory", "CentroidHistory", "Observation", "OffsetWaypoint", "OrbitGoal", "OrbitState",
+           "OrbitWaypoint", "Planner", "Rehearsal", "Trajectory", "Waypoint", "WorldWaypoint"]

@@ -24,7 +24,7 @@ from scipy.interpolate import CubicSpline
 
 from dronecine.config import AirframeLimits, QualityConfig, SafetyConfig, ViewingCircle, check_ranges
 from dronecine.planners.alignment import AlignmentConfig, RehearsalAligner
-from dronecine.planners.base import Observation, OrbitState, OrbitWaypoint, Waypoint
+from dronecine.planners.base import Observation, OrbitGoal, OrbitState, OrbitWaypoint, Waypoint
 from dronecine.planners.offline import OfflinePlanConfig, plan_offline
 from dronecine.planners.predictive import PredictiveConfig, PredictivePlanner
 from dronecine.plans import AzimuthPlan, read_plan
@@ -58,7 +58,7 @@ class RehearsedPlanner:
         self.motion: Motion | Take | None = None
         self.offset: np.ndarray | None = None
         self.aligner: RehearsalAligner | None = None
-        self.splines: tuple[AzimuthPlan, PlanSplines] | None = None
+        self.splines: PlanSplines | None = None  # the plan flown, as splines (made at reset)
         self.fallback = PredictivePlanner(PredictiveConfig(), airframe, circle, safety, quality)
 
     def rehearse(self, motion: Motion | Take | None, plan: str | AzimuthPlan | None) -> None:
@@ -90,12 +90,14 @@ class RehearsedPlanner:
             self.aligner = RehearsalAligner(self.given.rehearsal_t, poses, vel, AlignmentConfig())
             self.aligner.start_at(0.0)
             self.aligner.update(obs.joints_t, obs.joints)
+            self.splines = PlanSplines(self.plan_data)
             return
         if self.motion is None:
             raise RuntimeError("rehearsed: no plan and no rehearsal (rehearse() before reset())")
         d = obs.own.position[:2] - obs.centroid[:2]
         self.plan_data = plan_offline(self.motion, math.degrees(math.atan2(d[1], d[0])), self.circle,
                                       self.airframe, self.quality, OfflinePlanConfig())
+        self.splines = PlanSplines(self.plan_data)
 
     def observe(self, obs: Observation) -> None:
         self.fallback.observe(obs)
@@ -137,9 +139,8 @@ class RehearsedPlanner:
             self.offset = raw
         else:
             self.offset = self.offset + (raw - self.offset) * (1.0 - math.exp(-self.period / self.cfg.offset_tau_s))
-        if self.splines is None or self.splines[0] is not self.plan_data:
-            self.splines = (self.plan_data, PlanSplines(self.plan_data))
-        return RehearsalWaypoint(obs.t, self.splines[1], self.offset.copy(), self.cfg.lead_s + tau - obs.t, radius,
+        assert self.splines is not None
+        return RehearsalWaypoint(obs.t, self.splines, self.offset.copy(), self.cfg.lead_s + tau - obs.t, radius,
                                  self.circle.height, info={"waypoint_deg": self.plan_data.at(t + self.period)[0],
                                                            "plan_t": tau, "aligned": True})
 
@@ -165,7 +166,7 @@ class PlanSplines:
 
 
 @dataclass
-class RehearsalWaypoint:
+class RehearsalWaypoint(OrbitGoal):
     """The plan's azimuth around the rehearsal's subject position ``lead`` ahead, moved into the
     drone's frame by ``offset``: the drone goes where the dancer *will* be, not where the
     filtered observation says they were. A trajectory: the plan's rate and acceleration, and the
@@ -178,10 +179,6 @@ class RehearsalWaypoint:
     radius: float
     height: float
     info: dict = field(default_factory=dict)
-
-    def goal(self, t: float, c_xy: np.ndarray, c_vel_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        p, v, _ = self.orbit(t, c_xy, c_vel_xy).world()
-        return p, v
 
     def orbit(self, t: float, c_xy: np.ndarray, c_vel_xy: np.ndarray) -> OrbitState:
         a, w, dw, c, c_dot, c_ddot = self.plan.at(t + self.lead)
