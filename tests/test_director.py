@@ -84,7 +84,7 @@ def test_the_aim_turns_towards_where_the_subject_appears():
     err = np.radians([5.0, 3.0])
     uv = np.array(INTR.center) + INTR.focal_px * np.tan(err)
     interval = 4 * DT
-    cmd = d.step(_obs(DT, joints, pos, CameraMeasurement(DT, uv, INTR, interval), yaw=yaw0))
+    cmd = d.step(_obs(DT, joints, pos, CameraMeasurement(DT, uv, INTR, interval, pitch=pitch0), yaw=yaw0))
     f = FramingConfig()
     expected = f.kp * err + f.ki * err * interval
     assert cmd.aim_yaw == pytest.approx(yaw0 - expected[0], abs=1e-12)
@@ -98,6 +98,49 @@ def test_the_aim_turns_towards_where_the_subject_appears():
     for k in range(3, 400):  # 13 s of misses: back to the feed-forward
         cmd2 = d.step(_obs(k * DT, joints, pos, CameraMeasurement(k * DT, None, INTR, interval), yaw=yaw0))
     assert cmd2.aim_yaw == pytest.approx(yaw0, abs=1e-4)
+
+
+def test_the_pid_corrects_the_aim_not_the_cameras_lag_behind_it():
+    """The camera still 10 deg left of where the aim asked (an autopilot's yaw response lags),
+    and the subject exactly where the aim points: the frame shows it 10 deg right of centre. The
+    aim's error is none, so no correction winds up ("aim"); the camera's own error would have
+    turned the aim 10 deg further right at once ("camera", the behaviour before issue 21)."""
+    joints = t_pose()
+    c = joints.mean(axis=0)
+    pos = np.array([2.5, 0.0, 2.2])
+    yaw0, pitch0 = _look_at(pos, c)
+    lag = math.radians(10.0)
+    for error, turned in (("aim", 0.0), ("camera", None)):
+        framing = FramingConfig(error=error)
+        d = Director(GoTo(pos), DT, AirframeLimits(), SafetyConfig(1.5), framing)
+        d.reset(_obs(0.0, joints, pos, yaw=yaw0), yaw0, pitch0)
+        d.step(_obs(0.0, joints, pos, yaw=yaw0))  # the aim asks for yaw0
+        # the camera is at yaw0 + lag (left: Z up), so the subject is lag right of the centre
+        uv = np.array(INTR.center) + INTR.focal_px * np.tan(np.array([lag, 0.0]))
+        camera = CameraMeasurement(DT, uv, INTR, 4 * DT, pitch=pitch0)
+        cmd = d.step(_obs(DT, joints, pos, camera, yaw=yaw0 + lag))
+        if turned is None:
+            expected = framing.kp * lag + framing.ki * lag * 4 * DT
+            assert cmd.aim_yaw == pytest.approx(yaw0 - expected, abs=1e-9)
+        else:
+            assert cmd.aim_yaw == pytest.approx(yaw0, abs=1e-9)
+
+
+def test_the_heading_reference_moves_at_the_bearings_rate():
+    """A subject walking 1 m/s across, 3 m in front of a still drone: the bearing turns at
+    1/3 rad/s, and that is the heading reference's rate, fed forward (else it trails by the
+    shaper's time constant)."""
+    from dronecine.camera.aim import CameraAim
+    from dronecine.guidance import YAW_GAIN, ReferenceShaper
+
+    rate = CameraAim.bearing_rate(np.zeros(3), np.zeros(3), np.array([3.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
+    assert rate == pytest.approx(1.0 / 3.0, rel=1e-12)
+    # a goal heading turning at 0.3 rad/s: with the rate fed forward the reference keeps up
+    for ff, lag in ((True, 0.0), (False, 0.3 / YAW_GAIN)):
+        shaper = ReferenceShaper(AirframeLimits(), np.zeros(3), 0.0)
+        for k in range(240):  # 2 s at 120 Hz
+            sp = shaper.step(np.zeros(3), np.zeros(3), 0.3 * k * DT, DT, yaw_goal_rate=0.3 if ff else 0.0)
+        assert 0.3 * 239 * DT - sp.yaw == pytest.approx(lag, abs=4e-3)
 
 
 def test_plans_on_the_planners_period_and_observes_at_camera_frames():

@@ -32,7 +32,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("episode", "live"),
     ("sitl",),
     ("cluster",),
-    ("evaluate", "output", "render", "report", "tracking"),
+    ("evaluate", "output", "render", "report", "tracking", "identify"),
     ("film", "bench", "stress", "sweep", "stream", "rehearsal_check"),
     ("review",),
     ("cli", "__init__"),

@@ -331,6 +331,38 @@ def test_sitl_interrupted_while_starting_leaves_nothing_behind(monkeypatch):
         os.kill(seen["pid"], 0)
 
 
+def test_the_filming_profile_is_written_within_px4s_range_and_restored():
+    """``--autopilot-params filming`` on the real PX4: every parameter is read first, written,
+    confirmed as PX4 reports it back, and written back when the block ends (an error inside it
+    included); a value outside PX4's documented range is refused before anything is written."""
+    from dataclasses import replace
+
+    from dronecine.live import autopilot_params
+    from dronecine.live.autopilot_params import PROFILES, AppliedProfile
+    from dronecine.live.flight import connect
+
+    said: list[str] = []
+    with Px4Sitl() as sitl:
+        ap = connect(sitl.api_url, 60.0)
+        try:
+            before = {c.name: ap.param_get(c.name) for c in PROFILES["filming"]}
+            assert before == {c.name: pytest.approx(c.default) for c in PROFILES["filming"]}  # PX4 v1.16's own
+            with pytest.raises(RuntimeError, match="inside"), AppliedProfile(ap, "filming", said.append):
+                for c in PROFILES["filming"]:
+                    assert ap.param_get(c.name) == pytest.approx(c.value)
+                raise RuntimeError("inside")
+            assert {c.name: ap.param_get(c.name) for c in PROFILES["filming"]} == before
+            assert any("MC_YAW_P = 5" in line for line in said) and any("restored" in line for line in said)
+            bad = (replace(PROFILES["filming"][0], value=7.0),)
+            with pytest.MonkeyPatch.context() as mp:
+                mp.setitem(autopilot_params.PROFILES, "filming", bad)
+                with pytest.raises(OptionError, match="outside PX4's range"):
+                    AppliedProfile(ap, "filming")
+            assert ap.param_get("MC_YAW_P") == pytest.approx(before["MC_YAW_P"])
+        finally:
+            ap.close()
+
+
 def test_px4_follow_target_engages_north_then_orbits_west_to_south():
     """The fact the ``px4-follow`` emulation is built on (planners/px4_follow.py): PX4 v1.16's
     Follow Target, engaged with the drone 2.5 m west of a still target (FLW_TGT_FA 180), heads for

@@ -10,7 +10,7 @@ import argparse
 import math
 import re
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -31,6 +31,21 @@ PROG = "dronecine"
 # a number, so the wider test cannot hide one).
 _NUMBER = r"(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 NEGATIVE_VALUE = re.compile(rf"^-{_NUMBER}(?:,\s*[-+]?{_NUMBER})*$")
+
+
+def _vehicle(simulated_only: bool) -> Callable[[str], str]:
+    """An argparse type: a ``--vehicle`` name (``identified:FILE`` included, its file checked now)."""
+    def check(name: str) -> str:
+        from dronecine.compose import vehicle_kind
+
+        try:
+            kind = vehicle_kind(name)
+        except DronecineError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+        if simulated_only and not kind.simulated:
+            raise argparse.ArgumentTypeError(f"{name} is not simulated in-process (evaluate --vehicle {name} flies it)")
+        return name
+    return check
 
 
 class _Parser(argparse.ArgumentParser):
@@ -109,6 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
     from dronecine.camera.detectors import FEEDBACKS
     from dronecine.compose import FLOWN
     from dronecine.config import CLOCKS, DISTURBANCE_CHOICES, SAFE_ACTIONS, SUBJECT_PROFILES
+    from dronecine.live.autopilot_params import PROFILES as AUTOPILOT_PROFILES
     from dronecine.motion import FORMATS
     from dronecine.planners import DEFAULT_METHODS, PLANNERS
     from dronecine.vehicles import VEHICLES
@@ -124,17 +140,26 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--bvh-map", metavar="NAME|FILE.json", default="cmu",
                         help="BVH joint names: cmu (default), mixamo, or a JSON file {joint: bvh name}")
 
+    def autopilot_params_option(sp: argparse.ArgumentParser, prefix: str = "") -> None:
+        sp.add_argument("--autopilot-params", choices=tuple(AUTOPILOT_PROFILES), metavar="PROFILE",
+                        help=f"{prefix}write the autopilot parameter profile PROFILE ({', '.join(AUTOPILOT_PROFILES)}) "
+                             "before the flight and restore every value after it; each parameter is shown as it is "
+                             "written (docs/method.md section 21)")
+
     def sim_options(sp: argparse.ArgumentParser) -> None:
         sp.add_argument("--feedback", choices=FEEDBACKS.names, default="geometric",
                         help="camera adjustment from the projected skeleton (default) or from motion "
                              "detection on rendered frames")
         sp.add_argument("--seed", type=_seed, default=0, help="random seed of wind and estimate error (default 0)")
-        sp.add_argument("--vehicle", choices=FLOWN.names, default="quadrotor",
-                        help="vehicle model (default quadrotor); px4: PX4 SITL per episode, through the live path")
+        sp.add_argument("--vehicle", type=_vehicle(False), default="quadrotor", metavar="VEHICLE",
+                        help=f"{' | '.join(FLOWN.names)} | identified:FILE (default quadrotor); px4: PX4 SITL per "
+                             "episode, through the live path; identified:FILE: dronecine identify's model of an "
+                             "autopilot, simulated")
         sp.add_argument("--px4", metavar="DIR", help="PX4 SITL folder for --vehicle px4 (default: $DRONECINE_PX4 "
                                                      "or ../shared/px4)")
         sp.add_argument("--px4-speed", type=_rate, default=1.0, metavar="N",
                         help="--vehicle px4: run SITL N times faster than real time (default 1)")
+        autopilot_params_option(sp, "--vehicle px4: ")
         sp.add_argument("--plan", metavar="PLAN.json",
                         help="method rehearsed: fly this plan (dronecine plan-offline); default: plan from the clip")
         sp.add_argument("--profile", choices=tuple(SUBJECT_PROFILES), default="truth",
@@ -158,7 +183,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"repeatable (default: {', '.join(DEFAULT_METHODS)})")
     e.add_argument("--json", metavar="FILE", help="write the full result as JSON")
     e.add_argument("--plane", metavar="FILE.png", help="draw every method on the viewpoint-error / jerk plane")
-    e.add_argument("--compare", choices=FLOWN.names, metavar="VEHICLE",
+    e.add_argument("--compare", type=_vehicle(False), metavar="VEHICLE",
                    help="also fly the same clips, methods and seed on VEHICLE and print both tables with the "
                         "differences per metric (e.g. --vehicle px4 --compare quadrotor: SITL against the simulation)")
     e.add_argument("--workers", type=_positive_int, default=1, help="parallel worker processes (default 1)")
@@ -195,7 +220,8 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--out", metavar="DIR", default="out/sweep", help="results and cache (default out/sweep)")
     w.add_argument("--workers", type=_positive_int, default=1, help="parallel worker processes (default 1)")
     w.add_argument("--scheduler", metavar="local[:N]|tcp://HOST:PORT", help="run the episodes on Dask")
-    w.add_argument("--vehicle", choices=VEHICLES.names, default="quadrotor", help="vehicle model (default quadrotor)")
+    w.add_argument("--vehicle", type=_vehicle(True), default="quadrotor", metavar="VEHICLE",
+                   help=f"{' | '.join(VEHICLES.names)} | identified:FILE (default quadrotor)")
     w.add_argument("--feedback", choices=FEEDBACKS.names, default="geometric",
                    help="camera adjustment from geometry or from vision on rendered frames (default geometric)")
     settings_options(w)
@@ -220,7 +246,8 @@ def build_parser() -> argparse.ArgumentParser:
                                       "invariants checked at every step; exit 1 on any violation")
     s.add_argument("paths", nargs="*", metavar="PATH", help="motion files or folders (default: the embedded clip)")
     s.add_argument("--episodes", type=_positive_int, default=100, help="how many (default 100)")
-    s.add_argument("--vehicle", choices=VEHICLES.names, default="point-mass", help="vehicle model (default point-mass)")
+    s.add_argument("--vehicle", type=_vehicle(True), default="point-mass", metavar="VEHICLE",
+                   help=f"{' | '.join(VEHICLES.names)} | identified:FILE (default point-mass)")
     s.add_argument("--seed", type=_seed, default=0, help="seed of the whole run (default 0)")
     s.add_argument("--method", action="append", choices=PLANNERS.names, help="repeatable (default: every method)")
     s.add_argument("--replay", type=_seed, metavar="EPISODE_SEED", help="run the one episode of this seed")
@@ -280,7 +307,19 @@ def build_parser() -> argparse.ArgumentParser:
     fl.add_argument("--mavlink-key", metavar="FILE",
                     help="MAVLink 2 signing with this key: ours signed, the autopilot's checked, unsigned refused; "
                          "the key's timestamp is kept in FILE.timestamp")
+    autopilot_params_option(fl)
     settings_options(fl, ", flight (the live loop's own: approach_speed, warmup_s, ...)")
+
+    idf = sub.add_parser("identify", help="fly an autopilot through steps, an orbit and yaw turns and fit its closed "
+                                          "loop -> a model file for --vehicle identified:FILE")
+    idf.add_argument("--vehicle", choices=("px4",), default="px4", help="the autopilot: px4 (PX4 v1.16 SITL, SIH)")
+    idf.add_argument("--out", metavar="FILE.json", required=True, help="the model file to write")
+    idf.add_argument("--px4", metavar="DIR", help="the PX4 SITL build (default: $DRONECINE_PX4, else ../shared/px4)")
+    idf.add_argument("--px4-speed", type=_rate, default=1.0, metavar="N",
+                     help="run SITL N times faster than real time (default 1)")
+    idf.add_argument("--figure", metavar="FILE.png", help="also draw the flight against the model's replay")
+    idf.add_argument("--flight", metavar="FILE.json", help="also write the flight's setpoints and response")
+    autopilot_params_option(idf)
 
     kg = sub.add_parser("keygen", help="write a new shared key file (readable by its owner only) for signed "
                                        "skeleton streams and MAVLink 2 signing")
@@ -333,6 +372,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
         commands = {"convert": _convert, "evaluate": _evaluate, "film": _film, "bench": _bench, "info": _info,
                     "plan-offline": _plan_offline, "rehearsal-check": _rehearsal_check, "sitl": _sitl,
+                    "identify": _identify,
                     "stress": _stress, "sweep": _sweep, "stream": _stream, "fly": _fly, "review": _review,
                     "keygen": _keygen}
         return commands[args.command](args)
@@ -403,10 +443,10 @@ def _configured(args: argparse.Namespace, base: EpisodeConfig | None = None,
 
 
 def _episode_config(args: argparse.Namespace) -> EpisodeConfig:
-    from dronecine.compose import FLOWN
+    from dronecine.compose import vehicle_kind
     from dronecine.config import DISTURBANCE_CHOICES, SUBJECT_PROFILES, EpisodeConfig
 
-    kind = FLOWN[args.vehicle]
+    kind = vehicle_kind(args.vehicle)
     if not kind.simulated:
         import os
 
@@ -417,6 +457,8 @@ def _episode_config(args: argparse.Namespace) -> EpisodeConfig:
             raise OptionError(f"--vehicle {kind.name} films with geometric feedback only (SITL renders no camera)")
         if args.disturbances != "on":
             raise OptionError(f"--disturbances is for simulated vehicles ({kind.help} has its own)")
+    elif args.autopilot_params is not None:
+        raise OptionError(f"--autopilot-params is for an autopilot (--vehicle px4), not --vehicle {kind.name}")
     if args.plan is not None:
         from dronecine.plans import read_plan
 
@@ -425,7 +467,8 @@ def _episode_config(args: argparse.Namespace) -> EpisodeConfig:
             raise OptionError("--plan is for --method rehearsed")
         read_plan(args.plan)  # a bad file is one line now, not after the other episodes
     base = EpisodeConfig(seed=args.seed, vehicle=args.vehicle, subject_sensor=SUBJECT_PROFILES[args.profile],
-                         px4_speed=args.px4_speed, plan=args.plan, disturbances=DISTURBANCE_CHOICES[args.disturbances])
+                         px4_speed=args.px4_speed, plan=args.plan, disturbances=DISTURBANCE_CHOICES[args.disturbances],
+                         autopilot_params=args.autopilot_params)
     cfg, _ = _configured(args, base)
     return cfg
 
@@ -611,8 +654,8 @@ def _fly(args: argparse.Namespace) -> int:
     if args.plan is not None and args.method != "rehearsed":
         raise OptionError("--plan is for --method rehearsed")
     # every setting, for a flight: the simulation's own (wind, ...) are refused; flight.* is the live loop's
-    cfg, settings = _configured(args, EpisodeConfig(method=args.method, seed=args.seed, plan=args.plan),
-                                simulation=False)
+    cfg, settings = _configured(args, EpisodeConfig(method=args.method, seed=args.seed, plan=args.plan,
+                                                    autopilot_params=args.autopilot_params), simulation=False)
     flight_settings = {k.partition(".")[2]: v for k, v in settings.items() if k.startswith("flight.")}
     flight = with_source(_settings(args)[1], {f"flight.{k}": v for k, v in flight_settings.items()},
                          lambda: set_fields(flight, "flight", flight_settings))
@@ -833,6 +876,39 @@ def _sitl(args: argparse.Namespace) -> int:
         if not sitl.running and not stop["now"]:
             raise DronecineError(f"PX4 SITL instance {sitl.instance} stopped by itself: {sitl.log_tail()}")
     print("PX4 SITL stopped")
+    return 0
+
+
+def _identify(args: argparse.Namespace) -> int:
+    import json
+    import os
+
+    from dronecine.identify import identify_px4
+    from dronecine.live.px4_sitl import px4_dir
+    from dronecine.output import write_json
+    from dronecine.report import print_identified, progress_fraction
+
+    os.environ["DRONECINE_PX4"] = str(px4_dir(args.px4))
+    for path in (args.out, args.figure, args.flight):  # an unwritable output fails now, not after the flight
+        if path is not None and not Path(path).resolve().parent.is_dir():
+            raise OptionError(f"{path}: its folder does not exist")
+    with progress_fraction("identify: flying the manoeuvres") as progress:
+        model, flight, _ = identify_px4(args.px4_speed, args.autopilot_params, say=lambda m: print(m, flush=True),
+                                        progress=progress)
+    model.save(args.out)
+    print_identified(model.to_dict())
+    print(f"wrote {args.out} (fly it: --vehicle identified:{args.out})")
+    if args.flight:
+        write_json({"flight": flight.to_dict(), "model": model.to_dict()}, args.flight)
+        print(f"wrote {args.flight}")
+    if args.figure:
+        from dronecine.identify import replay
+        from dronecine.render.figures import identified_figure
+
+        pos, yaw = replay(model, flight)
+        identified_figure(flight.t, flight.sp_position, flight.position, pos, flight.sp_yaw, flight.yaw, yaw,
+                          args.figure, f"PX4 SITL, profile {json.dumps(model.source.get('profile'))}")
+        print(f"wrote {args.figure}")
     return 0
 
 

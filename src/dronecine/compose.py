@@ -7,9 +7,10 @@ pass) is written once. Parts a caller passes in are used as they are; names in t
 configuration build only the ones left out (RotorPy's ``Environment`` takes its vehicle,
 controller and wind the same way).
 
-Vehicles: the simulated ones of :data:`~dronecine.vehicles.VEHICLES`, and ``px4``, a PX4 SITL
-instance per episode flown through the live path (:mod:`dronecine.sitl`). :data:`FLOWN` lists
-them all with what each supports, for the command line's choices and checks.
+Vehicles: the simulated ones of :data:`~dronecine.vehicles.VEHICLES`, ``identified:FILE`` (an
+autopilot's identified closed loop, simulated), and ``px4``, a PX4 SITL instance per episode
+flown through the live path (:mod:`dronecine.sitl`). :data:`FLOWN` lists the named ones with what
+each supports, for the command line's choices and checks; :func:`vehicle_kind` any of them.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from dronecine.planners.base import Rehearsal
 from dronecine.plans import AzimuthPlan
 from dronecine.registry import Registry
 from dronecine.skeleton import Motion, Take
-from dronecine.vehicles import VEHICLES, SimulatedVehicle
+from dronecine.vehicles import IDENTIFIED, VEHICLES, SimulatedVehicle, vehicle_factory
 
 MIN_DURATION_S = 1.0  # a take shorter than this cannot be filmed (the planners' windows need it)
 
@@ -47,6 +48,15 @@ FLOWN: Registry[VehicleKind] = Registry("vehicle", {
 })
 
 
+def vehicle_kind(name: str) -> VehicleKind:
+    """The kind of ``--vehicle name``: one of :data:`FLOWN`, or ``identified:FILE`` (its file read
+    and checked now: a one-line error names what is wrong with it)."""
+    if name.startswith(IDENTIFIED):
+        vehicle_factory(name)
+        return VehicleKind(name, True, FEEDBACKS.names, "an identified autopilot closed loop, simulated")
+    return FLOWN[name]
+
+
 def check_take(motion: Motion | Take) -> None:
     """A take every entry point can fly (a one-line error otherwise)."""
     if motion.duration < MIN_DURATION_S:
@@ -56,7 +66,7 @@ def check_take(motion: Motion | Take) -> None:
 
 def check_vehicle(cfg: EpisodeConfig) -> VehicleKind:
     """The configuration's vehicle, and that it can fly the configuration's feedback."""
-    kind = FLOWN[cfg.vehicle]
+    kind = vehicle_kind(cfg.vehicle)
     if cfg.feedback not in kind.feedbacks:
         raise OptionError(f"--vehicle {kind.name} films with {' or '.join(kind.feedbacks)} feedback only "
                           f"(got --feedback {cfg.feedback}; SITL renders no camera)")
@@ -92,7 +102,7 @@ def build_vehicle(cfg: EpisodeConfig, duration: float, seed: int) -> SimulatedVe
     """The simulated vehicle ``cfg.vehicle`` with the configuration's disturbances."""
     if not check_vehicle(cfg).simulated:
         raise OptionError(f"--vehicle {cfg.vehicle} is not simulated in-process (it flies through the live path)")
-    return VEHICLES[cfg.vehicle](cfg.disturbances, duration, cfg.sim_dt, seed)
+    return vehicle_factory(cfg.vehicle)(cfg.disturbances, duration, cfg.sim_dt, seed)
 
 
 def build_detector(cfg: EpisodeConfig, motion: Motion | Take | None = None) -> Detector:
@@ -139,4 +149,4 @@ def compose(cfg: EpisodeConfig, motion: Motion | Take | None, period: float, *, 
 
 
 __all__ = ["FLOWN", "MIN_DURATION_S", "Parts", "VehicleKind", "build_detector", "build_director", "build_planner",
-           "build_vehicle", "check_take", "check_vehicle", "compose", "make_planner"]
+           "build_vehicle", "check_take", "check_vehicle", "compose", "make_planner", "vehicle_kind"]

@@ -71,6 +71,10 @@ class GimbalLimits:
                              f"got {self.pitch_min_deg:g}")
 
 
+FramingError = Literal["aim", "camera"]
+FRAMING_ERRORS: tuple[str, ...] = typing.get_args(FramingError)
+
+
 @dataclass(frozen=True)
 class FramingConfig:
     """Camera adjustment (paper Sec. III-C): PID on the screen error, expressed as angles (rad)
@@ -83,8 +87,18 @@ class FramingConfig:
     kd: float = 0.0  # s
     integral_limit_deg: float = 30.0
     lost_decay_s: float = 1.0  # s: with no detection the held correction decays with this time constant
+    # what the PID corrects: "aim", the screen error the frame would have shown with the camera where
+    # the aim last asked (the measured one less the camera's own lag behind the command), so the
+    # loop closes round the aim and not round the autopilot's yaw response; "camera", the error as
+    # measured (until issue 21: with PX4's 0.4 s yaw response it cycled at +-25 deg, docs/method.md 21)
+    error: FramingError = "aim"
+    # the bearing's rate to the subject (from the reference's and the subject's velocities) fed
+    # forward to the heading's reference and the autopilot's yaw rate
+    yaw_rate_ff: bool = True
 
     def __post_init__(self) -> None:
+        if self.error not in FRAMING_ERRORS:
+            raise ValueError(f"framing.error must be one of {', '.join(FRAMING_ERRORS)}, got {self.error!r}")
         check_ranges(self, "framing", {"kp": (0.0, 100.0), "ki": (0.0, 100.0), "kd": (0.0, 10.0),
                                        "integral_limit_deg": (0.0, 180.0), "lost_decay_s": (1e-3, 100.0)})
 
@@ -328,6 +342,9 @@ class EpisodeConfig:
     detection_dropout: float = 0.0  # fraction of camera frames whose detection is lost (stress tests)
     subject_filter_hz: float = 1.0  # Hz, natural frequency of the guidance's subject filter (inf: raw)
     px4_speed: float = 1.0  # --vehicle px4: PX4_SIM_SPEED_FACTOR of the SITL instance
+    # an autopilot's parameter profile written for the flight and restored after (live/autopilot_params.py;
+    # --autopilot-params NAME): None writes nothing
+    autopilot_params: str | None = None
     plan: str | None = None  # method rehearsed: a plan file (dronecine plan-offline); None: plan from the clip
     # who is filmed in a take of several performers (spec v3 section 9): "couple", every performer
     # (the centroid of all, q_P, all of them framed), or "lead", the first alone (the solo Table I's
@@ -417,6 +434,10 @@ class FlightConfig:
     # the way to the start pose is flown gently: an autopilot trails its reference by about half
     # a second (PX4 SIH: 0.45 s, measured), so the speed bounds how far inside its path it cuts
     approach_speed: float = 1.5  # m/s
+    # the start pose must hold this long before filming begins: a simulated episode starts hovering,
+    # camera centred, and an autopilot still turning when it first faces the subject swings on past
+    # it (PX4 SIH: 30 deg into the first second of filming, docs/method.md section 21)
+    settle_s: float = 0.5
     # the reference's acceleration as feed-forward too (SET_POSITION_TARGET_LOCAL_NED type mask 0).
     # Off until issue 20 (05_02 on SITL framed worse with it: screen error 0.178 vs 0.098, when the
     # reference was a lagging chase of waypoints); with planned trajectories it takes predictive's
@@ -439,6 +460,7 @@ class FlightConfig:
             "lost_action_after_s": (0.0, 600.0), "geofence_m": (1e-3, 1e4), "max_alt_m": (1e-3, 1e4),
             "heartbeat_timeout_s": (0.1, 60.0), "first_frame_timeout_s": (0.1, 600.0), "warmup_s": (0.0, 60.0),
             "approach_tolerance_m": (0.01, 10.0), "approach_timeout_s": (1.0, 3600.0), "approach_speed": (0.05, 20.0),
+            "settle_s": (0.0, 60.0),
             "sensor_latency_s": (0.0, 5.0)})
         for name, allowed in (("at_end", SAFE_ACTIONS), ("on_lost", SAFE_ACTIONS), ("clock", CLOCKS)):
             if getattr(self, name) not in allowed:

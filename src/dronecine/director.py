@@ -131,7 +131,8 @@ class Director:
             if obs.camera.uv is None:
                 self.aim.lose(obs.camera.interval)
             else:
-                self.aim.measure(obs.camera.uv, obs.camera.interval, obs.camera.intrinsics)
+                self.aim.measure(obs.camera.uv, obs.camera.interval, obs.camera.intrinsics,
+                                 (obs.own.yaw, obs.camera.pitch))
             self.planner.observe(nav)
         self.guard.update(joints, guard_vel, obs.own.position[:2], self.shaper.p[:2], t, skeleton_vel)
         plan = None
@@ -144,7 +145,10 @@ class Director:
         goal, goal_vel, goal_acc = self.target(t, c_xy, c_vel)
         self.goal, self.subject_velocity = goal, np.asarray(c_vel)  # read by a world that waits for a pose
         yaw_cmd, pitch_cmd = self.aim.command(obs.own.position, c)
-        sp = self.shaper.step(goal, goal_vel, yaw_cmd, dt, guard=self.guard, goal_acceleration=goal_acc)
+        ff = self.framing.yaw_rate_ff
+        yaw_rate = CameraAim.bearing_rate(self.shaper.p, self.shaper.v, c_xy, c_vel) if ff else 0.0
+        sp = self.shaper.step(goal, goal_vel, yaw_cmd, dt, guard=self.guard, goal_acceleration=goal_acc,
+                              yaw_goal_rate=yaw_rate)
         clearance = nearest_joint_distance(sp.position[:2], joints)
         projected = 0.0
         if clearance < self.safety.safe_distance:  # the guard's last resort: move the position only

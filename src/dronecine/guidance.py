@@ -115,7 +115,8 @@ class ReferenceShaper:
         return v_des if guard is None else guard.constrain(self.p[:2], v_des)
 
     def step(self, goal: np.ndarray, goal_velocity: np.ndarray, yaw_goal: float, dt: float,
-             guard: VelocityGuard | None = None, goal_acceleration: np.ndarray | None = None) -> Setpoint:
+             guard: VelocityGuard | None = None, goal_acceleration: np.ndarray | None = None,
+             yaw_goal_rate: float = 0.0) -> Setpoint:
         env = self.env
         ff = None if goal_acceleration is None else np.asarray(goal_acceleration, dtype=float)[:2]
         v_des = self.desired_velocity(goal, goal_velocity, guard, ff)
@@ -131,10 +132,10 @@ class ReferenceShaper:
         self.a = np.array([a_new[0], a_new[1], az])
         self.p = self.p + np.array([v_new[0], v_new[1], vz]) * dt
         self.v = np.array([v_new[0], v_new[1], vz])
-        # yaw: rate-limited turn towards the goal heading
+        # yaw: rate-limited turn towards the goal heading, the goal's own rate fed forward
         max_rate = math.radians(env.max_yaw_rate_deg)
         err = wrap_pi(yaw_goal - self.yaw)
-        rate = clamp(YAW_GAIN * err, -max_rate, max_rate)
+        rate = clamp(yaw_goal_rate + YAW_GAIN * err, -max_rate, max_rate)
         self.yaw = self.yaw + rate * dt
         self.yaw_rate = rate
         return Setpoint(self.p.copy(), self.v.copy(), self.a.copy(), self.yaw, self.yaw_rate)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import math
 import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -275,3 +276,23 @@ def print_motion_info(motion, other=None) -> None:
         for k, name in enumerate(JOINT_NAMES):
             c.add_row(name, f"{100 * d[:, k].min():.2f}", f"{100 * d[:, k].mean():.2f}", f"{100 * d[:, k].max():.2f}")
         console.print(c)
+
+
+def print_identified(model: dict) -> None:
+    """``dronecine identify``'s fit (a model file's contents): the loops' parameters and how near
+    the model's replay comes to the flight."""
+    t = Table(title="identified closed loop")
+    for col in ("loop", "kp (1/s)", "kv (1/s) / rate ff", "tau (s)", "limits"):
+        t.add_column(col, justify="right")
+    xy, z, y = model["xy"], model["z"], model["yaw"]
+    t.add_row("horizontal", f"{xy['kp']:.2f}", f"{xy['kv']:.2f}", f"{xy['tau_s']:.3f}",
+              f"{xy['accel_max']:.1f} m/s², {xy['speed_max']:.0f} m/s")
+    t.add_row("vertical", f"{z['kp']:.2f}", f"{z['kv']:.2f}", f"{z['tau_s']:.3f}",
+              f"{z['accel_max']:.1f} m/s², {z['speed_max']:.1f} m/s")
+    t.add_row("heading", f"{y['kp']:.2f}", f"{y['ff']:.2f}", f"{y['tau_s']:.3f}",
+              f"{math.degrees(y['rate_max']):.0f}°/s")
+    console.print(t)
+    fit = model.get("source", {}).get("fit", {})
+    if fit:
+        console.print(f"delay {model['delay_s'] * 1000:.0f} ms; the model's replay against the flight: position "
+                      f"{fit['position_rms_m']:.3f} m RMS, heading {fit['yaw_rms_deg']:.2f}° RMS")

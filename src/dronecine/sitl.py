@@ -16,6 +16,7 @@ phone's GPS rate), the subject's centroid and velocity; the director then only a
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -34,12 +35,15 @@ from dronecine.live.px4_sitl import Px4Sitl
 from dronecine.live.world import LiveWorld, SensorPose
 from dronecine.motion.live import encode, encode_bodies
 from dronecine.planners import Planner
+from dronecine.planners.base import Rehearsal
 from dronecine.records import Observation, PlanRecord, Recording
 from dronecine.skeleton import Motion, Take, centroid, frame_index_at
 
 FOLLOW_RATE_HZ = 5.0
 FOLLOW_ANGLE_DEG = {"px4-follow": 180.0, "px4-follow-90": 90.0}
 STREAM_RATE_HZ = 30.0
+TAKEOFF_SLACK_M = 0.1  # m beyond the take-off rule's clearance from the other performers
+KEPT_UP = 0.9  # an episode's recording must hold this share of its camera frames (else it fell behind)
 
 
 class Px4FollowTarget:
@@ -163,9 +167,16 @@ def run_px4_episode(motion: Motion | Take, cfg: EpisodeConfig, planner: Planner 
                 raise DronecineError(f"PX4 SITL instance {sitl.instance} sends no position estimate")
             safety = cfg.safety
             others = None if take is None else take.joints[0, 1:]
-            pos0, _, _ = start_pose(lead, cfg.circle, others, safety.safe_distance + safety.margin,
+            # the take-off point is the start pose, and no performer may stand within the safe distance and
+            # margin of it (live/launch.py): turned clear by a little more, since the estimate it is
+            # checked with has moved a few centimetres since ``home`` (the clip would else be 2.00 m off
+            # and refused, 60_02's partner)
+            pos0, _, _ = start_pose(lead, cfg.circle, others, safety.safe_distance + safety.margin + TAKEOFF_SLACK_M,
                                     take is not None and cfg.films_couple)
             pose = SensorPose(float(home.position[0] - pos0[0]), float(home.position[1] - pos0[1]), 0.0, 0.0)
+            if isinstance(planner, Rehearsal):  # planned from the spec's start pose before filming begins
+                c0 = (take.centroid() if take is not None and cfg.films_couple else centroid(lead.joints))[0]
+                planner.prepare(math.degrees(math.atan2(pos0[1] - c0[1], pos0[0] - c0[0])))
             local = pose.apply(lead.joints if take is None else take.fused)  # every performer, the lead first
             feed = _ClipFeed(motion, lambda: ap.autopilot_time() or 0.0, speed)
 
@@ -187,6 +198,11 @@ def run_px4_episode(motion: Motion | Take, cfg: EpisodeConfig, planner: Planner 
             ap.close()
     if result.recording is None or not result.end_reason.startswith("filmed"):
         raise DronecineError(f"{motion.name}: the PX4 SITL flight ended early: {result.end_reason}")
+    expected = motion.duration * flight.control_hz / flight.camera_every
+    if len(result.recording.t) < KEPT_UP * expected:  # the loop fell behind the autopilot's clock
+        raise DronecineError(f"{motion.name}: the live loop kept up for {len(result.recording.t)} of "
+                             f"{expected:.0f} camera frames at --px4-speed {speed:g} (too fast for this machine: "
+                             "run it slower)")
     if progress is not None:
         progress(1.0)
     return to_clip_frame(result.recording, pose)

@@ -4,6 +4,14 @@ The camera's heading is the vehicle's yaw; its pitch is the gimbal's. Both are a
 observed subject from the drone's *estimated* position (feed-forward), and a PID on the
 subject's screen-space error (from a detector, :mod:`dronecine.camera.detectors`) corrects what
 the estimate gets wrong.
+
+The PID's error is by default the *aim's*: the measured screen angle plus how far the camera
+still was from the aim's last command when the frame was taken (``framing.error`` "aim"). So the
+PID estimates the feed-forward's bias alone, and the vehicle's yaw response (PX4's takes 0.4 s,
+a simulated quadrotor's 0.1 s) stays outside its loop: with the measured error, an autopilot's lag
+inside it made the PID cycle (docs/method.md section 21). The heading the aim asks for moves at
+the bearing's rate (:meth:`CameraAim.bearing_rate`), which goes out as the yaw rate's
+feed-forward.
 """
 
 from __future__ import annotations
@@ -61,6 +69,8 @@ class CameraAim:
 
     def __init__(self, cfg: FramingConfig) -> None:
         self.pid = ScreenPID(cfg)
+        self.cfg = cfg
+        self.last: np.ndarray | None = None  # the last command (yaw, pitch), rad
 
     @staticmethod
     def feed_forward(est_position: np.ndarray, target: np.ndarray) -> tuple[float, float]:
@@ -73,13 +83,32 @@ class CameraAim:
         ff_yaw, ff_pitch = self.feed_forward(est_position, target)
         self.pid.preset(np.array([ff_yaw - yaw, ff_pitch - pitch]))
 
+    @staticmethod
+    def bearing_rate(position: np.ndarray, velocity: np.ndarray, target: np.ndarray,
+                     target_velocity: np.ndarray) -> float:
+        """The rate (rad/s) of the horizontal bearing from ``position`` to ``target`` as both move
+        (0 within 0.5 m, where the bearing is ill-defined)."""
+        d = np.asarray(target, dtype=float)[:2] - np.asarray(position, dtype=float)[:2]
+        w = np.asarray(target_velocity, dtype=float)[:2] - np.asarray(velocity, dtype=float)[:2]
+        r2 = float(d @ d)
+        return float(d[0] * w[1] - d[1] * w[0]) / r2 if r2 > 0.25 else 0.0
+
     def command(self, est_position: np.ndarray, target: np.ndarray) -> tuple[float, float]:
         yaw, pitch = self.feed_forward(est_position, target)
-        return yaw - float(self.pid.correction[0]), pitch - float(self.pid.correction[1])
+        out = yaw - float(self.pid.correction[0]), pitch - float(self.pid.correction[1])
+        self.last = np.array(out)
+        return out
 
-    def measure(self, uv: np.ndarray, dt: float, intr: Intrinsics) -> None:
-        """Feed one detection (pixel ``uv`` in ``intr``) to the PID."""
-        self.pid.update(angular_error(uv, intr), dt)
+    def measure(self, uv: np.ndarray, dt: float, intr: Intrinsics, camera: tuple[float, float] | None = None) -> None:
+        """Feed one detection (pixel ``uv`` in ``intr``) to the PID. ``camera`` is the camera's
+        (estimated) yaw and pitch when the frame was taken: with ``framing.error`` "aim" the
+        error is moved to where the aim last asked the camera to be."""
+        error = angular_error(uv, intr)
+        if self.cfg.error == "aim" and camera is not None and self.last is not None:
+            lag = self.last - np.asarray(camera, dtype=float)  # the yaw right of the command is positive error
+            lag[0] = math.remainder(float(lag[0]), 2 * math.pi)
+            error = error + lag
+        self.pid.update(error, dt)
 
     def lose(self, dt: float) -> None:
         """A camera frame without a detection: the correction decays, and the aim points at the

@@ -21,6 +21,7 @@ from dronecine.compose import build_director
 from dronecine.config import EpisodeConfig, FlightConfig
 from dronecine.errors import OptionError
 from dronecine.live.approach import ApproachPlanner
+from dronecine.live.autopilot_params import AppliedProfile
 from dronecine.live.devices import SensorPose
 from dronecine.live.flightlog import FlightLogWriter
 from dronecine.live.mavlink import MavlinkAutopilot, Signing
@@ -102,7 +103,8 @@ def run_flight(autopilot: MavlinkAutopilot, skeleton_url: str, cfg: EpisodeConfi
     simulation; the autopilot is left in a safe mode whatever ends it (an error included).
     ``record`` keeps the flight's Recording in memory for the result (an episode on SITL); a
     flight with a log does without it — the log is its record, and memory stays flat however
-    long it flies."""
+    long it flies. ``cfg.autopilot_params`` names a parameter profile written before the flight
+    and restored after it (after the vehicle was left safe)."""
     rx = SkeletonReceiver(skeleton_url, clock=loop_clock(autopilot, flight), lead=flight.lead_body,
                           key=skeleton_key, source=skeleton_from)
     log = None
@@ -124,7 +126,7 @@ def run_flight(autopilot: MavlinkAutopilot, skeleton_url: str, cfg: EpisodeConfi
                           on_filming, follow, approach)
         director = build_director(cfg, planner, world.period)
         recorder = Recorder() if record else None
-        with Interrupts(world):
+        with Interrupts(world), AppliedProfile(autopilot, cfg.autopilot_params, world.event):
             try:
                 fly(world, director, recorder)
             except BaseException as exc:

@@ -338,8 +338,10 @@ class MavlinkAutopilot:
                     st.acks[int(msg.command)] = (int(msg.result), now)
                 elif kind == "STATUSTEXT":
                     st.texts.append((now, int(msg.severity), str(msg.text)))
-                elif kind == "PARAM_VALUE":
-                    st.params[str(msg.param_id)] = float(msg.param_value)
+                elif kind == "PARAM_VALUE":  # integers arrive byte-packed in the float field
+                    raw = float(msg.param_value)
+                    st.params[str(msg.param_id)] = raw if int(msg.param_type) == M.MAV_PARAM_TYPE_REAL32 else \
+                        float(struct.unpack("<i", struct.pack("<f", raw))[0])
                 elif kind == "GIMBAL_MANAGER_INFORMATION":
                     st.gimbal = True
                 elif kind == "GIMBAL_DEVICE_ATTITUDE_STATUS":
@@ -517,6 +519,16 @@ class MavlinkAutopilot:
         with self._send:
             self.conn.mav.param_set_send(self.target[0], self.target[1], name.encode(), wire, kind)
         return self.wait_for(lambda: name in self.state.params, timeout)
+
+    def param_get(self, name: str, timeout: float = 2.0) -> float | None:
+        """PARAM_REQUEST_READ: the parameter's value (an integer's decoded), None if it never came."""
+        self.state.params.pop(name, None)
+        for _ in range(3):
+            with self._send:
+                self.conn.mav.param_request_read_send(self.target[0], self.target[1], name.encode(), -1)
+            if self.wait_for(lambda: name in self.state.params, timeout / 3):
+                return self.state.params[name]
+        return None
 
     def request_message(self, msg_id: int, timeout: float = 2.0) -> int | None:
         return self.command(self.M.MAV_CMD_REQUEST_MESSAGE, msg_id, timeout=timeout)

@@ -212,6 +212,12 @@ class Rehearsal(Protocol):
 
     def rehearse(self, motion: Motion | Take | None, plan: str | AzimuthPlan | None) -> None: ...
 
+    def prepare(self, start_azimuth_deg: float) -> None:
+        """Plan for the choreography rehearsed from this start azimuth now, so that
+        :meth:`Planner.reset` does not: a live world resets when filming begins, with the
+        performance already playing (a couple's offline plan takes seconds)."""
+        ...
+
 
 class CentroidHistory:
     """Causal buffer of observed horizontal centroids, for displacements over a window.

@@ -59,6 +59,7 @@ class RehearsedPlanner:
         self.offset: np.ndarray | None = None
         self.aligner: RehearsalAligner | None = None
         self.splines: PlanSplines | None = None  # the plan flown, as splines (made at reset)
+        self.prepared: AzimuthPlan | None = None  # the choreography's plan made before reset (prepare)
         self.fallback = PredictivePlanner(PredictiveConfig(), airframe, circle, safety, quality)
 
     def rehearse(self, motion: Motion | Take | None, plan: str | AzimuthPlan | None) -> None:
@@ -70,6 +71,11 @@ class RehearsedPlanner:
         elif plan:
             self.given = read_plan(plan)
         self.motion = motion
+
+    def prepare(self, start_azimuth_deg: float) -> None:
+        if self.given is None and self.motion is not None:
+            self.prepared = plan_offline(self.motion, start_azimuth_deg, self.circle, self.airframe, self.quality,
+                                         OfflinePlanConfig())
 
     @property
     def aligned(self) -> bool:
@@ -95,8 +101,8 @@ class RehearsedPlanner:
         if self.motion is None:
             raise RuntimeError("rehearsed: no plan and no rehearsal (rehearse() before reset())")
         d = obs.own.position[:2] - obs.centroid[:2]
-        self.plan_data = plan_offline(self.motion, math.degrees(math.atan2(d[1], d[0])), self.circle,
-                                      self.airframe, self.quality, OfflinePlanConfig())
+        self.plan_data = self.prepared or plan_offline(self.motion, math.degrees(math.atan2(d[1], d[0])), self.circle,
+                                                       self.airframe, self.quality, OfflinePlanConfig())
         self.splines = PlanSplines(self.plan_data)
 
     def observe(self, obs: Observation) -> None:

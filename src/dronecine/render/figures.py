@@ -235,3 +235,25 @@ def pareto_plot(result: dict, path: str | Path) -> None:
     fig.suptitle(f"dronecine sweep — {len(result['clips'])} clips × seeds {result['seeds']}")
     fig.tight_layout()
     _save(fig, path)
+
+
+def identified_figure(t: np.ndarray, sp_position: np.ndarray, position: np.ndarray, model_position: np.ndarray,
+                      sp_yaw: np.ndarray, yaw: np.ndarray, model_yaw: np.ndarray, path: str | Path,
+                      title: str = "") -> None:
+    """``dronecine identify``: the autopilot's flight against the identified model's replay of the
+    same setpoints (x, y, height and heading over time)."""
+    fig, axes = plt.subplots(4, 1, figsize=(10, 9), sharex=True)
+    for ax, k, label in zip(axes[:3], range(3), ("x (m)", "y (m)", "height (m)"), strict=True):
+        ax.plot(t, sp_position[:, k], color="0.6", lw=1, label="setpoint")
+        ax.plot(t, position[:, k], color="tab:blue", lw=1.4, label="autopilot (its estimate)")
+        ax.plot(t, model_position[:, k], color="tab:orange", lw=1.2, ls="--", label="identified model")
+        ax.set_ylabel(label)
+    unwrap = np.degrees(np.unwrap(np.stack([sp_yaw, yaw, model_yaw]), axis=1))
+    axes[3].plot(t, unwrap[0], color="0.6", lw=1)
+    axes[3].plot(t, unwrap[1], color="tab:blue", lw=1.4)
+    axes[3].plot(t, unwrap[2], color="tab:orange", lw=1.2, ls="--")
+    axes[3].set_ylabel("heading (deg)")
+    axes[3].set_xlabel("time (s)")
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[0].set_title(f"identified closed loop{': ' + title if title else ''}")
+    _save(fig, path)

@@ -1,7 +1,9 @@
 """Simulated vehicles behind one seam (:class:`~dronecine.vehicles.base.SimulatedVehicle`).
 
 :data:`VEHICLES` maps each ``--vehicle`` name to a factory
-``(disturbances, duration, dt, seed) -> SimulatedVehicle``.
+``(disturbances, duration, dt, seed) -> SimulatedVehicle``; ``identified:FILE`` names a closed
+loop identified on an autopilot (:mod:`dronecine.vehicles.identified`), and :func:`vehicle_factory`
+gives the factory of either.
 """
 
 from __future__ import annotations
@@ -39,4 +41,22 @@ VEHICLES: Registry[VehicleFactory] = Registry("vehicle", {
     "quadrotor": _quadrotor, "quadrotor-rotorpy": _quadrotor_rotorpy, "point-mass": _point_mass,
 })
 
-__all__ = ["VEHICLES", "SimulatedVehicle", "VehicleFactory"]
+IDENTIFIED = "identified:"  # --vehicle identified:FILE (dronecine identify's model)
+
+
+def vehicle_factory(name: str) -> VehicleFactory:
+    """The factory of ``--vehicle name``: a registered one, or ``identified:FILE`` (the file is
+    read here, so a missing or malformed one fails before any episode)."""
+    if name.startswith(IDENTIFIED):
+        from dronecine.vehicles.identified import ClosedLoopModel, IdentifiedVehicle
+
+        model = ClosedLoopModel.load(name[len(IDENTIFIED):])
+
+        def identified(disturbances: DisturbanceConfig, duration: float, dt: float, seed: int) -> SimulatedVehicle:
+            return IdentifiedVehicle(model, disturbances, duration, dt, seed)
+
+        return identified
+    return VEHICLES[name]
+
+
+__all__ = ["IDENTIFIED", "VEHICLES", "SimulatedVehicle", "VehicleFactory", "vehicle_factory"]
