@@ -128,3 +128,44 @@ def test_an_episode_flown_by_the_identified_vehicle(embedded_motion, tmp_path):
     # its position lags the reference: the loop's delay and gains are what fly, not an ideal follower
     heading = np.degrees(np.abs(np.angle(np.exp(1j * (rec.yaw_cmd - rec.yaw)))))
     assert 0.5 < float(np.mean(heading)) < 15.0
+
+
+def test_a_parameter_profile_is_for_an_autopilot_only(tmp_path):
+    from dronecine.motion import default_motion_path
+
+    clip = str(default_motion_path())
+    for argv, message in ((["evaluate", clip, "--autopilot-params", "filming"], "is for an autopilot"),
+                          (["evaluate", clip, "--vehicle", "px4", "--autopilot-params", "racing"], "invalid choice"),
+                          (["identify", "--out", str(tmp_path / "no" / "model.json")], "its folder does not exist")):
+        proc = subprocess.run([sys.executable, "-m", "dronecine", *argv], capture_output=True, text=True)
+        assert proc.returncode == 2, proc.stderr
+        assert message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_a_failed_sitl_episode_is_flown_once_more_then_reported(monkeypatch, capsys, embedded_motion):
+    """SITL is not deterministic: an episode that did not film (ended early, fell behind, refused
+    its take-off) is flown again on a fresh instance, with a note; a second failure is the error."""
+    from dronecine import sitl
+
+    calls: list[int] = []
+
+    def flaky(motion, cfg, progress=None):
+        calls.append(1)
+        if len(calls) < 2:
+            raise sitl.EpisodeFailed("05_02: the PX4 SITL flight ended early: autopilot-failsafe")
+        return "recording"
+
+    monkeypatch.setattr(sitl, "run_px4_episode", flaky)
+    cfg = EpisodeConfig(vehicle="px4")
+    assert sitl.run_clip(embedded_motion, cfg) == "recording" and len(calls) == 2
+    assert "flying it again on a fresh instance" in capsys.readouterr().err
+
+    def broken(motion, cfg, progress=None):
+        calls.append(1)
+        raise sitl.EpisodeFailed("05_02: the live loop kept up for 10 of 232 camera frames")
+
+    calls.clear()
+    monkeypatch.setattr(sitl, "run_px4_episode", broken)
+    with pytest.raises(sitl.EpisodeFailed, match="kept up"):
+        sitl.run_clip(embedded_motion, cfg)
+    assert len(calls) == sitl.RETRIES + 1

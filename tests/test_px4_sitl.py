@@ -352,13 +352,13 @@ def test_the_filming_profile_is_written_within_px4s_range_and_restored():
                     assert ap.param_get(c.name) == pytest.approx(c.value)
                 raise RuntimeError("inside")
             assert {c.name: ap.param_get(c.name) for c in PROFILES["filming"]} == before
-            assert any("MC_YAW_P = 5" in line for line in said) and any("restored" in line for line in said)
+            assert any("MC_YAWRATE_K = 2" in line for line in said) and any("restored" in line for line in said)
             bad = (replace(PROFILES["filming"][0], value=7.0),)
             with pytest.MonkeyPatch.context() as mp:
                 mp.setitem(autopilot_params.PROFILES, "filming", bad)
                 with pytest.raises(OptionError, match="outside PX4's range"):
                     AppliedProfile(ap, "filming")
-            assert ap.param_get("MC_YAW_P") == pytest.approx(before["MC_YAW_P"])
+            assert ap.param_get("MC_YAWRATE_K") == pytest.approx(before["MC_YAWRATE_K"])
         finally:
             ap.close()
 

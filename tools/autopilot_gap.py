@@ -12,8 +12,10 @@ Variants (every one flies the solo takes, ``--method`` on each, seed 0):
 * ``px4-aim-error``: the PID on the aim's error (the camera's lag behind the command taken out);
 * ``px4``: and the bearing's rate fed forward (the default);
 * ``px4-filming``: and ``--autopilot-params filming``;
-* ``quadrotor`` and ``quadrotor-25hz`` (the simulation, its camera at 30 and at the live 25 Hz);
-* ``identified`` (``--model``: dronecine identify's fit of the same SITL) and the same with one
+* ``quadrotor`` and ``quadrotor-25hz`` (the simulation, its camera at 30 and at the live 25 Hz,
+  stepped at 100 Hz for that: 1/120 s does not divide 1/25 s);
+* ``identified`` (``--model``: dronecine identify's fit of the same SITL; its camera at 25 Hz as
+  the live path's) and the same with one
   part of the autopilot made ideal at a time: ``identified-no-delay``, ``identified-quad-yaw`` (its
   heading loop as fast as the simulated quadrotor's), ``identified-ideal-position``.
 
@@ -57,7 +59,7 @@ def variants(model_path: str | None, tmp: Path) -> dict[str, Variant]:
         "px4": (px4, settle),
         "px4-filming": (replace(px4, autopilot_params="filming"), settle),
         "quadrotor": (EpisodeConfig(subject="lead"), settle),
-        "quadrotor-25hz": (EpisodeConfig(subject="lead", camera_rate=25.0), settle),
+        "quadrotor-25hz": (EpisodeConfig(subject="lead", camera_rate=25.0, sim_dt=0.01), settle),
     }
     if model_path is not None:
         m = ClosedLoopModel.load(model_path)
@@ -71,7 +73,8 @@ def variants(model_path: str | None, tmp: Path) -> dict[str, Variant]:
         for name, model in ideal.items():
             path = tmp / f"{name}.json"
             model.save(path)
-            out[name] = (EpisodeConfig(vehicle=f"identified:{path}", subject="lead", camera_rate=25.0), settle)
+            out[name] = (EpisodeConfig(vehicle=f"identified:{path}", subject="lead", camera_rate=25.0, sim_dt=0.01),
+                         settle)
     return out
 
 

@@ -523,7 +523,11 @@ def _evaluate(args: argparse.Namespace) -> int:
             raise OptionError(f"--compare {args.compare}: the same vehicle as --vehicle")
         if args.feedback == "vision":
             raise OptionError("--compare flies geometric feedback (--vehicle px4 has no rendered camera)")
-        runs.append(replace(base, vehicle=args.compare))
+        from dronecine.compose import vehicle_kind
+
+        # an autopilot's parameter profile is not the simulation's business
+        profile = None if vehicle_kind(args.compare).simulated else base.autopilot_params
+        runs.append(replace(base, vehicle=args.compare, autopilot_params=profile))
     results = []
     episodes = len(motions) * len(methods) + len(couples_of(motions)) * len(couple_methods(methods))
     with progress_bar(episodes * len(runs), "episodes") as advance:

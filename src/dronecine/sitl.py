@@ -17,6 +17,7 @@ phone's GPS rate), the subject's centroid and velocity; the director then only a
 from __future__ import annotations
 
 import math
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -30,6 +31,7 @@ from dronecine.config import EpisodeConfig, FlightConfig
 from dronecine.episode import run_episode, start_pose
 from dronecine.errors import DronecineError
 from dronecine.geometry import ned_to_geodetic, zup_to_ned
+from dronecine.live.devices import FlightAborted
 from dronecine.live.flight import connect, run_flight
 from dronecine.live.px4_sitl import Px4Sitl
 from dronecine.live.world import LiveWorld, SensorPose
@@ -44,6 +46,13 @@ FOLLOW_ANGLE_DEG = {"px4-follow": 180.0, "px4-follow-90": 90.0}
 STREAM_RATE_HZ = 30.0
 TAKEOFF_SLACK_M = 0.1  # m beyond the take-off rule's clearance from the other performers
 KEPT_UP = 0.9  # an episode's recording must hold this share of its camera frames (else it fell behind)
+
+
+class EpisodeFailed(DronecineError):
+    """An episode on SITL did not film what it should (it ended early, or its loop fell behind)."""
+
+
+RETRIES = 1  # a failed SITL episode is flown once more on a fresh instance (SITL is not deterministic)
 
 
 class Px4FollowTarget:
@@ -161,7 +170,10 @@ def run_px4_episode(motion: Motion | Take, cfg: EpisodeConfig, planner: Planner 
     with Px4Sitl(speed=speed) as sitl:
         ap = connect(sitl.api_url, 60.0 / min(speed, 1.0), speed)
         try:
-            ap.wait_for(lambda: ap.estimate() is not None, 30.0)
+            # the clip is placed round where the vehicle stands: read it once the estimate has settled
+            # (ready to arm; LOCAL_POSITION_NED's first samples can be a metre off, and a clip placed by
+            # them put a partner 1.73 m from the take-off point, which the take-off rule refuses)
+            ap.wait_for(lambda: ap.estimate() is not None and ap.state.prearm_ok, 60.0)
             home = ap.estimate()
             if home is None:
                 raise DronecineError(f"PX4 SITL instance {sitl.instance} sends no position estimate")
@@ -197,10 +209,10 @@ def run_px4_episode(motion: Motion | Take, cfg: EpisodeConfig, planner: Planner 
         finally:
             ap.close()
     if result.recording is None or not result.end_reason.startswith("filmed"):
-        raise DronecineError(f"{motion.name}: the PX4 SITL flight ended early: {result.end_reason}")
+        raise EpisodeFailed(f"{motion.name}: the PX4 SITL flight ended early: {result.end_reason}")
     expected = motion.duration * flight.control_hz / flight.camera_every
     if len(result.recording.t) < KEPT_UP * expected:  # the loop fell behind the autopilot's clock
-        raise DronecineError(f"{motion.name}: the live loop kept up for {len(result.recording.t)} of "
+        raise EpisodeFailed(f"{motion.name}: the live loop kept up for {len(result.recording.t)} of "
                              f"{expected:.0f} camera frames at --px4-speed {speed:g} (too fast for this machine: "
                              "run it slower)")
     if progress is not None:
@@ -223,7 +235,17 @@ def run_clip(motion: Motion | Take, cfg: EpisodeConfig, progress: Callable[[floa
              detector: Detector | None = None) -> Recording:
     """One episode on the configuration's vehicle, whichever kind it is (``compose.FLOWN``): a
     simulated one in-process (:func:`~dronecine.episode.run_episode`), or an autopilot through the
-    live path (:func:`run_px4_episode`, a take's performers streamed as bodies)."""
+    live path (:func:`run_px4_episode`, a take's performers streamed as bodies). An SITL episode
+    that fails (:class:`EpisodeFailed`, or the flight aborted before filming) is flown again once
+    on a fresh instance, with a note on stderr; a second failure is the error."""
     if check_vehicle(cfg).simulated:
         return run_episode(motion, cfg, detector=detector, progress=progress)
-    return run_px4_episode(motion, cfg, progress=progress)
+    for attempt in range(RETRIES + 1):
+        try:
+            return run_px4_episode(motion, cfg, progress=progress)
+        except (EpisodeFailed, FlightAborted) as exc:  # not bad input: what one SITL run did
+            if attempt == RETRIES:
+                raise
+            print(f"dronecine: note: {motion.name} {cfg.method} on PX4 SITL failed ({exc}); flying it again on a "
+                  "fresh instance", file=sys.stderr, flush=True)
+    raise AssertionError("unreachable")

@@ -7,10 +7,12 @@ write, and puts the values it read back when the flight ends, whatever ends it. 
 unless the user names a profile, and what will be written is shown first (:func:`describe`).
 
 ``filming`` (docs/method.md section 21): the heading is the camera's pan, so its response is the
-framing's. PX4's yaw loop (``MC_YAW_P`` 2.8 /s by default) answers a heading step with a time
-constant of about 0.36 s, which a subject crossing the image at 30 deg/s turns into 10 deg of
-pan error; the profile raises it to the top of its range. The yaw weight stays PX4's: it only
-trades yaw against roll and pitch in large attitude errors, which filming does not make.
+framing's. Identified on PX4 SIH (``dronecine identify``), the heading's rate answers its setpoint
+with a 0.4 s lag, and a 60 deg heading step overshoots by 14 deg. ``MC_YAWRATE_K`` 2 (the yaw rate
+loop's gain, PX4 range 0.01-5) brings the step's overshoot to 4.5 deg and its 90 % rise from
+0.82 s to 0.72 s (``MC_YAW_P`` at its maximum of 5 instead made the overshoot 24 deg and framed
+worse). Measured in docs/results.md, "The same shot on the autopilot". A real airframe's yaw loop
+is its own: identify it before flying a profile.
 """
 
 from __future__ import annotations
@@ -37,8 +39,8 @@ class ParamChange:
 
 PROFILES: dict[str, tuple[ParamChange, ...]] = {
     "filming": (
-        ParamChange("MC_YAW_P", 5.0, 0.0, 5.0, 2.8,
-                    "yaw attitude gain (1/s): the pan's response, 0.36 s -> 0.2 s"),
+        ParamChange("MC_YAWRATE_K", 2.0, 0.01, 5.0, 1.0,
+                    "yaw rate controller gain: the pan's rate loop, which SIH answers in 0.4 s"),
     ),
 }
 

@@ -174,14 +174,14 @@ class LiveWorld:
         launch.take_control(self)
         if self.approach_director is not None:
             launch.approach(self, self.approach_director)
+        if self.follow is not None:  # its parameters and mode first: filming time starts once it follows
+            self.follow.begin(self)
+            self.commanding = False
+            self.event(f"{self.follow.mode}: the autopilot follows the subject")
         reading, est = self.skeleton.read(), self.link.estimate()
         self.link.fence_center = est.position[:2].copy()
         self.restart_clock()
         self.phase = "film"
-        if self.follow is not None:
-            self.follow.begin(self)
-            self.commanding = False
-            self.event(f"{self.follow.mode}: the autopilot follows the subject")
         self.event("filming", fence_center=self.link.fence_center.tolist(), geofence_m=self.flight.geofence_m,
                    max_alt_m=self.flight.max_alt_m)
         if self.on_filming is not None:
