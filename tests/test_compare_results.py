@@ -7,6 +7,8 @@ import importlib.util
 import json
 from pathlib import Path
 
+import pytest
+
 TOOL = Path(__file__).resolve().parents[1] / "tools" / "compare_results.py"
 spec = importlib.util.spec_from_file_location("compare_results", TOOL)
 assert spec is not None and spec.loader is not None
@@ -48,3 +50,26 @@ def test_a_clip_prefix_compares_only_those_rows():
     n, differ, missing = compare_results.compare(two, changed, clips="a")
     assert n == 3 and not differ and not missing  # a's three numbers (framed, detection, error)
     assert compare_results.compare(two, changed, clips="b")[1] == [("clips.b.paper.viewpoint_error_deg", 1.0, 2.0)]
+
+
+def test_evaluate_compare_gives_each_metric_s_difference_and_ratio_for_both_tables():
+    """``evaluate --compare``: per method and metric ``ours - theirs`` and ``ours / theirs``, for the
+    solo table and for the couples table (a method the other run lacks is left out)."""
+    from dronecine.evaluate import compare_results as compare_runs
+
+    def run(vehicle, screen, viewpoint, couple_screen):
+        return {"config": {"vehicle": vehicle}, "clips": [],
+                "methods": {"paper": {"screen_error_ratio": screen, "viewpoint_error_deg": viewpoint},
+                            "fixed": {"screen_error_ratio": screen, "viewpoint_error_deg": viewpoint}},
+                "couples": {"takes": [], "methods": {"paper": {"screen_error_ratio": couple_screen,
+                                                               "viewpoint_error_deg": viewpoint}}}}
+
+    sitl = run("px4", 0.036, 37.8, 0.040)
+    sim = run("quadrotor", 0.030, 37.5, 0.032)
+    del sim["methods"]["fixed"]
+    out = compare_runs(sitl, sim)
+    assert out["vehicle"] == "quadrotor" and set(out["per_method"]) == {"paper"}
+    d = out["per_method"]["paper"]
+    assert d["screen_error_ratio"]["ratio"] == pytest.approx(1.2)
+    assert d["viewpoint_error_deg"]["difference"] == pytest.approx(0.3)
+    assert out["couples"]["per_method"]["paper"]["screen_error_ratio"]["ratio"] == pytest.approx(1.25)

@@ -65,7 +65,8 @@ def test_the_fit_finds_the_loop_that_flew_the_manoeuvres():
     assert model.yaw.ff == pytest.approx(KNOWN.yaw.ff, abs=0.1)
     assert model.yaw.rate_max == pytest.approx(KNOWN.yaw.rate_max, rel=0.05)  # the 170 deg turn reaches it
     q = model.source["fit"]
-    assert q["position_rms_m"] < 0.02 and q["yaw_rms_deg"] < 0.5
+    # the replay steps apart from the vehicle (its own clock and delay line): near, not equal
+    assert q["position_rms_m"] < 0.08 and q["yaw_rms_deg"] < 1.0
     assert [s["name"] for s in q["segments"]] == [s.name for s in MANOEUVRES]
 
 

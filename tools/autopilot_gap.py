@@ -10,7 +10,8 @@ Variants (every one flies the solo takes, ``--method`` on each, seed 0):
   was before issue 21;
 * ``px4-camera-error``: the same, the start pose settled;
 * ``px4-aim-error``: the PID on the aim's error (the camera's lag behind the command taken out);
-* ``px4``: and the bearing's rate fed forward (the default);
+* ``px4``: and the bearing's rate fed forward (the default); ``px4-no-settle``: the same without
+  settling at the start pose;
 * ``px4-filming``: and ``--autopilot-params filming``;
 * ``quadrotor`` and ``quadrotor-25hz`` (the simulation, its camera at 30 and at the live 25 Hz,
   stepped at 100 Hz for that: 1/120 s does not divide 1/25 s);
@@ -57,6 +58,7 @@ def variants(model_path: str | None, tmp: Path) -> dict[str, Variant]:
         "px4-camera-error": (replace(px4, framing=camera), settle),
         "px4-aim-error": (replace(px4, framing=FramingConfig(yaw_rate_ff=False)), settle),
         "px4": (px4, settle),
+        "px4-no-settle": (px4, 0.0),
         "px4-filming": (replace(px4, autopilot_params="filming"), settle),
         "quadrotor": (EpisodeConfig(subject="lead"), settle),
         "quadrotor-25hz": (EpisodeConfig(subject="lead", camera_rate=25.0, sim_dt=0.01), settle),

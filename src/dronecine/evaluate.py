@@ -135,16 +135,23 @@ COMPARED = ("screen_error_ratio", "viewpoint_error_deg", "quality_ratio", "lost_
 def compare_results(result: dict, other: dict) -> dict:
     """``other`` (the same clips, methods and seed on another vehicle) beside ``result``: its pooled
     rows, its rows per clip, and per method and metric the difference ``result - other`` and the
-    ratio ``result / other``."""
-    diff: dict = {}
-    for method, row in result["methods"].items():
-        theirs = other["methods"].get(method)
-        if theirs is None:
-            continue
-        diff[method] = {k: {"difference": row[k] - theirs[k],
-                            "ratio": row[k] / theirs[k] if theirs[k] else None} for k in COMPARED if k in row}
-    return {"vehicle": other["config"]["vehicle"], "methods": other["methods"], "clips": other["clips"],
-            "per_method": diff}
+    ratio ``result / other``; the couples table (``couples``) the same way where both have one."""
+    def per_method(ours: dict, theirs_all: dict) -> dict:
+        diff: dict = {}
+        for method, row in ours.items():
+            theirs = theirs_all.get(method)
+            if theirs is None:
+                continue
+            diff[method] = {k: {"difference": row[k] - theirs[k],
+                                "ratio": row[k] / theirs[k] if theirs[k] else None} for k in COMPARED if k in row}
+        return diff
+
+    out = {"vehicle": other["config"]["vehicle"], "methods": other["methods"], "clips": other["clips"],
+           "per_method": per_method(result["methods"], other["methods"])}
+    if "couples" in result and "couples" in other:
+        out["couples"] = {"methods": other["couples"]["methods"], "takes": other["couples"]["takes"],
+                          "per_method": per_method(result["couples"]["methods"], other["couples"]["methods"])}
+    return out
 
 
 BASELINE_OF = {"paper": "paper-lead"}  # the couples table flies each method's blind-to-the-partner twin beside it

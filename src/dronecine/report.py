@@ -84,27 +84,32 @@ def print_table(result: dict) -> None:
 
 
 def print_comparison(result: dict) -> None:
-    """Each method on the table's vehicle against the compared one (the same clips and seed)."""
+    """Each method on the table's vehicle against the compared one (the same clips and seed), and
+    the couples table the same way where there is one."""
     cmp = result["compare"]
     ours, theirs = result["config"]["vehicle"], cmp["vehicle"]
-    t = Table(title=f"{ours} against {theirs} — the same {len(result['clips']) // max(len(result['methods']), 1)} "
-                    f"clips, seed {result['config']['seed']}")
-    for col in ("method", f"screen error {ours} / {theirs}", "×", f"viewpoint error {ours} / {theirs}", "Δ",
-                f"clearance min {ours} / {theirs} (m)", f"breaches {ours} / {theirs}"):
-        t.add_column(col, justify="right" if col != "method" else "left")
-    for method, row in result["methods"].items():
-        other = cmp["methods"].get(method)
-        if other is None:
-            continue
-        d = cmp["per_method"][method]
-        ratio = d["screen_error_ratio"]["ratio"]
-        t.add_row(method, f"{row['screen_error_ratio']:.3f} / {other['screen_error_ratio']:.3f}",
-                  "—" if ratio is None else f"{ratio:.2f}",
-                  f"{row['viewpoint_error_deg']:.1f}° / {other['viewpoint_error_deg']:.1f}°",
-                  f"{d['viewpoint_error_deg']['difference']:+.1f}°",
-                  f"{row['clearance_min_m']:.2f} / {other['clearance_min_m']:.2f}",
-                  f"{row['safety_breaches']} / {other['safety_breaches']}")
-    console.print(t)
+    tables = [(result["methods"], cmp, f"the same {len(result['clips']) // max(len(result['methods']), 1)} clips")]
+    if "couples" in cmp and "couples" in result:
+        n = len({r["clip"] for r in result["couples"]["takes"]})
+        tables.append((result["couples"]["methods"], cmp["couples"], f"the couples table, {n} takes"))
+    for rows, other_table, what in tables:
+        t = Table(title=f"{ours} against {theirs} — {what}, seed {result['config']['seed']}")
+        for col in ("method", f"screen error {ours} / {theirs}", "×", f"viewpoint error {ours} / {theirs}", "Δ",
+                    f"clearance min {ours} / {theirs} (m)", f"breaches {ours} / {theirs}"):
+            t.add_column(col, justify="right" if col != "method" else "left")
+        for method, row in rows.items():
+            other = other_table["methods"].get(method)
+            if other is None:
+                continue
+            d = other_table["per_method"][method]
+            ratio = d["screen_error_ratio"]["ratio"]
+            t.add_row(method, f"{row['screen_error_ratio']:.3f} / {other['screen_error_ratio']:.3f}",
+                      "—" if ratio is None else f"{ratio:.2f}",
+                      f"{row['viewpoint_error_deg']:.1f}° / {other['viewpoint_error_deg']:.1f}°",
+                      f"{d['viewpoint_error_deg']['difference']:+.1f}°",
+                      f"{row['clearance_min_m']:.2f} / {other['clearance_min_m']:.2f}",
+                      f"{row['safety_breaches']} / {other['safety_breaches']}")
+        console.print(t)
 
 
 def print_couples(result: dict) -> None:
