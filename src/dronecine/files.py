@@ -1,13 +1,17 @@
-"""Writing result files atomically: a failure half-way leaves no partial file behind."""
+"""Writing result files atomically (a failure half-way leaves no partial file behind), and reading
+JSON input with one-line errors."""
 
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
+
+from dronecine.errors import InputError
 
 
 def _umask_mode() -> int:
@@ -52,3 +56,16 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+
+
+def read_json(path: str | Path, what: str) -> Any:
+    """The JSON in ``path``; a missing or unreadable file is an :class:`~dronecine.errors.InputError`
+    naming ``what`` it should have been (one line)."""
+    p = Path(path)
+    try:
+        return json.loads(p.read_text())
+    except FileNotFoundError:
+        raise InputError(p, f"no such {what}") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(p, f"not a {what} ({exc})") from None
+

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from dronecine.errors import InputError
-from dronecine.files import atomic_output
+from dronecine.files import atomic_output, read_json
 
 PLAN_VERSION = 1
 
@@ -74,12 +74,7 @@ def _linear(ts: np.ndarray, values: np.ndarray, t: float) -> tuple[np.ndarray, n
 def read_plan(path: str | Path) -> AzimuthPlan:
     """A plan file written by :meth:`AzimuthPlan.write` (``dronecine plan-offline``)."""
     p = Path(path)
-    try:
-        d = json.loads(p.read_text())
-    except FileNotFoundError:
-        raise InputError(p, "no such plan file") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(p, f"not a plan file ({exc})") from None
+    d = read_json(p, "plan file")
     if not isinstance(d, dict) or d.get("version") != PLAN_VERSION:
         raise InputError(p, f"not a version {PLAN_VERSION} plan file")
     try:

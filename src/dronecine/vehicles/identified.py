@@ -35,6 +35,7 @@ import numpy as np
 
 from dronecine.config import DisturbanceConfig
 from dronecine.errors import InputError
+from dronecine.files import read_json
 from dronecine.geometry import wrap_pi
 from dronecine.records import Setpoint, VehicleState
 from dronecine.vehicles.base import SimulatedVehicle
@@ -105,14 +106,7 @@ class ClosedLoopModel:
 
     @staticmethod
     def load(path: str | Path) -> ClosedLoopModel:
-        p = Path(path)
-        try:
-            data = json.loads(p.read_text())
-        except FileNotFoundError:
-            raise InputError(p, "no such model file (write one with dronecine identify)") from None
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise InputError(p, f"not a JSON model file ({exc})") from None
-        return ClosedLoopModel.from_dict(data, str(p))
+        return ClosedLoopModel.from_dict(read_json(path, "model file"), str(path))
 
 
 def drag(wind: np.ndarray, velocity: np.ndarray) -> np.ndarray:
