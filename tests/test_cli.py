@@ -230,7 +230,7 @@ def test_stress_runs_reports_and_writes_json(tmp_path, capsys):
 
 @pytest.mark.parametrize("args,fragment", [
     (["stress", "--episodes", "0"], "must be at least 1"),
-    (["stress", "--vehicle", "blimp"], "invalid choice: 'blimp'"),
+    (["stress", "--vehicle", "blimp"], "unknown vehicle 'blimp'"),
     (["evaluate", "X", "--profile", "lidar"], "invalid choice: 'lidar'"),
     (["stress", "--safety", "nope"], "--safety: expected SECTION.NAME=VALUE"),
     (["stress", "--safety", "nope=1"], "--safety nope=1: safety.nope is not a setting of safety"),

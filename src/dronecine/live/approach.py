@@ -12,10 +12,10 @@ trails its reference, and the speed bounds how far inside its path it cuts).
 
 :func:`arrived` says when the start pose is reached: the vehicle and its setpoint within
 ``approach_tolerance_m`` of the pose, moving with the subject, facing it. The approach ends once
-that has held for ``flight.settle_s``: a simulated episode starts hovering, camera centred, and
-an autopilot still turning at the yaw rate limit when it first faces the subject would swing on
-past it into the first second of filming (PX4 SIH: 30 deg past, measured; docs/method.md
-section 21).
+that has held for ``flight.settle_s`` (or holds again that long after it was first reached): a
+simulated episode starts hovering, camera centred, and an autopilot still turning at the yaw rate
+limit when it first faces the subject would swing on past it into the first second of filming
+(PX4 SIH: 30 deg past, measured; docs/method.md section 21).
 """
 
 from __future__ import annotations

@@ -6,8 +6,8 @@
    been flowing); the flavour's control mode asked for.
 2. :func:`approach`: the start pose (on the viewing circle in front of the subject) flown by the
    approach's Director (:class:`~dronecine.live.approach.ApproachPlanner`), through the same
-   safety guard as filming, until :func:`~dronecine.live.approach.arrived` has held for
-   ``flight.settle_s``.
+   safety guard as filming, until :func:`~dronecine.live.approach.arrived` has settled: held for
+   ``flight.settle_s``, or held again that long after it was first reached.
 
 Every tick asks the supervisor's table; before filming, anything but "go on" aborts the flight
 (:class:`~dronecine.live.devices.FlightAborted`; the caller leaves the vehicle holding).
@@ -73,7 +73,8 @@ def take_control(world: LiveWorld) -> None:
 
 def approach(world: LiveWorld, director: Director) -> None:
     """Fly to the start pose with ``director`` (the guard routes round the subject) until it has
-    been reached for ``settle_s`` on end, within ``approach_timeout_s``."""
+    settled — held for ``settle_s`` on end, or held now ``settle_s`` after it was first reached —
+    within ``approach_timeout_s``."""
     f = world.flight
     reading = world.skeleton.read()
     est = world.link.estimate()
@@ -82,7 +83,8 @@ def approach(world: LiveWorld, director: Director) -> None:
     director.reset(world.observation(0.0, est), yaw, pitch)
     t_end = world.clock() + f.approach_timeout_s
     world.event("approach: flying to the start pose")
-    since: float | None = None  # when the start pose was reached (and has been since)
+    first: float | None = None  # when the start pose was first reached
+    since: float | None = None  # since when it has held
     while True:
         t = world.next_tick()
         world.skeleton.read()
@@ -91,12 +93,15 @@ def approach(world: LiveWorld, director: Director) -> None:
         obs = world.observation(t, est)
         cmd = director.step(obs)
         world.carry_out(obs, cmd)
+        # settled: the pose has held for settle_s, or settle_s has passed since it was first reached
+        # and it holds now (a dancer on the move may never let it hold that long on end)
         if not arrived(obs, cmd, director.goal, director.subject_velocity, f.approach_tolerance_m):
             since = None
-        elif since is None:
-            since = t
-        if since is not None and t - since >= f.settle_s - 1e-9:
-            return
+        else:
+            first = t if first is None else first
+            since = t if since is None else since
+            if t - since >= f.settle_s - 1e-9 or t - first >= f.settle_s - 1e-9:
+                return
         if world.clock() > t_end:
             raise FlightAborted(f"the start pose was not reached within {f.approach_timeout_s:g} s")
 
