@@ -62,6 +62,14 @@ def start_pose(motion: Motion, circle: ViewingCircle, others: np.ndarray | None 
     return pos, yaw, pitch
 
 
+def start_azimuth_deg(position: np.ndarray, motion: Motion | Take, couple: bool = False) -> float:
+    """The azimuth (deg) of ``position`` round what an episode of ``motion`` films at t = 0: the
+    couple's centroid with ``couple`` (a take), else the lead's (the start of an offline plan)."""
+    lead = motion.lead if isinstance(motion, Take) else motion
+    c0 = (motion.centroid() if couple and isinstance(motion, Take) else centroid(lead.joints))[0]
+    return math.degrees(math.atan2(position[1] - c0[1], position[0] - c0[0]))
+
+
 class SubjectSensor:
     """What the director sees of the skeleton (spec section 5, v2): the true frame now, or a
     sensor profile's samples — at its rate, late by its delay, with white joint noise, some

@@ -7,7 +7,6 @@ parallel worker processes when asked and the result is identical to a serial run
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
@@ -21,7 +20,7 @@ from dronecine.metrics import frame_metrics, pool, summarize
 from dronecine.motion import load_motion
 from dronecine.records import Summary
 from dronecine.sitl import run_clip
-from dronecine.skeleton import Motion, Take, centroid
+from dronecine.skeleton import Motion, Take
 
 PAPER_TABLE_I: dict[str, dict[str, float]] = {
     "proposed (paper)": {"screen_error_ratio": 0.182, "viewpoint_error_deg": 23.6},
@@ -106,7 +105,7 @@ def offline_limit(motions: Sequence[Motion | Take], cfg: EpisodeConfig, couple: 
     dynamics), from the episode's start pose, pooled over the clips' camera frames like a Table I
     row. The solo table's limit is its lead's; ``couple`` gives a take's couple limit (spec v3
     section 9), round the couple centroid."""
-    from dronecine.episode import start_pose
+    from dronecine.episode import start_azimuth_deg, start_pose
     from dronecine.planners.offline import ERROR_SAMPLE_HZ, plan_offline
 
     clips, errors, frames = {}, [], []
@@ -117,9 +116,7 @@ def offline_limit(motions: Sequence[Motion | Take], cfg: EpisodeConfig, couple: 
         others = take.joints[0, 1:] if isinstance(take, Take) and take.performers > 1 else None
         # where the episode starts (a take's start turns clear of the partners: episode.start_pose)
         pos, _, _ = start_pose(lead, cfg.circle, others, safety.safe_distance + safety.margin, couple)
-        c0 = (take.centroid() if couple and isinstance(take, Take) else centroid(lead.joints))[0]
-        start = math.degrees(math.atan2(pos[1] - c0[1], pos[0] - c0[0]))
-        plan = plan_offline(m, start, cfg.circle, cfg.airframe, cfg.quality)
+        plan = plan_offline(m, start_azimuth_deg(pos, take, couple), cfg.circle, cfg.airframe, cfg.quality)
         clips[m.name] = plan.cost_deg
         errors.append(plan.cost_deg)
         frames.append(int(m.duration * ERROR_SAMPLE_HZ) + 1)

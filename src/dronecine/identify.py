@@ -234,10 +234,11 @@ def replay(model: ClosedLoopModel, flight: Flight) -> tuple[np.ndarray, np.ndarr
         line = DelayLine(model.delay_s, setpoints[max(i0 - 1, 0)])
         pos[i0], yaw[i0] = state.p, state.yaw
         t0 = float(flight.t[i0])
-        out, j = i0 + 1, 0
+        out, j, k = i0 + 1, 0, i0
         while out < i1:
             tj = t0 + j * REPLAY_DT
-            k = int(np.searchsorted(flight.t, tj + 1e-9, side="right") - 1)
+            while k + 1 < len(flight.t) and flight.t[k + 1] <= tj + 1e-9:  # the setpoint in force at tj
+                k += 1
             state.step(line.push(tj, setpoints[k]), REPLAY_DT, drag(zero, np.array(state.vel)))
             j += 1
             while out < i1 and flight.t[out] <= t0 + j * REPLAY_DT + 1e-9:

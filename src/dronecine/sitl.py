@@ -16,7 +16,6 @@ phone's GPS rate), the subject's centroid and velocity; the director then only a
 
 from __future__ import annotations
 
-import math
 import sys
 import threading
 import time
@@ -28,7 +27,7 @@ import numpy as np
 from dronecine.camera.base import Detector
 from dronecine.compose import build_planner, check_take, check_vehicle
 from dronecine.config import EpisodeConfig, FlightConfig
-from dronecine.episode import run_episode, start_pose
+from dronecine.episode import run_episode, start_azimuth_deg, start_pose
 from dronecine.errors import DronecineError
 from dronecine.geometry import ned_to_geodetic, zup_to_ned
 from dronecine.live.devices import FlightAborted
@@ -187,8 +186,7 @@ def run_px4_episode(motion: Motion | Take, cfg: EpisodeConfig, planner: Planner 
                                     take is not None and cfg.films_couple)
             pose = SensorPose(float(home.position[0] - pos0[0]), float(home.position[1] - pos0[1]), 0.0, 0.0)
             if isinstance(planner, Rehearsal):  # planned from the spec's start pose before filming begins
-                c0 = (take.centroid() if take is not None and cfg.films_couple else centroid(lead.joints))[0]
-                planner.prepare(math.degrees(math.atan2(pos0[1] - c0[1], pos0[0] - c0[0])))
+                planner.prepare(start_azimuth_deg(pos0, motion, take is not None and cfg.films_couple))
             local = pose.apply(lead.joints if take is None else take.fused)  # every performer, the lead first
             feed = _ClipFeed(motion, lambda: ap.autopilot_time() or 0.0, speed)
 

@@ -7,8 +7,8 @@ the estimate gets wrong.
 
 The PID's error is by default the *aim's*: the measured screen angle plus how far the camera
 still was from the aim's last command when the frame was taken (``framing.error`` "aim"). So the
-PID estimates the feed-forward's bias alone, and the vehicle's yaw response (PX4's takes 0.4 s,
-a simulated quadrotor's 0.1 s) stays outside its loop: with the measured error, an autopilot's lag
+PID estimates the feed-forward's bias alone, and the vehicle's yaw response (PX4 SIH's heading
+rate lags its setpoint by 0.26-0.39 s, identified) stays outside its loop: with the measured error, an autopilot's lag
 inside it made the PID cycle (docs/method.md section 21). The heading the aim asks for moves at
 the bearing's rate (:meth:`CameraAim.bearing_rate`), which goes out as the yaw rate's
 feed-forward.
