@@ -121,14 +121,21 @@ def test_a_model_file_round_trips_and_a_bad_one_is_one_line(tmp_path):
 
 
 def test_an_episode_flown_by_the_identified_vehicle(embedded_motion, tmp_path):
-    path = tmp_path / "model.json"
-    KNOWN.save(path)
-    rec = run_episode(embedded_motion, EpisodeConfig(vehicle=f"identified:{path}", method="paper"))
-    assert rec.finite and np.isfinite(rec.position).all()
-    assert rec.clearance_min >= 1.0
-    # its position lags the reference: the loop's delay and gains are what fly, not an ideal follower
-    heading = np.degrees(np.abs(np.angle(np.exp(1j * (rec.yaw_cmd - rec.yaw)))))
-    assert 0.5 < float(np.mean(heading)) < 15.0
+    """The model in the file is what flies: the same loop with a slow heading (no rate
+    feed-forward, 0.8 s lag, 60 deg/s) trails the aim's heading much further, and both episodes
+    stay finite and clear of the dancer."""
+    from dataclasses import replace
+
+    gaps = []
+    for name, model in (("known", KNOWN), ("slow", replace(KNOWN, yaw=YawLoop(1.0, 0.0, 0.8, math.radians(60.0))))):
+        path = tmp_path / f"{name}.json"
+        model.save(path)
+        rec = run_episode(embedded_motion, EpisodeConfig(vehicle=f"identified:{path}", method="paper"))
+        assert rec.finite and np.isfinite(rec.position).all()
+        assert rec.clearance_min >= 1.0
+        gaps.append(float(np.mean(np.degrees(np.abs(np.angle(np.exp(1j * (rec.yaw_cmd - rec.yaw))))))))
+    assert 0.5 < gaps[0] < 15.0
+    assert gaps[1] > 2.0 * gaps[0]
 
 
 def test_a_parameter_profile_is_for_an_autopilot_only(tmp_path):
