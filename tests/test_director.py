@@ -104,14 +104,15 @@ def test_the_pid_corrects_the_aim_not_the_cameras_lag_behind_it():
     """The camera still 10 deg left of where the aim asked (an autopilot's yaw response lags),
     and the subject exactly where the aim points: the frame shows it 10 deg right of centre. The
     aim's error is none, so no correction winds up ("aim"); the camera's own error would have
-    turned the aim 10 deg further right at once ("camera", the behaviour before issue 21)."""
+    turned the aim 10 deg further right at once ("camera", the behaviour before issue 21). The
+    default is the aim's."""
     joints = t_pose()
     c = joints.mean(axis=0)
     pos = np.array([2.5, 0.0, 2.2])
     yaw0, pitch0 = _look_at(pos, c)
     lag = math.radians(10.0)
-    for error, turned in (("aim", 0.0), ("camera", None)):
-        framing = FramingConfig(error=error)
+    for error, turned in ((None, 0.0), ("aim", 0.0), ("camera", None)):  # None: the default, the aim's
+        framing = FramingConfig() if error is None else FramingConfig(error=error)
         d = Director(GoTo(pos), DT, AirframeLimits(), SafetyConfig(1.5), framing)
         d.reset(_obs(0.0, joints, pos, yaw=yaw0), yaw0, pitch0)
         d.step(_obs(0.0, joints, pos, yaw=yaw0))  # the aim asks for yaw0
@@ -234,3 +235,52 @@ def test_the_guard_is_told_the_vehicle_and_its_reference_each_as_what_it_is():
         director.step(Observation(1 / 120, joints, own))
         assert director.guard.radius == pytest.approx(expected, abs=1e-3), own_x
 
+
+
+class RunAt:
+    """A planner whose waypoint runs straight at the subject at the origin: a point beyond her,
+    moving at ``speed`` towards -x (its velocity is fed forward)."""
+
+    name, period = "run-at", 0.25
+
+    def __init__(self, speed: float) -> None:
+        self.speed = speed
+
+    def reset(self, obs: Observation) -> None:
+        pass
+
+    def observe(self, obs: Observation) -> None:
+        pass
+
+    def plan(self, obs: Observation) -> WorldWaypoint:
+        return WorldWaypoint(obs.t, np.array([-3.0, 0.0, 2.2]), np.array([-self.speed, 0.0, 0.0]))
+
+
+def test_the_last_resort_takes_the_inward_velocity_with_the_position():
+    """A point-mass drone 1.9 m from a standing T-pose, already flying at her at 2.5 m/s, its
+    waypoint's feed-forward running into her: the last resort moves the setpoint out of the safe
+    distance, and the velocity and acceleration fed forward lose their inward part with it. By
+    truth the drone keeps the breach clearance (1 m; before issue 32, with the position alone
+    projected, it came to 0.91 m)."""
+    from dronecine.safety import nearest_joint_distance
+    from dronecine.vehicles.point_mass import PointMassVehicle
+
+    joints = t_pose()
+    director = _director(RunAt(3.0))
+    vehicle = PointMassVehicle(CALM, 4.0, DT)
+    vehicle.reset(np.array([1.9, 0.0, 2.2]), math.pi)
+    director.reset(_obs(0.0, joints, vehicle.estimate().position), math.pi, 0.0)
+    director.shaper.v[:] = vehicle.v[:] = (-2.5, 0.0, 0.0)
+    clearance, projected = [], 0.0
+    for k in range(1, int(3.0 / DT)):
+        est = vehicle.estimate()
+        cmd = director.step(Observation(k * DT, joints, est))
+        if cmd.projected_m > 0:
+            projected = max(projected, cmd.projected_m)
+            outward = cmd.setpoint.position[:2] / np.linalg.norm(cmd.setpoint.position[:2])
+            assert cmd.setpoint.velocity[:2] @ outward >= -1e-12
+            assert cmd.setpoint.acceleration[:2] @ outward >= -1e-12
+        vehicle.step(cmd.setpoint, DT)
+        clearance.append(nearest_joint_distance(vehicle.truth().position[:2], joints))
+    assert projected > 0  # the last resort acted
+    assert min(clearance) >= SafetyConfig().breach_clearance

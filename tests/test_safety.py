@@ -14,7 +14,7 @@ from dronecine.geometry import wrap_pi
 from dronecine.guidance import ReferenceShaper
 from dronecine.jerk_limited import stopping_speed
 from dronecine.records import CameraMeasurement, VehicleState
-from dronecine.relative import RelativeSubjectEstimator, subject_height
+from dronecine.relative import RelativeSubjectEstimator
 from dronecine.safety import SafetyGuard, nearest_joint_distance
 from dronecine.vehicles.disturbances import PositionEstimateError
 
@@ -53,11 +53,11 @@ def test_fusion_finds_the_navigation_error_from_the_camera():
     own.yaw = yaw
     est = RelativeSubjectEstimator(RelativeSensingConfig())
     rng = np.random.default_rng(0)
-    assert est.update(_measurement(truth, c, yaw, pitch, noise=rng), own, joints, c, gate=False) is not False
+    assert est.update(_measurement(truth, c, yaw, pitch, noise=rng), own, c, gate=False) is not False
     for k in range(1, 90):  # 3 s at 30 Hz
         for _ in range(4):
             est.predict(k / 30, DT)
-        est.update(_measurement(truth, c, yaw, pitch, k / 30, noise=rng), own, joints, c)
+        est.update(_measurement(truth, c, yaw, pitch, k / 30, noise=rng), own, c)
     # the subject moved into the drone's frame by the bias: relative position right to a few cm
     np.testing.assert_allclose(est.offset, bias, atol=0.06)
     assert est.fused
@@ -79,31 +79,9 @@ def test_a_drift_beyond_the_filters_prior_is_reacquired():
     est = RelativeSubjectEstimator(RelativeSensingConfig())
     for k in range(30):
         est.predict(k / 30, 4 * DT)
-        est.update(_measurement(truth, c, yaw, pitch, k / 30), own, joints, c)
+        est.update(_measurement(truth, c, yaw, pitch, k / 30), own, c)
     np.testing.assert_allclose(est.offset, bias, atol=0.05)
     assert est.restarts == 1
-
-
-def test_vision_range_from_the_silhouette_height():
-    """The director's range from a rendered mask's height and the skeleton's height."""
-    from dronecine.camera.renderer import CameraPose, CameraRenderer, render_size
-
-    joints = t_pose()
-    c = joints.mean(axis=0)
-    intr = render_size(640, 360)
-    renderer = CameraRenderer(intr)
-    for dist in (2.5, 4.0):
-        pos = np.array([dist, 0.0, 2.2])
-        yaw, pitch = (float(a) for a in look_at_angles(pos, c))
-        _, mask = renderer.render(joints, CameraPose(pos, yaw, pitch))
-        rows = np.flatnonzero(mask.any(axis=1))
-        cols = np.flatnonzero(mask.any(axis=0))
-        uv = np.array([cols.mean(), rows.mean()])
-        cam = CameraMeasurement(0.0, uv, intr, 1 / 30, pitch, extent_px=float(rows[-1] - rows[0] + 1))
-        est = RelativeSubjectEstimator(RelativeSensingConfig())
-        r, _ = est.relative_vector(cam, VehicleState(0.0, pos, np.zeros(3), yaw), joints)
-        assert np.linalg.norm(r) == pytest.approx(np.linalg.norm(c - pos), rel=0.15)
-    assert subject_height(joints) == pytest.approx(1.70 - 0.05 + 0.17)
 
 
 def test_the_guard_routes_around_the_subject():

@@ -78,9 +78,10 @@ def test_a_subject_lost_and_seen_again_elsewhere_is_found_again():
     assert all(found_again)
 
 
-def _two_discs(n: int = 40):
+def _two_discs(n: int = 40, partner_still: bool = False):
     """The panning background with two discs in two suits' colours (the lead's red-orange, the
-    partner's blue), 160 px apart, each moving on its own (against the ground: 6 and 5 px a frame)."""
+    partner's blue), 160 px apart, each moving on its own (against the ground: 6 and 5 px a frame),
+    or the partner standing still on the ground."""
     from dronecine.camera.renderer import SUITS
 
     tex = ground_texture(3)[:600, :900]
@@ -88,7 +89,8 @@ def _two_discs(n: int = 40):
         x0, y0 = 100 + 3 * k, 60 + k
         img = np.ascontiguousarray(tex[y0:y0 + 360, x0:x0 + 640])
         truth = np.zeros((360, 640), np.uint8)
-        for c, suit in (((200 + 3 * k, 180), SUITS[0]), ((360 + 2 * k, 200), SUITS[1])):
+        partner = (360 - 3 * k, 200 - k) if partner_still else (360 + 2 * k, 200)
+        for c, suit in (((200 + 3 * k, 180), SUITS[0]), (partner, SUITS[1])):
             cv2.circle(img, c, 28, tuple(float(v) for v in suit), -1, cv2.LINE_AA)
             cv2.circle(truth, c, 28, 255, -1)
         yield img, truth
@@ -115,3 +117,24 @@ def test_a_couple_is_found_as_the_union_of_both_performers_masks():
             assert len(det.hues) == 2
         else:
             assert np.median(errors) > 30.0 and np.mean(ious) < 0.6  # one disc: half the union
+
+
+def test_a_partner_standing_still_is_in_the_couple_all_the_same():
+    """The operator picks the couple out in the first frame (``select``); then only the lead moves.
+    The union mask still holds the partner, found by the colour learnt from the selection (before
+    issue 32 the mask was the lead's alone and the PID centred her, off the couple by 80 px)."""
+    from dronecine.camera.vision import VisionConfig
+
+    intr = Intrinsics(640, 360)
+    det = MotionDetector(VisionConfig(bodies=2))
+    errors, ious = [], []
+    for k, (img, truth) in enumerate(_two_discs(partner_still=True)):
+        view = CameraView(k / 30, np.zeros(3), 0.0, 0.0, intr, np.zeros((26, 3)), img)
+        uv = det.select(view, truth) if k == 0 else det.locate(view)
+        if k == 0:
+            assert len(det.hues) == 2 and np.linalg.norm(uv - silhouette_center(truth)) < 1.0
+        assert uv is not None  # by colour from the first frame on, before any motion can be seen
+        errors.append(np.linalg.norm(uv - silhouette_center(truth)))
+        a, b = det.mask > 0, truth > 0
+        ious.append((a & b).sum() / (a | b).sum())
+    assert np.median(errors) < 4.0 and np.mean(ious) > 0.75

@@ -30,16 +30,18 @@ at once, rather than chasing a reference that stood still meanwhile.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
 from dronecine.camera.aim import CameraAim
+from dronecine.camera.silhouette import read_box
 from dronecine.config import AirframeLimits, FramingConfig, RelativeSensingConfig, SafetyConfig
 from dronecine.guidance import ReferenceShaper, SubjectFilter
 from dronecine.planners.base import Planner, Trajectory, Waypoint, WorldWaypoint
 from dronecine.records import Command, Observation, PlanRecord
 from dronecine.relative import RelativeSubjectEstimator
-from dronecine.safety import SafetyGuard, nearest_joint_distance, project_out
+from dronecine.safety import SafetyGuard, nearest_joint_distance, project_out, without_inward
 
 GAP_S = 0.25  # s: observations further apart than this re-seed the reference at the vehicle's estimate
 
@@ -68,8 +70,9 @@ class Director:
         the camera at ``camera_yaw`` / ``camera_pitch`` (the operator framed the shot)."""
         self.relative = RelativeSubjectEstimator(self.relative_cfg)
         self.relative.t = obs.t
+        obs = self.read_camera(obs)
         if obs.camera is not None:  # the framed start view places the subject relative to the drone
-            self.relative.update(obs.camera, obs.own, obs.filmed, obs.centroid, gate=False)
+            self.relative.update(obs.camera, obs.own, obs.centroid, gate=False)
         # the guard's filter of the skeleton's own motion (its frame, before the fused offset), only
         # where the disc is to weigh it apart from the navigation frame's
         self.guard_skeleton = None if self.safety.approach_offset_weight == 1.0 else \
@@ -101,6 +104,15 @@ class Director:
         goal, goal_vel = self.waypoint.goal(t, c_xy, c_vel)
         return self.guard.keep_out(goal), np.asarray(goal_vel), None
 
+    def read_camera(self, obs: Observation) -> Observation:
+        """``obs`` with a mask's box (a vision detector's) read as the subject's pixel, bearing and
+        range by the skeleton seen from the drone (:func:`~dronecine.camera.silhouette.read_box`),
+        the skeleton placed by the offset estimated so far; any other measurement as it is."""
+        cam = obs.camera
+        if cam is None or cam.extent_px is None:
+            return obs
+        return replace(obs, camera=read_box(cam, obs.filmed + self.relative.offset, obs.own))
+
     def in_navigation_frame(self, obs: Observation) -> Observation:
         """``obs`` with the joints moved into the drone's navigation frame by the fused offset."""
         offset = self.relative.offset.copy()
@@ -119,8 +131,9 @@ class Director:
             self.next_plan = t
         self._last_t = t
         self.relative.predict(t, dt)
+        obs = self.read_camera(obs)
         if obs.camera is not None:
-            self.relative.update(obs.camera, obs.own, obs.filmed, obs.centroid)
+            self.relative.update(obs.camera, obs.own, obs.centroid)
         nav = self.in_navigation_frame(obs)
         joints = nav.everyone  # the guard keeps clear of every performer (the planner and the aim see the filmed)
         c = nav.centroid
@@ -151,9 +164,15 @@ class Director:
                               yaw_goal_rate=yaw_rate)
         clearance = nearest_joint_distance(sp.position[:2], joints)
         projected = 0.0
-        if clearance < self.safety.safe_distance:  # the guard's last resort: move the position only
+        if clearance < self.safety.safe_distance:  # the guard's last resort: out of the safe distance
             out = project_out(sp.position[:2], joints, self.safety.safe_distance)
-            projected = float(np.hypot(*(out - sp.position[:2])))
+            move = out - sp.position[:2]
+            projected = float(np.hypot(*move))
+            if projected > 0.0:  # the reference state stays one: no velocity or acceleration back in
+                outward = move / projected
+                for vel, acc in ((sp.velocity, sp.acceleration), (self.shaper.v, self.shaper.a)):
+                    vel[:2] = without_inward(vel[:2], outward)
+                    acc[:2] = without_inward(acc[:2], outward)
             self.shaper.p[:2] = out
             sp.position[:2] = out
             clearance = nearest_joint_distance(out, joints)

@@ -155,7 +155,7 @@ class SimulatedWorld:
         # the operator framed the shot: the camera sees the subject at the start (no dropout)
         self._k, self._true = 0, self.vehicle.truth()
         camera = self.camera.measure(0.0, self._true, self.gimbal.pitch, self._filmed(0), self._interval,
-                                     dropout=False)
+                                     framed=True)
         return (Observation(0.0, self.subject.joints(0.0, 0), self.vehicle.estimate(self._true), camera,
                             joints_age=self.subject.age(0.0), others=self._partners(0.0, 0), couple=self.couple),
                 yaw0, pitch0)

@@ -27,22 +27,6 @@ import numpy as np
 from dronecine.camera.pinhole import camera_axes
 from dronecine.config import RelativeSensingConfig
 from dronecine.records import CameraMeasurement, VehicleState
-from dronecine.skeleton import JOINT_INDEX
-
-BODY_TOP_AND_SOLES_M = 0.17  # the silhouette extends beyond the head joint and the foot joints
-
-
-def subject_height(joints: np.ndarray) -> float:
-    """The subject's height as a silhouette: head joint above the lower foot, plus the head's top
-    and the soles."""
-    feet = min(joints[JOINT_INDEX["foot_left"], 2], joints[JOINT_INDEX["foot_right"], 2])
-    return float(joints[JOINT_INDEX["head"], 2] - feet) + BODY_TOP_AND_SOLES_M
-
-
-def bearing_from_pixel(uv: np.ndarray, focal_px: float, center: tuple[float, float]) -> np.ndarray:
-    """Unit ray (camera frame: x right, y down, z forward) through pixel ``uv``."""
-    ray = np.array([(uv[0] - center[0]) / focal_px, (uv[1] - center[1]) / focal_px, 1.0])
-    return ray / np.linalg.norm(ray)
 
 
 class RelativeSubjectEstimator:
@@ -75,22 +59,15 @@ class RelativeSubjectEstimator:
         d = np.sqrt(np.minimum(np.diag(P), self.prior) / np.maximum(np.diag(P), 1e-18))
         self.P = P * np.outer(d, d)  # the variance never exceeds the prior's
 
-    def relative_vector(self, cam: CameraMeasurement, own: VehicleState,
-                        joints: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    def relative_vector(self, cam: CameraMeasurement, own: VehicleState) -> tuple[np.ndarray, np.ndarray] | None:
         """The measured vector from the drone to the subject's centroid in the navigation frame,
         and its covariance; None without a usable measurement."""
         cfg = self.cfg
-        if cam.bearing is not None and cam.range is not None:
-            bearing, rng, range_frac = np.asarray(cam.bearing, dtype=float), float(cam.range), cfg.range_sigma_frac
-        elif cam.uv is not None and cam.extent_px is not None and cam.extent_px > 0:
-            intr = cam.intrinsics
-            bearing = bearing_from_pixel(cam.uv, intr.focal_px, intr.center)
-            # apparent height of an upright body seen at elevation e: f * h * cos(e) / range
-            elevation = math.asin(min(max(float((camera_axes(0.0, cam.pitch).T @ bearing)[2]), -1.0), 1.0))
-            rng = intr.focal_px * subject_height(joints) * math.cos(elevation) / float(cam.extent_px)
-            range_frac = cfg.vision_range_sigma_frac
-        else:
+        if cam.bearing is None or cam.range is None:
             return None
+        bearing, rng = np.asarray(cam.bearing, dtype=float), float(cam.range)
+        # a range read off a mask's box (camera.silhouette) is coarser than the modelled sensor's
+        range_frac = cfg.vision_range_sigma_frac if cam.extent_px is not None else cfg.range_sigma_frac
         direction = camera_axes(own.yaw, cam.pitch).T @ bearing
         r = rng * direction
         s_perp = rng * math.hypot(math.radians(cfg.bearing_sigma_deg), math.radians(cfg.heading_sigma_deg))
@@ -99,8 +76,7 @@ class RelativeSubjectEstimator:
         cov = np.eye(3) * s_perp**2 + np.outer(u, u) * (s_along**2 - s_perp**2)
         return r, cov
 
-    def update(self, cam: CameraMeasurement, own: VehicleState, joints: np.ndarray, centroid: np.ndarray,
-               gate: bool = True) -> bool:
+    def update(self, cam: CameraMeasurement, own: VehicleState, centroid: np.ndarray, gate: bool = True) -> bool:
         """Fuse one camera measurement; False when there was none or it was gated out.
 
         ``gate=False`` (the framed start view) accepts it whatever it says. A run of
@@ -109,7 +85,7 @@ class RelativeSubjectEstimator:
         """
         if not self.cfg.enabled:
             return False
-        meas = self.relative_vector(cam, own, joints)
+        meas = self.relative_vector(cam, own)
         if meas is None:
             return False
         r, R = meas

@@ -106,6 +106,14 @@ def project_out(point_xy: np.ndarray, joints: np.ndarray, distance: float, itera
     return p
 
 
+def without_inward(vector_xy: np.ndarray, outward: np.ndarray) -> np.ndarray:
+    """``vector_xy`` less its component against the unit direction ``outward`` (none if it has
+    none): what a move out along ``outward`` leaves of a velocity or an acceleration."""
+    v = np.asarray(vector_xy, dtype=float)
+    along = float(v @ outward)
+    return v - along * outward if along < 0.0 else v.copy()
+
+
 class SafetyGuard:
     """Keep-out disc around the subject, by the relative estimate; see the module docstring."""
 

@@ -42,3 +42,8 @@ class Detector(Protocol):
     def locate(self, view: CameraView) -> np.ndarray | None:
         """Pixel ``(u, v)`` of the subject's centre, or None when there is no usable detection."""
         ...
+
+    def select(self, view: CameraView, mask: np.ndarray) -> np.ndarray | None:
+        """The framed first view, with the operator's selection of the subject (``mask``, the
+        frame's size): what :meth:`locate` returns, for a detector that learns the subject from it."""
+        ...

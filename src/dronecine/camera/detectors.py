@@ -33,6 +33,9 @@ class GeometricDetector:
     def locate(self, view: CameraView) -> np.ndarray | None:
         return screen_position(view.joints, view.position, view.yaw, view.pitch, view.intrinsics)
 
+    def select(self, view: CameraView, mask: np.ndarray) -> np.ndarray | None:
+        return self.locate(view)  # the projected skeleton needs no selection
+
 
 def screen_position(joints: np.ndarray, position: np.ndarray, yaw: float, pitch: float,
                     intr: Intrinsics) -> np.ndarray | None:

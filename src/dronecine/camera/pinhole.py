@@ -63,3 +63,10 @@ def project(points: np.ndarray, position: np.ndarray, yaw: np.ndarray | float,
     xy = normalized_coords(cam)
     cx, cy = intr.center
     return xy * intr.focal_px + np.array([cx, cy])
+
+
+def pixel_ray(uv: np.ndarray, intr: Intrinsics) -> np.ndarray:
+    """Unit ray (camera frame: x right, y down, z forward) through pixel ``uv``."""
+    cx, cy = intr.center
+    ray = np.array([(uv[0] - cx) / intr.focal_px, (uv[1] - cy) / intr.focal_px, 1.0])
+    return ray / np.linalg.norm(ray)

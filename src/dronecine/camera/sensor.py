@@ -44,11 +44,13 @@ class ModelledCamera:
         self._center_error: list[float] = []
 
     def measure(self, t: float, true: VehicleState, pitch: float, joints: np.ndarray, interval: float,
-                dropout: bool = True) -> CameraMeasurement:
+                framed: bool = False) -> CameraMeasurement:
         """The measurement of one frame: the subject's true ``joints``, the camera at the true
-        vehicle pose and gimbal ``pitch``; ``dropout`` False for the operator's framed start view."""
-        uv = self._detect(t, true, pitch, joints)
-        if dropout and self.dropout > 0 and self.rng.random() < self.dropout:
+        vehicle pose and gimbal ``pitch``. ``framed``: the operator's framed start view, never
+        dropped, in which the operator picks the subject out for a detector that asks for it
+        (``select``: a box drawn round the subject, as a tracking app's first frame asks)."""
+        uv = self._detect(t, true, pitch, joints, framed)
+        if not framed and self.dropout > 0 and self.rng.random() < self.dropout:
             uv = None
         base = CameraMeasurement(t, uv, self.intrinsics, interval, pitch)
         rel = self.relative
@@ -67,14 +69,15 @@ class ModelledCamera:
         measured_range = rng_true * (1.0 + rel.range_sigma_frac * self.rng.standard_normal())
         return replace(base, bearing=bearing, range=measured_range)
 
-    def _detect(self, t: float, true: VehicleState, pitch: float, joints: np.ndarray) -> np.ndarray | None:
+    def _detect(self, t: float, true: VehicleState, pitch: float, joints: np.ndarray,
+                framed: bool = False) -> np.ndarray | None:
         if self.renderer is None:
             return self.detector.locate(CameraView(t, true.position, true.yaw, pitch, self.intrinsics, joints))
         from dronecine.camera.renderer import CameraPose
 
         image, truth_mask = self.renderer.render(joints, CameraPose(true.position, true.yaw, pitch))
         view = CameraView(t, true.position, true.yaw, pitch, self.intrinsics, joints, image)
-        uv = self.detector.locate(view)
+        uv = self.detector.select(view, truth_mask) if framed else self.detector.locate(view)
         self._score_mask(self.detector.mask if uv is not None else None, truth_mask, uv)
         return uv
 

@@ -53,6 +53,27 @@ class VisionConfig:
     bodies: int = 1  # performers filmed together: the mask is the union of up to this many (spec v3 section 9)
 
 
+def hue_modes(hues: np.ndarray, n: int, tolerance: int) -> list[int]:
+    """Up to ``n`` distinct hues (OpenCV units, of 180) among ``hues``, the commonest first: the
+    fullest window of ``2 tolerance + 1`` hues (round the circle), its median, then the same of
+    what lies outside the hues found; a mode needs a tenth of the pixels."""
+    h = np.asarray(hues, dtype=np.int16).ravel()
+    out: list[int] = []
+    left = h
+    for _ in range(n):
+        if left.size < max(20, h.size // 10):
+            break
+        counts = np.bincount(left, minlength=180)[:180]
+        window = np.convolve(np.concatenate([counts[-tolerance:], counts, counts[:tolerance]]),
+                             np.ones(2 * tolerance + 1, dtype=np.int64), mode="valid")
+        peak = int(np.argmax(window))
+        off = (left - peak + 90) % 180 - 90  # signed hue difference from the window's centre
+        near = np.abs(off) <= tolerance
+        out.append(int(round(peak + float(np.median(off[near])))) % 180)
+        left = left[~near]
+    return out
+
+
 class MotionDetector:
     """Ego-motion-compensated frame differencing on the rendered frames (``CameraView.image``)."""
 
@@ -102,6 +123,35 @@ class MotionDetector:
             self.mask = cv2.resize(self.mask, (full.shape[1], full.shape[0]), interpolation=cv2.INTER_NEAREST)
         return silhouette_center(self.mask)
 
+    def select(self, view: CameraView, mask: np.ndarray) -> np.ndarray | None:
+        """The operator's selection of the subject in the framed first view (``mask``, the frame's
+        size: what a box drawn round the subject picks out, as a tracking app's first frame asks):
+        where the subject is and the colour each performer wears are learnt from it, its centre is
+        this frame's detection, and the motion history starts with this frame."""
+        if view.image is None:
+            raise ValueError("the vision detector needs rendered frames (CameraView.image)")
+        full = view.image
+        k = max(1, self.cfg.downscale)
+        size = (full.shape[1] // k, full.shape[0] // k)
+        image = full if k == 1 else cv2.resize(full, size, interpolation=cv2.INTER_AREA)
+        picked = mask if k == 1 else cv2.resize(mask, size, interpolation=cv2.INTER_NEAREST)
+        self.hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
+        self.colour.append(image)
+        self.prev_gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+        sel = (picked > 0) & (self.hsv[..., 1] > self.cfg.min_saturation)
+        if sel.sum() >= 20:
+            modes = hue_modes(self.hsv[..., 0][sel], self.cfg.bodies, self.cfg.hue_tolerance)
+            self.hue = modes[0]
+            self.hues = modes
+        if not picked.any():
+            self.mask = None
+            return None
+        self.last_mask = picked
+        self.last_center = silhouette_center(picked)
+        self.mask = mask.copy()
+        self.streak = 0
+        return silhouette_center(mask)
+
     def _detect(self, gray: np.ndarray) -> np.ndarray | None:
         cfg = self.cfg
         self.mask = None
@@ -114,8 +164,8 @@ class MotionDetector:
             self.colour = deque([self.colour[-1]], maxlen=cfg.lag + 1)
             return None
         self.homographies.append(h)
-        if len(self.colour) < cfg.lag + 1:
-            return None
+        if len(self.colour) < cfg.lag + 1:  # too few frames to difference yet: by colour, if one is known
+            return self._union_by_colour() if cfg.bodies > 1 else self._by_colour()
         size = (gray.shape[1], gray.shape[0])
         # compensate the frame one step back and the one `lag` steps back into the current view
         h_lag = np.eye(3)
@@ -173,30 +223,41 @@ class MotionDetector:
         if not scored:
             return self._union_by_colour()
         mask = np.zeros(gray.shape, np.uint8)
+        grown_by: set[int] = set()
         for _, k in sorted(scored, reverse=True)[:cfg.bodies]:
             moving = (labels == k).astype(np.uint8) * 255
-            mask |= self._grow(moving)
+            region, hue = self._grow(moving)
+            mask |= region
+            if hue is not None:
+                grown_by.add(hue)
+        # a performer standing still while the other moves is in the couple all the same: each
+        # learnt colour that no moving component had, by its region nearest the last centre
+        for hue in self.hues:
+            still = None if hue in grown_by else self._nearest_region(self._hue_mask(hue))
+            if still is not None:
+                mask |= still
         self.mask = self.last_mask = mask
         center = silhouette_center(mask)
         self.last_center = center
         return center
 
-    def _grow(self, motion: np.ndarray) -> np.ndarray:
-        """One performer's moving edges grown by the colour they have, learnt per performer."""
+    def _grow(self, motion: np.ndarray) -> tuple[np.ndarray, int | None]:
+        """One performer's moving edges grown by the colour they have, learnt per performer; the
+        colour grown by (None: the bare motion mask)."""
         if self.hsv is None:
-            return motion
+            return motion, None
         hue, sat = self.hsv[..., 0].astype(np.int16), self.hsv[..., 1]
         sel = (motion > 0) & (sat > self.cfg.min_saturation)
         if sel.sum() < 20:
-            return motion
+            return motion, None
         h = int(np.median(hue[sel]))
         near = [c for c in self.hues if min(abs(h - c), 180 - abs(h - c)) <= self.cfg.hue_tolerance]
         if not near:
             if len(self.hues) >= self.cfg.bodies:
-                return motion  # a colour no performer has: the bare motion mask
+                return motion, None  # a colour no performer has: the bare motion mask
             self.hues.append(h)
             near = [h]
-        return self._region_of(motion, self._hue_mask(near[0]))
+        return self._region_of(motion, self._hue_mask(near[0])), near[0]
 
     def _region_of(self, motion: np.ndarray, body: np.ndarray) -> np.ndarray:
         """The connected region of ``body`` (a colour's mask) that overlaps ``motion`` most; the

@@ -151,7 +151,7 @@ class LiveWorld:
         if framed or self.k % self.flight.camera_every == 0:
             interval, pitch = self.period * self.flight.camera_every, self.link.gimbal.pitch
             if truth is not None:
-                camera = self.camera.measure(t, truth, pitch, true_filmed, interval, dropout=not framed)
+                camera = self.camera.measure(t, truth, pitch, true_filmed, interval, framed=framed)
             elif self.video is not None:
                 camera = self.video.measure(t, est, pitch, seen if couple else joints, interval)
         self._truth = GroundTruth(t, truth if truth is not None else est, self.link.gimbal.pitch, index,
