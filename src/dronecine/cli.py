@@ -234,7 +234,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="udp:// sends JSON lines, osc:// OSC messages (evaluation spec section 8)")
     st.add_argument("--rate", type=_rate, default=30.0, metavar="HZ", help="frames per second (default 30)")
     st.add_argument("--speed", type=_rate, default=1.0, metavar="X", help="play the clip X times as fast (default 1)")
-    st.add_argument("--loop", action="store_true", help="start again at the end")
+    st.add_argument("--loop", action="store_true",
+                    help="play the clip again and again as one performance: each repeat carries on from where the "
+                         "last one ended (position and facing), the pose blended over 0.5 s, so the performer "
+                         "never jumps back to where the clip began")
     st.add_argument("--stop-after", type=_time, metavar="S", help="stop after S seconds")
     st.add_argument("--key", metavar="FILE", help="sign every datagram with this key (dronecine keygen)")
     st.add_argument("--sender", metavar="ID", help="the sender id in signed datagrams (default: this host's name)")

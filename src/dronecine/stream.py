@@ -2,7 +2,9 @@
 
 For rehearsals, demos and tests of the live path: one UDP datagram per frame at ``rate`` Hz, in
 the spec's JSON-lines or OSC form (:mod:`dronecine.motion.live`), stamped with this process's
-monotonic clock. ``speed`` plays the clip faster or slower, ``loop`` starts it again at the end,
+monotonic clock. ``speed`` plays the clip faster or slower, ``loop`` plays it again and again as
+one continuous performance (each repeat carried on from where the last one ended, position and
+facing, the pose blended over the join: :mod:`dronecine.motion.looped`),
 ``stop_after`` ends after so many seconds of wall time. ``--profile kinect`` sends what a Kinect
 would: 30 Hz samples 0.1 s late (stamped with their capture time), 1.5 cm joint noise, 5 % of the
 frames not sent at all.
@@ -19,6 +21,7 @@ import numpy as np
 
 from dronecine.config import SubjectSensorConfig
 from dronecine.motion.live import Signer, encode, encode_bodies, parse_url
+from dronecine.motion.looped import LoopedMotion
 from dronecine.skeleton import Motion, Take
 
 
@@ -45,6 +48,7 @@ def stream(motion: Motion | Take, url: str, rate: float = 30.0, speed: float = 1
     delay = profile.delay_s if profile is not None else 0.0
     noise = profile.joint_noise_m if profile is not None else 0.0
     drop = profile.drop_fraction if profile is not None else 0.0
+    looped = LoopedMotion(motion)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     start = clock()
     sent = skipped = k = loops = 0
@@ -58,14 +62,11 @@ def stream(motion: Motion | Take, url: str, rate: float = 30.0, speed: float = 1
             elapsed = now - start
             if stop_after is not None and elapsed > stop_after:
                 break
-            clip_t = (elapsed - delay) * speed
-            if clip_t > motion.duration:
-                if not loop:
-                    break
-                loops = int(clip_t // motion.duration)
-                clip_t = clip_t % motion.duration
-            frame = int(np.searchsorted(motion.t, max(clip_t, 0.0) + 1e-9, side="right")) - 1
-            joints = motion.joints[min(max(frame, 0), len(motion.t) - 1)]  # (13, 3), or (K, 13, 3)
+            clip_t = max((elapsed - delay) * speed, 0.0)
+            if clip_t > motion.duration and not loop:
+                break
+            loops = looped.frame_index(clip_t)[0]
+            joints = looped.joints(clip_t)  # (13, 3), or (K, 13, 3); the first repeat is the clip as it is
             if noise > 0:
                 joints = joints + rng.normal(0.0, noise, joints.shape)
             k += 1
