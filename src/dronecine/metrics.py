@@ -150,6 +150,8 @@ def summarize(rec: Recording, fm: FrameMetrics) -> Summary:
         fused_fraction=float(rec.fused.mean()),
         setpoint_clearance_min_m=float(rec.setpoint_clearance_min),
         detection=_detection_summary(rec),
+        retries=len(rec.retried),
+        retry_reasons=rec.retried,
     )
 
 
@@ -234,4 +236,5 @@ def pool(summaries: list[Summary]) -> Summary:
         viewpoint_error_still_deg=split("viewpoint_error_still_deg", lambda s: 1 - s.moving_fraction),
         viewpoint_error_moving_deg=split("viewpoint_error_moving_deg", lambda s: s.moving_fraction),
         detection=detection,
+        retries=sum(s.retries for s in summaries),
     )

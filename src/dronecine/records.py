@@ -228,6 +228,7 @@ class Recording:
     guard_steps: int = 0  # steps at which the safety guard bounded the reference
     reference_jerk_sq: float = 0.0  # m^2/s^6, mean squared jerk of the commanded reference
     projected_max: float = 0.0  # m, the largest last-resort move of a setpoint out of the safe distance
+    retried: tuple[str, ...] = ()  # why each earlier attempt failed (an SITL episode flown again)
 
 
 class Recorder:
@@ -334,12 +335,18 @@ class Summary:
     setpoint_clearance_min_m: float  # by the drone's relative estimate (what the guard kept)
     detection: DetectionSummary | None = None
     mean_distance_m: float = float("nan")  # issue 20: the mean horizontal distance to the centroid filmed
+    retries: int = 0  # attempts that failed before this one (SITL flown again on a fresh instance)
+    retry_reasons: tuple[str, ...] = ()  # an episode's: why each of them failed
     clips: int = 1
 
     def to_dict(self, with_clips: bool = False) -> dict[str, Any]:
         """JSON-ready: every figure, the detector's (when there is one) flattened in."""
         d = asdict(self)
         d.pop("detection")
+        if not self.retry_reasons:
+            d.pop("retry_reasons")
+        else:
+            d["retry_reasons"] = list(self.retry_reasons)
         if not with_clips:
             d.pop("clips")
         if self.detection is not None:

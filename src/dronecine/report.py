@@ -71,6 +71,7 @@ def print_table(result: dict) -> None:
         t.add_row(f"[dim]{name}[/dim]", f"[dim]{s['screen_error_ratio']:.3f}[/dim]",
                   f"[dim]{s['viewpoint_error_deg']:.1f}°[/dim]", "", "", "", "", "", "", "")
     console.print(t)
+    print_retries(result)
     if "methods_vision" in result:
         d = Table(title="Vision detector against the rendered silhouette (all clips)")
         for col in ("method", "no usable mask %", "followed by colour %", "mask IoU (mean)",
@@ -81,6 +82,15 @@ def print_table(result: dict) -> None:
                       _num(s["mask_iou_mean"], ".3f"),
                       _num(s["mask_center_error_median_px"], ".1f"))
         console.print(d)
+
+
+def print_retries(result: dict) -> None:
+    """Under a table: every episode flown again (an SITL run that failed), with why it failed."""
+    rows = [*result.get("clips", []), *result.get("clips_vision", []), *result.get("couples", {}).get("takes", [])]
+    for row in rows:
+        for reason in row.get("retry_reasons", []):
+            console.print(f"[yellow]flown again[/yellow] on a fresh PX4 SITL instance: {row['clip']} "
+                          f"{row['method']} — the first attempt failed: {reason}")
 
 
 def print_comparison(result: dict) -> None:

@@ -235,15 +235,19 @@ def run_clip(motion: Motion | Take, cfg: EpisodeConfig, progress: Callable[[floa
     simulated one in-process (:func:`~dronecine.episode.run_episode`), or an autopilot through the
     live path (:func:`run_px4_episode`, a take's performers streamed as bodies). An SITL episode
     that fails (:class:`EpisodeFailed`, or the flight aborted before filming) is flown again once
-    on a fresh instance, with a note on stderr; a second failure is the error."""
+    on a fresh instance, with a note on stderr, the failure's reason kept in the recording
+    (``Recording.retried``, in the result's rows as ``retries`` and ``retry_reasons``); a second
+    failure is the error."""
     if check_vehicle(cfg).simulated:
         return run_episode(motion, cfg, detector=detector, progress=progress)
+    failed: list[str] = []
     for attempt in range(RETRIES + 1):
         try:
-            return run_px4_episode(motion, cfg, progress=progress)
+            return replace(run_px4_episode(motion, cfg, progress=progress), retried=tuple(failed))
         except (EpisodeFailed, FlightAborted) as exc:  # not bad input: what one SITL run did
             if attempt == RETRIES:
                 raise
+            failed.append(str(exc))
             print(f"dronecine: note: {motion.name} {cfg.method} on PX4 SITL failed ({exc}); flying it again on a "
                   "fresh instance", file=sys.stderr, flush=True)
     raise AssertionError("unreachable")

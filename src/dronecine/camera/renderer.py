@@ -25,8 +25,18 @@ LIMB_RADIUS_M = np.array([0.06, 0.13, 0.08, 0.08, 0.05, 0.05, 0.045, 0.045, 0.09
 HEAD_RADIUS_M = 0.11
 SKIN = np.array([70, 110, 220], float)  # BGR: a red-orange suit, easy to tell from the ground
 # the suits of a take's performers, the lead's first (BGR): distinct hues, so who hides whom can be
-# seen in the footage; a take of more performers than colours repeats them
+# seen in the footage; further performers get hues of their own (:func:`suit`)
 SUITS = (SKIN, np.array([200, 120, 40], float), np.array([60, 170, 60], float), np.array([180, 60, 170], float))
+# what marks the filmed centre (a couple's or a group's) in the figures and the top view: olive, no suit's hue
+CENTRE_MARK_BGR = (0, 140, 150)
+
+
+def suit(k: int) -> np.ndarray:
+    """Performer ``k``'s suit (BGR, float): :data:`SUITS`, then a hue each by the golden angle."""
+    if k < len(SUITS):
+        return SUITS[k]
+    hsv = np.array([[[int(round(k * 68.75)) % 180, 200, 210]]], dtype=np.uint8)  # 137.5 deg a step, in half degrees
+    return cv2.cvtColor(hsv, cv2.COLOR_HSV2BGR)[0, 0].astype(float)
 
 
 def ground_texture(seed: int = 7) -> np.ndarray:
@@ -133,7 +143,7 @@ class CameraRenderer:
 
     def draw_subject(self, img: np.ndarray, mask: np.ndarray, joints: np.ndarray, pose: CameraPose) -> None:
         """Draw one performer's 13 joints, or a take's ``13 K`` (performer by performer, each in its
-        suit of :data:`SUITS`), farthest part first so that a nearer body hides what is behind it;
+        suit of :func:`suit`), farthest part first so that a nearer body hides what is behind it;
         ``mask`` is the union of every performer's silhouette."""
         uv, z = self.project(joints, pose)
         f = self.intr.focal_px
@@ -151,7 +161,7 @@ class CameraRenderer:
         scale = 1 << shift
         for depth, kind, k, a, b, body in sorted(items, key=lambda x: -x[0]):
             shade = float(np.clip(1.25 - 0.12 * depth, 0.55, 1.1))
-            color = tuple(float(c) for c in np.clip(SUITS[body % len(SUITS)] * shade, 0, 255))
+            color = tuple(float(c) for c in np.clip(suit(body) * shade, 0, 255))
             if kind == "limb":
                 r = max(1, int(round(LIMB_RADIUS_M[k] * f / depth)))
                 p0 = tuple(int(round(c * scale)) for c in uv[a])
@@ -195,4 +205,5 @@ def render_size(width: int, height: int, hfov_deg: float = 66.0) -> Intrinsics:
     return Intrinsics(width=width, height=height, hfov_deg=hfov_deg)
 
 
-__all__ = ["CameraPose", "CameraRenderer", "ground_texture", "render_size", "silhouette_center"]
+__all__ = ["CENTRE_MARK_BGR", "SUITS", "CameraPose", "CameraRenderer", "ground_texture", "render_size",
+           "silhouette_center", "suit"]

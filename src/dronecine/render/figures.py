@@ -19,7 +19,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from dronecine.camera.renderer import SUITS  # noqa: E402
+from dronecine.camera.renderer import CENTRE_MARK_BGR, suit  # noqa: E402
 from dronecine.files import atomic_path  # noqa: E402
 from dronecine.metrics import FrameMetrics  # noqa: E402
 from dronecine.records import Recording  # noqa: E402
@@ -34,8 +34,16 @@ def _save(fig, path: str | Path) -> None:
 
 def suit_colour(k: int) -> tuple[float, float, float]:
     """Performer ``k``'s suit colour (the footage's) as matplotlib RGB."""
-    b, g, r = SUITS[k % len(SUITS)]
+    b, g, r = suit(k)
     return (r / 255.0, g / 255.0, b / 255.0)
+
+
+CENTRE_MARK = tuple(v / 255.0 for v in CENTRE_MARK_BGR[::-1])  # matplotlib RGB of the filmed centre's mark
+
+
+def group_word(performers: int) -> str:
+    """What the filmed performers are called: "couple" for two, "group" for more."""
+    return "couple" if performers == 2 else "group"
 
 
 def top_view(rec: Recording, fm: FrameMetrics, path: str | Path, every: float = 0.5) -> None:
@@ -48,8 +56,8 @@ def top_view(rec: Recording, fm: FrameMetrics, path: str | Path, every: float = 
             p = fm.performer_centroids[:, k]
             ax.plot(p[:, 0], p[:, 1], color=suit_colour(k), lw=1.6, label="lead" if k == 0 else f"performer {k + 1}")
             ax.scatter(p[-1, 0], p[-1, 1], s=30, color=suit_colour(k), zorder=3)
-    ax.plot(c[:, 0], c[:, 1], color="tab:green", lw=2,
-            label="couple centroid" if fm.couple else "subject centroid")
+    ax.plot(c[:, 0], c[:, 1], color=CENTRE_MARK, lw=2,
+            label=f"{group_word(performers)} centroid" if fm.couple else "subject centroid")
     ax.plot(rec.position[:, 0], rec.position[:, 1], color="black", lw=1.2, label="camera path (true)")
     ax.plot(rec.position_est[:, 0], rec.position_est[:, 1], color="gray", lw=0.8, ls=":",
             label="camera path (estimated)")
@@ -67,7 +75,8 @@ def top_view(rec: Recording, fm: FrameMetrics, path: str | Path, every: float = 
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title(f"Top view — {rec.clip}, method {rec.method}"
-                 + (f", filming the couple (occluded {100 * fm.occluded.mean():.1f} %)" if fm.couple else ""))
+                 + (f", filming the {group_word(performers)} (occluded {100 * fm.occluded.mean():.1f} %)"
+                    if fm.couple else ""))
     ax.legend(loc="best", fontsize=8)
     ax.grid(alpha=0.3)
     _save(fig, path)
@@ -109,7 +118,8 @@ def quality_map(rec: Recording, fm: FrameMetrics, path: str | Path) -> None:
     ax.set_xlabel("t (s)")
     ax.set_ylabel("azimuth (deg)")
     ax.set_ylim(0, 360)
-    ax.set_title("Active viewpoint quality of the couple ($q_P$ still, $q_v$ moving; yellow = high)" if fm.couple
+    group = group_word(fm.performer_centroids.shape[1])
+    ax.set_title(f"Active viewpoint quality of the {group} ($q_P$ still, $q_v$ moving; yellow = high)" if fm.couple
                  else "Active viewpoint quality over time (yellow = high)")
     ax.legend(fontsize=8, loc="upper right")
     fig.tight_layout()

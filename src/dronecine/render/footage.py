@@ -9,7 +9,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from dronecine.camera.renderer import SUITS, CameraPose, CameraRenderer, render_size
+from dronecine.camera.renderer import CENTRE_MARK_BGR, CameraPose, CameraRenderer, render_size, suit
 from dronecine.metrics import FrameMetrics
 from dronecine.records import Recording
 from dronecine.render.video import video_writer
@@ -61,11 +61,10 @@ class TopView:
         tip = self.px(self.center + (cam - self.size / 2) * np.array([1, -1]) / self.scale
                       + 0.6 * np.array([np.cos(yaw), np.sin(yaw)]))
         cv2.arrowedLine(img, tuple(cam), tuple(tip), (200, 90, 20), 2, cv2.LINE_AA, tipLength=0.3)
-        cv2.circle(img, tuple(self.subject[i]), 5, (60, 160, 60), -1, cv2.LINE_AA)
+        cv2.circle(img, tuple(self.subject[i]), 5, CENTRE_MARK_BGR, -1, cv2.LINE_AA)
         if self.performers is not None:
             for k, p in enumerate(self.performers[i]):
-                suit = tuple(int(v) for v in SUITS[k % len(SUITS)])
-                cv2.circle(img, tuple(p), 7, suit, -1, cv2.LINE_AA)
+                cv2.circle(img, tuple(p), 7, tuple(int(v) for v in suit(k)), -1, cv2.LINE_AA)
         return img
 
 
