@@ -356,3 +356,21 @@ def test_a_couples_start_pose_is_clear_of_every_performer_the_lead_too():
     ring = np.stack([c[0] + 2.5 * np.cos(th), c[1] + 2.5 * np.sin(th)], axis=1)
     farthest = max(nearest_joint_distance(p, everyone) for p in ring)
     assert nearest_joint_distance(pos[:2], everyone) == pytest.approx(farthest, abs=0.02)
+
+
+def test_a_simulated_episode_starts_clear_of_the_partner_by_the_safe_distance_and_the_margin():
+    """The start pose in front of the lead (4 m out on +x, filming the lead) has the partner 1.75 m
+    from it: clear of the safe distance (1.5 m) but not of it and the margin (2.0 m), which the take-off
+    rule asks for. The episode's own start turns round the lead until the partner is 2.0 m away."""
+    from dronecine.safety import nearest_joint_distance
+
+    cfg = EpisodeConfig(vehicle="point-mass", disturbances=CALM, subject="lead")
+    radius = cfg.circle.radius
+    partner = t_pose((radius - 1.75, 0.0))
+    take = make_take([still(t_pose(), 1.0, name="lead"), still(partner, 1.0, name="partner")])
+    rec = run_episode(take, cfg)
+    start = rec.position[0, :2]
+    safety = cfg.safety
+    assert nearest_joint_distance(np.array([radius, 0.0]), partner) < safety.safe_distance + safety.margin
+    assert nearest_joint_distance(start, partner) >= safety.safe_distance + safety.margin - 1e-6
+    assert np.hypot(*start) == pytest.approx(radius, abs=1e-6)  # still on the circle round the lead

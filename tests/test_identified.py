@@ -12,6 +12,7 @@ import json
 import math
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -55,7 +56,8 @@ def test_the_fit_finds_the_loop_that_flew_the_manoeuvres():
     flight = flown_by(KNOWN)
     model = fit(flight, {"MPC_XY_VEL_MAX": 12.0, "MPC_Z_VEL_MAX_UP": 3.0, "MPC_XY_VEL_I_ACC": 0.4,
                          "MPC_Z_VEL_I_ACC": 2.0})
-    assert model.delay_s == pytest.approx(KNOWN.delay_s, abs=0.01)
+    # to the replay's step (a least-squares delay used to stay at its 0.05 s start: 0.0502 here)
+    assert model.delay_s == pytest.approx(KNOWN.delay_s, abs=0.005)
     for got, want in ((model.xy, KNOWN.xy), (model.z, KNOWN.z)):
         assert got.kp == pytest.approx(want.kp, rel=0.1)
         assert got.kv == pytest.approx(want.kv, rel=0.1)
@@ -161,11 +163,12 @@ def test_a_failed_sitl_episode_is_flown_once_more_then_reported(monkeypatch, cap
         calls.append(1)
         if len(calls) < 2:
             raise sitl.EpisodeFailed("05_02: the PX4 SITL flight ended early: autopilot-failsafe")
-        return "recording"
+        return run_episode(motion, replace(cfg, vehicle="point-mass", disturbances=CALM))
 
     monkeypatch.setattr(sitl, "run_px4_episode", flaky)
     cfg = EpisodeConfig(vehicle="px4")
-    assert sitl.run_clip(embedded_motion, cfg) == "recording" and len(calls) == 2
+    rec = sitl.run_clip(embedded_motion, cfg)
+    assert len(calls) == 2 and rec.retried == ("05_02: the PX4 SITL flight ended early: autopilot-failsafe",)
     assert "flying it again on a fresh instance" in capsys.readouterr().err
 
     def broken(motion, cfg, progress=None):

@@ -90,17 +90,20 @@ def test_the_visible_fraction_round_the_viewing_circle():
     assert occluded_fraction(cams[0], bodies) == pytest.approx((1 - v[0]).mean())
 
 
-def test_the_radius_is_the_specs():
-    assert CAPSULE_RADIUS == 0.12
+def test_a_bone_hides_a_ray_that_passes_within_the_specs_capsule_radius():
+    """Spec section 9: bones are capsules of 0.12 m. A's spine base seen past B's spine: hidden
+    when the ray passes B's spine axis at 0.11 m, seen at 0.13 m; the metrics' occluded share
+    (what ``frame_metrics`` reports) changes with it."""
     bodies = couple()
-    # a joint whose ray passes a bone axis at 0.11 m is hidden; at 0.13 m it is not: move B aside
     cam = np.array([[5.0, 0.0, 0.95]])
+    shares = []
     for offset, hidden in ((0.11, True), (0.13, False)):
         moved = bodies.copy()
         moved[1, :, 1] += offset  # B shifted sideways: its spine axis is `offset` off the ray at y = 0
         h = hidden_joints(cam, moved)[0, 0, JOINT_INDEX["spine_base"]]
         assert h == hidden, offset
-    assert math.isclose(0.12, CAPSULE_RADIUS)
+        shares.append(occluded_fraction(cam[0], moved))
+    assert shares[0] > shares[1]
 
 
 def spec_couple_projection(frame: np.ndarray, radius: float = CAPSULE_RADIUS, samples: int = 600) -> np.ndarray:

@@ -138,3 +138,22 @@ def test_projection_area_of_an_asymmetric_pose_at_every_azimuth():
     np.testing.assert_allclose(q, expected, rtol=1e-9)
     # the pose is asymmetric, so a mirrored azimuth convention would be caught here
     assert np.abs(expected - expected[(-np.arange(360)) % 360]).max() > 0.05 * expected.max()
+
+
+def test_a_subject_at_exactly_the_moving_threshold_is_moving():
+    """Spec section 3: moving when ``speed >= v_th``. A T-pose gliding 0.25 m/s (exact in binary,
+    sampled every 1/8 s) against a threshold of 0.25 m/s over a 0.5 s window: exactly at it, so
+    moving, and the active map is ``q_v``; a hair slower is still."""
+    from dronecine.viewpoint import QualityConfig
+
+    t = np.arange(40) / 8.0
+    cfg = QualityConfig(window_s=0.5, speed_threshold=0.25)
+    for speed, moving in ((0.25, True), (0.2499, False)):
+        j = np.repeat(t_pose()[None], len(t), axis=0)
+        j[:, :, 1] += (speed * t)[:, None]
+        qm = quality_maps(t, t, j, cfg=cfg)
+        late = slice(8, None)  # past the first window
+        if moving:
+            assert np.all(qm.speed[late] == 0.25)
+        assert np.all(qm.moving[late] == moving), speed
+        np.testing.assert_array_equal(qm.active[late], (qm.q_v if moving else qm.q_p)[late])

@@ -30,7 +30,9 @@ from dronecine.records import Setpoint
 from dronecine.vehicles.identified import AxisLoop, ClosedLoopModel, ClosedLoopState, DelayLine, YawLoop, drag
 
 RATE_HZ = 50.0  # setpoints per second, as a filming flight sends them
-REPLAY_DT = 0.01  # s: the replay's step
+REPLAY_DT = 0.01  # s: the replay's step (and the resolution of the fitted delay)
+DELAY_GUESS_S = 0.05  # s: the delay the loops are first fitted at
+DELAY_MAX_S = 0.3  # s: the longest delay the scan looks for
 ORBIT_RADIUS = 3.0  # m
 # PX4 parameters read for the limits no manoeuvre reaches (and for the record)
 READ_PARAMS = ("MPC_XY_VEL_MAX", "MPC_Z_VEL_MAX_UP", "MPC_TILTMAX_AIR", "MPC_XY_P", "MPC_XY_VEL_P_ACC",
@@ -264,16 +266,31 @@ def fit(flight: Flight, params: dict[str, float | None] | None = None,
               "accel_z": 9.81 * 0.5, "ki_xy": got.get("MPC_XY_VEL_I_ACC", 0.4), "ki_z": got.get("MPC_Z_VEL_I_ACC", 2.0)}
     still_yaw = YawLoop(3.0, 1.0, 0.1, math.radians(got.get("MC_YAWRATE_MAX", 200.0)))
 
-    def position_residual(theta: np.ndarray) -> np.ndarray:
-        pos, _ = replay(_model(theta, still_yaw, limits), flight)
-        return (pos - flight.position).ravel()
-
     say("identify: fitting the position loops")
-    start = np.array([0.05, 1.0, 2.0, 0.1, 8.0, 1.0, 4.0, 0.1])
-    lo = np.array([0.0, 0.1, 0.2, 0.005, 1.0, 0.1, 0.2, 0.005])
-    hi = np.array([0.5, 10.0, 20.0, 1.0, 20.0, 10.0, 30.0, 1.0])
-    pos_fit = least_squares(position_residual, start, bounds=(lo, hi), x_scale=hi - lo, diff_step=1e-3)
-    base = _model(pos_fit.x, still_yaw, limits)
+    # the loops' gains by least squares, the delay by a scan: the replay acts on the setpoint in
+    # force a delay ago, so its residual is flat between replay steps and a finite difference in the
+    # delay sees nothing (a least-squares delay stayed where it started)
+    start = np.array([1.0, 2.0, 0.1, 8.0, 1.0, 4.0, 0.1])
+    lo = np.array([0.1, 0.2, 0.005, 1.0, 0.1, 0.2, 0.005])
+    hi = np.array([10.0, 20.0, 1.0, 20.0, 10.0, 30.0, 1.0])
+
+    def loops(delay: float, x0: np.ndarray) -> np.ndarray:
+        def residual(theta: np.ndarray) -> np.ndarray:
+            pos, _ = replay(_model(np.r_[delay, theta], still_yaw, limits), flight)
+            return (pos - flight.position).ravel()
+
+        return least_squares(residual, x0, bounds=(lo, hi), x_scale=hi - lo, diff_step=1e-3).x
+
+    def cost(delay: float, theta: np.ndarray) -> float:
+        pos, _ = replay(_model(np.r_[delay, theta], still_yaw, limits), flight)
+        return float(np.mean((pos - flight.position) ** 2))
+
+    theta = loops(DELAY_GUESS_S, start)
+    delays = np.arange(0.0, DELAY_MAX_S + 1e-9, REPLAY_DT)
+    delay = float(delays[int(np.argmin([cost(float(d), theta) for d in delays]))])
+    if abs(delay - DELAY_GUESS_S) > 1e-9:
+        theta = loops(delay, theta)
+    base = _model(np.r_[delay, theta], still_yaw, limits)
 
     def yaw_residual(phi: np.ndarray) -> np.ndarray:
         m = ClosedLoopModel(base.delay_s, base.xy, base.z, YawLoop(*(float(x) for x in phi)))
