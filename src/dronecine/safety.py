@@ -35,8 +35,9 @@ Two rules act on the reference (:class:`~dronecine.guidance.ReferenceShaper`):
    ``dronecine stress``).
 3. **Last resort** (:func:`project_out`): a subject can out-accelerate the airframe (a dancer's
    lunge); should the reference still come nearer than ``safe_distance`` to a joint, its
-   *position* is moved out to it (velocity and acceleration untouched, so the envelope holds).
-   The director records how far; ``dronecine stress`` reports the largest such move.
+   *position* is moved out to it, and the velocity and acceleration fed forward lose their
+   components inward along the same direction (:func:`without_inward`), so the reference state
+   stays one. The director records how far; ``dronecine stress`` reports the largest such move.
 
 :func:`nearest_joint_distance` measures what the stress test and the recording check.
 """
