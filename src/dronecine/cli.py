@@ -895,10 +895,10 @@ def _identify(args: argparse.Namespace) -> int:
     from dronecine.output import write_json
     from dronecine.report import print_identified, progress_fraction
 
-    os.environ["DRONECINE_PX4"] = str(px4_dir(args.px4))
     for path in (args.out, args.figure, args.flight):  # an unwritable output fails now, not after the flight
         if path is not None and not Path(path).resolve().parent.is_dir():
             raise OptionError(f"{path}: its folder does not exist")
+    os.environ["DRONECINE_PX4"] = str(px4_dir(args.px4))
     with progress_fraction("identify: flying the manoeuvres") as progress:
         model, flight, _ = identify_px4(args.px4_speed, args.autopilot_params, say=lambda m: print(m, flush=True),
                                         progress=progress)
