@@ -41,6 +41,23 @@ def test_the_same_result_compares_equal_and_a_changed_value_does_not(tmp_path):
     assert compare_results.main([str(a), str(a)]) == 0 and compare_results.main([str(a), str(b)]) == 1
 
 
+def test_the_couples_table_is_compared_too():
+    """A difference in a couple take's row, or the couples' pooled row, is a difference."""
+    with_couples = copy.deepcopy(RESULT)
+    with_couples["couples"] = {"methods": {"paper": {"viewpoint_error_deg": 29.8}},
+                               "takes": [{"clip": "60_01", "method": "paper", "couple": True,
+                                          "viewpoint_error_deg": 28.0}],
+                               "offline_limit": {"viewpoint_error_deg": 18.2}}
+    n, differ, missing = compare_results.compare(with_couples, copy.deepcopy(with_couples))
+    assert n == 10 and not differ and not missing
+    changed = copy.deepcopy(with_couples)
+    changed["couples"]["takes"][0]["viewpoint_error_deg"] = 28.5
+    changed["couples"]["methods"]["paper"]["viewpoint_error_deg"] = 29.9
+    assert compare_results.compare(with_couples, changed)[1] == [
+        ("couples.methods.paper.viewpoint_error_deg", 29.8, 29.9),
+        ("couples.takes.60_01.paper.viewpoint_error_deg", 28.0, 28.5)]
+
+
 def test_a_clip_prefix_compares_only_those_rows():
     two = copy.deepcopy(RESULT)
     two["clips"].append({"clip": "b", "method": "paper", "viewpoint_error_deg": 1.0})

@@ -340,8 +340,8 @@ def test_a_couples_start_pose_is_clear_of_every_performer_the_lead_too():
     """Round the couple centroid the lead is nearer than R: the start turns clear of everyone by
     the clearance, the lead included (a live take-off there is refused otherwise); where nowhere on
     the circle is that clear, it is the point farthest from everyone."""
-    from dronecine.episode import start_pose
     from dronecine.safety import nearest_joint_distance
+    from dronecine.start_pose import start_pose
 
     circle = EpisodeConfig().circle
     lead, partner = t_pose((0.0, 0.0)), t_pose((1.2, 0.0), facing_deg=180.0)  # face to face, 1.2 m apart

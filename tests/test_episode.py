@@ -11,12 +11,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dronecine.config import AirframeLimits, EpisodeConfig, SafetyConfig
-from dronecine.episode import run_episode, start_pose
+from dronecine.episode import run_episode
 from dronecine.errors import InputError
 from dronecine.guidance import ReferenceShaper, keep_out
 from dronecine.metrics import frame_metrics, summarize
 from dronecine.planners import PLANNERS
 from dronecine.skeleton import Motion, centroid, facing
+from dronecine.start_pose import start_pose
 
 from .conftest import walking_motion
 
@@ -143,7 +144,7 @@ def test_config_serialises(clip):
 def test_kinect_profile_subject_sensor(clip):
     """30 Hz samples, 0.1 s late, 1.5 cm joint noise, 5 % of the frames dropped (held)."""
     from dronecine.config import SUBJECT_PROFILES
-    from dronecine.episode import SubjectSensor
+    from dronecine.subject_sensor import SubjectSensor
 
     cfg = SUBJECT_PROFILES["kinect"]
     sensor = SubjectSensor(clip, cfg, np.random.default_rng(0))
@@ -170,7 +171,7 @@ def test_the_subject_sensor_says_how_old_its_pose_is(clip):
     t - k/30 + 0.1 s old, older by a sample for every dropped frame it stands in for; the true
     skeleton is never old."""
     from dronecine.config import SUBJECT_PROFILES
-    from dronecine.episode import SubjectSensor
+    from dronecine.subject_sensor import SubjectSensor
 
     cfg = SUBJECT_PROFILES["kinect"]
     sensor = SubjectSensor(clip, cfg, np.random.default_rng(0))

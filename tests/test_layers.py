@@ -21,13 +21,15 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("geometry", "files", "registry", "config", "auth", "jerk_limited"),
     ("settings",),
     ("skeleton", "camera.pinhole"),
-    ("occlusion",),
+    ("occlusion", "cast"),
     ("records",),
     ("live.flightlog", "plans", "motion", "viewpoint", "camera"),
     ("guidance",),
-    ("metrics", "planners", "vehicles", "safety", "relative", "live.mavlink", "live.px4_sitl", "live.supervisor"),
-    ("director", "live.approach"),
-    ("world",),
+    ("metrics", "planners", "vehicles", "safety", "relative", "live.mavlink", "live.px4_sitl", "live.supervisor",
+     "subject_sensor"),
+    ("separation",),
+    ("director", "live.approach", "start_pose"),
+    ("world", "stage"),
     ("compose",),
     ("episode", "live"),
     ("sitl",),
@@ -40,7 +42,8 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 )
 # the consumers of records: they read what an episode left, never the loop or its parts
 RECORD_READERS = ("metrics", "output", "render", "report", "live.flightlog")
-LOOP = ("planners", "guidance", "vehicles", "safety", "relative", "director", "world", "episode", "live", "sitl")
+LOOP = ("planners", "guidance", "vehicles", "safety", "separation", "relative", "director", "world", "stage", "episode",
+        "live", "sitl", "subject_sensor", "start_pose")
 
 
 def _module_name(path: Path) -> str:

@@ -141,8 +141,8 @@ def test_a_takes_start_pose_turns_the_least_that_clears_every_other_performer():
     import math
 
     from dronecine.config import ViewingCircle
-    from dronecine.episode import start_pose
     from dronecine.safety import nearest_joint_distance
+    from dronecine.start_pose import start_pose
 
     from .conftest import walking_motion
 

@@ -4,10 +4,11 @@
 
     python tools/compare_results.py BEFORE.json AFTER.json --clips 05_   # only those clip rows
 
-Walks the pooled rows (``methods``) and every clip row (``clips``, matched by clip and method),
-and compares every number (exactly by default). Prints how many values were compared, how many
-differ and the largest differences; exits 1 if any value differs beyond the tolerance, or the two
-files do not hold the same rows. ``config`` is not compared (a refactoring may add settings).
+Walks the pooled rows (``methods``), every clip row (``clips``, matched by clip and method) and
+the couples table (``couples``: its pooled rows and every take's), and compares every number
+(exactly by default). Prints how many values were compared, how many differ and the largest
+differences; exits 1 if any value differs beyond the tolerance, or the two files do not hold the
+same rows. ``config`` is not compared (a refactoring may add settings).
 """
 
 from __future__ import annotations
@@ -45,6 +46,16 @@ def rows(result: dict, clips: str | None = None) -> dict[str, Any]:
                                                                                                    "source")}
     if "offline_limit" in result and not clips:
         out["offline_limit"] = result["offline_limit"]
+    couples = result.get("couples", {})  # the couples table: pooled rows, every take's, its offline limit
+    if not clips:
+        out.update({f"couples.methods.{m}": row for m, row in couples.get("methods", {}).items()})
+        if "offline_limit" in couples:
+            out["couples.offline_limit"] = couples["offline_limit"]
+    for row in couples.get("takes", []):
+        if clips and not str(row["clip"]).startswith(clips):
+            continue
+        out[f"couples.takes.{row['clip']}.{row['method']}"] = {k: v for k, v in row.items()
+                                                              if k not in ("clip", "method", "source", "couple")}
     return out
 
 

@@ -13,11 +13,12 @@ import numpy as np
 
 from dronecine.compose import build_planner
 from dronecine.config import EpisodeConfig
-from dronecine.episode import run_episode, start_pose
+from dronecine.episode import run_episode
 from dronecine.planners import PLANNERS
 from dronecine.records import Observation, VehicleState
 from dronecine.report import console
 from dronecine.skeleton import Motion, there_and_back
+from dronecine.start_pose import start_pose
 from dronecine.vehicles import VEHICLES
 
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 from dronecine.camera.base import Detector
 from dronecine.camera.detectors import FEEDBACKS
+from dronecine.cast import Cast
 from dronecine.config import AirframeLimits, EpisodeConfig, SafetyConfig, ViewingCircle
 from dronecine.director import Director
 from dronecine.errors import InputError, OptionError
@@ -28,6 +29,7 @@ from dronecine.plans import AzimuthPlan
 from dronecine.registry import Registry
 from dronecine.skeleton import Motion, Take
 from dronecine.vehicles import IDENTIFIED, VEHICLES, SimulatedVehicle, vehicle_factory
+from dronecine.vehicles.disturbances import WindField
 
 MIN_DURATION_S = 1.0  # a take shorter than this cannot be filmed (the planners' windows need it)
 
@@ -98,18 +100,19 @@ def make_planner(name: str, airframe: AirframeLimits = AirframeLimits(), safety:
     return build_planner(cfg)
 
 
-def build_vehicle(cfg: EpisodeConfig, duration: float, seed: int) -> SimulatedVehicle:
-    """The simulated vehicle ``cfg.vehicle`` with the configuration's disturbances."""
+def build_vehicle(cfg: EpisodeConfig, duration: float, seed: int, wind: WindField | None = None) -> SimulatedVehicle:
+    """The simulated vehicle ``cfg.vehicle`` with the configuration's disturbances (flying in
+    ``wind``, a stage's field, where given; else in its own, drawn from ``seed``)."""
     if not check_vehicle(cfg).simulated:
         raise OptionError(f"--vehicle {cfg.vehicle} is not simulated in-process (it flies through the live path)")
-    return vehicle_factory(cfg.vehicle)(cfg.disturbances, duration, cfg.sim_dt, seed)
+    return vehicle_factory(cfg.vehicle)(cfg.disturbances, duration, cfg.sim_dt, seed, wind=wind)
 
 
 def build_detector(cfg: EpisodeConfig, motion: Motion | Take | None = None) -> Detector:
     """The camera feedback ``cfg.feedback``, for the subject filmed: a take filmed as a couple
     gives the vision detector the union of its performers' masks."""
-    bodies = motion.performers if isinstance(motion, Take) and cfg.films_couple else 1
-    return FEEDBACKS[cfg.feedback](bodies)
+    performers = motion.performers if isinstance(motion, Take) else 1
+    return FEEDBACKS[cfg.feedback](Cast.of(performers, cfg.films_couple).bodies)
 
 
 def build_director(cfg: EpisodeConfig, planner: Planner, period: float) -> Director:
@@ -130,9 +133,9 @@ class Parts:
 
 def compose(cfg: EpisodeConfig, motion: Motion | Take | None, period: float, *, seed: int = 0, live: bool = False,
             planner: Planner | None = None, vehicle: SimulatedVehicle | None = None,
-            detector: Detector | None = None) -> Parts:
-    """Every part of an episode (``live=False``: a simulated vehicle too) or a live flight, from
-    ``cfg`` and the take ``motion``; the parts given are used as they are."""
+            detector: Detector | None = None, wind: WindField | None = None) -> Parts:
+    """Every part of an episode (``live=False``: a simulated vehicle too, in ``wind`` where given)
+    or a live flight, from ``cfg`` and the take ``motion``; the parts given are used as they are."""
     if motion is not None:
         check_take(motion)
     kind = check_vehicle(cfg) if not live else None
@@ -142,7 +145,7 @@ def compose(cfg: EpisodeConfig, motion: Motion | Take | None, period: float, *, 
         planner.rehearse(motion, cfg.plan)  # a rehearsed planner passed in still needs its rehearsal
     if vehicle is None and kind is not None and kind.simulated:
         assert motion is not None, "a simulated episode needs its take"
-        vehicle = build_vehicle(cfg, motion.duration, seed)
+        vehicle = build_vehicle(cfg, motion.duration, seed, wind)
     if detector is None:
         detector = build_detector(cfg, motion)
     return Parts(planner, build_director(cfg, planner, period), vehicle, detector)

@@ -173,12 +173,20 @@ class SafetyConfig:
     # (docs/method.md 8c: `dronecine sweep --grid "safety.route_clearance=1.1,1.2,1.3,1.4"`: the
     # nearest any drone came, over four methods x three seeds, 1.20 / 1.35 / 1.66 / 1.92 m)
     route_clearance: float = 1.3
+    drone_separation: float = 2.0  # m: no drone nearer another of the crew by truth (spec v4 section 10)
 
     def __post_init__(self) -> None:
         check_ranges(self, "safety", {"safe_distance": (0.0, 100.0), "margin": (0.0, 100.0),
+                                      "drone_separation": (0.0, 100.0),
                                       "subject_filter_hz": (1e-3, 1e3), "reaction_s": (0.0, 10.0),
                                       "approach_offset_weight": (0.0, 1.0), "breach_clearance": (0.0, 100.0),
                                       "route_clearance": (1.0, 10.0)})
+
+    @property
+    def keep_out_radius(self) -> float:
+        """How far from every performer's joint a drone starts, takes off and is placed: the safe
+        distance and the margin (the guard's disc adds the body's reach and the tracking to it)."""
+        return self.safe_distance + self.margin
 
 
 @dataclass(frozen=True)

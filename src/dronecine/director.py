@@ -42,6 +42,7 @@ from dronecine.planners.base import Planner, Trajectory, Waypoint, WorldWaypoint
 from dronecine.records import Command, Observation, PlanRecord
 from dronecine.relative import RelativeSubjectEstimator
 from dronecine.safety import SafetyGuard, nearest_joint_distance, project_out, without_inward
+from dronecine.separation import CrewGuard, peer_last_resort
 
 GAP_S = 0.25  # s: observations further apart than this re-seed the reference at the vehicle's estimate
 
@@ -80,6 +81,7 @@ class Director:
         obs = self.in_navigation_frame(obs)
         c = obs.centroid
         self.guard = SafetyGuard(self.airframe, self.safety)
+        self.crew_guard = CrewGuard(self.guard, self.airframe, self.safety)  # with the other drones, when there are
         self.aim = CameraAim(self.framing)
         self.aim.frame(obs.own.position, c, camera_yaw, camera_pitch)
         self.shaper = ReferenceShaper(self.airframe, obs.own.position, obs.own.yaw)
@@ -118,7 +120,7 @@ class Director:
         offset = self.relative.offset.copy()
         others = None if obs.others is None else obs.others + offset
         return Observation(obs.t, obs.joints + offset, obs.own, obs.camera, offset, obs.joints_age, others, obs.couple,
-                           obs.fresh)
+                           obs.fresh, obs.peers)
 
     def step(self, obs: Observation) -> Command:
         """One control step at ``obs.t`` (one ``period`` after the previous one)."""
@@ -160,7 +162,11 @@ class Director:
         yaw_cmd, pitch_cmd = self.aim.command(obs.own.position, c)
         ff = self.framing.yaw_rate_ff
         yaw_rate = CameraAim.bearing_rate(self.shaper.p, self.shaper.v, c_xy, c_vel) if ff else 0.0
-        sp = self.shaper.step(goal, goal_vel, yaw_cmd, dt, guard=self.guard, goal_acceleration=goal_acc,
+        guard: SafetyGuard | CrewGuard = self.guard
+        if obs.peers:  # a crew: the other drones' barriers too
+            self.crew_guard.update(obs.peers, obs.own.position[:2], self.shaper.p[:2])
+            guard = self.crew_guard
+        sp = self.shaper.step(goal, goal_vel, yaw_cmd, dt, guard=guard, goal_acceleration=goal_acc,
                               yaw_goal_rate=yaw_rate)
         clearance = nearest_joint_distance(sp.position[:2], joints)
         projected = 0.0
@@ -176,6 +182,15 @@ class Director:
             self.shaper.p[:2] = out
             sp.position[:2] = out
             clearance = nearest_joint_distance(out, joints)
+        if obs.peers:  # and out of every other drone's separation, the same way
+            _, moved = peer_last_resort(sp.position[:2], sp.velocity[:2], sp.acceleration[:2], obs.peers,
+                                        self.safety.drone_separation)
+            if moved > 0.0:
+                self.shaper.p[:2], self.shaper.v[:2], self.shaper.a[:2] = sp.position[:2], sp.velocity[:2], \
+                    sp.acceleration[:2]
+                projected = max(projected, moved)
+                clearance = nearest_joint_distance(sp.position[:2], joints)
         return Command(t, sp, pitch_cmd, yaw_cmd, plan, subject_offset=self.relative.offset.copy(),
-                       fused=self.relative.fused, setpoint_clearance=clearance, guard_active=self.guard.active,
+                       fused=self.relative.fused, setpoint_clearance=clearance,
+                       guard_active=self.guard.active or bool(obs.peers and self.crew_guard.active),
                        projected_m=projected)

@@ -105,8 +105,8 @@ def offline_limit(motions: Sequence[Motion | Take], cfg: EpisodeConfig, couple: 
     dynamics), from the episode's start pose, pooled over the clips' camera frames like a Table I
     row. The solo table's limit is its lead's; ``couple`` gives a take's couple limit (spec v3
     section 9), round the couple centroid."""
-    from dronecine.episode import start_azimuth_deg, start_pose
     from dronecine.planners.offline import ERROR_SAMPLE_HZ, plan_offline
+    from dronecine.start_pose import start_azimuth_deg, start_pose
 
     clips, errors, frames = {}, [], []
     safety = cfg.safety
@@ -115,7 +115,7 @@ def offline_limit(motions: Sequence[Motion | Take], cfg: EpisodeConfig, couple: 
         lead = take.lead if isinstance(take, Take) else take
         others = take.joints[0, 1:] if isinstance(take, Take) and take.performers > 1 else None
         # where the episode starts (a take's start turns clear of the partners: episode.start_pose)
-        pos, _, _ = start_pose(lead, cfg.circle, others, safety.safe_distance + safety.margin, couple)
+        pos, _, _ = start_pose(lead, cfg.circle, others, safety.keep_out_radius, couple)
         plan = plan_offline(m, start_azimuth_deg(pos, take, couple), cfg.circle, cfg.airframe, cfg.quality)
         clips[m.name] = plan.cost_deg
         errors.append(plan.cost_deg)

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from dronecine.cast import Cast, everyone
 from dronecine.config import EpisodeConfig, Intrinsics
 from dronecine.skeleton import centroid
 
@@ -68,6 +69,18 @@ class CameraMeasurement:
 
 
 @dataclass(frozen=True)
+class PeerState:
+    """Another drone of the crew as this one is told of it: where it believes it is and how fast it
+    flies (its own estimate, in this drone's navigation frame), and how far it trails its setpoint
+    (its tracking error), so a guard can keep clear of where it may be rather than where it says."""
+
+    drone: int
+    position: np.ndarray  # (3,) m
+    velocity: np.ndarray  # (3,) m/s
+    tracking_error_m: float = 0.0
+
+
+@dataclass(frozen=True)
 class Observation:
     """What the drone knows at time ``t``: the subject's joints as observed now (no future
     frames), its *estimated* own state, and at camera frames the camera's measurement.
@@ -95,19 +108,22 @@ class Observation:
     # which of ``others`` the planner and the framing see (M,) (a live body that stopped arriving is
     # kept by the guard for longer, spec v3 section 8); None: all of them
     fresh: np.ndarray | None = None
+    # the crew's other drones (a solo drone: none)
+    peers: tuple[PeerState, ...] = ()
 
     @property
     def everyone(self) -> np.ndarray:
         """Every performer's joints, ``(13 (M + 1), 3)``: the subject's first."""
-        return self.joints if self.others is None else np.concatenate([self.joints, self.others.reshape(-1, 3)])
+        return everyone(self.joints, self.others)
+
+    @property
+    def cast(self) -> Cast:
+        return Cast(1 if self.others is None else 1 + len(self.others), self.couple)
 
     @property
     def filmed(self) -> np.ndarray:
         """The filmed subject's joints, ``(13 K, 3)``: every (fresh) performer's in the couple protocol."""
-        if not self.couple or self.others is None:
-            return self.joints
-        others = self.others if self.fresh is None else self.others[np.asarray(self.fresh, dtype=bool)]
-        return np.concatenate([self.joints, others.reshape(-1, 3)])
+        return self.cast.filmed(self.everyone, self.fresh)
 
     @property
     def performers(self) -> np.ndarray:
@@ -170,6 +186,7 @@ class GroundTruth:
     frame_index: int  # the subject frame shown
     centroid: np.ndarray  # (3,) true subject centroid
     joints: np.ndarray | None = None  # (13 K, 3) every performer's true joints, the subject's first (the clearance)
+    peers: np.ndarray | None = None  # (D - 1, 3) the crew's other drones' true positions (the separation)
 
 
 @dataclass
@@ -229,6 +246,8 @@ class Recording:
     reference_jerk_sq: float = 0.0  # m^2/s^6, mean squared jerk of the commanded reference
     projected_max: float = 0.0  # m, the largest last-resort move of a setpoint out of the safe distance
     retried: tuple[str, ...] = ()  # why each earlier attempt failed (an SITL episode flown again)
+    drone: int = 0  # which drone of the crew flew it
+    separation_min: float = math.inf  # m, min over every step of the true 3D distance to another drone
 
 
 class Recorder:
@@ -248,6 +267,7 @@ class Recorder:
         self.finite = True
         self.guard_steps = 0
         self.projected_max = 0.0
+        self.separation_min = math.inf
         self._prev: tuple[float, np.ndarray] | None = None
         self.reference_jerk_sq_sum = 0.0
 
@@ -266,6 +286,9 @@ class Recorder:
         if truth.joints is not None:
             self.clearance_min = min(self.clearance_min,
                                      float(np.min(np.linalg.norm(truth.joints - truth.vehicle.position, axis=1))))
+        if truth.peers is not None and len(truth.peers):
+            self.separation_min = min(self.separation_min,
+                                      float(np.min(np.linalg.norm(truth.peers - truth.vehicle.position, axis=1))))
         self.setpoint_clearance_min = min(self.setpoint_clearance_min, cmd.setpoint_clearance)
         self.guard_steps += cmd.guard_active
         self.projected_max = max(self.projected_max, cmd.projected_m)
@@ -280,7 +303,7 @@ class Recorder:
         self.steps += 1
 
     def finish(self, clip: str, config: EpisodeConfig, method: str | None = None,
-               detection: DetectionRecord | None = None) -> Recording:
+               detection: DetectionRecord | None = None, drone: int = 0) -> Recording:
         a = {k: np.asarray(v) for k, v in self.rows.items()}
         return Recording(clip=clip, method=config.method if method is None else method, config=config, t=a["t"],
                          position=a["position"], position_est=a["position_est"], velocity=a["velocity"],
@@ -291,7 +314,8 @@ class Recorder:
                          setpoint_clearance_min=self.setpoint_clearance_min, reference_peaks=self.peaks,
                          plans=self.plans, sim_steps=self.steps, detection=detection, finite=self.finite,
                          guard_steps=self.guard_steps, projected_max=self.projected_max,
-                         reference_jerk_sq=self.reference_jerk_sq_sum / max(self.steps - 1, 1))
+                         reference_jerk_sq=self.reference_jerk_sq_sum / max(self.steps - 1, 1), drone=drone,
+                         separation_min=self.separation_min)
 
 
 # -- summaries (spec section 4), filled by dronecine.metrics ------------------------------------

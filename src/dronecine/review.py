@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dronecine.cast import Cast, everyone
 from dronecine.config import EpisodeConfig
 from dronecine.errors import InputError
 from dronecine.film import write_outputs
@@ -55,20 +56,19 @@ def replay(log: FlightLog) -> tuple[Recording, Motion | Take, dict]:
     steps = log.film_records()
     # every performer, the lead first: the truth where the log has it (SITL), else the bodies the
     # director was given (the lead's and the others the guard kept), so the clearance is to anyone
-    subject = [s.subject if s.subject is not None else
-               (s.joints if s.others is None else np.concatenate([s.joints, s.others.reshape(-1, 3)])) for s in steps]
+    subject = [s.subject if s.subject is not None else everyone(s.joints, s.others) for s in steps]
     n = len(JOINT_NAMES)
     performers = min(len(j) for j in subject) // n
-    everyone = subject  # each step's, for the clearance to anyone
+    anyone = subject  # each step's, for the clearance to anyone
     subject = [j[:performers * n] for j in subject]  # the bodies the whole flight knew: the take replayed
-    couple = performers > 1 and cfg.films_couple
+    cast = Cast.of(performers, cfg.films_couple)
     recorder = Recorder()
     for k, s in enumerate(steps):
         assert s.command is not None  # film_records holds the steps with a director's command
         obs = Observation(s.t, s.joints, s.own, s.camera, joints_age=s.age + latency)
         vehicle = s.truth if has_truth and s.truth is not None else s.own
-        filmed = subject[k] if couple else subject[k][:n]
-        truth = GroundTruth(s.t, vehicle, s.pitch, k, centroid(filmed), everyone[k])
+        filmed = cast.filmed(subject[k])
+        truth = GroundTruth(s.t, vehicle, s.pitch, k, centroid(filmed), anyone[k])
         recorder.record(obs, s.command, truth)
     method = str(log.header.get("method", cfg.method))
     clip = str(log.header.get("clip", "live"))

@@ -25,9 +25,10 @@ from dataclasses import replace
 import numpy as np
 
 from dronecine.camera.base import Detector
+from dronecine.cast import Cast
 from dronecine.compose import build_planner, check_take, check_vehicle
 from dronecine.config import EpisodeConfig, FlightConfig
-from dronecine.episode import run_episode, start_azimuth_deg, start_pose
+from dronecine.episode import run_episode
 from dronecine.errors import DronecineError
 from dronecine.geometry import ned_to_geodetic, zup_to_ned
 from dronecine.live.devices import FlightAborted
@@ -39,6 +40,7 @@ from dronecine.planners import Planner
 from dronecine.planners.base import Rehearsal
 from dronecine.records import Observation, PlanRecord, Recording
 from dronecine.skeleton import Motion, Take, centroid, frame_index_at
+from dronecine.start_pose import start_azimuth_deg, start_pose
 
 FOLLOW_RATE_HZ = 5.0
 FOLLOW_ANGLE_DEG = {"px4-follow": 180.0, "px4-follow-90": 90.0}
@@ -75,7 +77,7 @@ class Px4FollowTarget:
             if not ap.param_set(name, float(value)):
                 raise DronecineError(f"PX4 did not confirm parameter {name}")
         reading = world.skeleton.read()
-        self._send(world, 0.0, centroid(reading.everyone if world.cfg.films_couple else reading.joints))
+        self._send(world, 0.0, centroid(world.cast(reading).filmed(reading.everyone)))
         if not ap.set_mode(self.mode):
             raise DronecineError(f"PX4 refused {self.mode} (mode {ap.mode})")
         self.active = True
@@ -161,8 +163,9 @@ def run_px4_episode(motion: Motion | Take, cfg: EpisodeConfig, planner: Planner 
     lead = take.lead if take is not None else motion
     assert isinstance(lead, Motion)
     method = cfg.method
+    couple = Cast.of(1 if take is None else take.performers, cfg.films_couple).couple
     if planner is None:  # a rehearsed method rehearses what it films
-        planner = build_planner(cfg, motion if take is not None and cfg.films_couple else lead)
+        planner = build_planner(cfg, motion if couple else lead)
     follow = Px4FollowTarget(FOLLOW_ANGLE_DEG[method]) if method in FOLLOW_ANGLE_DEG else None
     speed = cfg.px4_speed
     flight = flight or FlightConfig(duration_s=motion.duration, takeoff=True, at_end="hold", clock="autopilot")
@@ -182,11 +185,10 @@ def run_px4_episode(motion: Motion | Take, cfg: EpisodeConfig, planner: Planner 
             # margin of it (live/launch.py): turned clear by a little more, since the estimate it is
             # checked with has moved a few centimetres since ``home`` (the clip would else be 2.00 m off
             # and refused, 60_02's partner)
-            pos0, _, _ = start_pose(lead, cfg.circle, others, safety.safe_distance + safety.margin + TAKEOFF_SLACK_M,
-                                    take is not None and cfg.films_couple)
+            pos0, _, _ = start_pose(lead, cfg.circle, others, safety.keep_out_radius + TAKEOFF_SLACK_M, couple)
             pose = SensorPose(float(home.position[0] - pos0[0]), float(home.position[1] - pos0[1]), 0.0, 0.0)
             if isinstance(planner, Rehearsal):  # planned from the spec's start pose before filming begins
-                planner.prepare(start_azimuth_deg(pos0, motion, take is not None and cfg.films_couple))
+                planner.prepare(start_azimuth_deg(pos0, motion, couple))
             local = pose.apply(lead.joints if take is None else take.fused)  # every performer, the lead first
             feed = _ClipFeed(motion, lambda: ap.autopilot_time() or 0.0, speed)
 

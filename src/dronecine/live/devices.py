@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dronecine.camera.gimbal import Gimbal
+from dronecine.cast import everyone
 from dronecine.config import FlightConfig, GimbalLimits, SafeAction
 from dronecine.errors import DronecineError, OptionError
 from dronecine.live.flightlog import Sent
@@ -72,7 +73,7 @@ class Reading:
     @property
     def everyone(self) -> np.ndarray:
         """Every body kept, ``(13 (M + 1), 3)`` local frame: the lead's first."""
-        return self.joints if self.others is None else np.concatenate([self.joints, self.others.reshape(-1, 3)])
+        return everyone(self.joints, self.others)
 
 
 class SkeletonSensor:

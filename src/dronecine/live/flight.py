@@ -120,7 +120,7 @@ def run_flight(autopilot: MavlinkAutopilot, skeleton_url: str, cfg: EpisodeConfi
                   "mavlink_signing": autopilot.signing is not None}
         log = FlightLogWriter(log_dir, header) if log_dir is not None else None
         period = 1.0 / flight.control_hz
-        clear = cfg.safety.safe_distance + cfg.safety.margin  # the start turns clear of the other performers
+        clear = cfg.safety.keep_out_radius  # the start turns clear of the other performers
         approach = build_director(approach_config(cfg, flight), ApproachPlanner(cfg.circle, clearance=clear), period)
         world = LiveWorld(autopilot, rx, cfg, flight, log, sensor_pose, subject_truth, cfg.seed, status, video,
                           on_filming, follow, approach)

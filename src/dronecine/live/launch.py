@@ -48,7 +48,7 @@ def take_control(world: LiveWorld) -> None:
         # the autopilot's take-off climbs straight up, and no guard flies it: nobody may stand there
         safety = world.cfg.safety
         near = nearest_joint_distance(est.position[:2], world.skeleton.read().everyone)  # anyone
-        if near < safety.safe_distance + safety.margin:
+        if near < safety.keep_out_radius:
             raise FlightAborted(f"a performer is {near:.2f} m from the take-off point (safety.safe_distance "
                                 f"{safety.safe_distance:g} m + margin {safety.margin:g} m): not taking off")
         world.event("taking off")

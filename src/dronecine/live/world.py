@@ -29,6 +29,7 @@ import numpy as np
 from dronecine.camera.aim import CameraAim
 from dronecine.camera.detectors import GeometricDetector
 from dronecine.camera.sensor import ModelledCamera
+from dronecine.cast import Cast
 from dronecine.config import EpisodeConfig, FlightConfig, SafeAction
 from dronecine.director import Director
 from dronecine.live import launch
@@ -141,31 +142,32 @@ class LiveWorld:
         reading = self.skeleton.last
         assert reading is not None
         joints, truth = reading.joints, self.ap.truth()
-        couple = reading.others is not None and self.cfg.films_couple  # spec v3 section 9: film every body
+        cast = self.cast(reading)
         seen = reading.everyone
         filming = self.phase != "approach" and self.subject_truth is not None
         # the true joints of every performer (the lead's first), where the world knows them
         index, true_joints = self.subject_truth(t) if filming and self.subject_truth else (self.k, seen)
-        true_filmed = true_joints if couple else true_joints[:len(joints)]
+        true_filmed = cast.filmed(true_joints)
         camera = None
         if framed or self.k % self.flight.camera_every == 0:
             interval, pitch = self.period * self.flight.camera_every, self.link.gimbal.pitch
             if truth is not None:
                 camera = self.camera.measure(t, truth, pitch, true_filmed, interval, framed=framed)
             elif self.video is not None:
-                camera = self.video.measure(t, est, pitch, seen if couple else joints, interval)
+                camera = self.video.measure(t, est, pitch, cast.filmed(seen), interval)
         self._truth = GroundTruth(t, truth if truth is not None else est, self.link.gimbal.pitch, index,
                                   centroid(true_filmed), true_joints)
         self._obs = Observation(t, joints, est, camera, joints_age=reading.age + self.flight.sensor_latency_s,
-                                others=reading.others, couple=couple, fresh=reading.fresh)
+                                others=reading.others, couple=cast.couple, fresh=reading.fresh)
         return self._obs
+
+    def cast(self, reading: Reading) -> Cast:
+        """Who is on the stage in ``reading`` and who is filmed (spec v3 section 9: every body, or the lead)."""
+        return Cast.of(1 if reading.others is None else 1 + len(reading.others), self.cfg.films_couple)
 
     def filmed_centroid(self, reading: Reading) -> np.ndarray:
         """The centroid of what is filmed in ``reading``: the couple's (every fresh body) or the lead's."""
-        if reading.others is None or not self.cfg.films_couple:
-            return centroid(reading.joints)
-        fresh = reading.others if reading.fresh is None else reading.others[np.asarray(reading.fresh, dtype=bool)]
-        return centroid(np.concatenate([reading.joints, fresh.reshape(-1, 3)]))
+        return centroid(self.cast(reading).filmed(reading.everyone, reading.fresh))
 
     # -- World --------------------------------------------------------------------------------
     def start(self) -> tuple[Observation, float, float]:

@@ -1,38 +1,46 @@
 """Simulated vehicles behind one seam (:class:`~dronecine.vehicles.base.SimulatedVehicle`).
 
 :data:`VEHICLES` maps each ``--vehicle`` name to a factory
-``(disturbances, duration, dt, seed) -> SimulatedVehicle``; ``identified:FILE`` names a closed
+``(disturbances, duration, dt, seed, wind=None) -> SimulatedVehicle`` (``wind``: a field the
+vehicle flies in, shared by a stage's drones; None: its own, drawn from ``seed``); ``identified:FILE`` names a closed
 loop identified on an autopilot (:mod:`dronecine.vehicles.identified`), and :func:`vehicle_factory`
 gives the factory of either.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from typing import Protocol
 
 from dronecine.config import DisturbanceConfig
 from dronecine.registry import Registry
 from dronecine.vehicles.base import SimulatedVehicle
+from dronecine.vehicles.disturbances import WindField
 
-VehicleFactory = Callable[[DisturbanceConfig, float, float, int], SimulatedVehicle]
+
+class VehicleFactory(Protocol):
+    def __call__(self, disturbances: DisturbanceConfig, duration: float, dt: float, seed: int,
+                 wind: WindField | None = None) -> SimulatedVehicle: ...
 
 
-def _quadrotor(disturbances: DisturbanceConfig, duration: float, dt: float, seed: int) -> SimulatedVehicle:
+def _quadrotor(disturbances: DisturbanceConfig, duration: float, dt: float, seed: int,
+               wind: WindField | None = None) -> SimulatedVehicle:
     from dronecine.vehicles.rotorpy_quad import RotorPyQuadrotor
 
-    return RotorPyQuadrotor(disturbances, duration, dt, seed)
+    return RotorPyQuadrotor(disturbances, duration, dt, seed, wind=wind)
 
 
-def _point_mass(disturbances: DisturbanceConfig, duration: float, dt: float, seed: int) -> SimulatedVehicle:
+def _point_mass(disturbances: DisturbanceConfig, duration: float, dt: float, seed: int,
+                wind: WindField | None = None) -> SimulatedVehicle:
     from dronecine.vehicles.point_mass import PointMassVehicle
 
-    return PointMassVehicle(disturbances, duration, dt, seed)
+    return PointMassVehicle(disturbances, duration, dt, seed, wind=wind)
 
 
-def _quadrotor_rotorpy(disturbances: DisturbanceConfig, duration: float, dt: float, seed: int) -> SimulatedVehicle:
+def _quadrotor_rotorpy(disturbances: DisturbanceConfig, duration: float, dt: float, seed: int,
+                       wind: WindField | None = None) -> SimulatedVehicle:
     from dronecine.vehicles.rotorpy_quad import RotorPyQuadrotor
 
-    return RotorPyQuadrotor(disturbances, duration, dt, seed, integrator="rotorpy")
+    return RotorPyQuadrotor(disturbances, duration, dt, seed, integrator="rotorpy", wind=wind)
 
 
 # quadrotor: RotorPy's model and controller on a fixed-step integrator (fast); quadrotor-rotorpy:
@@ -52,8 +60,9 @@ def vehicle_factory(name: str) -> VehicleFactory:
 
         model = ClosedLoopModel.load(name[len(IDENTIFIED):])
 
-        def identified(disturbances: DisturbanceConfig, duration: float, dt: float, seed: int) -> SimulatedVehicle:
-            return IdentifiedVehicle(model, disturbances, duration, dt, seed)
+        def identified(disturbances: DisturbanceConfig, duration: float, dt: float, seed: int,
+                       wind: WindField | None = None) -> SimulatedVehicle:
+            return IdentifiedVehicle(model, disturbances, duration, dt, seed, wind)
 
         return identified
     return VEHICLES[name]

@@ -15,7 +15,7 @@ import numpy as np
 from dronecine.config import DisturbanceConfig
 from dronecine.geometry import wrap_pi
 from dronecine.records import Setpoint, VehicleState
-from dronecine.vehicles.disturbances import DrydenWind, PositionEstimateError
+from dronecine.vehicles.disturbances import DrydenWind, PositionEstimateError, WindField
 
 
 class SimulatedVehicle(ABC):
@@ -26,10 +26,14 @@ class SimulatedVehicle(ABC):
 
     name = "simulated"
 
-    def __init__(self, disturbances: DisturbanceConfig, duration: float, dt: float, seed: int) -> None:
+    def __init__(self, disturbances: DisturbanceConfig, duration: float, dt: float, seed: int,
+                 wind: WindField | None = None) -> None:
         rng = np.random.default_rng(seed)
         self.dt = dt
-        self.wind = DrydenWind(disturbances.wind, duration + 1.0, dt, rng)
+        # the vehicle's own field is drawn first either way, so the estimate error's draws that
+        # follow it are the seed's whether or not the vehicle flies in a stage's shared ``wind``
+        own = DrydenWind(disturbances.wind, duration + 1.0, dt, rng)
+        self.wind: WindField = own if wind is None else wind
         self.error = PositionEstimateError(disturbances.estimate, duration + 1.0, dt, rng)
         self.t = 0.0
 

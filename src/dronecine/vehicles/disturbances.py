@@ -4,7 +4,9 @@
   (``update(t, position) -> (3,)`` world-frame wind velocity). The Dryden transfer functions
   are discretized with SciPy (bilinear transform) and driven by a seeded generator.
   (RotorPy's own ``DrydenGust`` hard-imports PyTorch and draws from NumPy's global random
-  state, which rules out bit-for-bit reproducible parallel runs; see docs/method.md.)
+  state, which rules out bit-for-bit reproducible parallel runs; see docs/method.md.) The field is
+  the same everywhere (a gust is felt by every drone of a stage at once); :class:`WindField` is
+  what a vehicle asks of it.
 * :class:`PositionEstimateError` — what the flight controller believes minus the truth: a
   first-order Gauss-Markov bias per axis (GPS drift) plus white noise held at the GPS rate,
   and a Gauss-Markov heading error.
@@ -13,6 +15,7 @@
 from __future__ import annotations
 
 import math
+from typing import Protocol
 
 import numpy as np
 from scipy import signal
@@ -51,6 +54,12 @@ def dryden_series(n: int, dt: float, cfg: WindConfig, rng: np.random.Generator) 
         white = rng.standard_normal(n + warm) * math.sqrt(math.pi / dt)
         out[:, k] = signal.lfilter(np.ravel(b), np.ravel(a), white)[warm:]
     return out
+
+
+class WindField(Protocol):
+    """The air's velocity (m/s) at time ``t`` and ``position`` (RotorPy's wind-profile interface)."""
+
+    def update(self, t: float, position: np.ndarray) -> np.ndarray: ...
 
 
 class DrydenWind:

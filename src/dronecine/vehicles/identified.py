@@ -39,6 +39,7 @@ from dronecine.files import read_json
 from dronecine.geometry import wrap_pi
 from dronecine.records import Setpoint, VehicleState
 from dronecine.vehicles.base import SimulatedVehicle
+from dronecine.vehicles.disturbances import WindField
 
 DRAG = 0.35  # 1/s, linear drag per unit mass against the air (as the point mass)
 FORMAT = "dronecine-closed-loop/1"
@@ -191,8 +192,8 @@ class IdentifiedVehicle(SimulatedVehicle):
     name = "identified"
 
     def __init__(self, model: ClosedLoopModel, disturbances: DisturbanceConfig, duration: float,
-                 dt: float = 1.0 / 120.0, seed: int = 0) -> None:
-        super().__init__(disturbances, duration, dt, seed)
+                 dt: float = 1.0 / 120.0, seed: int = 0, wind: WindField | None = None) -> None:
+        super().__init__(disturbances, duration, dt, seed, wind)
         self.model = model
         self._reset_truth(np.zeros(3), 0.0)
 

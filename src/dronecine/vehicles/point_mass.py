@@ -15,6 +15,7 @@ from dronecine.config import DisturbanceConfig
 from dronecine.geometry import wrap_pi
 from dronecine.records import Setpoint, VehicleState
 from dronecine.vehicles.base import SimulatedVehicle
+from dronecine.vehicles.disturbances import WindField
 
 KP = np.array([6.5, 6.5, 15.0])  # same position gains as RotorPy's SE3Control
 KD = np.array([4.0, 4.0, 9.0])
@@ -28,8 +29,8 @@ class PointMassVehicle(SimulatedVehicle):
     name = "point-mass"
 
     def __init__(self, disturbances: DisturbanceConfig, duration: float, dt: float = 0.01,
-                 seed: int = 0) -> None:
-        super().__init__(disturbances, duration, dt, seed)
+                 seed: int = 0, wind: WindField | None = None) -> None:
+        super().__init__(disturbances, duration, dt, seed, wind)
         self.x = np.zeros(3)
         self.v = np.zeros(3)
         self.yaw = 0.0

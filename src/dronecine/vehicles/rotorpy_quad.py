@@ -15,6 +15,7 @@ from scipy.spatial.transform import Rotation
 from dronecine.config import DisturbanceConfig
 from dronecine.records import Setpoint, VehicleState
 from dronecine.vehicles.base import SimulatedVehicle
+from dronecine.vehicles.disturbances import WindField
 from dronecine.vehicles.fast_quad import RotorPyModel, SE3Gains, quat_to_matrix, se3_motor_speeds
 
 
@@ -24,8 +25,9 @@ class RotorPyQuadrotor(SimulatedVehicle):
     name = "quadrotor"
 
     def __init__(self, disturbances: DisturbanceConfig, duration: float, dt: float = 0.01,
-                 seed: int = 0, params: dict | None = None, integrator: str = "rk4") -> None:
-        super().__init__(disturbances, duration, dt, seed)
+                 seed: int = 0, params: dict | None = None, integrator: str = "rk4",
+                 wind: WindField | None = None) -> None:
+        super().__init__(disturbances, duration, dt, seed, wind)
         self.params = dict(HUMMINGBIRD if params is None else params)
         self.model = Multirotor(self.params, control_abstraction="cmd_motor_speeds", aero=True,
                                 integrator_kwargs={"method": "RK45", "rtol": 1e-5, "atol": 1e-7})

@@ -1,0 +1,100 @@
+"""Keeping clear of the crew's other drones (spec v4 section 10): the performers' guard, and a
+barrier round each other drone.
+
+A drone knows each other drone by what that drone says of itself (:class:`~dronecine.records.PeerState`:
+its estimated position and velocity and how far it trails its setpoint). Round each it keeps a disc
+of radius
+
+    rho = drone_separation + the peer's tracking error + this drone's tracking margin + margin
+
+(this drone's tracking margin: how much nearer the peer the vehicle is than its reference, as the
+performers' guard counts it), and bounds the reference's velocity *relative to the peer* towards it
+by the speed from which a jerk-limited stop ends on the disc, the barrier of
+:meth:`~dronecine.safety.SafetyGuard.constrain`; inside the disc the reference moves out. The peer
+is taken to keep its velocity (it may not brake for this drone). Routing is the performers' guard's
+alone: the drones share the routing circle, and a peer on it is a moving obstacle, not a wall.
+
+The last resort of :func:`peer_last_resort` moves a setpoint out to ``drone_separation`` plus the
+peer's tracking error from each peer, as the performers' last resort does for the joints.
+
+With no peers, :class:`CrewGuard` is the performers' guard, value for value.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dronecine.config import AirframeLimits, SafetyConfig
+from dronecine.jerk_limited import BRAKE_FRACTION, stopping_speed
+from dronecine.records import PeerState
+from dronecine.safety import EXIT_GAIN, MAX_TRACKING_MARGIN, SafetyGuard, without_inward
+
+
+class CrewGuard:
+    """The performers' ``guard`` (routing, the performers' barrier) and a barrier round each peer."""
+
+    def __init__(self, guard: SafetyGuard, airframe: AirframeLimits, safety: SafetyConfig) -> None:
+        self.guard = guard
+        self.airframe = airframe
+        self.cfg = safety
+        self.peers: list[tuple[np.ndarray, np.ndarray, float]] = []  # (position xy, velocity xy, disc radius)
+        self.active = False
+
+    def update(self, peers: tuple[PeerState, ...], vehicle_xy: np.ndarray, reference_xy: np.ndarray) -> None:
+        """The other drones as told now, and where this vehicle and its reference are."""
+        self.peers = []
+        for peer in peers:
+            p = np.asarray(peer.position, dtype=float)[:2]
+            lag = float(np.hypot(*(reference_xy - p)) - np.hypot(*(vehicle_xy - p)))
+            tracking = min(max(lag, 0.0), MAX_TRACKING_MARGIN)
+            rho = self.cfg.drone_separation + peer.tracking_error_m + tracking + self.cfg.margin
+            self.peers.append((p, np.asarray(peer.velocity, dtype=float)[:2], rho))
+        self.active = False
+
+    def route(self, position_xy: np.ndarray, goal_xy: np.ndarray) -> tuple[np.ndarray, float]:
+        return self.guard.route(position_xy, goal_xy)
+
+    def constrain(self, position_xy: np.ndarray, velocity_xy: np.ndarray) -> np.ndarray:
+        """The performers' bound, then each peer's: the inward speed relative to the peer at most
+        the stopping speed to its disc (outward at ``EXIT_GAIN`` times the depth inside it)."""
+        v = self.guard.constrain(position_xy, velocity_xy)
+        env = self.airframe
+        for p, pv, rho in self.peers:
+            rel = position_xy - p
+            d = float(np.hypot(*rel))
+            out = rel / d if d > 1e-9 else np.array([1.0, 0.0])
+            gap = d - rho
+            v_min = (-stopping_speed(gap, BRAKE_FRACTION * env.max_accel_xy, env.max_jerk_xy) if gap >= 0
+                     else min(EXIT_GAIN * -gap, env.max_speed_xy))
+            radial = float((v - pv) @ out)
+            if radial < v_min:
+                v = v + (v_min - radial) * out
+                self.active = True
+        speed = float(np.hypot(*v))
+        if speed > env.max_speed_xy:
+            v = v * (env.max_speed_xy / speed)
+        return v
+
+
+def peer_last_resort(position_xy: np.ndarray, velocity_xy: np.ndarray, acceleration_xy: np.ndarray,
+                     peers: tuple[PeerState, ...], separation: float) -> tuple[np.ndarray, float]:
+    """``position_xy`` moved out to ``separation`` plus each peer's tracking error from it, the
+    inward velocity and acceleration taken away with it (in place); and how far it moved (m)."""
+    moved = 0.0
+    for peer in peers:
+        p = np.asarray(peer.position, dtype=float)[:2]
+        need = separation + peer.tracking_error_m
+        rel = position_xy - p
+        d = float(np.hypot(*rel))
+        if d >= need:
+            continue
+        out = rel / d if d > 1e-9 else np.array([1.0, 0.0])
+        step = need - d
+        position_xy[:] = p + out * need
+        velocity_xy[:] = without_inward(velocity_xy, out)
+        acceleration_xy[:] = without_inward(acceleration_xy, out)
+        moved = max(moved, step)
+    return position_xy, moved
+
+
+__all__ = ["CrewGuard", "peer_last_resort"]
