@@ -266,7 +266,7 @@ def test_fly_with_the_wrong_key_or_an_unsigned_autopilot_is_one_line_exit_2_neve
 
 
 def test_wrong_source_option_is_one_line():
-    from dronecine.cli import _source
+    from dronecine.cli.fly import _source
 
     assert _source("127.0.0.1:9870") == ("127.0.0.1", 9870) and _source("localhost") == ("127.0.0.1", None)
     with pytest.raises(OptionError, match="the port must be"):

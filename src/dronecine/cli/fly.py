@@ -1,0 +1,153 @@
+"""``dronecine fly``: fly a real (or SITL) drone over MAVLink from a live skeleton stream (its
+options, then what it does)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from dronecine.cli.common import (
+    autopilot_params_option,
+    collect_settings,
+    configured,
+    rate_type,
+    seed_type,
+    settings_options,
+    time_type,
+)
+from dronecine.errors import OptionError
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    from dronecine.config import CLOCKS, SAFE_ACTIONS
+    from dronecine.planners import PLANNERS
+
+    sp = sub.add_parser("fly", help="fly a real (or SITL) drone over MAVLink from a live skeleton stream")
+    sp.add_argument("--mavlink", required=True, metavar="URL",
+                    help="pymavlink URL: udpin:127.0.0.1:14540, udpout:HOST:PORT, tcp:HOST:PORT, /dev/ttyACM0,57600")
+    sp.add_argument("--skeleton", dest="skeleton_url", required=True, metavar="udp://HOST:PORT|osc://HOST:PORT",
+                    help="where to listen for the skeleton stream (evaluation spec section 8)")
+    sp.add_argument("--method", choices=[m for m in PLANNERS.names], default="paper", help="default paper")
+    sp.add_argument("--plan", metavar="PLAN.json",
+                    help="method rehearsed: the rehearsal's plan (dronecine plan-offline); the performance is aligned "
+                         "against it, predictive flies while the alignment is lost")
+    sp.add_argument("--takeoff", action="store_true", help="arm and take off first (else the vehicle must be flying)")
+    sp.add_argument("--duration", type=time_type, metavar="S",
+                    help="film S seconds, then --at-end (default: until Ctrl-C)")
+    sp.add_argument("--log", metavar="DIR", help="write the flight log DIR/flight.jsonl (for dronecine review)")
+    sp.add_argument("--sensor-pose", default="0,0,0,0", metavar="X,Y,Z,YAW",
+                    help="the skeleton sensor's pose in the drone's local frame (m, m, m, deg; default 0,0,0,0)")
+    sp.add_argument("--sensor-latency", type=time_type, default=0.0, metavar="S",
+                    help="the skeleton sensor's own latency, pose to datagram, as calibrated (s; default 0)")
+    sp.add_argument("--geofence", type=rate_type, metavar="RADIUS",
+                    help="horizontal radius (m) around where filming began")
+    sp.add_argument("--max-alt", type=rate_type, metavar="M", help="ceiling (m above the local origin)")
+    sp.add_argument("--on-lost", choices=SAFE_ACTIONS, default="hold",
+                    help="5 s after the stream went stale: hold (default), land or rtl")
+    sp.add_argument("--lost-timeout", type=rate_type, default=1.0, metavar="S",
+                    help="the stream is stale after S s without a good frame (default 1)")
+    sp.add_argument("--at-end", choices=SAFE_ACTIONS,
+                    help="after --duration: hold, land or rtl (default: land after --takeoff, else hold)")
+    sp.add_argument("--clock", choices=CLOCKS, default="wall",
+                    help="step on the wall clock (default) or the autopilot's (SITL faster than real time)")
+    sp.add_argument("--speed", type=rate_type, default=1.0, metavar="N",
+                    help="with --clock autopilot: how much faster than real time it runs (default 1)")
+    sp.add_argument("--timeout", type=rate_type, default=10.0, metavar="S",
+                    help="wait S s for the autopilot's heartbeat and the first skeleton frame (default 10)")
+    sp.add_argument("--video", metavar="SOURCE",
+                    help="camera frames for the vision detector (a file, RTSP/UDP URL or device OpenCV opens)")
+    sp.add_argument("--seed", type=seed_type, default=0, help="seed of the modelled camera's noise (default 0)")
+    sp.add_argument("--skeleton-key", metavar="FILE",
+                    help="accept only skeleton frames signed with this key (dronecine keygen; stream --key); "
+                         "the rest is dropped and counted: unsigned, bad signature, replayed")
+    sp.add_argument("--skeleton-from", metavar="HOST[:PORT]",
+                    help="accept skeleton datagrams from this sender only (no security on its own: it catches a "
+                         "second sender by mistake)")
+    sp.add_argument("--insecure-stream", action="store_true",
+                    help="listen for an unsigned skeleton stream on a non-loopback address (anyone on that network "
+                         "could steer the drone)")
+    sp.add_argument("--mavlink-key", metavar="FILE",
+                    help="MAVLink 2 signing with this key: ours signed, the autopilot's checked, unsigned refused; "
+                         "the key's timestamp is kept in FILE.timestamp")
+    autopilot_params_option(sp)
+    settings_options(sp, ", flight (the live loop's own: approach_speed, warmup_s, ...)")
+
+
+def run(args: argparse.Namespace) -> int:
+    import ipaddress
+
+    from dronecine.auth import read_key
+    from dronecine.compose import build_planner
+    from dronecine.config import EpisodeConfig, FlightConfig
+    from dronecine.live.devices import SensorPose
+    from dronecine.live.flight import connect, run_flight
+    from dronecine.live.mavlink import Signing
+    from dronecine.motion.live import parse_url
+    from dronecine.report import flight_status, print_flight
+    from dronecine.settings import set_fields, with_source
+
+    _, host, _ = parse_url(args.skeleton_url, listen=True)
+    skeleton_key = read_key(args.skeleton_key, "--skeleton-key") if args.skeleton_key else None
+    skeleton_from = _source(args.skeleton_from) if args.skeleton_from else None
+    signing = Signing(Path(args.mavlink_key), read_key(args.mavlink_key, "--mavlink-key")) if args.mavlink_key else None
+    try:
+        loopback = host == "localhost" or ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        loopback = False
+    if skeleton_key is None and not loopback and not args.insecure_stream:
+        raise OptionError(f"--skeleton {args.skeleton_url}: an unsigned stream on a non-loopback address lets anyone "
+                          "on that network steer the drone; give --skeleton-key FILE (dronecine keygen), or "
+                          "--insecure-stream")
+    pose = SensorPose.parse(args.sensor_pose)
+    flags = {"duration_s": "--duration", "lost_timeout_s": "--lost-timeout", "geofence_m": "--geofence",
+             "max_alt_m": "--max-alt", "first_frame_timeout_s": "--timeout", "sensor_latency_s": "--sensor-latency"}
+    try:
+        flight = FlightConfig(duration_s=args.duration, takeoff=args.takeoff,
+                              at_end=args.at_end or ("land" if args.takeoff else "hold"),
+                              lost_timeout_s=args.lost_timeout, on_lost=args.on_lost, geofence_m=args.geofence,
+                              max_alt_m=args.max_alt, clock=args.clock, first_frame_timeout_s=args.timeout,
+                              sensor_latency_s=args.sensor_latency)
+    except ValueError as exc:  # the setting's own range: the flag that gave it goes first
+        name = str(exc).partition(" ")[0].removeprefix("flight.")
+        raise OptionError(f"{flags.get(name, 'fly')}: {exc}") from None
+    if args.plan is not None and args.method != "rehearsed":
+        raise OptionError("--plan is for --method rehearsed")
+    # every setting, for a flight: the simulation's own (wind, ...) are refused; flight.* is the live loop's
+    cfg, settings = configured(args, EpisodeConfig(method=args.method, seed=args.seed, plan=args.plan,
+                                                    autopilot_params=args.autopilot_params), simulation=False)
+    flight_settings = {k.partition(".")[2]: v for k, v in settings.items() if k.startswith("flight.")}
+    flight = with_source(collect_settings(args)[1], {f"flight.{k}": v for k, v in flight_settings.items()},
+                         lambda: set_fields(flight, "flight", flight_settings))
+    planner = build_planner(cfg, live=True)  # the performance is aligned against a rehearsal's plan as it comes
+    video = None
+    if args.video:
+        from dronecine.camera.video import VideoCamera
+
+        video = VideoCamera(args.video, cfg.intrinsics.hfov_deg)
+    ap = connect(args.mavlink, args.timeout, args.speed if args.clock == "autopilot" else None, signing)
+    if skeleton_key is None:  # once, on start (on stdout: an error stays the one line on stderr)
+        print(f"note: the skeleton stream on {args.skeleton_url} is unauthenticated: any sender that can reach it "
+              "steers the drone (dronecine keygen FILE; stream --key FILE; fly --skeleton-key FILE)", flush=True)
+    try:
+        with flight_status() as status:
+            # the flight log is the record (dronecine review): nothing kept in memory as it flies
+            result = run_flight(ap, args.skeleton_url, cfg, flight, planner, args.log, pose, status, video,
+                                record=False, skeleton_key=skeleton_key, skeleton_from=skeleton_from)
+    finally:
+        ap.close()
+        if video is not None:
+            video.close()
+    print_flight(result)
+    return 0 if result.end_reason.startswith(("filmed", "interrupted")) else 1
+def _source(text: str) -> tuple[str, int | None]:
+    """``--skeleton-from HOST[:PORT]`` -> (address, port or None)."""
+    import socket
+
+    host, _, port = text.rpartition(":") if ":" in text else (text, "", "")
+    try:
+        address = socket.gethostbyname(host)
+    except OSError:
+        raise OptionError(f"--skeleton-from {text!r}: cannot resolve {host!r}") from None
+    if port and not (port.isdigit() and 0 < int(port) < 65536):
+        raise OptionError(f"--skeleton-from {text!r}: the port must be 1..65535")
+    return address, int(port) if port else None
