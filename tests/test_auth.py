@@ -225,7 +225,7 @@ class StandIn:
 
 def test_mavlink_signed_both_ways_and_the_timestamp_kept_between_flights(tmp_path):
     from dronecine.live.flight import connect
-    from dronecine.live.mavlink import Signing
+    from dronecine.live.signing import Signing
 
     key_file = tmp_path / "mav.key"
     generate_key(key_file)

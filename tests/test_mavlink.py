@@ -16,8 +16,10 @@ from dronecine.config import EpisodeConfig, FlightConfig
 from dronecine.errors import InputError, OptionError
 from dronecine.geometry import geodetic_to_ned, ned_to_geodetic, quaternion_yaw
 from dronecine.live.devices import SensorPose
+from dronecine.live.flavours import ARDUPILOT, PX4
 from dronecine.live.flightlog import FlightLogWriter, StepRecord, read_flight_log
-from dronecine.live.mavlink import ARDUPILOT, PX4, MavlinkAutopilot, parse_mavlink_url
+from dronecine.live.mavlink import MavlinkAutopilot
+from dronecine.live.mavlink_connection import parse_mavlink_url
 
 os.environ.setdefault("MAVLINK20", "1")
 
@@ -110,6 +112,73 @@ def test_no_heartbeat_is_an_option_error():
             ap.wait_heartbeat(0.3)
     finally:
         ap.close()
+
+
+class FakeAutopilots:
+    """Autopilots of the given system ids in one process, each sending from its own socket to one
+    port (as PX4 SITL instances 10 and above send their API link to 14549): a HEARTBEAT in its own
+    mode and a LOCAL_POSITION_NED ``x`` = its system id, at 20 Hz; and the COMMAND_LONGs each
+    receives, by the target system they name."""
+
+    def __init__(self, port: int, modes: dict[int, int]) -> None:
+        import threading
+
+        from pymavlink import mavutil
+
+        self.links = {sid: mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=sid,
+                                                      source_component=1, dialect="common") for sid in modes}
+        self.modes = modes
+        self.commands: dict[int, list[int]] = {sid: [] for sid in modes}
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        k = 0
+        while not self._stop.is_set():
+            for sid, link in self.links.items():
+                M = link.mav
+                if k % 10 == 0:
+                    M.heartbeat_send(2, 12, 1, self.modes[sid], 4)  # quadrotor, PX4, custom mode, active
+                M.local_position_ned_send(k * 50, float(sid), 0.0, -2.0, 0.0, 0.0, 0.0)
+                while (msg := link.recv_match(blocking=False)) is not None:
+                    if msg.get_type() == "COMMAND_LONG":
+                        self.commands[sid].append(int(msg.target_system))
+            k += 1
+            self._stop.wait(0.05)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(2.0)
+        for link in self.links.values():
+            link.close()
+
+
+def test_two_autopilots_on_one_link_are_told_apart_by_system_id():
+    """One connection, two autopilots (system ids 1 and 2, in OFFBOARD and AUTO.LOITER): each
+    MavlinkAutopilot reports its own mode and estimate, a command names its own system, and one
+    bound to neither waits for a heartbeat of its own in vain."""
+    from dronecine.live.mavlink_connection import MavlinkConnection
+
+    port = free_udp_port()
+    link = MavlinkConnection(f"udpin:127.0.0.1:{port}")
+    fakes = FakeAutopilots(port, {1: 6 << 16, 2: (4 << 16) | (3 << 24)})
+    try:
+        one, two = MavlinkAutopilot.on(link, 1), MavlinkAutopilot.on(link, 2)
+        one.wait_heartbeat(5.0)
+        two.wait_heartbeat(5.0)
+        assert one.wait_for(lambda: one.estimate() is not None and two.estimate() is not None, 5.0)
+        assert (one.mode, two.mode) == ("OFFBOARD", "AUTO.LOITER")
+        assert one.estimate().position[0] == 1.0 and two.estimate().position[0] == 2.0  # x north: world x
+        two.command(two.M.MAV_CMD_REQUEST_MESSAGE, 242, timeout=0.3)  # no ack comes: the fake only listens
+        # a udpin link writes to every address it heard from: the command names system 2 (MAVLink's
+        # routing rule: an autopilot acts on what targets its own id)
+        assert fakes.commands[2] and set(fakes.commands[1] + fakes.commands[2]) == {2}
+        with pytest.raises(OptionError, match="no autopilot of system id 3 HEARTBEAT"):
+            MavlinkAutopilot.on(link, 3).wait_heartbeat(0.3)
+    finally:
+        fakes.close()
+        link.close()
 
 
 def _step_record(rng: np.random.Generator, with_command: bool) -> StepRecord:

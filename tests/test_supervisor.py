@@ -113,7 +113,7 @@ class Clock:
 class Autopilot:
     """What the live world reads and sends, with the autopilot's clock the test's."""
 
-    from dronecine.live.mavlink import PX4 as flavour
+    from dronecine.live.flavours import PX4 as flavour
 
     url = "stand-in"
 

@@ -19,6 +19,7 @@ import numpy as np
 
 from dronecine.geometry import wrap_pi
 from dronecine.live.flight import connect
+from dronecine.live.mavlink import hand_over
 from dronecine.live.px4_sitl import Px4Sitl
 
 SPEED = 3.0
@@ -35,11 +36,8 @@ def main() -> int:
             est = ap.estimate()
             assert est is not None
             p0, y0 = est.position.copy(), est.yaw
-            t_end = time.monotonic() + 0.6
-            while time.monotonic() < t_end:
-                ap.send_setpoint(p0, np.zeros(3), y0)
-                time.sleep(0.01)
-            if not ap.set_mode(ap.flavour.control_mode):
+            if not hand_over(ap, 0.6, lambda: ap.send_setpoint(p0, np.zeros(3), y0), time.monotonic,
+                             lambda: time.sleep(0.01)):
                 print("PX4 refused OFFBOARD", file=sys.stderr)
                 return 1
 

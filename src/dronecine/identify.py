@@ -186,6 +186,7 @@ def identify_px4(speed: float = 1.0, profile: str | None = None, altitude: float
 
     from dronecine.live.autopilot_params import AppliedProfile
     from dronecine.live.flight import connect
+    from dronecine.live.mavlink import hand_over
     from dronecine.live.px4_sitl import Px4Sitl
 
     with Px4Sitl(speed=speed) as sitl:
@@ -198,11 +199,8 @@ def identify_px4(speed: float = 1.0, profile: str | None = None, altitude: float
                 ap.takeoff(altitude)
                 est = ap.estimate()
                 assert est is not None  # takeoff waited for it
-                t_end = time.monotonic() + 1.5 / speed
-                while time.monotonic() < t_end:  # setpoints flowing before OFFBOARD is asked
-                    ap.send_setpoint(est.position, np.zeros(3), est.yaw)
-                    time.sleep(0.02 / speed)
-                if not ap.set_mode(ap.flavour.control_mode):
+                if not hand_over(ap, 1.5 / speed, lambda: ap.send_setpoint(est.position, np.zeros(3), est.yaw),
+                                 time.monotonic, lambda: time.sleep(0.02 / speed)):
                     raise DronecineError(f"PX4 SITL refused {ap.flavour.control_mode} (mode {ap.mode})")
                 flight = fly_manoeuvres(ap, say, progress)
                 ap.set_mode(ap.flavour.safe_mode("hold"))

@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
     from dronecine.config import EpisodeConfig, FlightConfig
     from dronecine.live.devices import SensorPose
     from dronecine.live.flight import connect, run_flight
-    from dronecine.live.mavlink import Signing
+    from dronecine.live.signing import Signing
     from dronecine.motion.live import parse_url
     from dronecine.report import flight_status, print_flight
     from dronecine.settings import set_fields, with_source

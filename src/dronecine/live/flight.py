@@ -24,7 +24,8 @@ from dronecine.live.approach import ApproachPlanner
 from dronecine.live.autopilot_params import AppliedProfile
 from dronecine.live.devices import SensorPose
 from dronecine.live.flightlog import FlightLogWriter
-from dronecine.live.mavlink import MavlinkAutopilot, Signing
+from dronecine.live.mavlink import MavlinkAutopilot
+from dronecine.live.signing import Signing
 from dronecine.live.world import AutopilotFollow, LiveWorld, loop_clock
 from dronecine.motion.live import SkeletonReceiver
 from dronecine.planners.base import Planner

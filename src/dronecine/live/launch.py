@@ -24,6 +24,7 @@ from dronecine.camera.aim import CameraAim
 from dronecine.director import Director
 from dronecine.live.approach import arrived
 from dronecine.live.devices import FlightAborted
+from dronecine.live.mavlink import hand_over
 from dronecine.safety import nearest_joint_distance
 
 if TYPE_CHECKING:
@@ -58,12 +59,12 @@ def take_control(world: LiveWorld) -> None:
         raise FlightAborted(f"--mavlink {ap.url}: the vehicle is not flying (armed {ap.state.armed}, "
                             f"{est.position[2]:.2f} m up); pass --takeoff")
     est = link.estimate()
-    t_end = world.clock() + f.warmup_s
-    while world.clock() < t_end:
-        link.send(est.position, np.zeros(3), est.yaw)
+
+    def tick() -> None:
         world.sleep_until(world.clock() + world.period)
         go_on(world)
-    if not ap.set_mode(ap.flavour.control_mode):
+
+    if not hand_over(ap, f.warmup_s, lambda: link.send(est.position, np.zeros(3), est.yaw), world.clock, tick):
         link.safe("hold")
         raise FlightAborted(f"--mavlink {ap.url}: {ap.flavour.control_mode} refused (mode {ap.mode})")
     world.commanding = True
