@@ -114,3 +114,52 @@ def test_the_layer_check_catches_an_upward_import(tmp_path):
     me, other = _unit("metrics"), _unit("planners.paper")
     assert _rank(other) == _rank(me) and _package(other) != _package(me)
     assert _rank(_unit("episode")) > _rank(_unit("records"))
+
+
+def _graph() -> dict[str, set[str]]:
+    """Module -> the dronecine modules it imports (any import, TYPE_CHECKING ones too)."""
+    names = {(_module_name(p) or "__init__"): p for p in MODULES}
+    graph: dict[str, set[str]] = {m: set() for m in names}
+    for m, path in names.items():
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("dronecine"):
+                targets = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+            elif isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            else:
+                continue
+            for target in targets:
+                t = target.removeprefix("dronecine.") if target != "dronecine" else "__init__"
+                if t in graph and t != m:
+                    graph[m].add(t)
+    return graph
+
+
+def test_no_import_circle():
+    """No module reaches itself through imports, not even through one made for type checking (a
+    circle is two modules that are one: live/launch.py and live/world.py were, until issue 29)."""
+    graph = _graph()
+    for start in graph:
+        seen, todo = set(), list(graph[start])
+        while todo:
+            m = todo.pop()
+            assert m != start, f"dronecine.{start} imports itself through dronecine.{m}'s imports"
+            if m not in seen:
+                seen.add(m)
+                todo += graph[m]
+
+
+def test_no_module_is_over_500_lines():
+    for path in MODULES:
+        n = len(path.read_text(encoding="utf-8").splitlines())
+        assert n <= 500, f"{path.relative_to(SRC.parent)} has {n} lines: a file does one job"
+
+
+def test_the_stage_is_above_its_drones_and_the_drones_know_no_stage():
+    """The stage/drone split: the stage (the clock, the performers, their sensor, the wind) holds
+    the drones; a drone's parts — its vehicle, camera, Director, its guard against the others — never
+    import the stage, and learn of the other drones only through their observations."""
+    graph = _graph()
+    assert _rank(_unit("stage")) > _rank(_unit("director")) > _rank(_unit("separation"))
+    for part in ("director", "separation", "safety", "relative", "camera.sensor", "vehicles.base", "records"):
+        assert "stage" not in graph[part] and "episode" not in graph[part], part

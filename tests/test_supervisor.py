@@ -198,7 +198,6 @@ def test_the_live_world_holds_at_its_first_tick_past_lost_timeout(tmp_path, time
 def test_no_take_off_with_a_performer_beside_the_vehicle(distance, refused):
     """The autopilot's take-off climbs straight up, no guard flying it: with the nearest joint
     within safe distance + margin (1.5 + 0.5 m) of the vehicle, dronecine refuses to take off."""
-    from dronecine.live import launch
     from dronecine.live.devices import FlightAborted
     from dronecine.live.world import LiveWorld
     from dronecine.motion.live import SkeletonReceiver
@@ -222,10 +221,10 @@ def test_no_take_off_with_a_performer_beside_the_vehicle(distance, refused):
         _send_frame(rx, joints)
         if refused:
             with pytest.raises(FlightAborted, match=f"a performer is {distance:.2f} m from the take-off point"):
-                launch.take_control(world)
+                world.take_control()
             assert not took_off and not world.commanding
         else:
-            launch.take_control(world)
+            world.take_control()
             assert took_off == [EpisodeConfig().circle.height] and world.commanding and ap.mode == "OFFBOARD"
     finally:
         rx.close()

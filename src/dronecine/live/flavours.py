@@ -15,15 +15,38 @@ SITL); the ArduPilot flavour follows ArduCopter's documented custom modes and GU
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
 
 from dronecine.config import SafeAction
 from dronecine.errors import OptionError
 
-if TYPE_CHECKING:
-    from dronecine.live.mavlink import MavlinkAutopilot
+
+class Autopilot(Protocol):
+    """What a flavour asks of an autopilot (:class:`~dronecine.live.mavlink.MavlinkAutopilot` has it)."""
+
+    url: str
+    M: Any  # pymavlink's MAVLink module (its constants)
+
+    @property
+    def state(self) -> Any: ...  # its LinkState
+
+    @property
+    def mode(self) -> str: ...
+
+    def param_set(self, name: str, value: float | int, timeout: float = 2.0) -> bool: ...
+
+    def set_mode(self, name: str, timeout: float = 3.0) -> bool: ...
+
+    def arm(self, timeout: float = 30.0) -> bool: ...
+
+    def command(self, command: int, *params: float, timeout: float = 3.0) -> int | None: ...
+
+    def wait_for(self, predicate: Callable[[], bool], timeout: float) -> bool: ...
+
+    def last_text(self) -> str: ...
 
 MAV_AUTOPILOT_ARDUPILOTMEGA = 3  # MAVLink's MAV_AUTOPILOT enum
 
@@ -43,14 +66,14 @@ class Flavour:
     def safe_mode(self, action: SafeAction) -> str:
         return self.safe_modes[action]
 
-    def take_off(self, ap: MavlinkAutopilot, altitude: float, deadline: float) -> None:
+    def take_off(self, ap: Autopilot, altitude: float, deadline: float) -> None:
         """Arm and start the climb to ``altitude`` m (an :class:`OptionError` names the step that failed)."""
         raise NotImplementedError
 
-    def after_take_off(self, ap: MavlinkAutopilot) -> None:
+    def after_take_off(self, ap: Autopilot) -> None:
         """Once at altitude: wait for the hover the flavour's take-off ends in."""
 
-    def took_off(self, ap: MavlinkAutopilot, altitude: float) -> bool:
+    def took_off(self, ap: Autopilot, altitude: float) -> bool:
         """The climb is done: at ``altitude`` within 0.3 m."""
         p = ap.state.position_ned
         return p is not None and -p[2] > altitude - 0.3
@@ -64,7 +87,7 @@ class Px4Flavour(Flavour):
                 return name
         return f"PX4({main},{sub})"
 
-    def take_off(self, ap: MavlinkAutopilot, altitude: float, deadline: float) -> None:
+    def take_off(self, ap: Autopilot, altitude: float, deadline: float) -> None:
         """AUTO.TAKEOFF to MIS_TAKEOFF_ALT, then arm."""
         ap.param_set("MIS_TAKEOFF_ALT", float(altitude))
         if not ap.set_mode(Px4Mode.AUTO_TAKEOFF):
@@ -72,11 +95,11 @@ class Px4Flavour(Flavour):
         if not ap.arm(max(deadline - time.monotonic(), 1.0)):
             raise OptionError(f"--mavlink {ap.url}: arming refused: {ap.last_text()}")
 
-    def after_take_off(self, ap: MavlinkAutopilot) -> None:
+    def after_take_off(self, ap: Autopilot) -> None:
         """AUTO.TAKEOFF ends in AUTO.LOITER: wait for it, so OFFBOARD follows a hover."""
         ap.wait_for(lambda: ap.state.mode == Px4Mode.AUTO_LOITER, 10.0)
 
-    def took_off(self, ap: MavlinkAutopilot, altitude: float) -> bool:
+    def took_off(self, ap: Autopilot, altitude: float) -> bool:
         """At altitude, or PX4 says so itself: AUTO.TAKEOFF handed over to AUTO.LOITER, at least half
         way up (its own acceptance ends the climb short of MIS_TAKEOFF_ALT: 1.68 m of 2.2 m, seen
         on SITL under load; the approach then climbs the rest)."""
@@ -92,7 +115,7 @@ class ArduPilotFlavour(Flavour):
                 return name
         return f"ArduCopter({custom_mode})"
 
-    def take_off(self, ap: MavlinkAutopilot, altitude: float, deadline: float) -> None:
+    def take_off(self, ap: Autopilot, altitude: float, deadline: float) -> None:
         """GUIDED, arm, MAV_CMD_NAV_TAKEOFF."""
         if not ap.set_mode(ArduCopterMode.GUIDED) or not ap.arm(max(deadline - time.monotonic(), 1.0)):
             raise OptionError(f"--mavlink {ap.url}: GUIDED + arm refused: {ap.last_text()}")
@@ -154,4 +177,4 @@ def flavour_of(autopilot: int) -> Flavour:
     return ARDUPILOT if autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA else PX4
 
 
-__all__ = ["ARDUPILOT", "PX4", "ArduCopterMode", "Flavour", "Px4Mode", "flavour_of"]
+__all__ = ["ARDUPILOT", "PX4", "ArduCopterMode", "Autopilot", "Flavour", "Px4Mode", "flavour_of"]

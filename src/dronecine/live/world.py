@@ -1,8 +1,8 @@
 """The live world: a skeleton stream in, a MAVLink autopilot out, on one clock.
 
 :class:`LiveWorld` implements :class:`~dronecine.world.World`, so :func:`~dronecine.world.fly`
-runs the loop exactly as it runs a simulated episode. Like
-:class:`~dronecine.episode.SimulatedWorld` it owns the clock and its devices, and nothing else:
+runs the loop exactly as it runs a simulated episode. Like the simulated stage
+(:mod:`dronecine.stage`) it owns the clock and its devices, and nothing else:
 
 * the clock: the wall clock, or the autopilot's own (SITL faster than real time, or slowed by a
   loaded machine in lockstep), ticking at ``flight.control_hz``;
@@ -12,9 +12,21 @@ runs the loop exactly as it runs a simulated episode. Like
   vision detector otherwise.
 
 What happens when is the :class:`~dronecine.live.supervisor.Supervisor`'s table, asked once per
-tick with one reading of the clock and the link; before filming, :mod:`dronecine.live.launch`
-takes control and flies the approach with a Director passed in. Every tick is logged as a
-:class:`~dronecine.live.flightlog.StepRecord`.
+tick with one reading of the clock and the link. Before filming the world takes control and flies
+to the start pose itself:
+
+1. :meth:`LiveWorld.take_control`: the first skeleton frame; take-off if asked (the flavour's own,
+   and only with every performer at least the safe distance and margin from the take-off point);
+   hold setpoints streamed for ``flight.warmup_s`` (PX4 accepts OFFBOARD only after setpoints have
+   been flowing: :func:`~dronecine.live.mavlink.hand_over`); the flavour's control mode asked for.
+2. :meth:`LiveWorld.approach`: the start pose (on the viewing circle in front of the subject) flown
+   by the approach's Director (:class:`~dronecine.live.approach.ApproachPlanner`), through the same
+   safety guard as filming, until :func:`~dronecine.live.approach.arrived` has settled: held for
+   ``flight.settle_s``, or held again that long after it was first reached.
+
+Before filming, anything but the table's "go on" aborts the flight
+(:class:`~dronecine.live.devices.FlightAborted`; the caller leaves the vehicle holding). Every tick
+is logged as a :class:`~dronecine.live.flightlog.StepRecord`.
 """
 
 from __future__ import annotations
@@ -32,13 +44,14 @@ from dronecine.camera.sensor import ModelledCamera
 from dronecine.cast import Cast
 from dronecine.config import EpisodeConfig, FlightConfig, SafeAction
 from dronecine.director import Director
-from dronecine.live import launch
+from dronecine.live.approach import arrived
 from dronecine.live.devices import AutopilotLink, FlightAborted, Reading, SensorPose, SkeletonSensor
 from dronecine.live.flightlog import FlightLogWriter, Sent, StepRecord
-from dronecine.live.mavlink import MavlinkAutopilot
+from dronecine.live.mavlink import MavlinkAutopilot, hand_over
 from dronecine.live.supervisor import Status, Supervisor
 from dronecine.motion.live import SkeletonReceiver
 from dronecine.records import Command, GroundTruth, Observation, VehicleState
+from dronecine.safety import nearest_joint_distance
 from dronecine.skeleton import centroid
 
 STALL_S = 0.25  # s behind its tick (a stall of the machine): the loop skips to now, the director re-seeds
@@ -169,13 +182,87 @@ class LiveWorld:
         """The centroid of what is filmed in ``reading``: the couple's (every fresh body) or the lead's."""
         return centroid(self.cast(reading).filmed(reading.everyone, reading.fresh))
 
+    # -- before filming (what was live/launch.py) ---------------------------------------------
+    def go_on(self, t: float = -math.inf) -> None:
+        """Before filming: abort unless the supervisor's table says go on."""
+        d = self.supervisor.decide(self.status(t))
+        if d.verdict != "film":
+            if d.stop_commanding:
+                self.commanding = False
+            raise FlightAborted(d.reason)
+
+    def take_control(self) -> None:
+        """The first frame, take-off if asked, ``warmup_s`` of hold setpoints, then external control."""
+        f, ap, link = self.flight, self.ap, self.link
+        self.skeleton.wait_first(f.first_frame_timeout_s, lambda: self.go_on())
+        est = link.estimate()
+        if f.takeoff and not (ap.state.armed and est.position[2] > 0.5):
+            # the autopilot's take-off climbs straight up, and no guard flies it: nobody may stand there
+            safety = self.cfg.safety
+            near = nearest_joint_distance(est.position[:2], self.skeleton.read().everyone)  # anyone
+            if near < safety.keep_out_radius:
+                raise FlightAborted(f"a performer is {near:.2f} m from the take-off point (safety.safe_distance "
+                                    f"{safety.safe_distance:g} m + margin {safety.margin:g} m): not taking off")
+            self.event("taking off")
+            ap.takeoff(self.cfg.circle.height)
+            self.event(f"took off: {ap.mode}")
+        elif not ap.state.armed or est.position[2] < 0.3:
+            raise FlightAborted(f"--mavlink {ap.url}: the vehicle is not flying (armed {ap.state.armed}, "
+                                f"{est.position[2]:.2f} m up); pass --takeoff")
+        est = link.estimate()
+
+        def tick() -> None:
+            self.sleep_until(self.clock() + self.period)
+            self.go_on()
+
+        if not hand_over(ap, f.warmup_s, lambda: link.send(est.position, np.zeros(3), est.yaw), self.clock, tick):
+            link.safe("hold")
+            raise FlightAborted(f"--mavlink {ap.url}: {ap.flavour.control_mode} refused (mode {ap.mode})")
+        self.commanding = True
+        self.commanding_since = ap.clock()
+        self.event(f"{ap.flavour.control_mode}: commanding")
+
+    def approach(self, director: Director) -> None:
+        """Fly to the start pose with ``director`` (the guard routes round the subject) until it has
+        settled — held for ``settle_s`` on end, or held now ``settle_s`` after it was first reached —
+        within ``approach_timeout_s``."""
+        f = self.flight
+        reading = self.skeleton.read()
+        est = self.link.estimate()
+        yaw, pitch = CameraAim.feed_forward(est.position, self.filmed_centroid(reading))
+        self.restart_clock()
+        director.reset(self.observation(0.0, est), yaw, pitch)
+        t_end = self.clock() + f.approach_timeout_s
+        self.event("approach: flying to the start pose")
+        first: float | None = None  # when the start pose was first reached
+        since: float | None = None  # since when it has held
+        while True:
+            t = self.next_tick()
+            self.skeleton.read()
+            est = self.link.estimate()
+            self.go_on(t)
+            obs = self.observation(t, est)
+            cmd = director.step(obs)
+            self.carry_out(obs, cmd)
+            # settled: the pose has held for settle_s, or settle_s has passed since it was first reached
+            # and it holds now (a dancer on the move may never let it hold that long on end)
+            if not arrived(obs, cmd, director.goal, director.subject_velocity, f.approach_tolerance_m):
+                since = None
+            else:
+                first = t if first is None else first
+                since = t if since is None else since
+                if t - since >= f.settle_s - 1e-9 or t - first >= f.settle_s - 1e-9:
+                    return
+            if self.clock() > t_end:
+                raise FlightAborted(f"the start pose was not reached within {f.approach_timeout_s:g} s")
+
     # -- World --------------------------------------------------------------------------------
     def start(self) -> tuple[Observation, float, float]:
         self.ap.request_streams()
         self.t0 = self.clock()  # provisional: the times before filming are relative to a phase's start
-        launch.take_control(self)
+        self.take_control()
         if self.approach_director is not None:
-            launch.approach(self, self.approach_director)
+            self.approach(self.approach_director)
         if self.follow is not None:  # its parameters and mode first: filming time starts once it follows
             self.follow.begin(self)
             self.commanding = False
