@@ -80,7 +80,7 @@ def test_suits_are_distinct_hues_for_any_number_of_performers():
 def test_an_sitl_episode_flown_again_says_so_and_why(monkeypatch, capsys):
     """``run_clip`` on PX4 whose first flight fails: the second one's recording carries the first
     failure's reason into the summary, its JSON row, the pooled count and the printed table."""
-    import dronecine.sitl as sitl
+    import dronecine.sitl_episode as sitl
     from dronecine.evaluate import evaluate_motions
 
     motion = still(t_pose(), duration=2.0, name="still")

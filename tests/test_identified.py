@@ -155,7 +155,7 @@ def test_a_parameter_profile_is_for_an_autopilot_only(tmp_path):
 def test_a_failed_sitl_episode_is_flown_once_more_then_reported(monkeypatch, capsys, embedded_motion):
     """SITL is not deterministic: an episode that did not film (ended early, fell behind, refused
     its take-off) is flown again on a fresh instance, with a note; a second failure is the error."""
-    from dronecine import sitl
+    from dronecine import sitl_episode as sitl
 
     calls: list[int] = []
 

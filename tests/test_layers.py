@@ -30,10 +30,10 @@ LAYERS: tuple[tuple[str, ...], ...] = (
      "subject_sensor"),
     ("separation",),
     ("director", "live.approach", "start_pose"),
-    ("world", "stage"),
+    ("live.loop", "stage"),
     ("compose",),
     ("episode", "live"),
-    ("sitl",),
+    ("sitl_episode",),
     ("cluster",),
     ("evaluate", "output", "render", "report", "tracking", "identify"),
     ("film", "bench", "stress", "sweep", "stream", "rehearsal_check"),
@@ -43,8 +43,8 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 )
 # the consumers of records: they read what an episode left, never the loop or its parts
 RECORD_READERS = ("metrics", "output", "render", "report", "live.flightlog")
-LOOP = ("planners", "guidance", "vehicles", "safety", "separation", "relative", "director", "world", "stage", "episode",
-        "live", "sitl", "subject_sensor", "start_pose")
+LOOP = ("planners", "guidance", "vehicles", "safety", "separation", "relative", "director", "stage", "episode",
+        "live", "sitl_episode", "subject_sensor", "start_pose")
 
 
 def _module_name(path: Path) -> str:

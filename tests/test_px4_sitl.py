@@ -677,7 +677,7 @@ def test_a_streamed_couple_is_filmed_on_px4_clear_of_both_by_ground_truth(tmp_pa
     start pose and while filming."""
     from dronecine.config import EpisodeConfig
     from dronecine.metrics import frame_metrics, summarize
-    from dronecine.sitl import run_px4_episode
+    from dronecine.sitl_episode import run_px4_episode
 
     take = sitl_couple()
     cfg = EpisodeConfig(method="paper", vehicle="px4", px4_speed=2.0)

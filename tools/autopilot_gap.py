@@ -42,7 +42,7 @@ from dronecine.errors import DronecineError
 from dronecine.metrics import frame_metrics, pool, summarize
 from dronecine.motion import find_takes, load_performance
 from dronecine.records import Summary
-from dronecine.sitl import run_clip, run_px4_episode
+from dronecine.sitl_episode import run_clip, run_px4_episode
 from dronecine.skeleton import Take
 from dronecine.vehicles.identified import AxisLoop, ClosedLoopModel, YawLoop
 

@@ -8,8 +8,9 @@ The data flows one way, and so do the modules (``tests/test_layers.py`` checks e
 * sources and models: :mod:`~dronecine.motion`, :mod:`~dronecine.viewpoint`, :mod:`~dronecine.camera`;
 * parts: :mod:`~dronecine.planners`, :mod:`~dronecine.guidance`, :mod:`~dronecine.vehicles`,
   :mod:`~dronecine.metrics`;
-* the loop: :mod:`~dronecine.director` (observations -> commands), :mod:`~dronecine.world` and
-  :mod:`~dronecine.episode` (the simulated world, ``run_episode``);
+* the loop: :mod:`~dronecine.director` (observations -> commands), :mod:`~dronecine.stage` (the
+  simulated stage and its drones) and :mod:`~dronecine.episode` (``run_episode``, ``run_crew``);
+  the live loop in :mod:`~dronecine.live`;
 * results: :mod:`~dronecine.evaluate`, :mod:`~dronecine.film`, :mod:`~dronecine.output`,
   :mod:`~dronecine.render`, :mod:`~dronecine.report`, :mod:`~dronecine.bench`, :mod:`~dronecine.cli`.
 """

@@ -299,7 +299,7 @@ def live_latency(motion: Motion, seconds: float = 60.0, method: str = "paper") -
     from dronecine.config import FlightConfig
     from dronecine.live.flightlog import live_figures, read_flight_log
     from dronecine.metrics import frame_metrics, summarize
-    from dronecine.sitl import run_px4_episode
+    from dronecine.sitl_episode import run_px4_episode
 
     clip = there_and_back(motion, seconds)
     cfg = replace(EpisodeConfig(), method=method, px4_speed=1.0)

@@ -9,7 +9,7 @@ controller and wind the same way).
 
 Vehicles: the simulated ones of :data:`~dronecine.vehicles.VEHICLES`, ``identified:FILE`` (an
 autopilot's identified closed loop, simulated), and ``px4``, a PX4 SITL instance per episode
-flown through the live path (:mod:`dronecine.sitl`). :data:`FLOWN` lists the named ones with what
+flown through the live path (:mod:`dronecine.sitl_episode`). :data:`VEHICLE_KINDS` lists the named ones with what
 each supports, for the command line's choices and checks; :func:`vehicle_kind` any of them.
 """
 
@@ -44,19 +44,19 @@ class VehicleKind:
     help: str
 
 
-FLOWN: Registry[VehicleKind] = Registry("vehicle", {
+VEHICLE_KINDS: Registry[VehicleKind] = Registry("vehicle", {
     **{name: VehicleKind(name, True, FEEDBACKS.names, "simulated") for name in VEHICLES},
     "px4": VehicleKind("px4", False, ("geometric",), "PX4 v1.16 SITL (SIH) per episode, through the live path"),
 })
 
 
 def vehicle_kind(name: str) -> VehicleKind:
-    """The kind of ``--vehicle name``: one of :data:`FLOWN`, or ``identified:FILE`` (its file read
+    """The kind of ``--vehicle name``: one of :data:`VEHICLE_KINDS`, or ``identified:FILE`` (its file read
     and checked now: a one-line error names what is wrong with it)."""
     if name.startswith(IDENTIFIED):
         vehicle_factory(name)
         return VehicleKind(name, True, FEEDBACKS.names, "an identified autopilot closed loop, simulated")
-    return FLOWN[name]
+    return VEHICLE_KINDS[name]
 
 
 def check_take(motion: Motion | Take) -> None:
@@ -151,5 +151,5 @@ def compose(cfg: EpisodeConfig, motion: Motion | Take | None, period: float, *, 
     return Parts(planner, build_director(cfg, planner, period), vehicle, detector)
 
 
-__all__ = ["FLOWN", "MIN_DURATION_S", "Parts", "VehicleKind", "build_detector", "build_director", "build_planner",
-           "build_vehicle", "check_take", "check_vehicle", "compose", "make_planner", "vehicle_kind"]
+__all__ = ["MIN_DURATION_S", "VEHICLE_KINDS", "Parts", "VehicleKind", "build_detector", "build_director",
+           "build_planner", "build_vehicle", "check_take", "check_vehicle", "compose", "make_planner", "vehicle_kind"]

@@ -19,7 +19,7 @@ from dronecine.config import EpisodeConfig
 from dronecine.metrics import frame_metrics, pool, summarize
 from dronecine.motion import load_motion
 from dronecine.records import Summary
-from dronecine.sitl import run_clip
+from dronecine.sitl_episode import run_clip
 from dronecine.skeleton import Motion, Take
 
 PAPER_TABLE_I: dict[str, dict[str, float]] = {

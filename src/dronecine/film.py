@@ -12,7 +12,7 @@ from dronecine.metrics import frame_metrics, summarize
 from dronecine.output import write_json, write_trajectory_csv
 from dronecine.records import Recording
 from dronecine.render import figures
-from dronecine.sitl import run_clip
+from dronecine.sitl_episode import run_clip
 from dronecine.skeleton import Motion, Take
 
 

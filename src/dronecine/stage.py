@@ -14,7 +14,7 @@ Clocks: the simulation steps every ``sim_dt`` (120 Hz); the camera (detector, PI
 ticks at ``camera_rate`` (30 Hz); the planner every ``planner.period``. The subject is consumed
 frame by frame (the latest frame at or before the current time), never ahead.
 
-With one drone this is the loop of :func:`dronecine.world.fly` with the simulated world of before,
+With one drone this is the loop of :func:`dronecine.live.loop.fly` with the simulated world of before,
 value for value: drone 0 draws from the streams the single drone did (its vehicle from the take's
 seed, its camera from the stage's stream after the subject sensor's draws); drone ``k > 0`` has
 streams of its own and flies in drone 0's wind.

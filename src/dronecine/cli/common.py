@@ -232,7 +232,7 @@ def autopilot_params_option(sp: argparse.ArgumentParser, prefix: str = "") -> No
 
 def sim_options(sp: argparse.ArgumentParser) -> None:
     from dronecine.camera.detectors import FEEDBACKS
-    from dronecine.compose import FLOWN
+    from dronecine.compose import VEHICLE_KINDS
     from dronecine.config import DISTURBANCE_CHOICES, SUBJECT_PROFILES
 
     sp.add_argument("--feedback", choices=FEEDBACKS.names, default="geometric",
@@ -240,7 +240,7 @@ def sim_options(sp: argparse.ArgumentParser) -> None:
                          "detection on rendered frames")
     sp.add_argument("--seed", type=seed_type, default=0, help="random seed of wind and estimate error (default 0)")
     sp.add_argument("--vehicle", type=vehicle_type(False), default="quadrotor", metavar="VEHICLE",
-                    help=f"{' | '.join(FLOWN.names)} | identified:FILE (default quadrotor); px4: PX4 SITL per "
+                    help=f"{' | '.join(VEHICLE_KINDS.names)} | identified:FILE (default quadrotor); px4: PX4 SITL per "
                          "episode, through the live path; identified:FILE: dronecine identify's model of an "
                          "autopilot, simulated")
     sp.add_argument("--px4", metavar="DIR", help="PX4 SITL folder for --vehicle px4 (default: $DRONECINE_PX4 "

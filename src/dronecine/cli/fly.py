@@ -121,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
     planner = build_planner(cfg, live=True)  # the performance is aligned against a rehearsal's plan as it comes
     video = None
     if args.video:
-        from dronecine.camera.video import VideoCamera
+        from dronecine.camera.video_source import VideoCamera
 
         video = VideoCamera(args.video, cfg.intrinsics.hfov_deg)
     ap = connect(args.mavlink, args.timeout, args.speed if args.clock == "autopilot" else None, signing)

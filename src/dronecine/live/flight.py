@@ -3,7 +3,7 @@
 :func:`run_flight` is the live side's ``run_episode``: it builds the directors through
 :mod:`dronecine.compose` (the one that films, and the one that flies the approach with
 ``flight.approach_speed``), the :class:`~dronecine.live.world.LiveWorld` around the link and the
-skeleton receiver, and runs :func:`~dronecine.world.fly`. Whatever ends it — the supervisor's
+skeleton receiver, and runs :func:`~dronecine.live.loop.fly`. Whatever ends it — the supervisor's
 table, an error, Ctrl-C or SIGTERM — the autopilot is left in a safe mode.
 """
 
@@ -24,13 +24,13 @@ from dronecine.live.approach import ApproachPlanner
 from dronecine.live.autopilot_params import AppliedProfile
 from dronecine.live.devices import SensorPose
 from dronecine.live.flightlog import FlightLogWriter
+from dronecine.live.loop import fly
 from dronecine.live.mavlink import MavlinkAutopilot
 from dronecine.live.signing import Signing
 from dronecine.live.world import AutopilotFollow, LiveWorld, loop_clock
 from dronecine.motion.live import SkeletonReceiver
 from dronecine.planners.base import Planner
 from dronecine.records import Recorder, Recording
-from dronecine.world import fly
 
 
 class Interrupts:

@@ -1,6 +1,6 @@
 """The live world: a skeleton stream in, a MAVLink autopilot out, on one clock.
 
-:class:`LiveWorld` implements :class:`~dronecine.world.World`, so :func:`~dronecine.world.fly`
+:class:`LiveWorld` implements :class:`~dronecine.live.loop.World`, so :func:`~dronecine.live.loop.fly`
 runs the loop exactly as it runs a simulated episode. Like the simulated stage
 (:mod:`dronecine.stage`) it owns the clock and its devices, and nothing else:
 

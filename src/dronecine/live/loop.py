@@ -1,9 +1,10 @@
-"""The World seam: whatever owns time and the devices, and steps a Director.
+"""The live loop: a World (whatever owns time and the devices) stepping one Director.
 
 A world hands out timestamped observations, applies the director's commands, and — where it
-can — tells the ground truth to a recorder. The simulated world (:mod:`dronecine.episode`) is
-the first implementation; a live world (skeleton stream + MAVLink autopilot) is the next.
-:func:`fly` is the whole closed loop, the same for every world.
+can — tells the ground truth to a recorder; :func:`fly` is the whole closed loop.
+:class:`~dronecine.live.world.LiveWorld` is the world of a flight (skeleton stream + MAVLink
+autopilot). The simulation's loop is its stage's (:mod:`dronecine.stage`), which stepped this
+same loop, value for value, before it held several drones.
 """
 
 from __future__ import annotations

@@ -233,7 +233,7 @@ def to_clip_frame(rec: Recording, pose: SensorPose) -> Recording:
 
 def run_clip(motion: Motion | Take, cfg: EpisodeConfig, progress: Callable[[float], None] | None = None,
              detector: Detector | None = None) -> Recording:
-    """One episode on the configuration's vehicle, whichever kind it is (``compose.FLOWN``): a
+    """One episode on the configuration's vehicle, whichever kind it is (``compose.VEHICLE_KINDS``): a
     simulated one in-process (:func:`~dronecine.episode.run_episode`), or an autopilot through the
     live path (:func:`run_px4_episode`, a take's performers streamed as bodies). An SITL episode
     that fails (:class:`EpisodeFailed`, or the flight aborted before filming) is flown again once
