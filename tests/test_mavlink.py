@@ -289,6 +289,20 @@ def test_fly_port_in_use_and_no_heartbeat_one_line_exit_2():
     assert len(r.stderr.strip().splitlines()) == 1
 
 
+def test_the_flight_settings_have_one_default_and_one_way_in(tmp_path):
+    """``flight.first_frame_timeout_s`` is the setting ``--timeout`` gives: from a TOML file or
+    ``--set`` it is the wait for the heartbeat too (the flag kept a default of its own beside the
+    setting's, and the connection waited the flag's 10 s whatever the file said)."""
+    toml = tmp_path / "flight.toml"
+    toml.write_text("[flight]\nfirst_frame_timeout_s = 0.4\n")
+    for extra in (["--config", str(toml)], ["--set", "flight.first_frame_timeout_s=0.4"]):
+        r = _cli("fly", "--mavlink", f"udpin:127.0.0.1:{free_udp_port()}", "--skeleton", "udp://127.0.0.1:0", *extra)
+        assert r.returncode == 2 and "no autopilot HEARTBEAT within 0.4 s" in r.stderr, r.stderr
+    r = _cli("fly", "--mavlink", f"udpin:127.0.0.1:{free_udp_port()}", "--skeleton", "udp://127.0.0.1:0",
+             "--timeout", "0.6", "--set", "flight.first_frame_timeout_s=0.4")
+    assert "within 0.4 s" in r.stderr, r.stderr  # --set overrides the flag, as for every setting
+
+
 def test_review_of_a_log_without_filming_is_one_line(tmp_path):
     w = FlightLogWriter(tmp_path, {"config": EpisodeConfig().to_dict()})
     w.end(0.0, "no valid skeleton frame within 10 s")

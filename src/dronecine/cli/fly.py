@@ -9,7 +9,6 @@ from pathlib import Path
 from dronecine.cli.common import (
     autopilot_params_option,
     collect_settings,
-    configured,
     rate_type,
     seed_type,
     settings_options,
@@ -19,6 +18,9 @@ from dronecine.errors import OptionError
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    from dronecine.config import FlightConfig
+
+    FLIGHT = FlightConfig()  # the defaults the help names (the flags have none of their own)
     from dronecine.config import CLOCKS, SAFE_ACTIONS
     from dronecine.planners import PLANNERS
 
@@ -37,23 +39,26 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     sp.add_argument("--log", metavar="DIR", help="write the flight log DIR/flight.jsonl (for dronecine review)")
     sp.add_argument("--sensor-pose", default="0,0,0,0", metavar="X,Y,Z,YAW",
                     help="the skeleton sensor's pose in the drone's local frame (m, m, m, deg; default 0,0,0,0)")
-    sp.add_argument("--sensor-latency", type=time_type, default=0.0, metavar="S",
-                    help="the skeleton sensor's own latency, pose to datagram, as calibrated (s; default 0)")
+    sp.add_argument("--sensor-latency", type=time_type, metavar="S",
+                    help="the skeleton sensor's own latency, pose to datagram, as calibrated "
+                         f"(s; default {FLIGHT.sensor_latency_s:g})")
     sp.add_argument("--geofence", type=rate_type, metavar="RADIUS",
                     help="horizontal radius (m) around where filming began")
     sp.add_argument("--max-alt", type=rate_type, metavar="M", help="ceiling (m above the local origin)")
-    sp.add_argument("--on-lost", choices=SAFE_ACTIONS, default="hold",
-                    help="5 s after the stream went stale: hold (default), land or rtl")
-    sp.add_argument("--lost-timeout", type=rate_type, default=1.0, metavar="S",
-                    help="the stream is stale after S s without a good frame (default 1)")
+    sp.add_argument("--on-lost", choices=SAFE_ACTIONS,
+                    help=f"5 s after the stream went stale: hold, land or rtl (default {FLIGHT.on_lost})")
+    sp.add_argument("--lost-timeout", type=rate_type, metavar="S",
+                    help=f"the stream is stale after S s without a good frame (default {FLIGHT.lost_timeout_s:g})")
     sp.add_argument("--at-end", choices=SAFE_ACTIONS,
                     help="after --duration: hold, land or rtl (default: land after --takeoff, else hold)")
-    sp.add_argument("--clock", choices=CLOCKS, default="wall",
-                    help="step on the wall clock (default) or the autopilot's (SITL faster than real time)")
+    sp.add_argument("--clock", choices=CLOCKS,
+                    help=f"step on the wall clock or the autopilot's (SITL faster than real time; default "
+                         f"{FLIGHT.clock})")
     sp.add_argument("--speed", type=rate_type, default=1.0, metavar="N",
                     help="with --clock autopilot: how much faster than real time it runs (default 1)")
-    sp.add_argument("--timeout", type=rate_type, default=10.0, metavar="S",
-                    help="wait S s for the autopilot's heartbeat and the first skeleton frame (default 10)")
+    sp.add_argument("--timeout", type=rate_type, metavar="S",
+                    help="wait S s for the autopilot's heartbeat and the first skeleton frame "
+                         f"(default {FLIGHT.first_frame_timeout_s:g})")
     sp.add_argument("--video", metavar="SOURCE",
                     help="camera frames for the vision detector (a file, RTSP/UDP URL or device OpenCV opens)")
     sp.add_argument("--seed", type=seed_type, default=0, help="seed of the modelled camera's noise (default 0)")
@@ -84,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
     from dronecine.live.signing import Signing
     from dronecine.motion.live import parse_url
     from dronecine.report import flight_status, print_flight
-    from dronecine.settings import set_fields, with_source
+    from dronecine.settings import apply_settings, set_fields, with_source
 
     _, host, _ = parse_url(args.skeleton_url, listen=True)
     skeleton_key = read_key(args.skeleton_key, "--skeleton-key") if args.skeleton_key else None
@@ -99,24 +104,30 @@ def run(args: argparse.Namespace) -> int:
                           "on that network steer the drone; give --skeleton-key FILE (dronecine keygen), or "
                           "--insecure-stream")
     pose = SensorPose.parse(args.sensor_pose)
-    flags = {"duration_s": "--duration", "lost_timeout_s": "--lost-timeout", "geofence_m": "--geofence",
-             "max_alt_m": "--max-alt", "first_frame_timeout_s": "--timeout", "sensor_latency_s": "--sensor-latency"}
+    # the flight's settings: FlightConfig's defaults, the flags given, then --config / --set flight.*
+    flags = {"duration_s": ("--duration", args.duration), "takeoff": ("--takeoff", args.takeoff or None),
+             "at_end": ("--at-end", args.at_end), "lost_timeout_s": ("--lost-timeout", args.lost_timeout),
+             "on_lost": ("--on-lost", args.on_lost), "geofence_m": ("--geofence", args.geofence),
+             "max_alt_m": ("--max-alt", args.max_alt), "clock": ("--clock", args.clock),
+             "first_frame_timeout_s": ("--timeout", args.timeout),
+             "sensor_latency_s": ("--sensor-latency", args.sensor_latency)}
+    given = {name: value for name, (_, value) in flags.items() if value is not None}
+    if args.takeoff and args.at_end is None:
+        given["at_end"] = "land"  # a flight that took off lands at the end unless told otherwise
     try:
-        flight = FlightConfig(duration_s=args.duration, takeoff=args.takeoff,
-                              at_end=args.at_end or ("land" if args.takeoff else "hold"),
-                              lost_timeout_s=args.lost_timeout, on_lost=args.on_lost, geofence_m=args.geofence,
-                              max_alt_m=args.max_alt, clock=args.clock, first_frame_timeout_s=args.timeout,
-                              sensor_latency_s=args.sensor_latency)
+        flight = FlightConfig(**given)
     except ValueError as exc:  # the setting's own range: the flag that gave it goes first
         name = str(exc).partition(" ")[0].removeprefix("flight.")
-        raise OptionError(f"{flags.get(name, 'fly')}: {exc}") from None
+        raise OptionError(f"{flags.get(name, ('fly', None))[0]}: {exc}") from None
     if args.plan is not None and args.method != "rehearsed":
         raise OptionError("--plan is for --method rehearsed")
-    # every setting, for a flight: the simulation's own (wind, ...) are refused; flight.* is the live loop's
-    cfg, settings = configured(args, EpisodeConfig(method=args.method, seed=args.seed, plan=args.plan,
-                                                    autopilot_params=args.autopilot_params), simulation=False)
+    # every setting, read once: the simulation's own (wind, ...) are refused; flight.* is the live loop's
+    settings, sources = collect_settings(args)
+    cfg = apply_settings(EpisodeConfig(method=args.method, seed=args.seed, plan=args.plan,
+                                       autopilot_params=args.autopilot_params), settings, simulation=False,
+                         extra=("flight",), sources=sources)
     flight_settings = {k.partition(".")[2]: v for k, v in settings.items() if k.startswith("flight.")}
-    flight = with_source(collect_settings(args)[1], {f"flight.{k}": v for k, v in flight_settings.items()},
+    flight = with_source(sources, {f"flight.{k}": v for k, v in flight_settings.items()},
                          lambda: set_fields(flight, "flight", flight_settings))
     planner = build_planner(cfg, live=True)  # the performance is aligned against a rehearsal's plan as it comes
     video = None
@@ -124,7 +135,8 @@ def run(args: argparse.Namespace) -> int:
         from dronecine.camera.video_source import VideoCamera
 
         video = VideoCamera(args.video, cfg.intrinsics.hfov_deg)
-    ap = connect(args.mavlink, args.timeout, args.speed if args.clock == "autopilot" else None, signing)
+    ap = connect(args.mavlink, flight.first_frame_timeout_s, args.speed if flight.clock == "autopilot" else None,
+                 signing)
     if skeleton_key is None:  # once, on start (on stdout: an error stays the one line on stderr)
         print(f"note: the skeleton stream on {args.skeleton_url} is unauthenticated: any sender that can reach it "
               "steers the drone (dronecine keygen FILE; stream --key FILE; fly --skeleton-key FILE)", flush=True)
