@@ -17,8 +17,7 @@ from pathlib import Path
 MUTATIONS = [  # (file, what, what instead, the test that must fail)
     ("viewpoint.py", "moving = speed >= cfg.speed_threshold", "moving = speed > cfg.speed_threshold",
      "tests/test_viewpoint.py::test_a_subject_at_exactly_the_moving_threshold_is_moving"),
-    ("episode.py", "self.cfg.circle, others, safety.safe_distance + safety.margin,",
-     "self.cfg.circle, others, safety.safe_distance,",
+    ("config.py", "return self.safe_distance + self.margin", "return self.safe_distance",
      "tests/test_couple.py::test_a_simulated_episode_starts_clear_of_the_partner_by_the_safe_distance_and_the_margin"),
     ("config.py", 'error: FramingError = "aim"', 'error: FramingError = "camera"',
      "tests/test_director.py::test_the_pid_corrects_the_aim_not_the_cameras_lag_behind_it"),
