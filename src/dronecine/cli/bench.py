@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-from dronecine.cli.common import load_one, motion_options, rate_type
+from dronecine.cli.common import load_one, motion_options, rate_type, write_result
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -22,7 +22,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from dronecine.bench import run_benchmark
-    from dronecine.output import write_json
 
     motion = load_one(args.motion, args)
     if args.live is not None:
@@ -41,7 +40,5 @@ def run(args: argparse.Namespace) -> int:
 
         agreement(motion, args.figure)
         print(f"wrote {args.figure}")
-    if args.json:
-        write_json(result, args.json)
-        print(f"wrote {args.json}")
+    write_result(result, args.json)
     return 0

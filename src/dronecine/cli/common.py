@@ -257,3 +257,13 @@ def sim_options(sp: argparse.ArgumentParser) -> None:
                     help="simulated vehicles: wind and navigation-estimate error on (default, the spec's), "
                          "off, no-wind or no-estimate (ablations; tables are comparable only with 'on')")
     settings_options(sp)
+
+
+def write_result(result: dict, path: str | None) -> None:
+    """``--json FILE``: the result written (atomically, by :func:`dronecine.output.write_json`) and
+    the file named; nothing without a path."""
+    if path:
+        from dronecine.output import write_json
+
+        write_json(result, path)
+        print(f"wrote {path}")

@@ -13,6 +13,7 @@ from dronecine.cli.common import (
     positive_int,
     sim_options,
     vehicle_type,
+    write_result,
 )
 from dronecine.errors import OptionError
 
@@ -40,7 +41,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from dronecine.evaluate import couple_methods, couples_of, evaluate_motions
     from dronecine.motion import find_takes, load_performance
-    from dronecine.output import write_json
     from dronecine.planners import DEFAULT_METHODS
     from dronecine.report import print_couples, print_table, progress_bar
 
@@ -106,7 +106,5 @@ def run(args: argparse.Namespace) -> int:
 
         methods_plane(result, args.plane)
         print(f"wrote {args.plane}")
-    if args.json:
-        write_json(result, args.json)
-        print(f"wrote {args.json}")
+    write_result(result, args.json)
     return 0

@@ -5,7 +5,15 @@ from __future__ import annotations
 
 import argparse
 
-from dronecine.cli.common import configured, load_options, motion_options, positive_int, seed_type, settings_options
+from dronecine.cli.common import (
+    configured,
+    load_options,
+    motion_options,
+    positive_int,
+    seed_type,
+    settings_options,
+    write_result,
+)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -26,7 +34,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from dronecine.config import SUBJECT_PROFILES, EpisodeConfig
     from dronecine.motion import find_motion_files, load_motion
-    from dronecine.output import write_json
     from dronecine.rehearsal_check import check, print_check
 
     base, _ = configured(args, EpisodeConfig(seed=args.seed, subject_sensor=SUBJECT_PROFILES[args.profile]))
@@ -34,7 +41,5 @@ def run(args: argparse.Namespace) -> int:
     motions = [load_motion(f, **options) for f in find_motion_files(args.paths)]
     result = check(motions, base, args.workers)
     print_check(result)
-    if args.json:
-        write_json(result, args.json)
-        print(f"wrote {args.json}")
+    write_result(result, args.json)
     return 0

@@ -13,6 +13,7 @@ from dronecine.cli.common import (
     seed_type,
     settings_options,
     vehicle_type,
+    write_result,
 )
 
 
@@ -43,7 +44,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from dronecine.motion import default_motion_path, find_motion_files, load_motion
-    from dronecine.output import write_json
     from dronecine.report import print_stress, progress_bar
     from dronecine.stress import stress
 
@@ -74,7 +74,5 @@ def run(args: argparse.Namespace) -> int:
         result = stress(motions, args.episodes, args.vehicle, args.seed, args.workers, args.method, args.replay,
                         on_done=done, base=base, settings=settings, couples=couples, two=args.couples)
     print_stress(result)
-    if args.json:
-        write_json(result, args.json)
-        print(f"wrote {args.json}")
+    write_result(result, args.json)
     return 1 if any(result["violations"].values()) else 0
