@@ -176,3 +176,23 @@ def test_a_bad_setting_fails_in_one_line_before_anything_is_flown(tmp_path, monk
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert fragment in err, err
     assert not list(tmp_path.iterdir())  # nothing written (film's out/, sweep's cache)
+
+
+def test_a_flight_refuses_exactly_the_settings_its_log_leaves_out():
+    """What only a simulation needs is declared once (config.SIMULATION_ONLY_FIELDS): a live flight
+    refuses a setting exactly when the field it sets is one the flight log's config leaves out."""
+    from dronecine.settings import EPISODE, EPISODE_FIELDS
+
+    cfg = EpisodeConfig()
+    logged = set(cfg.flight_dict())
+    owner = {"wind": "disturbances", "estimate": "disturbances"}
+    cases = [(f"{name}.{fields(section.get(cfg))[0].name}", owner.get(name, name),
+              getattr(section.get(cfg), fields(section.get(cfg))[0].name)) for name, section in SECTIONS.items()]
+    cases += [(f"{EPISODE}.{name}", name, getattr(cfg, name)) for name in EPISODE_FIELDS]
+    for key, field_name, value in cases:
+        try:
+            apply_settings(cfg, {key: value}, simulation=False)
+            refused = False
+        except OptionError:
+            refused = True
+        assert refused == (field_name not in logged), key

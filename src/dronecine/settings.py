@@ -36,7 +36,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from dronecine.config import EpisodeConfig
+from dronecine.config import SIMULATION_ONLY_FIELDS, EpisodeConfig
 from dronecine.errors import OptionError
 
 Settings = dict[str, Any]  # "section.name" -> value, in the order they were given
@@ -52,13 +52,16 @@ class Section:
     help: str = ""
 
 
-def _field(name: str, simulation_only: bool = False, help: str = "") -> Section:
-    return Section(lambda cfg: getattr(cfg, name), lambda cfg, v: replace(cfg, **{name: v}), simulation_only, help)
+def _field(name: str, help: str = "") -> Section:
+    """The section of EpisodeConfig's field ``name`` (simulation only where config says so)."""
+    return Section(lambda cfg: getattr(cfg, name), lambda cfg, v: replace(cfg, **{name: v}),
+                   name in SIMULATION_ONLY_FIELDS, help)
 
 
 def _disturbance(name: str, help: str) -> Section:
     return Section(lambda cfg: getattr(cfg.disturbances, name),
-                   lambda cfg, v: replace(cfg, disturbances=replace(cfg.disturbances, **{name: v})), True, help)
+                   lambda cfg, v: replace(cfg, disturbances=replace(cfg.disturbances, **{name: v})),
+                   "disturbances" in SIMULATION_ONLY_FIELDS, help)
 
 
 SECTIONS: dict[str, Section] = {
@@ -70,8 +73,7 @@ SECTIONS: dict[str, Section] = {
     "quality": _field("quality", help="the metric's still/moving rule (spec section 3)"),
     "framing": _field("framing", help="the screen PID (paper Sec. III-C)"),
     "relative": _field("relative", help="the camera's relative measurement and its fusion"),
-    "subject_sensor": _field("subject_sensor", simulation_only=True,
-                             help="how the simulated sensor delivers the skeleton"),
+    "subject_sensor": _field("subject_sensor", help="how the simulated sensor delivers the skeleton"),
     "wind": _disturbance("wind", "the simulated wind"),
     "estimate": _disturbance("estimate", "the simulated navigation-estimate error"),
 }
@@ -79,9 +81,9 @@ SECTIONS: dict[str, Section] = {
 # dataclass when the planner is built (dronecine.compose)
 PLANNER = "planner"
 # EpisodeConfig's own scalar fields a user may set, as section "episode"
-EPISODE_FIELDS: dict[str, bool] = {  # name -> simulation only
-    "seed": False, "subject_filter_hz": False, "subject": False, "camera_rate": True, "sim_dt": True,
-    "detection_dropout": True,
+EPISODE_FIELDS: dict[str, bool] = {  # name -> simulation only (config.SIMULATION_ONLY_FIELDS says which)
+    name: name in SIMULATION_ONLY_FIELDS
+    for name in ("seed", "subject_filter_hz", "subject", "camera_rate", "sim_dt", "detection_dropout")
 }
 EPISODE = "episode"
 SIMULATION_ONLY: tuple[str, ...] = (*(n for n, s in SECTIONS.items() if s.simulation_only),
