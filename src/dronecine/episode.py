@@ -55,9 +55,13 @@ def run_crew(motion: Motion | Take, cfg: EpisodeConfig = EpisodeConfig(), drones
         assert parts.vehicle is not None
         crew.append(SimulatedDrone(parts.vehicle, parts.director, parts.detector))
         method = getattr(parts.planner, "name", cfg.method)
-    stage = SimulatedStage(lead, cfg, crew, seed, others)
+    return _fly(SimulatedStage(lead, cfg, crew, seed, others), lead.name, method, progress)
+
+
+def _fly(stage: SimulatedStage, clip: str, method: str, progress: Callable[[float], None] | None) -> list[Recording]:
+    """The whole performance on ``stage``; every drone's recording."""
     stage.run(progress, report_every=max(1, stage.n_steps // 50))
-    return stage.recordings(lead.name, method)
+    return stage.recordings(clip, method)
 
 
 def run_episode(motion: Motion | Take, cfg: EpisodeConfig = EpisodeConfig(), planner: Planner | None = None,
@@ -81,5 +85,4 @@ def run_episode(motion: Motion | Take, cfg: EpisodeConfig = EpisodeConfig(), pla
     parts = compose(cfg, filmed, cfg.sim_dt, seed=seed, planner=planner, vehicle=vehicle, detector=detector)
     assert parts.vehicle is not None
     stage = SimulatedStage(lead, cfg, [SimulatedDrone(parts.vehicle, parts.director, parts.detector)], seed, others)
-    stage.run(progress, report_every=max(1, stage.n_steps // 50))
-    return stage.recordings(lead.name, getattr(parts.planner, "name", cfg.method))[0]
+    return _fly(stage, lead.name, getattr(parts.planner, "name", cfg.method), progress)[0]

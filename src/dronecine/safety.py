@@ -115,6 +115,20 @@ def without_inward(vector_xy: np.ndarray, outward: np.ndarray) -> np.ndarray:
     return v - along * outward if along < 0.0 else v.copy()
 
 
+def tracking_margin(vehicle_xy: np.ndarray, reference_xy: np.ndarray, center: np.ndarray) -> float:
+    """How much nearer ``center`` the vehicle is than its reference (m, 0 to ``MAX_TRACKING_MARGIN``)."""
+    lag = float(np.hypot(*(reference_xy - center)) - np.hypot(*(vehicle_xy - center)))
+    return min(max(lag, 0.0), MAX_TRACKING_MARGIN)
+
+
+def barrier_speed(gap: float, airframe: AirframeLimits) -> float:
+    """The least radial speed (m/s, outward positive) allowed at ``gap`` m outside a disc: minus
+    the speed from which a jerk-limited stop ends on it; inside it, out at ``EXIT_GAIN`` x depth."""
+    if gap >= 0:
+        return -stopping_speed(gap, BRAKE_FRACTION * airframe.max_accel_xy, airframe.max_jerk_xy)
+    return min(EXIT_GAIN * -gap, airframe.max_speed_xy)
+
+
 class SafetyGuard:
     """Keep-out disc around the subject, by the relative estimate; see the module docstring."""
 
@@ -147,8 +161,7 @@ class SafetyGuard:
         while memory[0][0] <= t - REACH_MEMORY_S:
             memory.popleft()
         reach = memory[0][1]
-        lag = float(np.hypot(*(reference_xy - c)) - np.hypot(*(vehicle_xy - c)))
-        tracking = min(max(lag, 0.0), MAX_TRACKING_MARGIN)
+        tracking = tracking_margin(vehicle_xy, reference_xy, c)
         self.center = c
         self.velocity = np.asarray(subject_velocity, dtype=float)[:2]
         toward = vehicle_xy - c
@@ -219,11 +232,7 @@ class SafetyGuard:
         d = float(np.hypot(*rel))
         out = rel / d if d > 1e-9 else np.array([1.0, 0.0])
         env = self.airframe
-        gap = d - self.radius
-        if gap >= 0:
-            v_min = -stopping_speed(gap, BRAKE_FRACTION * env.max_accel_xy, env.max_jerk_xy)
-        else:
-            v_min = min(EXIT_GAIN * -gap, env.max_speed_xy)
+        v_min = barrier_speed(d - self.radius, env)
         v = np.asarray(velocity_xy, dtype=float)
         if d <= self.routing_radius * ARC_BAND:  # round the routing circle: no faster than
             # the airframe can turn on it (centripetal v^2 / d within the braking acceleration)

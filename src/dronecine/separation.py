@@ -25,9 +25,8 @@ from __future__ import annotations
 import numpy as np
 
 from dronecine.config import AirframeLimits, SafetyConfig
-from dronecine.jerk_limited import BRAKE_FRACTION, stopping_speed
 from dronecine.records import PeerState
-from dronecine.safety import EXIT_GAIN, MAX_TRACKING_MARGIN, SafetyGuard, without_inward
+from dronecine.safety import SafetyGuard, barrier_speed, tracking_margin, without_inward
 
 
 class CrewGuard:
@@ -45,8 +44,7 @@ class CrewGuard:
         self.peers = []
         for peer in peers:
             p = np.asarray(peer.position, dtype=float)[:2]
-            lag = float(np.hypot(*(reference_xy - p)) - np.hypot(*(vehicle_xy - p)))
-            tracking = min(max(lag, 0.0), MAX_TRACKING_MARGIN)
+            tracking = tracking_margin(vehicle_xy, reference_xy, p)
             rho = self.cfg.drone_separation + peer.tracking_error_m + tracking + self.cfg.margin
             self.peers.append((p, np.asarray(peer.velocity, dtype=float)[:2], rho))
         self.active = False
@@ -63,9 +61,7 @@ class CrewGuard:
             rel = position_xy - p
             d = float(np.hypot(*rel))
             out = rel / d if d > 1e-9 else np.array([1.0, 0.0])
-            gap = d - rho
-            v_min = (-stopping_speed(gap, BRAKE_FRACTION * env.max_accel_xy, env.max_jerk_xy) if gap >= 0
-                     else min(EXIT_GAIN * -gap, env.max_speed_xy))
+            v_min = barrier_speed(d - rho, env)
             radial = float((v - pv) @ out)
             if radial < v_min:
                 v = v + (v_min - radial) * out

@@ -153,10 +153,8 @@ class SimulatedStage:
     def _peers(self, drone: SimulatedDrone) -> tuple[PeerState, ...]:
         return tuple(d.peer_state() for d in self.drones if d is not drone)
 
-    def _truth(self, drone: SimulatedDrone) -> GroundTruth:
+    def _truth(self, drone: SimulatedDrone, everyone: np.ndarray, filmed: np.ndarray) -> GroundTruth:
         assert drone.true is not None and drone.gimbal is not None
-        everyone = self.everyone(self._k)
-        filmed = self.cast.filmed(everyone)
         peers = None if len(self.drones) == 1 else \
             np.array([d.true.position for d in self.drones if d is not drone and d.true is not None])
         return GroundTruth(self.i * self.dt, drone.true, drone.gimbal.pitch, self._k, centroid(filmed), everyone,
@@ -198,18 +196,20 @@ class SimulatedStage:
             drone.estimate = drone.vehicle.estimate(drone.true)
         joints, age, partners = self.subject.joints(t, self._k), self.subject.age(t), self._partners(t, self._k)
         camera_frame = self.i % self.cam_every == 0
+        everyone = self.everyone(self._k)  # the performers' true joints, once for every drone
+        filmed = self.cast.filmed(everyone)
         steps = []
         for drone in self.drones:
             assert drone.camera is not None and drone.gimbal is not None and drone.true is not None
             camera = None
             if camera_frame:
-                camera = drone.camera.measure(t, drone.true, drone.gimbal.pitch, self.filmed(self._k), self._interval)
+                camera = drone.camera.measure(t, drone.true, drone.gimbal.pitch, filmed, self._interval)
             assert drone.estimate is not None
             obs = Observation(t, joints, drone.estimate, camera, joints_age=age, others=partners,
                               couple=self.cast.couple, peers=self._peers(drone))
             steps.append((drone, obs, drone.director.step(obs)))
         for drone, obs, cmd in steps:
-            drone.recorder.record(obs, cmd, self._truth(drone))
+            drone.recorder.record(obs, cmd, self._truth(drone, everyone, filmed))
         for drone, _, cmd in steps:
             assert drone.gimbal is not None
             drone.gimbal.step(cmd.gimbal_pitch, self.dt)

@@ -47,7 +47,9 @@ class MavlinkAutopilot:
         self.conn = self.link.conn
         self.signing = self.link.signing
         self.system_id = system_id
-        self._unbound = LinkState()  # what is known before the autopilot is heard: nothing
+        # the autopilot's state on the link, bound once (read at every tick: no lookup then);
+        # before it is known, an empty one
+        self._state = LinkState() if system_id is None else self.link.state_of(system_id)
         self.sent_setpoints = 0
 
     @classmethod
@@ -57,9 +59,7 @@ class MavlinkAutopilot:
 
     @property
     def state(self) -> LinkState:
-        if self.system_id is None:
-            return self._unbound
-        return self.link.state_of(self.system_id)
+        return self._state
 
     @property
     def refused(self) -> int:
@@ -82,10 +82,9 @@ class MavlinkAutopilot:
         deadline = time.monotonic() + timeout
         with self.link.cond:
             while True:
-                if self.system_id is None:
-                    self.system_id = self.link.first_autopilot()
-                if self.system_id is not None and self.link.states.get(self.system_id, self._unbound).heartbeat_at \
-                        > -math.inf:
+                if self.system_id is None and (first := self.link.first_autopilot()) is not None:
+                    self.system_id, self._state = first, self.link.state_of(first)
+                if self.system_id is not None and self._state.heartbeat_at > -math.inf:
                     return
                 left = deadline - time.monotonic()
                 if left <= 0:
