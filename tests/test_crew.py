@@ -16,7 +16,8 @@ from dronecine.episode import episode_seed, run_crew, run_episode
 from dronecine.planners.base import WorldWaypoint
 from dronecine.records import Observation
 from dronecine.skeleton import centroid
-from dronecine.stage import SimulatedDrone, SimulatedStage, drone_seed, start_turn
+from dronecine.stage import SimulatedDrone, SimulatedStage, drone_seed
+from dronecine.start_pose import start_turn
 from dronecine.vehicles.point_mass import PointMassVehicle
 
 POINT_MASS = replace(EpisodeConfig(), vehicle="point-mass")

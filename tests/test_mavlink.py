@@ -120,7 +120,8 @@ class FakeAutopilots:
     mode and a LOCAL_POSITION_NED ``x`` = its system id, at 20 Hz; and the COMMAND_LONGs each
     receives, by the target system they name."""
 
-    def __init__(self, port: int, modes: dict[int, int]) -> None:
+    def __init__(self, port: int, modes: dict[int, int],
+                 origins: dict[int, tuple[float, float, float]] | None = None) -> None:
         import threading
 
         from pymavlink import mavutil
@@ -128,6 +129,7 @@ class FakeAutopilots:
         self.links = {sid: mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=sid,
                                                       source_component=1, dialect="common") for sid in modes}
         self.modes = modes
+        self.origins = origins or {}  # GPS_GLOBAL_ORIGIN (lat, lon deg, alt m) of those that send one
         self.commands: dict[int, list[int]] = {sid: [] for sid in modes}
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
@@ -141,6 +143,9 @@ class FakeAutopilots:
                 if k % 10 == 0:
                     M.heartbeat_send(2, 12, 1, self.modes[sid], 4)  # quadrotor, PX4, custom mode, active
                 M.local_position_ned_send(k * 50, float(sid), 0.0, -2.0, 0.0, 0.0, 0.0)
+                if sid in self.origins:
+                    lat, lon, alt = self.origins[sid]
+                    M.gps_global_origin_send(round(lat * 1e7), round(lon * 1e7), round(alt * 1e3), k * 50_000)
                 while (msg := link.recv_match(blocking=False)) is not None:
                     if msg.get_type() == "COMMAND_LONG":
                         self.commands[sid].append(int(msg.target_system))
@@ -269,6 +274,10 @@ def _cli(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
     (["--mavlink", "udpin:127.0.0.1:1", "--skeleton", "tcp://127.0.0.1:5"], "expected udp://HOST:PORT"),
     (["--mavlink", "udpin:127.0.0.1:1", "--skeleton", "udp://127.0.0.1:0", "--sensor-pose", "1,2"],
      "--sensor-pose"),
+    ([*["--mavlink", "udpin:127.0.0.1:1"] * 4, "--skeleton", "udp://127.0.0.1:0"],
+     "--mavlink given 4 times: a crew has 1 to 3 drones"),
+    ([*["--mavlink", "udpin:127.0.0.1:1"] * 2, "--skeleton", "udp://127.0.0.1:0", "--video", "x.mp4"],
+     "--video feeds one drone's vision detector"),
 ])
 def test_fly_bad_options_one_line_exit_2(args, message):
     r = _cli("fly", *args)

@@ -802,3 +802,65 @@ def test_only_the_signed_stream_steers_an_injected_and_a_replayed_one_are_droppe
     for s in flight.steps[::25]:
         nearest = np.abs(sent - np.array(s["joints"])[None]).max(axis=(1, 2)).min()
         assert nearest < 1e-4, nearest
+
+
+HOME = (47.397742, 8.545594, 488.0)  # SIH's default home
+
+
+def home_east_of(east_m: float) -> tuple[float, float, float]:
+    """A home ``east_m`` east of :data:`HOME` (PX4's sphere, R = 6 371 000 m)."""
+    return HOME[0], HOME[1] + math.degrees(east_m / (6_371_000.0 * math.cos(math.radians(HOME[0])))), HOME[2]
+
+
+def truth_track(log) -> tuple[np.ndarray, np.ndarray]:
+    """(wall clock, true position in the log's own local frame) of every step with ground truth."""
+    steps = [s for s in log.steps if "truth" in s]
+    return np.array([s["wall"] for s in steps]), np.array([s["truth"][:3] for s in steps])
+
+
+def test_two_px4s_film_one_stream_and_keep_apart_by_ground_truth(tmp_path, embedded_motion):
+    """``fly --mavlink A --mavlink B``: two SITL instances switched on 6 m apart (their own homes,
+    so their own local origins), one skeleton stream for both. They take off one after the other,
+    fly to start poses a quarter circle apart (drone 1 is 90 degrees round), film 15 s together and
+    land. The crew frame is drone 0's: drone 1's origin sits in it 6 m west (y +6 m) as the homes
+    given say; by SIH's ground truth, placed in that frame, the drones never come within 2.0 m of
+    each other and no joint within 1.0 m of either, the approach and the take-off included."""
+    motion = embedded_motion
+    port = free_udp_port()
+    with Px4Sitl(speed=1.0, home=HOME) as one, Px4Sitl(speed=1.0, home=home_east_of(-6.0)) as two:
+        stream = Streamer(motion, port)
+        try:
+            cmd = [sys.executable, "-m", "dronecine", "fly", "--mavlink", one.api_url, "--mavlink", two.api_url,
+                   "--skeleton", f"udp://127.0.0.1:{port}", "--log", str(tmp_path), "--timeout", "40",
+                   "--takeoff", "--duration", "15", "--method", "paper",
+                   "--sensor-pose", behind_subject_pose(motion)]
+            proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            code, out, err = finish(proc, 240)
+        finally:
+            stream.stop()
+    assert code == 0, err + out
+    assert out.count("flight ended: filmed 15 s") == 2, out
+    logs = [read_flight_log(tmp_path / f"drone_{k}") for k in (0, 1)]
+    offset = np.array(logs[1].header["crew"]["origin_offset_m"])
+    np.testing.assert_allclose(offset[:2], [0.0, 6.0], atol=0.2)  # the homes given, through the GPS origins
+    assert [log.header["crew"]["drone"] for log in logs] == [0, 1]
+    for log in logs:
+        _, _, live = replay(log)
+        assert live["truth_source"] == "ground truth" and live["setpoint_rate_hz"] >= 20.0
+        assert live["offboard_fraction"] == 1.0 and live["filming_s"] >= 14.9
+        assert true_clearance(log.steps) >= 1.0
+    # drone 0 took off first, drone 1 once drone 0 was up
+    took_off = [next(e["wall"] for e in log.events if e["what"].startswith("took off")) for log in logs]
+    assert took_off[0] < took_off[1]
+    # the separation by truth, drone 1's track moved into drone 0's frame, at drone 0's steps
+    wall0, p0 = truth_track(logs[0])
+    wall1, p1 = truth_track(logs[1])
+    p1 = p1 + offset
+    both = (wall0 >= wall1[0]) & (wall0 <= wall1[-1])
+    p1_at = np.stack([np.interp(wall0[both], wall1, p1[:, i]) for i in range(3)], axis=1)
+    separation = np.linalg.norm(p0[both] - p1_at, axis=1)
+    assert both.sum() > 1000 and separation.min() >= 2.0, separation.min()
+    # filming began together
+    film0 = [s["wall"] for s in logs[0].steps if s["phase"] == "film"]
+    film1 = [s["wall"] for s in logs[1].steps if s["phase"] == "film"]
+    assert abs(film0[0] - film1[0]) < 0.5

@@ -32,7 +32,7 @@ from dronecine.episode import run_episode
 from dronecine.errors import DronecineError
 from dronecine.geometry import ned_to_geodetic, zup_to_ned
 from dronecine.live.devices import FlightAborted
-from dronecine.live.flight import connect, run_flight
+from dronecine.live.flight import connect, open_receiver, run_flight
 from dronecine.live.px4_sitl import Px4Sitl
 from dronecine.live.world import LiveWorld, SensorPose
 from dronecine.motion.live import encode, encode_bodies
@@ -200,12 +200,14 @@ def run_px4_episode(motion: Motion | Take, cfg: EpisodeConfig, planner: Planner 
                 if progress is not None and "t" in s and "event" not in s and s.get("phase") == "film":
                     progress(min(max(s["t"] / motion.duration, 0.0), 1.0))
 
+            rx = open_receiver("udp://127.0.0.1:0", ap, flight)
             try:
-                result = run_flight(ap, "udp://127.0.0.1:0", cfg, flight, planner, log_dir, pose, status,
-                                    subject_truth=truth, follow=follow, on_filming=feed.go,
-                                    on_listening=feed.listening, clip=lead.name)
+                feed.listening(rx.address)
+                result = run_flight(ap, rx, cfg, flight, planner, log_dir, pose, status, subject_truth=truth,
+                                    follow=follow, on_filming=feed.go, clip=lead.name)
             finally:
                 feed.close()
+                rx.close()
         finally:
             ap.close()
     if result.recording is None or not result.end_reason.startswith("filmed"):

@@ -46,7 +46,7 @@ from dronecine.records import (
     VehicleState,
 )
 from dronecine.skeleton import Motion, centroid
-from dronecine.start_pose import start_pose
+from dronecine.start_pose import start_pose, start_turn
 from dronecine.subject_sensor import SubjectSensor
 from dronecine.vehicles import SimulatedVehicle
 from dronecine.vehicles.disturbances import WindField
@@ -66,12 +66,6 @@ def drone_seed(seed: int, drone: int) -> int:
     if drone == 0:
         return seed
     return int(np.random.SeedSequence([seed, drone]).generate_state(1)[0])
-
-
-def start_turn(drone: int, drones: int) -> float:
-    """How far (rad) round the circle from the start azimuth drone ``drone`` of ``drones`` starts:
-    ``drone * pi / drones`` (spec v4 section 10)."""
-    return drone * math.pi / drones
 
 
 @dataclass
@@ -241,4 +235,4 @@ class SimulatedStage:
                                   drone=d.index) for d in self.drones]
 
 
-__all__ = ["MAX_DRONES", "SimulatedDrone", "SimulatedStage", "check_crew", "drone_seed", "start_turn"]
+__all__ = ["MAX_DRONES", "SimulatedDrone", "SimulatedStage", "check_crew", "drone_seed"]

@@ -39,6 +39,12 @@ def start_pose(motion: Motion, circle: ViewingCircle, others: np.ndarray | None 
     return pos, yaw, pitch
 
 
+def start_turn(drone: int, drones: int) -> float:
+    """How far (rad) round the circle from the start azimuth drone ``drone`` of ``drones`` starts:
+    ``drone * pi / drones`` (spec v4 section 10)."""
+    return drone * math.pi / drones
+
+
 def start_azimuth_deg(position: np.ndarray, motion: Motion | Take, couple: bool = False) -> float:
     """The azimuth (deg) of ``position`` round what an episode of ``motion`` films at t = 0: the
     couple's centroid with ``couple`` (a take), else the lead's (the start of an offline plan)."""
@@ -47,4 +53,4 @@ def start_azimuth_deg(position: np.ndarray, motion: Motion | Take, couple: bool 
     return math.degrees(math.atan2(position[1] - c0[1], position[0] - c0[0]))
 
 
-__all__ = ["start_azimuth_deg", "start_pose"]
+__all__ = ["start_azimuth_deg", "start_pose", "start_turn"]

@@ -25,8 +25,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     from dronecine.planners import PLANNERS
 
     sp = sub.add_parser("fly", help="fly a real (or SITL) drone over MAVLink from a live skeleton stream")
-    sp.add_argument("--mavlink", required=True, metavar="URL",
-                    help="pymavlink URL: udpin:127.0.0.1:14540, udpout:HOST:PORT, tcp:HOST:PORT, /dev/ttyACM0,57600")
+    sp.add_argument("--mavlink", required=True, action="append", metavar="URL",
+                    help="pymavlink URL: udpin:127.0.0.1:14540, udpout:HOST:PORT, tcp:HOST:PORT, /dev/ttyACM0,57600; "
+                         "once per drone to fly a crew of up to 3 from the one stream (drone k: the k-th; a URL given "
+                         "n times: the n autopilots on that link, by ascending system id)")
     sp.add_argument("--skeleton", dest="skeleton_url", required=True, metavar="udp://HOST:PORT|osc://HOST:PORT",
                     help="where to listen for the skeleton stream (evaluation spec section 8)")
     sp.add_argument("--method", choices=[m for m in PLANNERS.names], default="paper", help="default paper")
@@ -36,9 +38,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     sp.add_argument("--takeoff", action="store_true", help="arm and take off first (else the vehicle must be flying)")
     sp.add_argument("--duration", type=time_type, metavar="S",
                     help="film S seconds, then --at-end (default: until Ctrl-C)")
-    sp.add_argument("--log", metavar="DIR", help="write the flight log DIR/flight.jsonl (for dronecine review)")
+    sp.add_argument("--log", metavar="DIR", help="write the flight log DIR/flight.jsonl (for dronecine review; "
+                                                  "a crew: DIR/drone_K/flight.jsonl)")
     sp.add_argument("--sensor-pose", default="0,0,0,0", metavar="X,Y,Z,YAW",
-                    help="the skeleton sensor's pose in the drone's local frame (m, m, m, deg; default 0,0,0,0)")
+                    help="the skeleton sensor's pose in the (first) drone's local frame (m, m, m, deg; default "
+                         "0,0,0,0); a crew's other drones are placed against it by their GPS origins")
     sp.add_argument("--sensor-latency", type=time_type, metavar="S",
                     help="the skeleton sensor's own latency, pose to datagram, as calibrated "
                          f"(s; default {FLIGHT.sensor_latency_s:g})")
@@ -85,11 +89,12 @@ def run(args: argparse.Namespace) -> int:
     from dronecine.compose import build_planner
     from dronecine.config import EpisodeConfig, FlightConfig
     from dronecine.live.devices import SensorPose
-    from dronecine.live.flight import connect, run_flight
+    from dronecine.live.flight import close_crew, connect_crew, open_receiver, run_crew_flight, run_flight
     from dronecine.live.signing import Signing
     from dronecine.motion.live import parse_url
     from dronecine.report import flight_status, print_flight
     from dronecine.settings import apply_settings, set_fields, with_source
+    from dronecine.stage import MAX_DRONES
 
     _, host, _ = parse_url(args.skeleton_url, listen=True)
     skeleton_key = read_key(args.skeleton_key, "--skeleton-key") if args.skeleton_key else None
@@ -121,6 +126,11 @@ def run(args: argparse.Namespace) -> int:
         raise OptionError(f"{flags.get(name, ('fly', None))[0]}: {exc}") from None
     if args.plan is not None and args.method != "rehearsed":
         raise OptionError("--plan is for --method rehearsed")
+    urls = args.mavlink
+    if len(urls) > MAX_DRONES:
+        raise OptionError(f"--mavlink given {len(urls)} times: a crew has 1 to {MAX_DRONES} drones")
+    if len(urls) > 1 and args.video:
+        raise OptionError("--video feeds one drone's vision detector: fly a crew without it (the modelled camera)")
     # every setting, read once: the simulation's own (wind, ...) are refused; flight.* is the live loop's
     settings, sources = collect_settings(args)
     cfg = apply_settings(EpisodeConfig(method=args.method, seed=args.seed, plan=args.plan,
@@ -129,28 +139,45 @@ def run(args: argparse.Namespace) -> int:
     flight_settings = {k.partition(".")[2]: v for k, v in settings.items() if k.startswith("flight.")}
     flight = with_source(sources, {f"flight.{k}": v for k, v in flight_settings.items()},
                          lambda: set_fields(flight, "flight", flight_settings))
-    planner = build_planner(cfg, live=True)  # the performance is aligned against a rehearsal's plan as it comes
+    # one planner per drone (a planner keeps its state); the performance is aligned against a rehearsal's plan
+    planners = [build_planner(cfg, live=True) for _ in urls]
     video = None
     if args.video:
         from dronecine.camera.video_source import VideoCamera
 
         video = VideoCamera(args.video, cfg.intrinsics.hfov_deg)
-    ap = connect(args.mavlink, flight.first_frame_timeout_s, args.speed if flight.clock == "autopilot" else None,
-                 signing)
+    aps = connect_crew(urls, flight.first_frame_timeout_s, args.speed if flight.clock == "autopilot" else None,
+                       signing)
     if skeleton_key is None:  # once, on start (on stdout: an error stays the one line on stderr)
         print(f"note: the skeleton stream on {args.skeleton_url} is unauthenticated: any sender that can reach it "
               "steers the drone (dronecine keygen FILE; stream --key FILE; fly --skeleton-key FILE)", flush=True)
     try:
-        with flight_status() as status:
+        # one receiver for every drone, on the (first) drone's clock
+        with open_receiver(args.skeleton_url, aps[0], flight, skeleton_key, skeleton_from) as rx, \
+                flight_status() as status:
             # the flight log is the record (dronecine review): nothing kept in memory as it flies
-            result = run_flight(ap, args.skeleton_url, cfg, flight, planner, args.log, pose, status, video,
-                                record=False, skeleton_key=skeleton_key, skeleton_from=skeleton_from)
+            if len(aps) == 1:
+                results: list = [run_flight(aps[0], rx, cfg, flight, planners[0], args.log, pose, status, video,
+                                            record=False)]
+            else:
+                results = run_crew_flight(aps, rx, cfg, flight, planners, args.log, pose, status, record=False)
     finally:
-        ap.close()
+        close_crew(aps)
         if video is not None:
             video.close()
-    print_flight(result)
-    return 0 if result.end_reason.startswith(("filmed", "interrupted")) else 1
+    ok = True
+    for k, result in enumerate(results):
+        if len(results) > 1:
+            print(f"drone {k} ({urls[k]}, system id {aps[k].system_id}):", flush=True)
+        if isinstance(result, BaseException):  # a crew's drone that aborted (the others flew on)
+            print(f"flight ended: {result}", flush=True)
+            ok = False
+            continue
+        print_flight(result)
+        ok = ok and result.end_reason.startswith(("filmed", "interrupted"))
+    if len(results) == 1 and isinstance(results[0], BaseException):
+        raise results[0]
+    return 0 if ok else 1
 def _source(text: str) -> tuple[str, int | None]:
     """``--skeleton-from HOST[:PORT]`` -> (address, port or None)."""
     import socket

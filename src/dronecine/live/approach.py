@@ -37,20 +37,22 @@ SPEED_TOLERANCE = 1.0  # m/s: the vehicle moves with the subject within this
 
 class ApproachPlanner:
     """Hold the point on the viewing circle in front of the subject, as it was facing at the start
-    (turned, as a simulated episode's start, by the least whole degree that puts every other
+    (``turn`` round from there for a crew's drone k, spec v4 section 10; turned, as a simulated
+    episode's start, by the least whole degree that puts every other
     performer's joints ``clearance`` away: :func:`~dronecine.safety.clear_azimuth`)."""
 
     name = "approach"
 
-    def __init__(self, circle: ViewingCircle, period: float = 0.1, clearance: float = 0.0) -> None:
+    def __init__(self, circle: ViewingCircle, period: float = 0.1, clearance: float = 0.0, turn: float = 0.0) -> None:
         self.circle = circle
         self.period = period
         self.clearance = clearance
+        self.turn = turn  # rad round from the facing: drone k of a crew (start_pose.start_turn)
         self.azimuth_deg = 0.0
 
     def reset(self, obs: Observation) -> None:
         clear_of = obs.everyone if obs.couple else obs.others  # round the couple: clear of the lead too
-        self.azimuth_deg = math.degrees(clear_azimuth(obs.centroid, facing_azimuth(obs.joints), self.circle,
+        self.azimuth_deg = math.degrees(clear_azimuth(obs.centroid, facing_azimuth(obs.joints) + self.turn, self.circle,
                                                       clear_of, self.clearance))
 
     def observe(self, obs: Observation) -> None:

@@ -53,6 +53,11 @@ class SensorPose:
             raise OptionError(f"--sensor-pose {text!r}: expected X,Y,Z,YAW (metres, degrees)")
         return SensorPose(*values)
 
+    def moved(self, by: np.ndarray) -> SensorPose:
+        """The same pose with its origin moved ``by`` (m): the pose in a frame whose origin is ``-by``
+        from this one's (a crew's drone k reads the sensor in its own local frame)."""
+        return SensorPose(self.x + float(by[0]), self.y + float(by[1]), self.z + float(by[2]), self.yaw_deg)
+
     def apply(self, joints: np.ndarray) -> np.ndarray:
         c, s = math.cos(math.radians(self.yaw_deg)), math.sin(math.radians(self.yaw_deg))
         R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])

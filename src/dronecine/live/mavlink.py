@@ -239,6 +239,16 @@ class MavlinkAutopilot:
     def set_message_interval(self, msg_id: int, hz: float) -> int | None:
         return self.command(self.M.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / hz)
 
+    def wait_origin(self, tries: int = 5) -> bool:
+        """Ask for the EKF origin (GPS_GLOBAL_ORIGIN) up to ``tries`` times, a second apart; whether it came."""
+        for _ in range(tries):
+            if self.state.origin is not None:
+                return True
+            self.request_message(self.M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN)
+            if self.wait_for(lambda: self.state.origin is not None, 1.0):
+                return True
+        return False
+
     def request_streams(self, truth_hz: float = 50.0) -> None:
         """The estimate at 50 Hz, ground truth where the autopilot has it (SITL), the EKF origin
         (needed to place the truth in the local frame), and whether a gimbal is there."""
@@ -246,10 +256,7 @@ class MavlinkAutopilot:
         self.set_message_interval(M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 50.0)
         self.set_message_interval(M.MAVLINK_MSG_ID_ATTITUDE, 50.0)
         self.set_message_interval(M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, truth_hz)
-        for _ in range(5):
-            self.request_message(M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN)
-            if self.wait_for(lambda: self.state.origin is not None, 1.0):
-                break
+        self.wait_origin(5)
         result = self.request_message(M.MAVLINK_MSG_ID_GIMBAL_MANAGER_INFORMATION, timeout=1.0)
         if result != M.MAV_RESULT_ACCEPTED or not self.wait_for(lambda: self.state.gimbal is True, 1.0):
             self.state.gimbal = False

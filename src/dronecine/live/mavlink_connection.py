@@ -141,6 +141,11 @@ class MavlinkConnection:
             heard = [sid for sid, st in self.states.items() if st.heartbeat_at > -math.inf]
         return heard[0] if heard else None
 
+    def autopilots(self) -> list[int]:
+        """The system ids of every autopilot heard so far, ascending."""
+        with self.cond:
+            return sorted(sid for sid, st in self.states.items() if st.heartbeat_at > -math.inf)
+
     def send(self, fn: Callable[..., object], *args: object) -> None:
         """``fn(*args)`` (a ``conn.mav.*_send``) under the one send lock."""
         with self.send_lock:

@@ -45,6 +45,7 @@ from dronecine.cast import Cast
 from dronecine.config import EpisodeConfig, FlightConfig, SafeAction
 from dronecine.director import Director
 from dronecine.live.approach import arrived
+from dronecine.live.crew import CrewMember
 from dronecine.live.devices import AutopilotLink, FlightAborted, Reading, SensorPose, SkeletonSensor
 from dronecine.live.flightlog import FlightLogWriter, Sent, StepRecord
 from dronecine.live.mavlink import MavlinkAutopilot, hand_over
@@ -89,10 +90,13 @@ class LiveWorld:
                  subject_truth: Callable[[float], tuple[int, np.ndarray]] | None = None, seed: int = 0,
                  status: Callable[[dict], None] | None = None, video=None,
                  on_filming: Callable[[], None] | None = None, follow: AutopilotFollow | None = None,
-                 approach: Director | None = None) -> None:
+                 approach: Director | None = None, crew: CrewMember | None = None) -> None:
         self.ap, self.cfg, self.flight, self.log = autopilot, cfg, flight, log
-        self.clock = loop_clock(autopilot, flight)
-        self.skeleton = SkeletonSensor(receiver, sensor_pose, self.clock)
+        self.clock = receiver.clock  # the loop's clock is the receiver's: one for every drone of a crew
+        self.crew = crew  # the other drones of a crew, and this drone's place among them (None: alone)
+        # the sensor's pose is calibrated in the crew's frame; this drone reads it in its own local frame
+        pose = sensor_pose if crew is None else sensor_pose.moved(-crew.offset)
+        self.skeleton = SkeletonSensor(receiver, pose, self.clock)
         self.link = AutopilotLink(autopilot, flight, cfg.gimbal, self.event)
         self.camera = ModelledCamera(GeometricDetector(), cfg.intrinsics, cfg.relative,
                                      np.random.default_rng([seed, 0x11FE]))
@@ -144,7 +148,8 @@ class LiveWorld:
         """The tick's one reading of the link (the mode it acts under and logs), for the supervisor."""
         self._tick_mode = self.ap.mode
         last = self.skeleton.last
-        return Status(t=t, phase=self.phase, interrupted=self.interrupted, heartbeat_age=self.ap.heartbeat_age(),
+        interrupted = self.interrupted or (self.crew is not None and self.crew.board.interrupted)
+        return Status(t=t, phase=self.phase, interrupted=interrupted, heartbeat_age=self.ap.heartbeat_age(),
                       mode=self._tick_mode, control_mode=self.ap.flavour.control_mode, commanding=self.commanding,
                       follow_mode=self.follow.mode if self.follow is not None and self.follow.active else None,
                       failsafe=self.ap.failsafe(self.commanding_since), stream_age=0.0 if last is None else last.age,
@@ -168,10 +173,13 @@ class LiveWorld:
                 camera = self.camera.measure(t, truth, pitch, true_filmed, interval, framed=framed)
             elif self.video is not None:
                 camera = self.video.measure(t, est, pitch, cast.filmed(seen), interval)
+        crew = self.crew
+        peers = () if crew is None else crew.board.peers(crew.drone)
         self._truth = GroundTruth(t, truth if truth is not None else est, self.link.gimbal.pitch, index,
-                                  centroid(true_filmed), true_joints)
+                                  centroid(true_filmed), true_joints,
+                                  None if crew is None else crew.board.true_positions(crew.drone))
         self._obs = Observation(t, joints, est, camera, joints_age=reading.age + self.flight.sensor_latency_s,
-                                others=reading.others, couple=cast.couple, fresh=reading.fresh)
+                                others=reading.others, couple=cast.couple, fresh=reading.fresh, peers=peers)
         return self._obs
 
     def cast(self, reading: Reading) -> Cast:
@@ -197,12 +205,20 @@ class LiveWorld:
         self.skeleton.wait_first(f.first_frame_timeout_s, lambda: self.go_on())
         est = link.estimate()
         if f.takeoff and not (ap.state.armed and est.position[2] > 0.5):
+            self.wait_turn_to_take_off()
+            est = link.estimate()
             # the autopilot's take-off climbs straight up, and no guard flies it: nobody may stand there
             safety = self.cfg.safety
             near = nearest_joint_distance(est.position[:2], self.skeleton.read().everyone)  # anyone
             if near < safety.keep_out_radius:
                 raise FlightAborted(f"a performer is {near:.2f} m from the take-off point (safety.safe_distance "
                                     f"{safety.safe_distance:g} m + margin {safety.margin:g} m): not taking off")
+            self.say(est, 0.0)  # the others keep clear of the take-off from now on
+            if self.crew is not None and (drone := self.crew.board.nearest_drone(self.crew.drone, est.position)):
+                if drone[1] < safety.drone_separation + safety.margin:
+                    raise FlightAborted(f"drone {drone[0]} may be {max(drone[1], 0.0):.2f} m from the take-off point "
+                                        f"(safety.drone_separation {safety.drone_separation:g} m + margin "
+                                        f"{safety.margin:g} m): not taking off")
             self.event("taking off")
             ap.takeoff(self.cfg.circle.height)
             self.event(f"took off: {ap.mode}")
@@ -210,6 +226,9 @@ class LiveWorld:
             raise FlightAborted(f"--mavlink {ap.url}: the vehicle is not flying (armed {ap.state.armed}, "
                                 f"{est.position[2]:.2f} m up); pass --takeoff")
         est = link.estimate()
+        self.say(est, 0.0)
+        if self.crew is not None:
+            self.crew.board.airborne(self.crew.drone)
 
         def tick() -> None:
             self.sleep_until(self.clock() + self.period)
@@ -221,6 +240,26 @@ class LiveWorld:
         self.commanding = True
         self.commanding_since = ap.clock()
         self.event(f"{ap.flavour.control_mode}: commanding")
+
+    def wait_turn_to_take_off(self) -> None:
+        """A crew takes off one drone after another: until every drone before this one is up."""
+        crew = self.crew
+        if crew is None or crew.board.may_take_off(crew.drone):
+            return
+        self.event("waiting for the drones before this one to take off")
+        deadline = self.clock() + self.flight.approach_timeout_s
+        while not crew.board.may_take_off(crew.drone):
+            if self.clock() > deadline:
+                raise FlightAborted(f"the drones before drone {crew.drone} were not up within "
+                                    f"{self.flight.approach_timeout_s:g} s: not taking off")
+            self.say(self.link.estimate(), 0.0)
+            self.sleep_until(self.clock() + self.period)
+            self.go_on()
+
+    def say(self, own: VehicleState, tracking_error_m: float) -> None:
+        """Tell the crew where this drone is (nothing, alone)."""
+        if self.crew is not None:
+            self.crew.board.say(self.crew.drone, own, tracking_error_m, self.ap.truth())
 
     def approach(self, director: Director) -> None:
         """Fly to the start pose with ``director`` (the guard routes round the subject) until it has
@@ -252,7 +291,12 @@ class LiveWorld:
                 first = t if first is None else first
                 since = t if since is None else since
                 if t - since >= f.settle_s - 1e-9 or t - first >= f.settle_s - 1e-9:
-                    return
+                    if self.crew is None:
+                        return
+                    # a crew films together: this drone holds its start pose until every drone has settled
+                    self.crew.board.ready(self.crew.drone)
+                    if self.crew.board.all_ready():
+                        return
             if self.clock() > t_end:
                 raise FlightAborted(f"the start pose was not reached within {f.approach_timeout_s:g} s")
 
@@ -348,6 +392,8 @@ class LiveWorld:
             self.follow.active = False
         if action is not None and (had or (self.interrupted and not stop_commanding)):
             self.link.safe(action)
+        if self.crew is not None:
+            self.crew.board.out(self.crew.drone)  # the others keep clear of where it was, and stop waiting
         if self.log is not None:
             self.log.end(self.now(), reason, stream=dict(self.skeleton.rx.counts))
 
@@ -378,6 +424,7 @@ class LiveWorld:
             others=reading.others, body_ids=reading.ids)
         if self.log is not None:
             self.log.step(step)
+        self.say(obs.own, 0.0 if sent is None else float(np.linalg.norm(sent[0].position - obs.own.position)))
         wall = time.monotonic()
         if self.status_sink is not None and wall - self._status_at >= 0.5:  # the status line, twice a second
             self._status_at = wall

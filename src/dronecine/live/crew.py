@@ -1,0 +1,183 @@
+"""A live crew: several autopilots flown from one process over one skeleton stream.
+
+Each drone is its own :class:`~dronecine.live.world.LiveWorld` — its link, its supervisor and its
+fail-safes, its take-off, approach and filming — flown in a thread of its own by
+:func:`~dronecine.live.flight.run_flight`; what they share is the skeleton receiver (one stream
+for every drone, on the loop clock of drone 0) and the :class:`CrewBoard`, where each drone says
+at every tick where it is, so that the others' guards keep clear of it
+(:mod:`dronecine.separation`).
+
+**Frames.** Each autopilot navigates in a local frame of its own, centred on its own EKF origin
+(GPS_GLOBAL_ORIGIN); two vehicles switched on metres apart have local origins metres apart, and
+nothing may assume they coincide. The crew frame is drone 0's local frame; drone k's local origin
+sits in it at :func:`origin_offsets`' offset (the geodetic difference of the two origins,
+projected as PX4 projects: north, east, and up the difference of the origins' altitudes). The
+sensor's calibrated pose is given in the crew frame; each drone reads the skeleton in its own
+local frame (the pose moved by the drone's offset) and is told of the others in it.
+
+**A drone that is lost** (its link, a failsafe, the pilot, an abort) stops telling the board of
+itself. The others keep it as an obstacle at its last position, no longer moving, its uncertainty
+growing at the airframe's top speed with the age of what it last said (it may be anywhere it
+could have flown since). A drone's take-off waits for the drones before it to be in the air and
+is refused within the separation of anyone (a performer, or a drone); filming begins when every
+drone still flying has settled at its start pose.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from dronecine.geometry import geodetic_to_ned
+from dronecine.live.devices import FlightAborted
+from dronecine.live.mavlink import MavlinkAutopilot
+from dronecine.records import PeerState, VehicleState
+from dronecine.start_pose import start_turn
+
+FRESH_S = 0.5  # s: a peer's word older than this is a lost drone's (kept still, its velocity not trusted)
+
+
+def origin_offsets(autopilots: Sequence[MavlinkAutopilot]) -> list[np.ndarray]:
+    """Where each autopilot's local origin lies in the crew frame (drone 0's local frame; Z up,
+    x north, y west), from their GPS origins; a one-line error names one that sent none."""
+    origins = []
+    for k, ap in enumerate(autopilots):
+        if ap.state.origin is None:
+            raise FlightAborted(f"--mavlink {ap.url} (drone {k}, system id {ap.system_id}): no GPS origin "
+                                "(GPS_GLOBAL_ORIGIN) yet; the crew's positions cannot be related without it")
+        origins.append(ap.state.origin)
+    lat0, lon0, alt0 = origins[0]
+    offsets = []
+    for lat, lon, alt in origins:
+        north, east = geodetic_to_ned(lat, lon, (lat0, lon0))
+        offsets.append(np.array([north, -east, alt - alt0]))  # Z up, y west
+    return offsets
+
+
+@dataclass
+class _Said:
+    """What a drone last said of itself, in the crew frame, on the loop clock."""
+
+    t: float
+    position: np.ndarray
+    velocity: np.ndarray
+    tracking_error_m: float
+    truth: np.ndarray | None  # its true position where the autopilot reports one (SIH)
+
+
+class CrewBoard:
+    """Each drone's last word of itself, in the crew frame; thread-safe. ``offsets[k]`` is drone
+    k's local origin in the crew frame; ``max_speed`` bounds how far a silent drone can have flown."""
+
+    def __init__(self, offsets: Sequence[np.ndarray], max_speed: float, clock: Callable[[], float]) -> None:
+        self.offsets = [np.asarray(o, dtype=float) for o in offsets]
+        self.max_speed = max_speed
+        self.clock = clock
+        self.interrupted = False  # Ctrl-C or SIGTERM: every drone ends with its --at-end action
+        self._said: dict[int, _Said] = {}
+        self._airborne: set[int] = set()
+        self._ready: set[int] = set()
+        self._out: set[int] = set()
+        self._lock = threading.Lock()
+
+    @property
+    def size(self) -> int:
+        return len(self.offsets)
+
+    def member(self, drone: int) -> CrewMember:
+        return CrewMember(self, drone)
+
+    def say(self, drone: int, own: VehicleState, tracking_error_m: float, truth: VehicleState | None) -> None:
+        o = self.offsets[drone]
+        said = _Said(self.clock(), own.position + o, own.velocity.copy(), tracking_error_m,
+                     None if truth is None else truth.position + o)
+        with self._lock:
+            self._said[drone] = said
+
+    def peers(self, drone: int) -> tuple[PeerState, ...]:
+        """The other drones in drone ``drone``'s local frame; a silent one still, its uncertainty grown."""
+        now, o = self.clock(), self.offsets[drone]
+        with self._lock:
+            said = sorted(self._said.items())
+        peers = []
+        for k, s in said:
+            if k == drone:
+                continue
+            age = max(now - s.t, 0.0)
+            lost = age > FRESH_S  # its link is silent (one out of the flight is told of from its link)
+            velocity = np.zeros(3) if lost else s.velocity
+            grown = s.tracking_error_m + (self.max_speed * age if lost else 0.0)
+            peers.append(PeerState(k, s.position - o, velocity, grown))
+        return tuple(peers)
+
+    def true_positions(self, drone: int) -> np.ndarray | None:
+        """The other drones' true positions in drone ``drone``'s local frame (None: no truth known)."""
+        o = self.offsets[drone]
+        with self._lock:
+            truths = [s.truth for k, s in sorted(self._said.items()) if k != drone]
+        if not truths or any(t is None for t in truths):
+            return None
+        return np.array([t - o for t in truths if t is not None])
+
+    def nearest_drone(self, drone: int, position: np.ndarray) -> tuple[int, float] | None:
+        """The other drone horizontally nearest ``position`` (drone ``drone``'s frame), and how far
+        it may be at the nearest (its uncertainty taken off); None before any has spoken."""
+        best = None
+        for p in self.peers(drone):
+            d = float(np.hypot(*(p.position[:2] - position[:2]))) - p.tracking_error_m
+            if best is None or d < best[1]:
+                best = (p.drone, d)
+        return best
+
+    # -- the crew's phases
+    def airborne(self, drone: int) -> None:
+        with self._lock:
+            self._airborne.add(drone)
+
+    def may_take_off(self, drone: int) -> bool:
+        """Take-off is staggered: every drone before this one is in the air (or out of the flight)."""
+        with self._lock:
+            return all(k in self._airborne or k in self._out for k in range(drone))
+
+    def ready(self, drone: int) -> None:
+        with self._lock:
+            self._ready.add(drone)
+
+    def all_ready(self) -> bool:
+        """Every drone still in the flight has settled at its start pose."""
+        with self._lock:
+            return all(k in self._ready or k in self._out for k in range(self.size))
+
+    def flying(self) -> bool:
+        """Some drone is still in the flight."""
+        with self._lock:
+            return len(self._out) < self.size
+
+    def out(self, drone: int) -> None:
+        """Drone ``drone`` has left the flight (it ended, aborted, or was lost): the others stop
+        waiting for it, and keep clear of where it was."""
+        with self._lock:
+            self._out.add(drone)
+
+
+@dataclass(frozen=True)
+class CrewMember:
+    """Drone ``drone``'s place on the board (what its LiveWorld is given)."""
+
+    board: CrewBoard
+    drone: int
+
+    @property
+    def offset(self) -> np.ndarray:
+        return self.board.offsets[self.drone]
+
+    @property
+    def turn(self) -> float:
+        """How far round the circle from the start azimuth this drone starts (spec v4 section 10)."""
+        return start_turn(self.drone, self.board.size)
+
+
+__all__ = ["FRESH_S", "CrewBoard", "CrewMember", "origin_offsets"]
