@@ -16,7 +16,7 @@ import pytest
 
 from dronecine.config import EpisodeConfig, FlightConfig
 from dronecine.errors import OptionError
-from dronecine.live.crew import FRESH_S, CrewBoard, origin_offsets
+from dronecine.live.crew import FRESH_S, CrewBoard, origin_offsets, tell_from_links
 from dronecine.live.devices import FlightAborted
 from dronecine.records import VehicleState
 from tests.test_mavlink import FakeAutopilots, StandIn, _send_frame, free_udp_port
@@ -55,8 +55,8 @@ def _state(p, v=(0.0, 0.0, 0.0)) -> VehicleState:
 def test_each_drone_is_told_of_the_others_in_its_own_frame_and_a_silent_one_grows():
     clock = Clock()
     board = CrewBoard([np.zeros(3), np.array([10.0, -3.0, 2.0])], max_speed=5.0, clock=clock)
-    board.say(1, _state([0.0, 0.0, 2.0], [1.0, 0.0, 0.0]), 0.3, _state([0.1, 0.0, 2.0]))
-    board.say(0, _state([4.0, 1.0, 2.5]), 0.2, None)
+    board.say(1, _state([0.0, 0.0, 2.0], [1.0, 0.0, 0.0]), _state([0.1, 0.0, 2.0]), 0.3)
+    board.say(0, _state([4.0, 1.0, 2.5]), None, 0.2)
     (p,) = board.peers(0)
     np.testing.assert_allclose(p.position, [10.0, -3.0, 4.0])  # drone 1's own (0, 0, 2), moved by its offset
     np.testing.assert_allclose(p.velocity, [1.0, 0.0, 0.0])
@@ -74,6 +74,25 @@ def test_each_drone_is_told_of_the_others_in_its_own_frame_and_a_silent_one_grow
     assert 2.0 > FRESH_S
     # a drone nearest a point: its distance less its uncertainty
     assert board.nearest_drone(0, np.array([10.0, 0.0, 0.0])) == (1, pytest.approx(3.0 - 10.3))
+
+
+def test_the_links_tell_the_board_between_ticks_and_a_silent_link_ages():
+    """A drone taking off (no world ticking) is told of from its link, the tracking error it last
+    said kept; one whose link has no heartbeat is not, so its word ages."""
+    clock = Clock()
+    board = CrewBoard([np.zeros(3), np.array([0.0, 6.0, 0.0])], max_speed=5.0, clock=clock)
+    climbing, silent = StandIn(np.array([0.0, 0.0, 1.2])), StandIn(np.array([1.0, 1.0, 2.0]))
+    silent.heartbeat_age = lambda: 9.0  # type: ignore[method-assign]
+    board.say(1, _state([1.0, 1.0, 2.0]), None, 0.4)  # drone 1's last tick, before its link went quiet
+    board.say(0, _state([0.0, 0.0, 0.0]), None, 0.3)
+    rounds = iter(range(2))
+    clock.t += 1.0
+    tell_from_links(board, [climbing, silent], 0.0, 1.5, lambda: next(rounds, None) is None)  # type: ignore[list-item]
+    (d0,) = board.peers(1)
+    np.testing.assert_allclose(d0.position, [0.0, -6.0, 1.2])  # told now, from the link, in drone 1's frame
+    assert d0.tracking_error_m == 0.3  # as drone 0 last said
+    (d1,) = board.peers(0)
+    assert d1.tracking_error_m == pytest.approx(0.4 + 5.0 * 1.0)  # not told: one second old
 
 
 def test_take_off_is_staggered_and_filming_waits_for_every_drone_still_flying():

@@ -453,3 +453,6 @@ def test_sitl_bad_instance_one_line_exit_2():
     r = _cli("sitl", "--instance", "150")
     assert r.returncode == 2 and r.stderr.strip().count("\n") == 0
     assert "--instance must be 0..99, got 150" in r.stderr
+    r = _cli("sitl", "--east", "2km")
+    assert r.returncode == 2 and r.stderr.strip().count("\n") == 0
+    assert "--east: expected metres, got '2km'" in r.stderr

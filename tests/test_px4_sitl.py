@@ -26,7 +26,7 @@ import pytest
 
 from dronecine.errors import OptionError
 from dronecine.live.flightlog import read_flight_log
-from dronecine.live.px4_sitl import Px4Sitl, px4_dir
+from dronecine.live.px4_sitl import SIH_HOME, Px4Sitl, home_east_of, px4_dir
 from dronecine.motion import default_motion_path, load_motion
 from dronecine.motion.live import encode
 from dronecine.review import replay
@@ -413,10 +413,12 @@ def test_px4_follow_target_engages_north_then_orbits_west_to_south():
 
 
 def test_sitl_command_runs_px4_until_ctrl_c():
-    """``dronecine sitl``: PX4 answers on the URL it prints; Ctrl-C stops it and its folder goes."""
+    """``dronecine sitl --east 10``: PX4 answers on the URL it prints, its GPS origin 10 m east of
+    SIH's home (within the GPS fix's noise); Ctrl-C stops it and its folder goes."""
+    from dronecine.geometry import geodetic_to_ned
     from dronecine.live.flight import connect
 
-    proc = subprocess.Popen([sys.executable, "-m", "dronecine", "sitl"], stdout=subprocess.PIPE,
+    proc = subprocess.Popen([sys.executable, "-m", "dronecine", "sitl", "--east", "10"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     pid = instance = None
     try:
@@ -427,7 +429,12 @@ def test_sitl_command_runs_px4_until_ctrl_c():
         pid = int(first.rsplit(" ", 1)[1])
         url = proc.stdout.readline().split("--mavlink ", 1)[1].split()[0]
         ap = connect(url, 30.0)
-        ap.close()
+        try:
+            assert ap.wait_origin(20), "no GPS origin"
+            north, east = geodetic_to_ned(ap.state.origin[0], ap.state.origin[1], SIH_HOME[:2])
+        finally:
+            ap.close()
+        assert abs(north) < 0.5 and abs(east - 10.0) < 0.5, (north, east)
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=20)
     finally:
@@ -804,12 +811,7 @@ def test_only_the_signed_stream_steers_an_injected_and_a_replayed_one_are_droppe
         assert nearest < 1e-4, nearest
 
 
-HOME = (47.397742, 8.545594, 488.0)  # SIH's default home
-
-
-def home_east_of(east_m: float) -> tuple[float, float, float]:
-    """A home ``east_m`` east of :data:`HOME` (PX4's sphere, R = 6 371 000 m)."""
-    return HOME[0], HOME[1] + math.degrees(east_m / (6_371_000.0 * math.cos(math.radians(HOME[0])))), HOME[2]
+HOME = SIH_HOME
 
 
 def truth_track(log) -> tuple[np.ndarray, np.ndarray]:
@@ -842,7 +844,9 @@ def test_two_px4s_film_one_stream_and_keep_apart_by_ground_truth(tmp_path, embed
     assert out.count("flight ended: filmed 15 s") == 2, out
     logs = [read_flight_log(tmp_path / f"drone_{k}") for k in (0, 1)]
     offset = np.array(logs[1].header["crew"]["origin_offset_m"])
-    np.testing.assert_allclose(offset[:2], [0.0, 6.0], atol=0.2)  # the homes given, through the GPS origins
+    # the homes given, through the GPS origins: PX4 sets its origin at the first GPS fix, which SIH's
+    # GPS noise puts tenths of a metre from the home (0.24 m measured); the guard's margin covers it
+    np.testing.assert_allclose(offset[:2], [0.0, 6.0], atol=0.5)
     assert [log.header["crew"]["drone"] for log in logs] == [0, 1]
     for log in logs:
         _, _, live = replay(log)

@@ -54,9 +54,12 @@ class CrewGuard:
 
     def constrain(self, position_xy: np.ndarray, velocity_xy: np.ndarray) -> np.ndarray:
         """The performers' bound, then each peer's: the inward speed relative to the peer at most
-        the stopping speed to its disc (outward at ``EXIT_GAIN`` times the depth inside it)."""
+        the stopping speed to its disc (outward at ``EXIT_GAIN`` times the depth inside it); where a
+        peer's bound changed it, the performers' bound once more (a person comes first: no drone
+        pushes this one into the dancers)."""
         v = self.guard.constrain(position_xy, velocity_xy)
         env = self.airframe
+        pushed = False
         for p, pv, rho in self.peers:
             rel = position_xy - p
             d = float(np.hypot(*rel))
@@ -65,7 +68,9 @@ class CrewGuard:
             radial = float((v - pv) @ out)
             if radial < v_min:
                 v = v + (v_min - radial) * out
-                self.active = True
+                self.active = pushed = True
+        if pushed:
+            v = self.guard.constrain(position_xy, v)
         speed = float(np.hypot(*v))
         if speed > env.max_speed_xy:
             v = v * (env.max_speed_xy / speed)

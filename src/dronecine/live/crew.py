@@ -3,9 +3,10 @@
 Each drone is its own :class:`~dronecine.live.world.LiveWorld` — its link, its supervisor and its
 fail-safes, its take-off, approach and filming — flown in a thread of its own by
 :func:`~dronecine.live.flight.run_flight`; what they share is the skeleton receiver (one stream
-for every drone, on the loop clock of drone 0) and the :class:`CrewBoard`, where each drone says
-at every tick where it is, so that the others' guards keep clear of it
-(:mod:`dronecine.separation`).
+for every drone, on the loop clock of drone 0) and the :class:`CrewBoard`, where each drone is
+told from its link (:func:`tell_from_links`, from before its take-off until the last drone has
+ended) and says at every tick how far it trails its setpoint, so that the others' guards keep
+clear of it (:mod:`dronecine.separation`).
 
 **Frames.** Each autopilot navigates in a local frame of its own, centred on its own EKF origin
 (GPS_GLOBAL_ORIGIN); two vehicles switched on metres apart have local origins metres apart, and
@@ -15,17 +16,18 @@ projected as PX4 projects: north, east, and up the difference of the origins' al
 sensor's calibrated pose is given in the crew frame; each drone reads the skeleton in its own
 local frame (the pose moved by the drone's offset) and is told of the others in it.
 
-**A drone that is lost** (its link, a failsafe, the pilot, an abort) stops telling the board of
-itself. The others keep it as an obstacle at its last position, no longer moving, its uncertainty
-growing at the airframe's top speed with the age of what it last said (it may be anywhere it
-could have flown since). A drone's take-off waits for the drones before it to be in the air and
-is refused within the separation of anyone (a performer, or a drone); filming begins when every
-drone still flying has settled at its start pose.
+**A drone that is lost** (its link silent) stops being told of. The others keep it as an obstacle
+at its last position, no longer moving, its uncertainty growing at the airframe's top speed with
+the age of what it was last told (it may be anywhere it could have flown since). A drone's
+take-off waits for the drones before it to be in the air and is refused within the separation of
+anyone (a performer, or a drone); filming begins when every drone still flying has settled at its
+start pose.
 """
 
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -90,12 +92,17 @@ class CrewBoard:
     def member(self, drone: int) -> CrewMember:
         return CrewMember(self, drone)
 
-    def say(self, drone: int, own: VehicleState, tracking_error_m: float, truth: VehicleState | None) -> None:
+    def say(self, drone: int, own: VehicleState, truth: VehicleState | None,
+            tracking_error_m: float | None = None) -> None:
+        """Where drone ``drone`` is now (its estimate, and its truth where known), in its own local
+        frame; how far it trails its setpoint (None: as it last said)."""
         o = self.offsets[drone]
-        said = _Said(self.clock(), own.position + o, own.velocity.copy(), tracking_error_m,
-                     None if truth is None else truth.position + o)
         with self._lock:
-            self._said[drone] = said
+            if tracking_error_m is None:
+                last = self._said.get(drone)
+                tracking_error_m = 0.0 if last is None else last.tracking_error_m
+            self._said[drone] = _Said(self.clock(), own.position + o, own.velocity.copy(), tracking_error_m,
+                                      None if truth is None else truth.position + o)
 
     def peers(self, drone: int) -> tuple[PeerState, ...]:
         """The other drones in drone ``drone``'s local frame; a silent one still, its uncertainty grown."""
@@ -163,6 +170,19 @@ class CrewBoard:
             self._out.add(drone)
 
 
+def tell_from_links(board: CrewBoard, autopilots: Sequence[MavlinkAutopilot], period: float,
+                    heartbeat_timeout_s: float, until: Callable[[], bool]) -> None:
+    """Tell ``board`` every ``period`` seconds where each drone's autopilot says it is, while its
+    link is up (a heartbeat within ``heartbeat_timeout_s``), until ``until()``: a drone taking off,
+    handing over, landing or out of the flight is kept clear of as one filming is."""
+    while not until():
+        for k, ap in enumerate(autopilots):
+            est = ap.estimate()
+            if est is not None and ap.heartbeat_age() <= heartbeat_timeout_s:
+                board.say(k, est, ap.truth())
+        time.sleep(period)
+
+
 @dataclass(frozen=True)
 class CrewMember:
     """Drone ``drone``'s place on the board (what its LiveWorld is given)."""
@@ -180,4 +200,4 @@ class CrewMember:
         return start_turn(self.drone, self.board.size)
 
 
-__all__ = ["FRESH_S", "CrewBoard", "CrewMember", "origin_offsets"]
+__all__ = ["FRESH_S", "CrewBoard", "CrewMember", "origin_offsets", "tell_from_links"]

@@ -27,7 +27,7 @@ from dronecine.config import EpisodeConfig, FlightConfig
 from dronecine.errors import OptionError
 from dronecine.live.approach import ApproachPlanner
 from dronecine.live.autopilot_params import AppliedProfile
-from dronecine.live.crew import CrewBoard, CrewMember, origin_offsets
+from dronecine.live.crew import CrewBoard, CrewMember, origin_offsets, tell_from_links
 from dronecine.live.devices import SensorPose
 from dronecine.live.flightlog import FlightLogWriter
 from dronecine.live.loop import fly
@@ -240,27 +240,23 @@ def run_crew_flight(autopilots: Sequence[MavlinkAutopilot], receiver: SkeletonRe
         except BaseException as exc:  # this drone is out (left holding); the others fly on
             results[k] = exc
         board.out(k)
-        tell_while_others_fly(k)
-
-    def tell_while_others_fly(k: int) -> None:
-        """A drone out of the flight (ended, aborted, its pilot's) is still where its autopilot says,
-        while the link is up: the others are told of it from there; once the link is silent, its last
-        word ages (the board keeps it still, its uncertainty growing)."""
-        ap, period = autopilots[k], 1.0 / flight.control_hz
-        while board.flying() and not board.interrupted:
-            est = ap.estimate()
-            if est is not None and ap.heartbeat_age() <= flight.heartbeat_timeout_s:
-                board.say(k, est, 0.0, ap.truth())
-            time.sleep(period)
 
     threads = [threading.Thread(target=one, args=(k,), name=f"drone-{k}", daemon=True)
                for k in range(len(autopilots))]
+    ended = threading.Event()
+    told = (board, autopilots, 1.0 / flight.control_hz, flight.heartbeat_timeout_s, ended.is_set)
+    teller = threading.Thread(target=tell_from_links, name="crew-board", daemon=True, args=told)
     with Interrupts(board):
-        for t in threads:
-            t.start()
-        for t in threads:
-            while t.is_alive():
-                t.join(timeout=0.1)  # the main thread stays free for Ctrl-C
+        teller.start()
+        try:
+            for t in threads:
+                t.start()
+            for t in threads:
+                while t.is_alive():
+                    t.join(timeout=0.1)  # the main thread stays free for Ctrl-C
+        finally:
+            ended.set()
+            teller.join()
     return results
 
 

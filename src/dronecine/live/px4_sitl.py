@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import math
 import os
 import shutil
 import signal
@@ -55,6 +56,16 @@ def _udp_free(port: int) -> bool:
         except OSError:
             return False
     return True
+
+
+SIH_HOME = (47.397742, 8.545594, 488.0)  # SIH's default home (lat, lon in degrees; alt m)
+
+
+def home_east_of(east_m: float, home: tuple[float, float, float] = SIH_HOME) -> tuple[float, float, float]:
+    """A home ``east_m`` metres east of ``home`` on PX4's sphere (R = 6 371 000 m): SITL instances
+    switched on apart, as a crew's drones are."""
+    lat, lon, alt = home
+    return lat, lon + math.degrees(east_m / (6_371_000.0 * math.cos(math.radians(lat)))), alt
 
 
 def instance_free(n: int) -> bool:

@@ -213,7 +213,6 @@ class LiveWorld:
             if near < safety.keep_out_radius:
                 raise FlightAborted(f"a performer is {near:.2f} m from the take-off point (safety.safe_distance "
                                     f"{safety.safe_distance:g} m + margin {safety.margin:g} m): not taking off")
-            self.say(est, 0.0)  # the others keep clear of the take-off from now on
             if self.crew is not None and (drone := self.crew.board.nearest_drone(self.crew.drone, est.position)):
                 if drone[1] < safety.drone_separation + safety.margin:
                     raise FlightAborted(f"drone {drone[0]} may be {max(drone[1], 0.0):.2f} m from the take-off point "
@@ -226,7 +225,6 @@ class LiveWorld:
             raise FlightAborted(f"--mavlink {ap.url}: the vehicle is not flying (armed {ap.state.armed}, "
                                 f"{est.position[2]:.2f} m up); pass --takeoff")
         est = link.estimate()
-        self.say(est, 0.0)
         if self.crew is not None:
             self.crew.board.airborne(self.crew.drone)
 
@@ -252,14 +250,14 @@ class LiveWorld:
             if self.clock() > deadline:
                 raise FlightAborted(f"the drones before drone {crew.drone} were not up within "
                                     f"{self.flight.approach_timeout_s:g} s: not taking off")
-            self.say(self.link.estimate(), 0.0)
             self.sleep_until(self.clock() + self.period)
             self.go_on()
 
     def say(self, own: VehicleState, tracking_error_m: float) -> None:
-        """Tell the crew where this drone is (nothing, alone)."""
+        """Tell the crew where this drone is at this tick and how far it trails its setpoint
+        (nothing, alone; between ticks, from take-off to landing, its link tells the crew)."""
         if self.crew is not None:
-            self.crew.board.say(self.crew.drone, own, tracking_error_m, self.ap.truth())
+            self.crew.board.say(self.crew.drone, own, self.ap.truth(), tracking_error_m)
 
     def approach(self, director: Director) -> None:
         """Fly to the start pose with ``director`` (the guard routes round the subject) until it has
@@ -275,6 +273,7 @@ class LiveWorld:
         self.event("approach: flying to the start pose")
         first: float | None = None  # when the start pose was first reached
         since: float | None = None  # since when it has held
+        settled = False
         while True:
             t = self.next_tick()
             self.skeleton.read()
@@ -287,16 +286,15 @@ class LiveWorld:
             # and it holds now (a dancer on the move may never let it hold that long on end)
             if not arrived(obs, cmd, director.goal, director.subject_velocity, f.approach_tolerance_m):
                 since = None
-            else:
+            elif not settled:
                 first = t if first is None else first
                 since = t if since is None else since
-                if t - since >= f.settle_s - 1e-9 or t - first >= f.settle_s - 1e-9:
-                    if self.crew is None:
-                        return
-                    # a crew films together: this drone holds its start pose until every drone has settled
+                settled = t - since >= f.settle_s - 1e-9 or t - first >= f.settle_s - 1e-9
+                if settled and self.crew is not None:
                     self.crew.board.ready(self.crew.drone)
-                    if self.crew.board.all_ready():
-                        return
+            # a crew films together: a settled drone holds its start pose until every drone has settled
+            if settled and (self.crew is None or self.crew.board.all_ready()):
+                return
             if self.clock() > t_end:
                 raise FlightAborted(f"the start pose was not reached within {f.approach_timeout_s:g} s")
 
