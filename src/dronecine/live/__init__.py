@@ -16,7 +16,10 @@ same Director, a recorder, and a log.
 ``devices.py``              the skeleton sensor and the autopilot link (geofence, gimbal, safe modes)
 ``world.py``                :class:`~dronecine.live.world.LiveWorld`: the clock and the devices; before
                             filming, take-off, the hand-over to external control and the approach
-``flight.py``               :func:`~dronecine.live.flight.run_flight`: one flight, the vehicle left safe
+``flight.py``               :func:`~dronecine.live.flight.run_flight`: one flight, the vehicle left safe;
+                            ``run_crew_flight``: several autopilots over one stream
+``crew.py``                 a live crew: the drones' frames related by their GPS origins, the
+                            board each drone is told of the others on
 ``flightlog.py``            the flight log: the typed step record, its writer and its reader
 ==========================  ==================================================================
 
