@@ -28,7 +28,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("metrics", "planners", "vehicles", "safety", "relative", "live.mavlink", "live.mavlink_connection",
      "live.flavours", "live.signing", "live.px4_sitl", "live.supervisor",
      "subject_sensor"),
-    ("separation",),
+    ("separation", "editing"),
     ("director", "live.approach", "start_pose"),
     ("live.loop", "stage"),
     ("compose",),
@@ -42,7 +42,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("__main__",),
 )
 # the consumers of records: they read what an episode left, never the loop or its parts
-RECORD_READERS = ("metrics", "output", "render", "report", "live.flightlog")
+RECORD_READERS = ("metrics", "editing", "output", "render", "report", "live.flightlog")
 LOOP = ("planners", "guidance", "vehicles", "safety", "separation", "relative", "director", "stage", "episode",
         "live", "sitl_episode", "subject_sensor", "start_pose")
 

@@ -224,6 +224,18 @@ class RelativeSensingConfig:
 
 
 @dataclass(frozen=True)
+class EditConfig:
+    """The crew's editor (spec v4 section 10): the live cut and the offline edit keep every shot
+    at least ``min_shot_s`` long, unless its camera loses the subject or another drone comes into
+    its view."""
+
+    min_shot_s: float = 2.0  # s
+
+    def __post_init__(self) -> None:
+        check_ranges(self, "edit", {"min_shot_s": (0.0, 3600.0)})
+
+
+@dataclass(frozen=True)
 class SubjectSensorConfig:
     """How the planner sees the skeleton (spec section 5, v2). Default: the true skeleton of the
     current frame. The ``kinect`` profile: 30 Hz, 0.1 s late, white joint noise 1.5 cm, 5 % of
@@ -344,6 +356,7 @@ class EpisodeConfig:
     framing: FramingConfig = field(default_factory=FramingConfig)
     relative: RelativeSensingConfig = field(default_factory=RelativeSensingConfig)
     subject_sensor: SubjectSensorConfig = field(default_factory=SubjectSensorConfig)
+    edit: EditConfig = field(default_factory=EditConfig)  # a crew's cut and edit (spec v4 section 10)
     planner_options: dict = field(default_factory=dict)
     feedback: str = "geometric"  # camera adjustment from "geometric" projection or "vision" on rendered frames
     render_size: tuple[int, int] = (640, 360)  # frames rendered for the vision detector

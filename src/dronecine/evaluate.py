@@ -44,6 +44,76 @@ def _task(motion: Motion | Take, cfg: EpisodeConfig) -> Summary:
     return evaluate_motion(motion, cfg)
 
 
+def evaluate_crew(motion: Motion | Take, cfg: EpisodeConfig, drones: int) -> dict:
+    """One take flown by a crew of ``drones``: its crew figures (spec v4 section 10) and each
+    drone's own summary (``per_drone``), without the per-frame programme."""
+    from dronecine.editing import crew_summary
+    from dronecine.episode import run_crew
+
+    recs = run_crew(motion, cfg, drones)
+    crew = crew_summary(recs, motion)
+    fms = crew.pop("programme")["frame_metrics"]
+    crew["per_drone"] = [summarize(r, f).to_dict() for r, f in zip(recs, fms, strict=True)]
+    return crew
+
+
+def _crew_job(args: tuple[Motion | Take, EpisodeConfig, int]) -> dict:
+    return evaluate_crew(*args)
+
+
+def run_crews(jobs: Sequence[tuple[Motion | Take, EpisodeConfig, int]], workers: int = 1,
+              on_done: Callable[[int, dict], None] | None = None) -> list[dict]:
+    """Every ``(take, config, drones)`` crew's figures, in job order, serially or on ``workers`` processes."""
+    results: list[dict] = []
+    if workers <= 1:
+        for k, job in enumerate(jobs):
+            results.append(_crew_job(job))
+            if on_done:
+                on_done(k, results[-1])
+        return results
+    with ProcessPoolExecutor(max_workers=workers) as ex:
+        for k, res in enumerate(ex.map(_crew_job, jobs)):
+            results.append(res)
+            if on_done:
+                on_done(k, res)
+    return results
+
+
+def evaluate_crews(motions: Sequence[Motion | Take], methods: Sequence[str], drones: int,
+                   base: EpisodeConfig = EpisodeConfig(), workers: int = 1,
+                   on_done: Callable[[dict], None] | None = None) -> dict:
+    """Every take flown by a crew of ``drones`` with every method, the solo protocol (its lead
+    filmed) as Table I's: ``{"drones", "methods": {M: pooled}, "takes": [...]}``; the couples'
+    takes (several performers, the couple filmed) under ``"couples"`` the same way."""
+    from dronecine.editing import pool_crew
+
+    solo = replace(base, subject="lead")
+    jobs = [(m, replace(solo, method=method), drones) for m in motions for method in methods]
+    pairs = couples_of(motions)
+    jobs += [(t, replace(base, method=method, subject="couple"), drones) for t in pairs for method in methods]
+    rows: list[dict] = []
+
+    def done(k: int, crew: dict) -> None:
+        motion, cfg, _ = jobs[k]
+        row = {"take": motion.name, "source": motion.source, "method": cfg.method,
+               **({"couple": True} if cfg.subject == "couple" else {}), **crew}
+        rows.append(row)
+        if on_done:
+            on_done(row)
+
+    run_crews(jobs, workers, done)
+    solo_rows = [r for r in rows if not r.get("couple")]
+    pair_rows = [r for r in rows if r.get("couple")]
+
+    def pooled(rs: list[dict]) -> dict:
+        return {m: pool_crew([r for r in rs if r["method"] == m]) for m in methods if any(r["method"] == m for r in rs)}
+
+    out = {"drones": drones, "methods": pooled(solo_rows), "takes": solo_rows}
+    if pair_rows:
+        out["couples"] = {"methods": pooled(pair_rows), "takes": pair_rows}
+    return out
+
+
 def evaluate(paths: Sequence[str | Path], methods: Sequence[str], base: EpisodeConfig = EpisodeConfig(),
              workers: int = 1, load_options: dict | None = None,
              on_done: Callable[[dict], None] | None = None) -> dict:

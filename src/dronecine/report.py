@@ -84,6 +84,37 @@ def print_table(result: dict) -> None:
         console.print(d)
 
 
+def print_crew(result: dict) -> None:
+    """The crew's table (spec v4 section 10) beside the single drone's: per method, one drone's
+    viewpoint error, the crew's cut, edit and best camera (each with its ratio to one drone), the
+    shots, another drone in view, the separation and the breaches."""
+    crew = result["crew"]
+    for label, rows, single in (("solo takes", crew["methods"], result["methods"]),
+                                ("couples", crew.get("couples", {}).get("methods", {}),
+                                 result.get("couples", {}).get("methods", {}))):
+        if not rows:
+            continue
+        t = Table(title=f"A crew of {crew['drones']} — {label}, viewpoint error (ratio to one drone)")
+        for col in ("method", "one drone", "cut (live)", "edit", "best camera", "each camera", "shots (mean s)",
+                    "drone in programme / any %", "separation min (m)", "crew / safety breaches"):
+            t.add_column(col, justify="right" if col != "method" else "left")
+        for name, c in rows.items():
+            one = single.get(name, {}).get("viewpoint_error_deg")
+
+            def ratio(v: float, one: float | None = one) -> str:
+                return f"{v:.1f}°" + (f" ({v / one:.2f}×)" if one else "")
+
+            breaches = c["crew_breaches"] + c["safety_breaches"]
+            t.add_row(name, _num(one, ".1f"), ratio(c["cut_viewpoint_error_deg"]), ratio(c["edit_viewpoint_error_deg"]),
+                      ratio(c["best_camera_viewpoint_error_deg"]),
+                      " / ".join(f"{e:.1f}" for e in c["camera_viewpoint_error_deg"]),
+                      f"{c['shots']} ({c['shot_mean_s']:.1f})",
+                      f"{100 * c['drone_in_view_program_fraction']:.1f} / {100 * c['drone_in_view_fraction']:.1f}",
+                      f"{c['separation_min_m']:.2f}",
+                      f"[bold red]{c['crew_breaches']} / {c['safety_breaches']}[/bold red]" if breaches else "0 / 0")
+        console.print(t)
+
+
 def print_retries(result: dict) -> None:
     """Under a table: every episode flown again (an SITL run that failed), with why it failed."""
     rows = [*result.get("clips", []), *result.get("clips_vision", []), *result.get("couples", {}).get("takes", [])]

@@ -74,6 +74,7 @@ SECTIONS: dict[str, Section] = {
     "framing": _field("framing", help="the screen PID (paper Sec. III-C)"),
     "relative": _field("relative", help="the camera's relative measurement and its fusion"),
     "subject_sensor": _field("subject_sensor", help="how the simulated sensor delivers the skeleton"),
+    "edit": _field("edit", help="a crew's live cut and offline edit: the shortest shot"),
     "wind": _disturbance("wind", "the simulated wind"),
     "estimate": _disturbance("estimate", "the simulated navigation-estimate error"),
 }
