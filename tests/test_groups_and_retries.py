@@ -33,12 +33,12 @@ def _figure_of(draw, *args):
     import dronecine.render.figures as figures
 
     kept = []
-    saved = figures._save
-    figures._save = lambda fig, path: kept.append(fig)
+    saved = figures.save_figure
+    figures.save_figure = lambda fig, path: kept.append(fig)
     try:
         draw(*args)
     finally:
-        figures._save = saved
+        figures.save_figure = saved
     return kept[0]
 
 

@@ -39,21 +39,22 @@ def test_without_peers_it_is_the_performers_guard():
 
 def test_the_speed_towards_a_peer_is_its_stopping_speed():
     """A drone at (20, 0) heading at 4 m/s to a still peer at (14, 0), 0.3 m uncertain: the disc
-    is 2.0 + 0.3 + 0.5 = 2.8 m, the gap 3.2 m; the speed towards it is cut to the barrier's."""
+    is 2.0 + 1.0 + 0.3 = 3.3 m (separation, drone margin, uncertainty), the gap 2.7 m; the speed
+    towards it is cut to the barrier's."""
     crew = crew_guard([20.0, 0.0], (peer([14.0, 0.0], 0.3),))
     v = crew.constrain(np.array([20.0, 0.0]), np.array([-4.0, 0.0]))
-    assert v[0] == pytest.approx(barrier_speed(6.0 - 2.8, AIRFRAME))
+    assert v[0] == pytest.approx(barrier_speed(6.0 - 3.3, AIRFRAME))
     assert -4.0 < v[0] < 0.0 and crew.active
 
 
 def test_a_peer_never_pushes_a_drone_into_the_performers():
     """The drone at (3, 0), 1 m outside the performers' 2.0 m disc, with a peer 1 m behind it at
-    (4, 0): the peer's disc (2.5 m) pushes it out towards the performer at the exit speed, but the
+    (4, 0): the peer's disc (3.0 m) pushes it out towards the performer at the exit speed, but the
     performers' bound has the last word: no faster inwards than its stop to the disc allows."""
     crew = crew_guard([3.0, 0.0], (peer([4.0, 0.0]),))
     v = crew.constrain(np.array([3.0, 0.0]), np.zeros(2))
     assert -v[0] == pytest.approx(-barrier_speed(1.0, AIRFRAME))  # inwards no faster than that stop
-    assert -v[0] < barrier_speed(1.0 - 2.5, AIRFRAME)  # slower than the peer's push alone
+    assert -v[0] < barrier_speed(1.0 - 3.0, AIRFRAME)  # slower than the peer's push alone
 
 
 def test_the_last_resort_moves_a_setpoint_out_of_a_peers_separation():
@@ -65,3 +66,20 @@ def test_the_last_resort_moves_a_setpoint_out_of_a_peers_separation():
     assert moved == pytest.approx(1.1)
     np.testing.assert_allclose(v, [0.0, 0.5])
     np.testing.assert_allclose(a, [0.0, 0.0])
+
+
+def test_the_crews_view_leaves_the_viewpoints_out_of_each_others_shot():
+    """A peer on the circle (R = 3.8 m) at azimuth 0: by the inscribed-angle theorem a camera at
+    central angle D from it sees it (180 - D) / 2 off its axis, so with a half view of 43 degrees
+    the azimuths within 180 - 86 = 94 degrees of it are allowed, less those nearer than 2.5 m
+    (a chord of 2.5 m is 2 asin(2.5 / 7.6) = 38.4 degrees)."""
+    from dronecine.planners.crew_view import crew_view, within_view
+
+    az = np.arange(0.0, 360.0, 1.0)
+    w = crew_view(az, np.zeros(2), 3.8, (peer([3.8, 0.0]),), 43.0, 2.5)
+    d = np.minimum(az, 360.0 - az)  # the central angle to the peer
+    np.testing.assert_array_equal(w, (d < 94.0) & (d >= 38.4))
+    assert crew_view(az, np.zeros(2), 3.8, (), 43.0, 2.5).all()  # alone: everywhere
+    # a map steered clear: allowed azimuths keep their quality, the rest point to the nearest allowed
+    q = within_view(np.full(360, 0.5), w, az)
+    assert q[60] == 0.5 and q[0] == pytest.approx(-39.0 / 360.0) and q[180] == pytest.approx(-(180.0 - 93.0) / 360.0)

@@ -29,7 +29,7 @@ from dronecine.plans import AzimuthPlan
 from dronecine.registry import Registry
 from dronecine.skeleton import Motion, Take
 from dronecine.vehicles import IDENTIFIED, VEHICLES, SimulatedVehicle, vehicle_factory
-from dronecine.vehicles.disturbances import WindField
+from dronecine.vehicles.disturbances import PositionEstimateError, WindField
 
 MIN_DURATION_S = 1.0  # a take shorter than this cannot be filmed (the planners' windows need it)
 
@@ -100,12 +100,18 @@ def make_planner(name: str, airframe: AirframeLimits = AirframeLimits(), safety:
     return build_planner(cfg)
 
 
-def build_vehicle(cfg: EpisodeConfig, duration: float, seed: int, wind: WindField | None = None) -> SimulatedVehicle:
+def build_vehicle(cfg: EpisodeConfig, duration: float, seed: int, wind: WindField | None = None,
+                  crew_error: PositionEstimateError | None = None) -> SimulatedVehicle:
     """The simulated vehicle ``cfg.vehicle`` with the configuration's disturbances (flying in
-    ``wind``, a stage's field, where given; else in its own, drawn from ``seed``)."""
+    ``wind``, a stage's field, where given; else in its own, drawn from ``seed``); with
+    ``crew_error`` (a crew's drone 0's estimate error) its drift shares
+    ``estimate.crew_correlation`` of that one's."""
     if not check_vehicle(cfg).simulated:
         raise OptionError(f"--vehicle {cfg.vehicle} is not simulated in-process (it flies through the live path)")
-    return vehicle_factory(cfg.vehicle)(cfg.disturbances, duration, cfg.sim_dt, seed, wind=wind)
+    vehicle = vehicle_factory(cfg.vehicle)(cfg.disturbances, duration, cfg.sim_dt, seed, wind=wind)
+    if crew_error is not None:
+        vehicle.error = vehicle.error.shared_with(crew_error, cfg.disturbances.estimate.crew_correlation)
+    return vehicle
 
 
 def build_detector(cfg: EpisodeConfig, motion: Motion | Take | None = None) -> Detector:
@@ -133,7 +139,8 @@ class Parts:
 
 def compose(cfg: EpisodeConfig, motion: Motion | Take | None, period: float, *, seed: int = 0, live: bool = False,
             planner: Planner | None = None, vehicle: SimulatedVehicle | None = None,
-            detector: Detector | None = None, wind: WindField | None = None) -> Parts:
+            detector: Detector | None = None, wind: WindField | None = None,
+            crew_error: PositionEstimateError | None = None) -> Parts:
     """Every part of an episode (``live=False``: a simulated vehicle too, in ``wind`` where given)
     or a live flight, from ``cfg`` and the take ``motion``; the parts given are used as they are."""
     if motion is not None:
@@ -145,7 +152,7 @@ def compose(cfg: EpisodeConfig, motion: Motion | Take | None, period: float, *, 
         planner.rehearse(motion, cfg.plan)  # a rehearsed planner passed in still needs its rehearsal
     if vehicle is None and kind is not None and kind.simulated:
         assert motion is not None, "a simulated episode needs its take"
-        vehicle = build_vehicle(cfg, motion.duration, seed, wind)
+        vehicle = build_vehicle(cfg, motion.duration, seed, wind, crew_error)
     if detector is None:
         detector = build_detector(cfg, motion)
     return Parts(planner, build_director(cfg, planner, period), vehicle, detector)

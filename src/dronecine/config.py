@@ -174,10 +174,13 @@ class SafetyConfig:
     # nearest any drone came, over four methods x three seeds, 1.20 / 1.35 / 1.66 / 1.92 m)
     route_clearance: float = 1.3
     drone_separation: float = 2.0  # m: no drone nearer another of the crew by truth (spec v4 section 10)
+    # m: what the crew's guard adds round another drone for the error of the drones' relative
+    # position (their estimates' drifts, a GNSS origin's fix) beside its tracking error
+    drone_margin: float = 1.0
 
     def __post_init__(self) -> None:
         check_ranges(self, "safety", {"safe_distance": (0.0, 100.0), "margin": (0.0, 100.0),
-                                      "drone_separation": (0.0, 100.0),
+                                      "drone_separation": (0.0, 100.0), "drone_margin": (0.0, 100.0),
                                       "subject_filter_hz": (1e-3, 1e3), "reaction_s": (0.0, 10.0),
                                       "approach_offset_weight": (0.0, 1.0), "breach_clearance": (0.0, 100.0),
                                       "route_clearance": (1.0, 10.0)})
@@ -187,6 +190,12 @@ class SafetyConfig:
         """How far from every performer's joint a drone starts, takes off and is placed: the safe
         distance and the margin (the guard's disc adds the body's reach and the tracking to it)."""
         return self.safe_distance + self.margin
+
+    @property
+    def drone_keep_out(self) -> float:
+        """How far a drone keeps, by estimate, from another drone of its crew (their tracking errors
+        added): the separation and the margin for the drones' relative position."""
+        return self.drone_separation + self.drone_margin
 
 
 @dataclass(frozen=True)
@@ -225,9 +234,8 @@ class RelativeSensingConfig:
 
 @dataclass(frozen=True)
 class EditConfig:
-    """The crew's editor (spec v4 section 10): the live cut and the offline edit keep every shot
-    at least ``min_shot_s`` long, unless its camera loses the subject or another drone comes into
-    its view."""
+    """A crew's editor (spec v4 section 10): the cut and the edit keep every shot ``min_shot_s``
+    long, unless its camera loses the subject or another drone comes into its view."""
 
     min_shot_s: float = 2.0  # s
 
@@ -296,13 +304,16 @@ class EstimateErrorConfig:
     fusion_hz: float = 1.0  # Hz, the fast error's band limit (spec v2)
     drift_hz: float = 0.2  # Hz, how fast the drift enters the fused estimate (interpretation, docs/method.md)
     imu_hz: float = 5.0  # Hz, first-order pre-filter of the fast error: the velocity estimate has no white part
+    # a crew: the share of drone 0's slow drift in drone k's (receivers metres apart share most of
+    # their GNSS error); each drone's stays 0.7 m, their relative 0.7 sqrt(2 (1 - 0.9)) = 0.31 m
+    crew_correlation: float = 0.9
 
     def __post_init__(self) -> None:
         check_ranges(self, "estimate", {
             "sigma_horizontal": (0.0, 100.0), "sigma_vertical": (0.0, 100.0), "correlation_time": (1e-3, 1e4),
             "white_sigma": (0.0, 10.0), "gps_rate": (1e-3, 1000.0), "sigma_heading_deg": (0.0, 180.0),
             "heading_correlation_time": (1e-3, 1e4), "fusion_hz": (1e-3, 1000.0), "drift_hz": (1e-3, 1000.0),
-            "imu_hz": (1e-3, 1000.0)})
+            "imu_hz": (1e-3, 1000.0), "crew_correlation": (0.0, 1.0)})
 
 
 @dataclass(frozen=True)

@@ -188,13 +188,15 @@ def crew_summary(recs: list[Recording], motion: Motion | Take, min_shot_s: float
     """A crew's take (spec v4 section 10): the cut, the edit, the best camera at every frame, each
     camera's own error, the shots, the other drones in view, the separation and the breaches; for a
     take of several performers the occlusion and both-framed of the edit and the cut. The cut and
-    the edit at every frame under ``"programme"`` (not pooled)."""
+    the edit at every frame under ``"programme"`` (not pooled). ``shot_min_s`` is of the shots a
+    cut ended (the last one the take ends, however short)."""
     cfg = recs[0].config
     sheet, fms = camera_sheet(recs, motion)
     L = min_shot_frames(cfg.edit.min_shot_s if min_shot_s is None else min_shot_s, cfg.camera_rate)
     cut, edit = live_cut(sheet, L), offline_edit(sheet, L)
     cut_shots = shots(cut, sheet.t)
     lengths = np.array([s[2] for s in cut_shots])
+    cut_away = lengths[:-1] if len(lengths) > 1 else lengths  # the last shot is ended by the take, not a cut
     separation = min(r.separation_min for r in recs)
     out = {
         "drones": len(recs), "frames": int(len(sheet.t)),
@@ -207,7 +209,7 @@ def crew_summary(recs: list[Recording], motion: Motion | Take, min_shot_s: float
         "drone_in_view_program_fraction": float(read(sheet.in_view, cut).mean()),
         "drone_in_view_edit_fraction": float(read(sheet.in_view, edit).mean()),
         "drone_in_view_fraction": float(sheet.in_view.mean()),
-        "shots": len(cut_shots), "shot_mean_s": float(lengths.mean()), "shot_min_s": float(lengths.min()),
+        "shots": len(cut_shots), "shot_mean_s": float(lengths.mean()), "shot_min_s": float(cut_away.min()),
         "edit_shots": len(shots(edit, sheet.t)),
         "safety_breaches": int(sum(r.clearance_min < cfg.safety.breach_clearance for r in recs)),
         "clearance_min_m": float(min(r.clearance_min for r in recs)),

@@ -50,8 +50,9 @@ def run_crew(motion: Motion | Take, cfg: EpisodeConfig = EpisodeConfig(), drones
     method = cfg.method
     for k in range(drones):
         # without a plan file a rehearsed method's rehearsal is the performance itself (the couple's)
-        wind = crew[0].vehicle.wind if crew else None
-        parts = compose(cfg, filmed, cfg.sim_dt, seed=drone_seed(seed, k), wind=wind)
+        wind = crew[0].vehicle.wind if crew else None  # the stage's wind and, in part, its GNSS error
+        error = crew[0].vehicle.error if crew else None
+        parts = compose(cfg, filmed, cfg.sim_dt, seed=drone_seed(seed, k), wind=wind, crew_error=error)
         assert parts.vehicle is not None
         crew.append(SimulatedDrone(parts.vehicle, parts.director, parts.detector))
         method = getattr(parts.planner, "name", cfg.method)

@@ -1,4 +1,5 @@
-"""One filmed episode and everything it writes (``dronecine film``)."""
+"""One filmed episode and everything it writes (``dronecine film``): one drone's, or a crew's
+(``film --drones N``: each drone's outputs in ``drone_K/``, the programme beside them)."""
 
 from __future__ import annotations
 
@@ -54,4 +55,49 @@ def write_outputs(rec: Recording, motion: Motion | Take, cfg: EpisodeConfig, out
     from dronecine.render.html_report import write_report
 
     write_report(out, summary, cfg.to_dict(), videos=video)
+    return summary
+
+
+CUT_COLUMNS = ("t", "live_camera", "edit_camera", "live_viewpoint_error_deg", "edit_viewpoint_error_deg",
+               "live_drone_in_view", "edit_drone_in_view", "live_framed", "edit_framed")
+
+
+def film_crew(motion: Motion | Take, cfg: EpisodeConfig, drones: int, out_dir: str | Path,
+              instant: float | None = None, video: bool = True, video_size: tuple[int, int] = (640, 360),
+              progress: Callable[[float], None] | None = None) -> dict:
+    """Fly ``motion`` with a crew of ``drones`` and write, into ``out_dir``: each drone's film
+    outputs in ``drone_K/`` (its camera's ``footage.mp4``, not its overview), ``cut.csv`` (every
+    frame's live and edit camera with their figures), ``crew_topview.png``, ``program.mp4``,
+    ``edit.mp4``, ``multiview.mp4``, ``metrics.json`` and ``report.html``; returns the crew's
+    figures (spec v4 section 10)."""
+    import csv
+
+    from dronecine.editing import crew_summary, read
+    from dronecine.episode import run_crew
+    from dronecine.files import atomic_output
+    from dronecine.render.crew import crew_top_view, write_crew_films
+    from dronecine.render.html_report import write_crew_report
+
+    recs = run_crew(motion, cfg, drones, progress)
+    crew = crew_summary(recs, motion)
+    programme = crew.pop("programme")
+    sheet, cut, edit, fms = programme["sheet"], programme["cut"], programme["edit"], programme["frame_metrics"]
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    per_drone = [write_outputs(rec, motion, cfg, out / f"drone_{k}", instant, video=False,
+                               extra={"drone": k}) for k, rec in enumerate(recs)]
+    with atomic_output(out / "cut.csv") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(CUT_COLUMNS)
+        columns = (read(sheet.error_deg, cut), read(sheet.error_deg, edit), read(sheet.in_view, cut),
+                   read(sheet.in_view, edit), read(sheet.framed, cut), read(sheet.framed, edit))
+        for i in range(len(sheet.t)):
+            w.writerow([f"{sheet.t[i]:.4f}", int(cut[i]), int(edit[i]), f"{columns[0][i]:.3f}", f"{columns[1][i]:.3f}",
+                        *(int(c[i]) for c in columns[2:])])
+    crew_top_view(recs, sheet, cut, edit, fms[0].subject_centroid[:, :2], out / "crew_topview.png")
+    if video:
+        write_crew_films(recs, sheet, cut, edit, motion, out, video_size)
+    summary = {"clip": motion.name, "method": recs[0].method, **crew, "per_drone": per_drone}
+    write_json({"summary": summary, "config": cfg.to_dict(), "source": motion.source}, out / "metrics.json")
+    write_crew_report(out, summary, cfg.to_dict(), drones, videos=video)
     return summary

@@ -115,6 +115,27 @@ def print_crew(result: dict) -> None:
         console.print(t)
 
 
+def print_crew_summary(crew: dict, out_dir: str) -> None:
+    """One crew's take: the programme's figures and each camera's, and where the files are."""
+    t = Table(title=f"{crew['clip']} — a crew of {crew['drones']}, method {crew['method']}")
+    t.add_column("figure")
+    t.add_column("value", justify="right")
+    for label, value in (
+            ("cut (live) viewpoint error", f"{crew['cut_viewpoint_error_deg']:.1f}°"),
+            ("edit viewpoint error", f"{crew['edit_viewpoint_error_deg']:.1f}°"),
+            ("best camera at every frame", f"{crew['best_camera_viewpoint_error_deg']:.1f}°"),
+            ("each camera", " / ".join(f"{e:.1f}°" for e in crew["camera_viewpoint_error_deg"])),
+            ("shots (mean, shortest)", f"{crew['shots']} ({crew['shot_mean_s']:.1f} s, {crew['shot_min_s']:.1f} s)"),
+            ("another drone in the programme / any camera",
+             f"{100 * crew['drone_in_view_program_fraction']:.1f} % / {100 * crew['drone_in_view_fraction']:.1f} %"),
+            ("separation min by truth", f"{crew['separation_min_m']:.2f} m"),
+            ("clearance min by truth", f"{crew['clearance_min_m']:.2f} m"),
+            ("crew / safety breaches", f"{crew['crew_breaches']} / {crew['safety_breaches']}")):
+        t.add_row(label, value)
+    console.print(t)
+    console.print(f"wrote {out_dir}/report.html (program.mp4, edit.mp4, multiview.mp4, cut.csv, drone_K/)")
+
+
 def print_retries(result: dict) -> None:
     """Under a table: every episode flown again (an SITL run that failed), with why it failed."""
     rows = [*result.get("clips", []), *result.get("clips_vision", []), *result.get("couples", {}).get("takes", [])]
@@ -203,11 +224,14 @@ def print_stress(result: dict) -> None:
     guard = "; " + describe(changed) if changed else ""
     takes = result.get("takes") or {}
     two = (" — takes of two: " + ", ".join(f"{n} {k}" for k, n in takes.items())) if takes else ""
-    t = Table(title=f"dronecine stress — {result['episodes']} episodes, {result['vehicle']}, seed {result['seed']}"
-                    f"{guard}{two}")
+    crew = f", crews of {result['drones']}" if result.get("drones", 1) > 1 else ""
+    t = Table(title=f"dronecine stress — {result['episodes']} episodes, {result['vehicle']}{crew}, "
+                    f"seed {result['seed']}{guard}{two}")
     for col in ("invariant", "violations", "episode seeds (first 5)"):
         t.add_column(col, justify="left" if col != "violations" else "right")
     for kind, seeds in result["violations"].items():
+        if kind == "separation" and not crew:
+            continue  # one drone has no one to keep apart from
         t.add_row(kind, f"[bold red]{len(seeds)}[/bold red]" if seeds else "0", " ".join(str(s) for s in seeds[:5]))
     console.print(t)
     cases = result["cases"]
@@ -220,6 +244,8 @@ def print_stress(result: dict) -> None:
                       f"{max(r['longest_loss_s'] for r in cases):.2f} s")
         console.print(f"the guard's last resort moved a setpoint out in {result['projected_episodes']} episode(s), "
                       f"by at most {100 * result['projected_max_m']:.1f} cm")
+        if crew:
+            console.print(f"minimum separation between drones by truth {result['separation_min_m']:.2f} m")
 
 
 def _num(v: float | None, spec: str) -> str:

@@ -69,24 +69,29 @@ def nearest_joint_distance(point_xy: np.ndarray, joints: np.ndarray) -> float:
     return float(np.min(np.hypot(joints[:, 0] - point_xy[0], joints[:, 1] - point_xy[1])))
 
 
-def clear_azimuth(center: np.ndarray, azimuth: float, circle, others: np.ndarray | None, clearance: float) -> float:
+def clear_azimuth(center: np.ndarray, azimuth: float, circle, others: np.ndarray | None, clearance: float,
+                  drones: np.ndarray | None = None, separation: float = 0.0) -> float:
     """The azimuth (rad) on ``circle`` round ``center`` nearest ``azimuth`` (whole degrees, either
     way, the smaller turn first) whose point is at least ``clearance`` horizontally from every joint
-    of ``others`` ``(..., 3)``; ``azimuth`` itself without others; where none is clear, the one
-    farthest from them. The start
-    pose of a take of several performers (the spec's is in front of the lead: where the partner
-    stands)."""
-    if others is None or not np.size(others):
+    of ``others`` ``(..., 3)`` and ``separation`` from every position of ``drones`` ``(D, 3)`` (a
+    crew's drones already placed); ``azimuth`` itself with neither; where none is clear, the one
+    farthest from them (by how far short it falls). The start pose of a take of several performers
+    (the spec's is in front of the lead: where the partner stands), and of a crew's drones."""
+    theirs = None if others is None or not np.size(others) else np.asarray(others, dtype=float).reshape(-1, 3)
+    placed = None if drones is None or not np.size(drones) else np.asarray(drones, dtype=float).reshape(-1, 3)
+    if theirs is None and placed is None:
         return azimuth
-    theirs = np.asarray(others, dtype=float).reshape(-1, 3)
     best, best_d = azimuth, -math.inf
     for turn in sorted(range(-180, 181), key=lambda d: (abs(d), d)):
         a = azimuth + math.radians(turn)
-        d = nearest_joint_distance(circle_point(center, a, circle)[:2], theirs)
-        if d >= clearance:
+        p = circle_point(center, a, circle)[:2]
+        short = 0.0 if theirs is None else clearance - nearest_joint_distance(p, theirs)
+        if placed is not None:
+            short = max(short, separation - float(np.min(np.hypot(*(placed[:, :2] - p).T))))
+        if short <= 0.0:
             return a
-        if d > best_d + 1e-12:
-            best, best_d = a, d
+        if -short > best_d + 1e-12:
+            best, best_d = a, -short
     return best  # nowhere on the circle is clear: the farthest from everyone
 
 

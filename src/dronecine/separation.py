@@ -5,7 +5,7 @@ A drone knows each other drone by what that drone says of itself (:class:`~drone
 its estimated position and velocity and how far it trails its setpoint). Round each it keeps a disc
 of radius
 
-    rho = drone_separation + the peer's tracking error + this drone's tracking margin + margin
+    rho = drone_separation + drone_margin + the peer's tracking error + this drone's tracking margin
 
 (this drone's tracking margin: how much nearer the peer the vehicle is than its reference, as the
 performers' guard counts it), and bounds the reference's velocity *relative to the peer* towards it
@@ -45,7 +45,7 @@ class CrewGuard:
         for peer in peers:
             p = np.asarray(peer.position, dtype=float)[:2]
             tracking = tracking_margin(vehicle_xy, reference_xy, p)
-            rho = self.cfg.drone_separation + peer.tracking_error_m + tracking + self.cfg.margin
+            rho = self.cfg.drone_keep_out + peer.tracking_error_m + tracking
             self.peers.append((p, np.asarray(peer.velocity, dtype=float)[:2], rho))
         self.active = False
 

@@ -160,9 +160,14 @@ class SimulatedStage:
         others = np.stack([m.joints[0] for m in self.others]) if self.others else None
         self.i, self._k = 0, 0
         poses = []
+        safety = self.cfg.safety
+        placed: list[np.ndarray] = []  # the crew's start positions so far: none nearer than the separation
         for drone in self.drones:
-            pos0, yaw0, pitch0 = start_pose(self.motion, self.cfg.circle, others, self.cfg.safety.keep_out_radius,
-                                            self.cast.couple, start_turn(drone.index, len(self.drones)))
+            pos0, yaw0, pitch0 = start_pose(self.motion, self.cfg.circle, others, safety.keep_out_radius,
+                                            self.cast.couple, start_turn(drone.index, len(self.drones)),
+                                            np.array(placed) if placed else None,
+                                            safety.drone_keep_out)
+            placed.append(pos0)
             drone.vehicle.reset(pos0, yaw0)
             drone.gimbal = Gimbal(self.cfg.gimbal, pitch0)
             drone.true = drone.vehicle.truth()

@@ -16,7 +16,8 @@ from dronecine.skeleton import Motion, Take, centroid
 
 
 def start_pose(motion: Motion, circle: ViewingCircle, others: np.ndarray | None = None,
-               clearance: float = 0.0, couple: bool = False, turn: float = 0.0) -> tuple[np.ndarray, float, float]:
+               clearance: float = 0.0, couple: bool = False, turn: float = 0.0, drones: np.ndarray | None = None,
+               separation: float = 0.0) -> tuple[np.ndarray, float, float]:
     """Spec section 5: on the circle in front of the subject (azimuth = facing at t = 0), at
     height H, camera on ``c_0``. Returns (position, yaw, pitch).
 
@@ -28,13 +29,16 @@ def start_pose(motion: Motion, circle: ViewingCircle, others: np.ndarray | None 
     circle is centred on the couple centroid and the camera looks at it (section 9), and the turn
     clears every performer, the lead too (round the couple centroid the lead is nearer than R);
     the azimuth still starts from the lead's facing. ``turn`` (rad) is added to the facing before
-    the clearing turn: drone k of a crew of N starts ``k * pi / N`` round (spec v4 section 10)."""
+    the clearing turn: drone k of a crew of N starts ``k * pi / N`` round (spec v4 section 10),
+    and the turn keeps it ``separation`` from the start positions of ``drones`` (the crew's drones
+    before it: the partner's clearance may turn two drones onto one point)."""
     lead = motion.joints[0]
     theirs = None if others is None or not len(others) else np.asarray(others, dtype=float).reshape(-1, 3)
     c0 = centroid(lead) if theirs is None or not couple else centroid(np.concatenate([lead, theirs]))
     # round the couple centroid the lead is no longer 2.5 m away either: clear of everyone then
     keep_clear = theirs if theirs is None or not couple else np.concatenate([lead, theirs])
-    pos = circle_point(c0, clear_azimuth(c0, facing_azimuth(lead) + turn, circle, keep_clear, clearance), circle)
+    azimuth = clear_azimuth(c0, facing_azimuth(lead) + turn, circle, keep_clear, clearance, drones, separation)
+    pos = circle_point(c0, azimuth, circle)
     yaw, pitch = CameraAim.feed_forward(pos, c0)
     return pos, yaw, pitch
 

@@ -11,7 +11,9 @@ subject-sensor delay of 0-0.3 s, flies it, and checks, over every step of the cl
   nearest joint, by the drone's relative estimate;
 * ``clearance``: the true 3D distance to the nearest true joint never below the breach clearance;
 * ``not-reacquired``: every stretch with the subject out of the image (by truth) ends within
-  ``REACQUIRE_S``.
+  ``REACQUIRE_S``;
+* ``separation`` (``--drones N``, a crew flying the case, every drone checked as one is): no two
+  drones ever nearer than ``safety.drone_separation`` (2.0 m) by truth (spec v4 section 10).
 
 With ``two`` (``dronecine stress --couples``) every episode films a take of two performers, the
 couple protocol (spec v3 section 9), and the clearance invariants are to either of them. The
@@ -42,13 +44,14 @@ from dronecine.config import (
     EpisodeConfig,
     SubjectSensorConfig,
 )
-from dronecine.episode import run_episode
+from dronecine.episode import run_crew, run_episode
 from dronecine.guidance import facing_azimuth
 from dronecine.metrics import frame_metrics
 from dronecine.planners import PLANNERS
 from dronecine.skeleton import Motion, Take, centroid, make_take
 
-KINDS: tuple[str, ...] = ("non-finite", "envelope", "setpoint-clearance", "clearance", "not-reacquired")
+KINDS: tuple[str, ...] = ("non-finite", "envelope", "setpoint-clearance", "clearance", "not-reacquired",
+                          "separation")
 WINDOW_S = 8.0  # s of a clip per episode (the whole clip when shorter)
 REACQUIRE_S = 2.0  # s: the longest the subject may stay out of the image
 TOLERANCE = 1e-6
@@ -174,34 +177,45 @@ def case_config(case: StressCase, vehicle: str, base: EpisodeConfig = EpisodeCon
                    subject_sensor=SubjectSensorConfig(delay_s=case.delay_s))
 
 
-def run_case(args: tuple[StressCase, Motion | Take, str, EpisodeConfig]) -> dict:
-    """Fly one case (its clip already windowed, a take with its partner); its parameters, its
-    worst figures and the invariants it broke."""
-    case, clip, vehicle, base = args
+def run_case(args: tuple[StressCase, Motion | Take, str, EpisodeConfig, int]) -> dict:
+    """Fly one case (its clip already windowed, a take with its partner) with a crew of
+    ``drones``; its parameters, its worst figures over every drone and the invariants broken."""
+    case, clip, vehicle, base, drones = args
     cfg = case_config(case, vehicle, base)
-    rec = run_episode(clip, cfg)
+    recs = [run_episode(clip, cfg)] if drones == 1 else run_crew(clip, cfg, drones)
     env = cfg.airframe
-    p = rec.reference_peaks
-    violations = []
-    if not rec.finite:
-        violations.append("non-finite")
-    if (p.speed_xy > env.max_speed_xy + TOLERANCE or p.accel_xy > env.max_accel_xy + TOLERANCE
-            or p.jerk_xy > env.max_jerk_xy * (1 + 1e-3) or p.speed_z > env.max_speed_z + TOLERANCE
-            or p.yaw_rate_deg > env.max_yaw_rate_deg + TOLERANCE):
-        violations.append("envelope")
-    if rec.setpoint_clearance_min < cfg.safety.safe_distance - TOLERANCE:
-        violations.append("setpoint-clearance")
-    if rec.clearance_min < cfg.safety.breach_clearance:
-        violations.append("clearance")
-    fm = frame_metrics(rec, clip)
-    longest = _longest_run(fm.lost) / cfg.camera_rate
-    if longest > REACQUIRE_S:
-        violations.append("not-reacquired")
-    return {**asdict(case), "clip_name": clip.name, "vehicle": vehicle, "violations": violations,
-            "clearance_min_m": rec.clearance_min, "setpoint_clearance_min_m": rec.setpoint_clearance_min,
-            "longest_loss_s": longest, "projected_max_m": rec.projected_max, "peak_speed_xy": p.speed_xy,
-            "peak_accel_xy": p.accel_xy,
-            "peak_jerk_xy": p.jerk_xy, "lost_fraction": float(fm.lost.mean())}
+    violations: list[str] = []
+    worst: dict[str, float] = {"clearance_min_m": math.inf, "setpoint_clearance_min_m": math.inf,
+                               "longest_loss_s": 0.0, "projected_max_m": 0.0, "peak_speed_xy": 0.0,
+                               "peak_accel_xy": 0.0, "peak_jerk_xy": 0.0, "lost_fraction": 0.0}
+    for rec in recs:
+        p = rec.reference_peaks
+        broken = []
+        if not rec.finite:
+            broken.append("non-finite")
+        if (p.speed_xy > env.max_speed_xy + TOLERANCE or p.accel_xy > env.max_accel_xy + TOLERANCE
+                or p.jerk_xy > env.max_jerk_xy * (1 + 1e-3) or p.speed_z > env.max_speed_z + TOLERANCE
+                or p.yaw_rate_deg > env.max_yaw_rate_deg + TOLERANCE):
+            broken.append("envelope")
+        if rec.setpoint_clearance_min < cfg.safety.safe_distance - TOLERANCE:
+            broken.append("setpoint-clearance")
+        if rec.clearance_min < cfg.safety.breach_clearance:
+            broken.append("clearance")
+        fm = frame_metrics(rec, clip)
+        longest = _longest_run(fm.lost) / cfg.camera_rate
+        if longest > REACQUIRE_S:
+            broken.append("not-reacquired")
+        if rec.separation_min < cfg.safety.drone_separation:
+            broken.append("separation")
+        violations += [k for k in broken if k not in violations]
+        for key, value, better in (("clearance_min_m", rec.clearance_min, min),
+                                   ("setpoint_clearance_min_m", rec.setpoint_clearance_min, min),
+                                   ("longest_loss_s", longest, max), ("projected_max_m", rec.projected_max, max),
+                                   ("peak_speed_xy", p.speed_xy, max), ("peak_accel_xy", p.accel_xy, max),
+                                   ("peak_jerk_xy", p.jerk_xy, max), ("lost_fraction", float(fm.lost.mean()), max)):
+            worst[key] = float(better(worst[key], value))
+    crew = {"drones": drones, "separation_min_m": min(r.separation_min for r in recs)} if drones > 1 else {}
+    return {**asdict(case), "clip_name": clip.name, "vehicle": vehicle, "violations": violations, **worst, **crew}
 
 
 def _longest_run(flags: np.ndarray) -> int:
@@ -215,17 +229,18 @@ def _longest_run(flags: np.ndarray) -> int:
 def stress(motions: Sequence[Motion], episodes: int, vehicle: str = "point-mass", seed: int = 0,
            workers: int = 1, methods: Sequence[str] | None = None, replay: int | None = None,
            on_done: Callable[[dict], None] | None = None, base: EpisodeConfig = EpisodeConfig(),
-           settings: dict | None = None, couples: Sequence[Take] = (), two: bool = False) -> dict:
+           settings: dict | None = None, couples: Sequence[Take] = (), two: bool = False, drones: int = 1) -> dict:
     """Run the stress episodes (or the one ``replay`` seed) on ``base``, every setting but the
     randomized ones (``settings``: what was changed, for the record); the JSON-ready result.
-    ``two`` flies takes of two performers (``couples``: the recorded ones, drawn among them)."""
+    ``two`` flies takes of two performers (``couples``: the recorded ones, drawn among them);
+    ``drones`` flies each episode with a crew of that many."""
     usable = [m for m in motions if m.duration >= MIN_DURATION_S]
     pairs = [c for c in couples if c.duration >= MIN_DURATION_S] if two else []
     methods = list(methods or PLANNERS.names)
     seeds = [replay] if replay is not None else case_seeds(seed, episodes)
     durations = [m.duration for m in usable]
     cases = [draw_case(s, len(usable), durations, methods, [c.duration for c in pairs], two) for s in seeds]
-    jobs = [(c, case_take(c, usable, pairs), vehicle, base) for c in cases]
+    jobs = [(c, case_take(c, usable, pairs), vehicle, base, drones) for c in cases]
     results: list[dict] = []
     if workers <= 1:
         for job in jobs:
@@ -239,7 +254,9 @@ def stress(motions: Sequence[Motion], episodes: int, vehicle: str = "point-mass"
                 if on_done:
                     on_done(res)
     by_kind = {k: [r["seed"] for r in results if k in r["violations"]] for k in KINDS}
-    return {"episodes": len(results), "vehicle": vehicle, "seed": seed, "methods": methods, "couples": two,
+    crew = {"drones": drones, "separation_min_m": min((r["separation_min_m"] for r in results), default=math.inf)} \
+        if drones > 1 else {}
+    return {"episodes": len(results), "vehicle": vehicle, "seed": seed, "methods": methods, "couples": two, **crew,
             "takes": {k: sum(r["partner_kind"] == k for r in results) for k in PARTNER_KINDS} if two else None,
             "safety": asdict(base.safety), "settings": dict(settings or {}), "config": base.to_dict(),
             "violations": by_kind, "clearance_min_m": min((r["clearance_min_m"] for r in results), default=math.inf),

@@ -10,10 +10,12 @@ from dronecine.cli.common import (
     episode_config,
     load_take,
     motion_options,
+    positive_int,
     sim_options,
     size_type,
     time_type,
 )
+from dronecine.errors import OptionError
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -26,6 +28,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     sp.add_argument("--method", choices=PLANNERS.names, default="paper", help="default paper")
     sp.add_argument("--out", metavar="DIR", default="out/film", help="output folder (default out/film)")
     sp.add_argument("--instant", type=time_type, help="time (s) of the Fig. 5 quality curves (default: mid-clip)")
+    sp.add_argument("--drones", type=positive_int, default=1, metavar="N",
+                    help="film with a crew of N drones (1-3) and an editor: each drone's outputs in drone_K/, "
+                         "the live cut (program.mp4), the offline edit (edit.mp4), multiview.mp4 and cut.csv")
     sp.add_argument("--no-video", action="store_true", help="skip footage.mp4 and overview.mp4")
     sp.add_argument("--video-size", type=size_type, default=(640, 360), metavar="WxH",
                     help="size of the rendered camera view (default 640x360)")
@@ -34,12 +39,28 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from dronecine.film import film
+    from dronecine.film import film, film_crew
+    from dronecine.stage import check_crew
 
+    check_crew(args.drones)
     cfg = replace(episode_config(args), method=args.method, feedback=args.feedback, render_size=args.video_size)
+    if args.drones > 1:
+        from dronecine.compose import vehicle_kind
+
+        if not vehicle_kind(cfg.vehicle).simulated:
+            raise OptionError(f"--drones {args.drones}: a crew flies simulated vehicles, not --vehicle {cfg.vehicle}")
     motion = load_take(args.motion, args)
     check_methods(cfg, [args.method], motion)
     from dronecine.report import progress_fraction
+
+    if args.drones > 1:
+        with progress_fraction(f"flying {motion.name} ({args.method}, {args.drones} drones)") as update:
+            crew = film_crew(motion, cfg, args.drones, args.out, instant=args.instant, video=not args.no_video,
+                             video_size=args.video_size, progress=update)
+        from dronecine.report import print_crew_summary
+
+        print_crew_summary(crew, args.out)
+        return 0
 
     with progress_fraction(f"flying {motion.name} ({args.method})") as update:
         summary = film(motion, cfg, args.out, instant=args.instant, video=not args.no_video,

@@ -35,6 +35,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     sp.add_argument("--couples", action="store_true",
                     help="takes of two performers, filmed as a couple: the folders' recorded couples (scenes.json), "
                          "solo clips danced side by side, and a dancer crossing between the drone and the other")
+    sp.add_argument("--drones", type=positive_int, default=1, metavar="N",
+                    help="fly every episode with a crew of N drones (1-3), the drones' separation by truth "
+                         "checked beside the other invariants (default 1)")
     sp.add_argument("--safety", action="append", default=[], metavar="NAME=V",
                     help="a safety guard setting, e.g. approach_offset_weight=0: the same as --set safety.NAME=V "
                          "(repeatable; default: the spec's)")
@@ -45,8 +48,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from dronecine.motion import default_motion_path, find_motion_files, load_motion
     from dronecine.report import print_stress, progress_bar
+    from dronecine.stage import check_crew
     from dronecine.stress import stress
 
+    check_crew(args.drones)
     # --safety NAME=V is --set safety.NAME=V, through the same parser
     base, settings = configured(args)
     options = load_options(args)
@@ -72,7 +77,8 @@ def run(args: argparse.Namespace) -> int:
             advance(f"{row['clip_name']} {row['method']}" + (" VIOLATION" if row["violations"] else ""))
 
         result = stress(motions, args.episodes, args.vehicle, args.seed, args.workers, args.method, args.replay,
-                        on_done=done, base=base, settings=settings, couples=couples, two=args.couples)
+                        on_done=done, base=base, settings=settings, couples=couples, two=args.couples,
+                        drones=args.drones)
     print_stress(result)
     write_result(result, args.json)
     return 1 if any(result["violations"].values()) else 0

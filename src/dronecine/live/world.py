@@ -214,10 +214,10 @@ class LiveWorld:
                 raise FlightAborted(f"a performer is {near:.2f} m from the take-off point (safety.safe_distance "
                                     f"{safety.safe_distance:g} m + margin {safety.margin:g} m): not taking off")
             if self.crew is not None and (drone := self.crew.board.nearest_drone(self.crew.drone, est.position)):
-                if drone[1] < safety.drone_separation + safety.margin:
+                if drone[1] < safety.drone_keep_out:
                     raise FlightAborted(f"drone {drone[0]} may be {max(drone[1], 0.0):.2f} m from the take-off point "
-                                        f"(safety.drone_separation {safety.drone_separation:g} m + margin "
-                                        f"{safety.margin:g} m): not taking off")
+                                        f"(safety.drone_separation {safety.drone_separation:g} m + drone_margin "
+                                        f"{safety.drone_margin:g} m): not taking off")
             self.event("taking off")
             ap.takeoff(self.cfg.circle.height)
             self.event(f"took off: {ap.mode}")

@@ -33,6 +33,7 @@ import numpy as np
 from dronecine.config import AirframeLimits, SafetyConfig, ViewingCircle, check_ranges
 from dronecine.geometry import wrap180
 from dronecine.planners.base import CentroidHistory, Observation, OrbitWaypoint
+from dronecine.planners.crew_view import crew_view, within_view
 from dronecine.viewpoint import couple_visibility, subject_projection, velocity_perpendicular
 
 SUBJECT_VELOCITY_WINDOW_S = 0.25  # s, for the direction the drone already orbits in
@@ -58,9 +59,14 @@ class PaperPlannerConfig:
     # filming a couple while it moves, weigh q_v by the worst-seen performer's visible fraction (off:
     # spec v3 section 9, q_v alone; an experiment for the occlusion target, docs/method.md section 18)
     visibility_moving: bool = False
+    # a crew (spec v4 section 10): no viewpoint with another drone within this angle of the
+    # camera's axis, nor this drone within it of the other's (the default lens's 33 degrees half
+    # field of view and a 10 degree margin; planners/crew_view.py); 0: the crew is not looked at
+    crew_half_view_deg: float = 43.0
 
     def __post_init__(self) -> None:
-        check_ranges(self, "planner", {"period": (0.02, 10.0), "alpha": (0.0, 1.0), "s_dec": (0.0, 100.0),
+        check_ranges(self, "planner", {"crew_half_view_deg": (0.0, 90.0),
+                                       "period": (0.02, 10.0), "alpha": (0.0, 1.0), "s_dec": (0.0, 100.0),
                                        "s_acc": (0.0, 100.0), "window_s": (1e-3, 10.0), "speed_threshold": (0.0, 10.0)})
         if self.search not in SEARCHES:
             raise ValueError(f"planner.search must be one of {', '.join(SEARCHES)}, got {self.search!r}")
@@ -169,6 +175,10 @@ class PaperPlanner:
             q = q * couple_visibility(obs.performers, self.circle)
         if self.cfg.fold_180:
             q = fold_180(q)
+        if obs.peers and self.cfg.crew_half_view_deg > 0.0:  # a crew: the viewpoints the others leave
+            allowed = crew_view(self.circle.azimuths_deg, obs.centroid[:2], self.circle.radius, obs.peers,
+                                self.cfg.crew_half_view_deg, self.safety.drone_keep_out)
+            q = within_view(q, allowed, self.circle.azimuths_deg)
         return q, moving, d
 
     def plan(self, obs: Observation) -> OrbitWaypoint:

@@ -26,7 +26,8 @@ from dronecine.records import Recording  # noqa: E402
 from dronecine.viewpoint import QualityMaps  # noqa: E402
 
 
-def _save(fig, path: str | Path) -> None:
+def save_figure(fig, path: str | Path) -> None:
+    """Write ``fig`` as a PNG at ``path`` (the file appears complete or not at all) and close it."""
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
@@ -79,7 +80,7 @@ def top_view(rec: Recording, fm: FrameMetrics, path: str | Path, every: float = 
                     if fm.couple else ""))
     ax.legend(loc="best", fontsize=8)
     ax.grid(alpha=0.3)
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def quality_curves(fm: FrameMetrics, index: int, path: str | Path) -> None:
@@ -98,7 +99,7 @@ def quality_curves(fm: FrameMetrics, index: int, path: str | Path) -> None:
     ax.legend(fontsize=8, loc="lower right")
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def quality_map(rec: Recording, fm: FrameMetrics, path: str | Path) -> None:
@@ -123,7 +124,7 @@ def quality_map(rec: Recording, fm: FrameMetrics, path: str | Path) -> None:
                  else "Active viewpoint quality over time (yellow = high)")
     ax.legend(fontsize=8, loc="upper right")
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def azimuth_tracks(maps: QualityMaps, tracks: dict[str, tuple[np.ndarray, np.ndarray]], path: str | Path,
@@ -144,7 +145,7 @@ def azimuth_tracks(maps: QualityMaps, tracks: dict[str, tuple[np.ndarray, np.nda
     ax.set_title(title or "Active viewpoint quality over time (yellow = high)")
     ax.legend(fontsize=8, loc="upper right", framealpha=0.6)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def methods_plane(result: dict, path: str | Path) -> None:
@@ -164,7 +165,7 @@ def methods_plane(result: dict, path: str | Path) -> None:
     ax.set_title(f"Methods on {len({r['clip'] for r in result['clips']})} clips, seed {result['config']['seed']}")
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def error_distributions(fm: FrameMetrics, path: str | Path, label: str = "") -> None:
@@ -181,7 +182,7 @@ def error_distributions(fm: FrameMetrics, path: str | Path, label: str = "") -> 
     if label:
         fig.suptitle(label)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def safety(rec: Recording, fm: FrameMetrics, path: str | Path) -> None:
@@ -214,7 +215,7 @@ def safety(rec: Recording, fm: FrameMetrics, path: str | Path) -> None:
     ax.legend(fontsize=8, loc="upper right")
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def pareto_plot(result: dict, path: str | Path) -> None:
@@ -244,7 +245,7 @@ def pareto_plot(result: dict, path: str | Path) -> None:
     axes[0].legend(fontsize=8, loc="best")
     fig.suptitle(f"dronecine sweep — {len(result['clips'])} clips × seeds {result['seeds']}")
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def identified_figure(t: np.ndarray, sp_position: np.ndarray, position: np.ndarray, model_position: np.ndarray,
@@ -266,4 +267,4 @@ def identified_figure(t: np.ndarray, sp_position: np.ndarray, position: np.ndarr
     axes[3].set_xlabel("time (s)")
     axes[0].legend(loc="upper right", fontsize=8)
     axes[0].set_title(f"identified closed loop{': ' + title if title else ''}")
-    _save(fig, path)
+    save_figure(fig, path)

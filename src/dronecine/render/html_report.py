@@ -75,6 +75,55 @@ def _table(summary: dict) -> str:
     return f"<table class='metrics'>{rows}</table>"
 
 
+def _page(title: str, body: str) -> str:
+    return f"""<!doctype html>
+<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>
+<style>
+body {{ font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1100px; color: #222; }}
+figure {{ margin: 1.5em 0; }} img.figure, video {{ max-width: 100%; border: 1px solid #ddd; }}
+table.metrics {{ border-collapse: collapse; }} table.metrics th, table.metrics td {{ padding: 2px 10px;
+ border-bottom: 1px solid #eee; text-align: left; }} pre {{ background: #f6f6f6; padding: 1em; overflow: auto; }}
+#selfcheck {{ color: #777; font-size: 0.9em; }}
+</style></head>
+<body>
+<h1>{html.escape(title)}</h1>
+<p id="selfcheck">self-check: running…</p>
+{body}
+{_CHECK}
+</body></html>
+"""
+
+
+def _videos(items: tuple[tuple[str, str, int], ...]) -> str:
+    return "".join(f"<figure><video controls muted preload='auto' width='{w}'><source src='{name}' type='video/mp4'>"
+                   f"</video><figcaption>{html.escape(caption)}</figcaption></figure>" for name, caption, w in items)
+
+
+def write_crew_report(out_dir: str | Path, summary: dict, config: dict, drones: int, videos: bool) -> Path:
+    """The crew's page: the programme (the live cut), the edit, the multiview and each camera's
+    footage, the top view with the shots, the crew's figures and every drone's own report."""
+    out = Path(out_dir)
+    films = _videos((("program.mp4", "The programme: the live cut", 640),
+                     ("edit.mp4", "The offline edit", 640),
+                     ("multiview.mp4", "Every camera, the live one framed in red (a vision mixer's multiview)",
+                      960))
+                    + tuple((f"drone_{k}/footage.mp4", f"Camera {k}", 480) for k in range(drones))) if videos else ""
+    crew = {k: v for k, v in summary.items() if k != "per_drone"}
+    links = " ".join(f"<a href='drone_{k}/report.html'>drone {k}</a>" for k in range(drones))
+    title = f"dronecine — {summary.get('clip', '')}, a crew of {drones}, method {summary.get('method', '')}"
+    body = f"""<h2>Footage</h2>{films or "<p>(videos skipped: --no-video)</p>"}
+<h2>Figures</h2><figure><img class='figure' src='crew_topview.png' alt='top view'><figcaption>Every drone's path
+(thick where it was live), and the cut and the edit as shots coloured by camera</figcaption></figure>
+<h2>Metrics</h2>{_table(crew)}
+<p>Each drone's own report: {links}. Per frame: <a href="cut.csv">cut.csv</a>, each drone's
+trajectory.csv; everything as JSON: <a href="metrics.json">metrics.json</a>.</p>
+<h2>Configuration</h2><pre>{html.escape(json.dumps(config, indent=2))}</pre>"""
+    path = out / "report.html"
+    with atomic_output(path) as fh:
+        fh.write(_page(title, body))
+    return path
+
+
 def write_report(out_dir: str | Path, summary: dict, config: dict, videos: bool) -> Path:
     out = Path(out_dir)
     figures = "".join(

@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 from typing import Protocol
 
@@ -149,12 +150,13 @@ class PositionEstimateError:
     def __init__(self, cfg: EstimateErrorConfig, duration: float, dt: float, rng: np.random.Generator) -> None:
         self.dt = dt
         n = int(math.ceil(duration / dt)) + 2
-        self._vel = np.zeros((n, 3))
-        if not cfg.enabled:
-            self._pos = np.zeros((n, 3))
-            self._heading = np.zeros(n)
-            return
-        if cfg.fused:
+        # the slow drift and the fast error apart (a crew shares part of the drift: shared_with)
+        self._drift_pos = np.zeros((n, 3))
+        self._drift_vel = np.zeros((n, 3))
+        self._fast_pos = np.zeros((n, 3))
+        self._fast_vel = np.zeros((n, 3))
+        self._heading = np.zeros(n)
+        if cfg.enabled and cfg.fused:
             warm = int(round(FUSION_WARMUP_S / dt))
             m = n + warm
             bias = np.concatenate([gauss_markov(m, dt, cfg.sigma_horizontal, cfg.correlation_time, rng, dims=2),
@@ -163,16 +165,37 @@ class PositionEstimateError:
             fast = rng.standard_normal((m, 3)) * (cfg.white_sigma / lowpass_gain(ad, bd))
             pos_f, vel_f = lowpass_series(fast, ad, bd)
             pos_d, vel_d = lowpass_series(bias, *second_order_lowpass(cfg.drift_hz, dt))
-            self._pos, self._vel = (pos_d + pos_f)[warm:], (vel_d + vel_f)[warm:]
-        else:
+            self._drift_pos, self._drift_vel = pos_d[warm:], vel_d[warm:]
+            self._fast_pos, self._fast_vel = pos_f[warm:], vel_f[warm:]
+        elif cfg.enabled:
             bias_h = gauss_markov(n, dt, cfg.sigma_horizontal, cfg.correlation_time, rng, dims=2)
             bias_v = gauss_markov(n, dt, cfg.sigma_vertical, cfg.correlation_time, rng, dims=1)
             hold = max(1, int(round(1.0 / (cfg.gps_rate * dt))))
             white = rng.normal(0.0, cfg.white_sigma, (n // hold + 1, 3))
-            white = np.repeat(white, hold, axis=0)[:n]
-            self._pos = np.concatenate([bias_h, bias_v], axis=1) + white
-        self._heading = gauss_markov(n, dt, math.radians(cfg.sigma_heading_deg),
-                                     cfg.heading_correlation_time, rng)[:, 0]
+            self._drift_pos = np.concatenate([bias_h, bias_v], axis=1)
+            self._fast_pos = np.repeat(white, hold, axis=0)[:n]
+        if cfg.enabled:
+            self._heading = gauss_markov(n, dt, math.radians(cfg.sigma_heading_deg),
+                                         cfg.heading_correlation_time, rng)[:, 0]
+        self._combine()
+
+    def _combine(self) -> None:
+        self._pos = self._drift_pos + self._fast_pos
+        self._vel = self._drift_vel + self._fast_vel
+
+    def shared_with(self, lead: PositionEstimateError, correlation: float) -> PositionEstimateError:
+        """This error with its slow drift correlated ``correlation`` with ``lead``'s (a crew's drone
+        0's): ``correlation * lead's + sqrt(1 - correlation^2) * its own``, so that its size stays
+        the spec's while receivers metres apart share most of it; the fast error and the heading
+        stay its own."""
+        out = copy.copy(self)
+        own = math.sqrt(max(1.0 - correlation * correlation, 0.0))
+        n = min(len(self._drift_pos), len(lead._drift_pos))
+        out._drift_pos = correlation * lead._drift_pos[:n] + own * self._drift_pos[:n]
+        out._drift_vel = correlation * lead._drift_vel[:n] + own * self._drift_vel[:n]
+        out._fast_pos, out._fast_vel, out._heading = self._fast_pos[:n], self._fast_vel[:n], self._heading[:n]
+        out._combine()
+        return out
 
     def _k(self, t: float) -> int:
         return min(int(round(t / self.dt)), len(self._heading) - 1)
