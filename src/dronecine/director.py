@@ -120,7 +120,7 @@ class Director:
         offset = self.relative.offset.copy()
         others = None if obs.others is None else obs.others + offset
         return Observation(obs.t, obs.joints + offset, obs.own, obs.camera, offset, obs.joints_age, others, obs.couple,
-                           obs.fresh, obs.peers)
+                           obs.fresh, obs.peers, obs.drone)
 
     def step(self, obs: Observation) -> Command:
         """One control step at ``obs.t`` (one ``period`` after the previous one)."""

@@ -108,8 +108,9 @@ class Observation:
     # which of ``others`` the planner and the framing see (M,) (a live body that stopped arriving is
     # kept by the guard for longer, spec v3 section 8); None: all of them
     fresh: np.ndarray | None = None
-    # the crew's other drones (a solo drone: none)
+    # the crew's other drones (a solo drone: none), and which drone of the crew observes
     peers: tuple[PeerState, ...] = ()
+    drone: int = 0
 
     @property
     def everyone(self) -> np.ndarray:

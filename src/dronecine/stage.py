@@ -181,7 +181,7 @@ class SimulatedStage:
                                           framed=True)
             first = Observation(0.0, self.subject.joints(0.0, 0), drone.estimate, camera,
                                 joints_age=self.subject.age(0.0), others=self._partners(0.0, 0),
-                                couple=self.cast.couple, peers=self._peers(drone))
+                                couple=self.cast.couple, peers=self._peers(drone), drone=drone.index)
             drone.director.reset(first, yaw0, pitch0)
 
     def tick(self) -> bool:
@@ -205,7 +205,7 @@ class SimulatedStage:
                 camera = drone.camera.measure(t, drone.true, drone.gimbal.pitch, filmed, self._interval)
             assert drone.estimate is not None
             obs = Observation(t, joints, drone.estimate, camera, joints_age=age, others=partners,
-                              couple=self.cast.couple, peers=self._peers(drone))
+                              couple=self.cast.couple, peers=self._peers(drone), drone=drone.index)
             steps.append((drone, obs, drone.director.step(obs)))
         for drone, obs, cmd in steps:
             drone.recorder.record(obs, cmd, self._truth(drone, everyone, filmed))

@@ -179,7 +179,8 @@ class LiveWorld:
                                   centroid(true_filmed), true_joints,
                                   None if crew is None else crew.board.true_positions(crew.drone))
         self._obs = Observation(t, joints, est, camera, joints_age=reading.age + self.flight.sensor_latency_s,
-                                others=reading.others, couple=cast.couple, fresh=reading.fresh, peers=peers)
+                                others=reading.others, couple=cast.couple, fresh=reading.fresh, peers=peers,
+                                drone=0 if crew is None else crew.drone)
         return self._obs
 
     def cast(self, reading: Reading) -> Cast:

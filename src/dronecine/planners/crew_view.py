@@ -10,6 +10,11 @@ angle ``D`` between them (the inscribed-angle theorem), so with the default lens
 a 10 degree margin they must stay within ``180 - 2 * 43 = 94`` degrees of each other. A candidate
 nearer a drone than ``apart`` (its separation, its uncertainty and a margin) is out too.
 
+Who gives way (:func:`yielded_to`, ``planner.crew_gives_way``): "every" drone to every other (the
+default: on the shared takes another drone was in 0.5 % of the camera frames), or each drone only
+to the "earlier" drones of the crew, drone 0 filming as one drone would (better viewpoints, but the
+drones after it cannot always keep up: 5.8 % of the frames; docs/method.md section 8).
+
 :func:`crew_view` tells the allowed candidates; :func:`within_view` makes a planner's quality map
 seek the best viewpoint the others leave it: an allowed azimuth keeps its quality (>= 0), one
 that is not scores minus its angular distance to the nearest allowed one, so that a drone whose
@@ -23,7 +28,7 @@ import math
 
 import numpy as np
 
-from dronecine.records import PeerState
+from dronecine.records import Observation, PeerState
 
 
 def crew_view(azimuths_deg: np.ndarray, center_xy: np.ndarray, radius: float, peers: tuple[PeerState, ...],
@@ -49,6 +54,15 @@ def crew_view(azimuths_deg: np.ndarray, center_xy: np.ndarray, radius: float, pe
     return ok
 
 
+GIVES_WAY = ("every", "earlier")
+
+
+def yielded_to(obs: Observation, gives_way: str = "every") -> tuple[PeerState, ...]:
+    """The drones ``obs``'s drone keeps out of the shots of: every other ("every"), or those before
+    it in the crew ("earlier")."""
+    return obs.peers if gives_way == "every" else tuple(p for p in obs.peers if p.drone < obs.drone)
+
+
 def within_view(q: np.ndarray, allowed: np.ndarray, azimuths_deg: np.ndarray) -> np.ndarray:
     """``q`` where ``allowed``; elsewhere minus the angular distance (deg / 360) to the nearest
     allowed azimuth; ``q`` itself where none is allowed."""
@@ -59,4 +73,4 @@ def within_view(q: np.ndarray, allowed: np.ndarray, azimuths_deg: np.ndarray) ->
     return np.where(allowed, q, -nearest / 360.0)
 
 
-__all__ = ["crew_view", "within_view"]
+__all__ = ["GIVES_WAY", "crew_view", "within_view", "yielded_to"]

@@ -33,7 +33,7 @@ import numpy as np
 from dronecine.config import AirframeLimits, SafetyConfig, ViewingCircle, check_ranges
 from dronecine.geometry import wrap180
 from dronecine.planners.base import CentroidHistory, Observation, OrbitWaypoint
-from dronecine.planners.crew_view import crew_view, within_view
+from dronecine.planners.crew_view import GIVES_WAY, crew_view, within_view, yielded_to
 from dronecine.viewpoint import couple_visibility, subject_projection, velocity_perpendicular
 
 SUBJECT_VELOCITY_WINDOW_S = 0.25  # s, for the direction the drone already orbits in
@@ -63,11 +63,15 @@ class PaperPlannerConfig:
     # camera's axis, nor this drone within it of the other's (the default lens's 33 degrees half
     # field of view and a 10 degree margin; planners/crew_view.py); 0: the crew is not looked at
     crew_half_view_deg: float = 43.0
+    crew_gives_way: str = "every"  # "every" drone to every other, or to the "earlier" drones only
 
     def __post_init__(self) -> None:
         check_ranges(self, "planner", {"crew_half_view_deg": (0.0, 90.0),
                                        "period": (0.02, 10.0), "alpha": (0.0, 1.0), "s_dec": (0.0, 100.0),
                                        "s_acc": (0.0, 100.0), "window_s": (1e-3, 10.0), "speed_threshold": (0.0, 10.0)})
+        if self.crew_gives_way not in GIVES_WAY:
+            raise ValueError(f"planner.crew_gives_way must be one of {', '.join(GIVES_WAY)}, "
+                             f"got {self.crew_gives_way!r}")
         if self.search not in SEARCHES:
             raise ValueError(f"planner.search must be one of {', '.join(SEARCHES)}, got {self.search!r}")
 
@@ -176,7 +180,10 @@ class PaperPlanner:
         if self.cfg.fold_180:
             q = fold_180(q)
         if obs.peers and self.cfg.crew_half_view_deg > 0.0:  # a crew: the viewpoints the others leave
-            allowed = crew_view(self.circle.azimuths_deg, obs.centroid[:2], self.circle.radius, obs.peers,
+            # at the radius flown (the routing circle may be larger than the viewing circle)
+            radius = max(self.circle.radius, float(np.hypot(*(obs.own.position[:2] - obs.centroid[:2]))))
+            others = yielded_to(obs, self.cfg.crew_gives_way)
+            allowed = crew_view(self.circle.azimuths_deg, obs.centroid[:2], radius, others,
                                 self.cfg.crew_half_view_deg, self.safety.drone_keep_out)
             q = within_view(q, allowed, self.circle.azimuths_deg)
         return q, moving, d
