@@ -45,3 +45,22 @@ def test_estimate_error_magnitude():
     for axis, sigma in ((0, 0.7), (1, 0.7), (2, 0.3)):
         assert pos[:, axis].std() == pytest.approx(math.hypot(sigma, 0.05), rel=0.06)
     assert np.degrees(e._heading).std() == pytest.approx(2.0, rel=0.06)
+
+
+def test_a_crews_drift_is_mostly_shared_and_each_drones_stays_the_specs():
+    """Drone k's drift is 0.9 x drone 0's + sqrt(1 - 0.81) x its own: its size stays the spec's
+    (0.7 m horizontally), its correlation with drone 0's is 0.9, and the drones' relative error is
+    0.7 sqrt(2 (1 - 0.9)) = 0.31 m per axis; the fast error and the heading stay its own. Over
+    1000 correlation times the sample figures are within a few per cent."""
+    cfg = EstimateErrorConfig(gps_rate=10.0)
+    lead = PositionEstimateError(cfg, 20_000.0, 0.1, np.random.default_rng(2))
+    own = PositionEstimateError(cfg, 20_000.0, 0.1, np.random.default_rng(3))
+    crew = own.shared_with(lead, 0.9)
+    x0, x1 = lead._pos[:, 0], crew._pos[:, 0]
+    assert x1.std() == pytest.approx(math.hypot(0.7, 0.05), rel=0.06)
+    assert np.corrcoef(x0, x1)[0, 1] == pytest.approx(0.9 * 0.7**2 / (0.7**2 + 0.05**2), abs=0.03)
+    assert (x1 - x0).std() == pytest.approx(math.hypot(0.7 * math.sqrt(0.2), 0.05 * math.sqrt(2)), rel=0.08)
+    np.testing.assert_array_equal(crew._heading, own._heading)
+    np.testing.assert_array_equal(crew._fast_pos, own._fast_pos)
+    # no correlation: the drone's own error, value for value
+    np.testing.assert_array_equal(own.shared_with(lead, 0.0)._pos, own._pos)

@@ -1,0 +1,94 @@
+"""A crew from the command line (spec v4 section 10): ``film --drones``, ``evaluate --drones`` and
+``stress --drones`` on the embedded clip with point-mass drones, checked against the invariants
+(separation and clearance by truth, no other drone in the programme) and the files' own contents
+(a cut.csv row per camera frame, each shot of the live cut at least the minimum unless forced)."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from dronecine.cli import main
+
+from .conftest import EMBEDDED
+from .test_cli import assert_one_line_error, run
+
+CREW_KEYS = ("cut_viewpoint_error_deg", "edit_viewpoint_error_deg", "best_camera_viewpoint_error_deg",
+             "camera_viewpoint_error_deg", "separation_min_m", "crew_breaches", "drone_in_view_program_fraction",
+             "drone_in_view_fraction", "shots", "shot_mean_s", "shot_min_s", "safety_breaches", "clearance_min_m")
+
+
+def test_film_with_two_drones_writes_the_programme_and_every_camera(tmp_path, capsys):
+    out = tmp_path / "crew"
+    code, stdout, _ = run(["film", EMBEDDED / "05_02.amc", "--drones", "2", "--out", out, "--vehicle", "point-mass",
+                           "--video-size", "160x90"], capsys)
+    assert code == 0, stdout
+    for name in ("program.mp4", "edit.mp4", "multiview.mp4", "cut.csv", "crew_topview.png", "metrics.json",
+                 "report.html", "drone_0/footage.mp4", "drone_1/footage.mp4", "drone_0/trajectory.csv",
+                 "drone_1/trajectory.csv", "drone_1/report.html"):
+        assert (out / name).stat().st_size > 0, name
+    from dronecine.render.video import probe
+
+    summary = json.loads((out / "metrics.json").read_text())["summary"]
+    assert all(k in summary for k in CREW_KEYS)
+    rows = list(csv.DictReader((out / "cut.csv").open()))
+    assert len(rows) == summary["frames"]
+    assert probe(out / "program.mp4")[0] == len(rows) and probe(out / "multiview.mp4")[1:] == (160, 44)
+    live = np.array([int(r["live_camera"]) for r in rows])
+    assert set(live) <= {0, 1}
+    # the programme's own figures, from its rows: the cut's error is the live camera's at each frame
+    assert np.mean([float(r["live_viewpoint_error_deg"]) for r in rows]) == pytest.approx(
+        summary["cut_viewpoint_error_deg"], abs=1e-3)
+    assert summary["separation_min_m"] >= 2.0 and summary["clearance_min_m"] >= 1.0
+    assert summary["crew_breaches"] == 0 and summary["safety_breaches"] == 0
+    # every shot a cut ended lasted 2 s (60 frames), or its camera had stopped being eligible
+    edges = np.flatnonzero(np.diff(live)) + 1
+    starts = np.concatenate([[0], edges])
+    for s, e in zip(starts[:-1], edges, strict=True):
+        ineligible = int(rows[e]["live_drone_in_view"]) == 1 or int(rows[e]["live_framed"]) == 0
+        assert e - s >= 60 or ineligible or int(rows[e - 1]["live_framed"]) == 0
+
+
+def test_evaluate_with_a_crew_prints_both_tables_and_writes_the_crew(tmp_path, capsys):
+    path = tmp_path / "r.json"
+    code, stdout, _ = run(["evaluate", EMBEDDED / "05_02.amc", "--method", "paper", "--drones", "2",
+                           "--vehicle", "point-mass", "--json", path], capsys)
+    assert code == 0
+    assert "A crew of 2" in stdout and "Table I" in stdout
+    result = json.loads(path.read_text())
+    crew = result["crew"]
+    assert crew["drones"] == 2 and list(crew["methods"]) == ["paper"]
+    (take,) = crew["takes"]
+    assert (take["take"], take["method"]) == ("05_02", "paper")
+    assert all(k in take for k in CREW_KEYS) and len(take["camera_viewpoint_error_deg"]) == 2
+    # the best camera at every frame is no worse than any one camera, the edit no worse than the cut
+    assert take["best_camera_viewpoint_error_deg"] <= min(take["camera_viewpoint_error_deg"]) + 1e-9
+    assert take["edit_viewpoint_error_deg"] <= take["cut_viewpoint_error_deg"] + 1e-9
+    assert result["methods"]["paper"]["clips"] == 1  # the single drone's rows as before
+
+
+def test_stress_with_a_crew_checks_the_separation(tmp_path, capsys):
+    path = tmp_path / "s.json"
+    code, stdout, _ = run(["stress", "--drones", "2", "--episodes", "4", "--method", "paper", "--json", path], capsys)
+    assert code == 0, stdout
+    result = json.loads(path.read_text())
+    assert result["drones"] == 2 and result["separation_min_m"] >= 2.0
+    assert "separation" in result["violations"] and not any(result["violations"].values())
+    assert "separation" in stdout
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["film", "--drones", "4"], "a crew has 1 to 3 drones, got 4"),
+    (["evaluate", str(EMBEDDED / "05_02.amc"), "--drones", "2", "--vehicle", "px4"], "a crew flies simulated"),
+    (["stress", "--drones", "0"], "--drones"),
+])
+def test_a_bad_crew_is_one_line(args, fragment, capsys):
+    try:
+        code = main(args)
+    except SystemExit as e:  # argparse's own check of a value
+        code = e.code
+    _, err = capsys.readouterr()
+    assert_one_line_error(code, err, fragment)
