@@ -92,3 +92,16 @@ def test_a_bad_crew_is_one_line(args, fragment, capsys):
         code = e.code
     _, err = capsys.readouterr()
     assert_one_line_error(code, err, fragment)
+
+
+def test_sweep_with_a_crew_pools_the_crews_and_reads_them_back_from_the_cache(tmp_path, capsys):
+    args = ["sweep", EMBEDDED / "05_02.amc", "--drones", "2", "--grid", "crew_half_view_deg=43",
+            "--vehicle", "point-mass", "--out", tmp_path]
+    code, stdout, _ = run(args, capsys)
+    assert code == 0 and "(0 of 1 crews from the cache)" in stdout
+    first = json.loads((tmp_path / "sweep.json").read_text())
+    (row,) = first["rows"]
+    assert first["drones"] == 2 and row["separation_min_m"] >= 2.0 and row["takes"] == 1
+    code, stdout, _ = run(args, capsys)
+    assert code == 0 and "(1 of 1 crews from the cache)" in stdout
+    assert json.loads((tmp_path / "sweep.json").read_text())["rows"] == first["rows"]

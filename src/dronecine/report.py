@@ -216,6 +216,25 @@ def print_sweep(result: dict) -> None:
     console.print(t)
 
 
+def print_crew_sweep(result: dict) -> None:
+    """A crews' sweep: one row per method x setting; * marks the fronts of the cut's and the edit's
+    viewpoint error against another drone in view."""
+    t = Table(title=f"dronecine sweep — crews of {result['drones']}, {len(result['clips'])} clips, "
+                    f"seeds {result['seeds']}")
+    for col in ("method", "settings", "cut", "edit", "best camera", "drone in programme / any %",
+                "separation min (m)", "breaches", "Pareto (cut / edit)"):
+        t.add_column(col, justify="left" if col in ("method", "settings") else "right")
+    for r in result["rows"]:
+        setting = " ".join(f"{k}={v:g}" if isinstance(v, float | int) else f"{k}={v}" for k, v in r["settings"].items())
+        t.add_row(r["method"], setting, f"{r['cut_viewpoint_error_deg']:.1f}°", f"{r['edit_viewpoint_error_deg']:.1f}°",
+                  f"{r['best_camera_viewpoint_error_deg']:.1f}°",
+                  f"{100 * r['drone_in_view_program_fraction']:.1f} / {100 * r['drone_in_view_fraction']:.1f}",
+                  f"{r['separation_min_m']:.2f}", f"{r['crew_breaches']} / {r['safety_breaches']}",
+                  f"{'*' if r['pareto_cut_viewpoint_error_deg'] else ''} / "
+                  f"{'*' if r['pareto_edit_viewpoint_error_deg'] else ''}")
+    console.print(t)
+
+
 def print_stress(result: dict) -> None:
     """Violations by kind, with the seeds that reproduce them (``--replay SEED``)."""
     from dronecine.settings import describe

@@ -8,6 +8,10 @@ clip's data (``OUT/cache/<hash>.json``), so an interrupted sweep resumes where i
 repeated one costs nothing. Each setting is pooled over clips and seeds
 (every frame weighs the same); the table marks the settings on the Pareto fronts of viewpoint
 error against the reference jerk (the method's own smoothness) and against the screen error.
+
+With ``--drones N`` every cell is a crew's take (spec v4 section 10), cached the same way, pooled
+as the crew's figures; the fronts are then of the cut's and the edit's viewpoint error against
+the share of camera frames with another drone in view.
 """
 
 from __future__ import annotations
@@ -126,6 +130,49 @@ def _summary_to(s: Summary) -> dict:
     return d
 
 
+def _crew_sweep(motions: Sequence[Motion], methods: Sequence[str], grid: dict[str, list], seeds: Sequence[int],
+                out: str | Path, base: EpisodeConfig, workers: int, on_done: Callable[[bool], None] | None,
+                drones: int, combos: list[dict], cells: list, configs: list[EpisodeConfig], keys: list[str]) -> dict:
+    """:func:`sweep` for crews: each cell's crew figures, cached, pooled per setting."""
+    from dronecine.editing import pool_crew
+    from dronecine.evaluate import run_crews
+
+    cache = Path(out) / "cache"
+    crews: list[dict | None] = [None] * len(cells)
+    todo = []
+    for i, key in enumerate(keys):
+        path = cache / f"{key}.json"
+        if path.exists():
+            crews[i] = json.loads(path.read_text())
+            if on_done:
+                on_done(True)
+        else:
+            todo.append(i)
+
+    def finished(j: int, crew: dict) -> None:
+        i = todo[j]
+        crews[i] = crew
+        write_json(crew, cache / f"{keys[i]}.json")
+        if on_done:
+            on_done(False)
+
+    run_crews([(motions[cells[i][3]], configs[i], drones) for i in todo], workers, finished)
+    rows = []
+    for method in methods:
+        for combo in combos:
+            group = [c for c, (m, s, _, _) in zip(crews, cells, strict=True) if m == method and s == combo]
+            rows.append({"method": method, "settings": combo, **pool_crew([c for c in group if c is not None])})
+    for a in ("cut_viewpoint_error_deg", "edit_viewpoint_error_deg"):
+        front = pareto(np.array([[r[a], r["drone_in_view_fraction"]] for r in rows]))
+        for r, f in zip(rows, front, strict=True):
+            r[f"pareto_{a}"] = bool(f)
+    result = {"grid": grid, "methods": list(methods), "seeds": list(seeds), "clips": [m.name for m in motions],
+              "drones": drones, "episodes": len(cells), "cached": len(cells) - len(todo), "rows": rows,
+              "config": base.to_dict()}
+    write_json(result, Path(out) / "sweep.json")
+    return result
+
+
 def pareto(points: np.ndarray) -> np.ndarray:
     """``(n, 2)`` points to minimize both: True where no other point is at least as good in both
     and better in one."""
@@ -139,8 +186,9 @@ def pareto(points: np.ndarray) -> np.ndarray:
 
 def sweep(motions: Sequence[Motion], methods: Sequence[str], grid: dict[str, list], seeds: Sequence[int],
           out: str | Path, base: EpisodeConfig = EpisodeConfig(), workers: int = 1, scheduler: str | None = None,
-          on_done: Callable[[bool], None] | None = None) -> dict:
-    """Run (or read from the cache) every episode; the JSON-ready result (also written to OUT)."""
+          on_done: Callable[[bool], None] | None = None, drones: int = 1) -> dict:
+    """Run (or read from the cache) every episode (a crew's take with ``drones`` > 1); the
+    JSON-ready result (also written to OUT)."""
     combos = settings(grid)
     check_options(methods, combos, base, motions[0] if motions else None)
     cache = Path(out) / "cache"
@@ -149,7 +197,11 @@ def sweep(motions: Sequence[Motion], methods: Sequence[str], grid: dict[str, lis
     cells = [(method, combo, seed, k) for method in methods for combo in combos for seed in seeds
              for k in range(len(motions))]
     configs = [episode_config(base, method, seed, combo) for method, combo, seed, _ in cells]
-    keys = [cache_key(cfg, digests[k]) for cfg, (_, _, _, k) in zip(configs, cells, strict=True)]
+    keys = [cache_key(cfg, digests[k] if drones == 1 else f"{digests[k]}-crew{drones}")
+            for cfg, (_, _, _, k) in zip(configs, cells, strict=True)]
+    if drones > 1:
+        return _crew_sweep(motions, methods, grid, seeds, out, base, workers, on_done, drones, combos, cells, configs,
+                           keys)
     summaries: list[Summary | None] = [None] * len(cells)
     todo = []
     for i, key in enumerate(keys):

@@ -28,6 +28,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     help=f"{' | '.join(VEHICLES.names)} | identified:FILE (default quadrotor)")
     sp.add_argument("--feedback", choices=FEEDBACKS.names, default="geometric",
                     help="camera adjustment from geometry or from vision on rendered frames (default geometric)")
+    sp.add_argument("--drones", type=positive_int, default=1, metavar="N",
+                    help="every cell a crew of N drones (1-3): the cut's and the edit's figures (default 1)")
     settings_options(sp)
     motion_options(sp)
 
@@ -37,11 +39,17 @@ def run(args: argparse.Namespace) -> int:
     from dronecine.motion import find_motion_files, load_motion
     from dronecine.render.figures import pareto_plot
     from dronecine.report import print_sweep, progress_bar
+    from dronecine.stage import check_crew
     from dronecine.sweep import parse_grid, parse_seeds, settings, sweep
 
+    check_crew(args.drones)
     grid = parse_grid(args.grid)
     seeds = parse_seeds(args.seeds)
     methods = list(dict.fromkeys(args.method or ["paper"]))
+    if args.scheduler is not None and args.drones > 1:
+        from dronecine.errors import OptionError
+
+        raise OptionError("--drones: a crew's sweep runs on worker processes (--workers), not on --scheduler")
     if args.scheduler is not None:
         from dronecine.cluster import parse_scheduler
 
@@ -51,7 +59,13 @@ def run(args: argparse.Namespace) -> int:
     base, _ = configured(args, EpisodeConfig(vehicle=args.vehicle, feedback=args.feedback))
     with progress_bar(total, "sweep episodes") as advance:
         result = sweep(motions, methods, grid, seeds, args.out, base, args.workers, args.scheduler,
-                       on_done=lambda cached: advance("cached" if cached else "flown"))
+                       on_done=lambda cached: advance("cached" if cached else "flown"), drones=args.drones)
+    if args.drones > 1:
+        from dronecine.report import print_crew_sweep
+
+        print_crew_sweep(result)
+        print(f"wrote {args.out}/sweep.json ({result['cached']} of {result['episodes']} crews from the cache)")
+        return 0
     pareto_plot(result, Path(args.out) / "pareto.png")
     print_sweep(result)
     print(f"wrote {args.out}/sweep.json, {args.out}/pareto.png ({result['cached']} of {result['episodes']} "
