@@ -105,3 +105,18 @@ def test_sweep_with_a_crew_pools_the_crews_and_reads_them_back_from_the_cache(tm
     code, stdout, _ = run(args, capsys)
     assert code == 0 and "(1 of 1 crews from the cache)" in stdout
     assert json.loads((tmp_path / "sweep.json").read_text())["rows"] == first["rows"]
+
+
+def test_bench_times_a_crew_against_one_drone_in_the_same_run(embedded_motion):
+    """``dronecine bench``'s crew figure (its numbers are the bench's): every size flown, each
+    ratio the crew's step time over the single drone's of the same run."""
+    from dronecine.bench import crew_step_times
+    from dronecine.skeleton import Motion
+
+    m = embedded_motion
+    short = Motion(t=m.t[:480], joints=m.joints[:480], fps=m.fps, name=m.name)
+    row = crew_step_times(short, ("point-mass",))["point-mass"]
+    assert set(row) == {"1", "2", "3"}
+    for n in ("2", "3"):
+        assert row[n]["x_one_drone"] == pytest.approx(row[n]["us_per_step"] / row["1"]["us_per_step"])
+        assert row[n]["us_per_step"] > 0.0

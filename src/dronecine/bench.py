@@ -215,6 +215,26 @@ def tracking_figures(motion: Motion) -> dict:
     return {"probe": probe(motion, 15.0, 0.25), **{m: plan_lag(motion, m) for m in TRACKED_METHODS}}
 
 
+def crew_step_times(motion: Motion, vehicles: tuple[str, ...] = ("point-mass", "quadrotor")) -> dict:
+    """A crew's cost per 120 Hz step (every drone stepped, the crew's guards, the editor's sheet
+    not included) against one drone's, flown in the same run, per vehicle."""
+    from dronecine.episode import run_crew
+
+    out: dict = {}
+    for vehicle in vehicles:
+        cfg = replace(EpisodeConfig(), vehicle=vehicle, method="paper")
+        row: dict[str, dict[str, float]] = {}
+        for n in (1, 2, 3):
+            t0 = time.perf_counter()
+            recs = run_crew(motion, cfg, n)
+            wall = time.perf_counter() - t0
+            row[str(n)] = {"wall_s": wall, "us_per_step": wall / recs[0].sim_steps * 1e6}
+        for key in ("2", "3"):
+            row[key]["x_one_drone"] = row[key]["us_per_step"] / row["1"]["us_per_step"]
+        out[vehicle] = row
+    return out
+
+
 def run_benchmark(motion: Motion) -> dict:
     result: dict = {"clip": motion.name, "duration_s": motion.duration, "planning_cycle_ms": {}, "episode": {}}
     for method in PLANNERS:
@@ -232,6 +252,7 @@ def run_benchmark(motion: Motion) -> dict:
         wall = time.perf_counter() - t0
         result["episode"][vehicle] = {"wall_s": wall, "x_real_time": motion.duration / wall,
                                       "sim_steps": rec.sim_steps, "us_per_step": wall / rec.sim_steps * 1e6}
+    result["crew"] = crew_step_times(motion)
     result["agreement"] = agreement(motion)
     result["tracking"] = tracking_figures(motion)
     _print(result)
@@ -271,6 +292,13 @@ def _print(result: dict) -> None:
         t.add_column(col, justify="right" if col != "vehicle" else "left")
     for v, r in result["episode"].items():
         t.add_row(v, f"{r['wall_s']:.2f}", f"{r['x_real_time']:.1f}", f"{r['us_per_step']:.0f}")
+    console.print(t)
+    t = Table(title=f"A crew's step — {result['clip']}, method paper (µs per 120 Hz step; × one drone's)")
+    for col in ("vehicle", "1 drone", "2 drones", "3 drones"):
+        t.add_column(col, justify="right" if col != "vehicle" else "left")
+    for v, r in result["crew"].items():
+        t.add_row(v, f"{r['1']['us_per_step']:.0f}", f"{r['2']['us_per_step']:.0f} ({r['2']['x_one_drone']:.2f}×)",
+                  f"{r['3']['us_per_step']:.0f} ({r['3']['x_one_drone']:.2f}×)")
     console.print(t)
     a = result["agreement"]
     console.print(f"fast quadrotor vs RotorPy's integration (closed loop, no wind): position RMS "
