@@ -869,3 +869,10 @@ def test_two_px4s_film_one_stream_and_keep_apart_by_ground_truth(tmp_path, embed
     film0 = [s["wall"] for s in logs[0].steps if s["phase"] == "film"]
     film1 = [s["wall"] for s in logs[1].steps if s["phase"] == "film"]
     assert abs(film0[0] - film1[0]) < 0.5
+    # review of the crew's logs: the programme and both cameras, judged by SIH's ground truth
+    from dronecine.review import review_crew
+
+    crew = review_crew(tmp_path, tmp_path / "review", video=False)
+    assert crew["drones"] == 2 and crew["separation_min_m"] >= 2.0 and crew["clearance_min_m"] >= 1.0
+    assert [d["truth_source"] for d in crew["per_drone"]] == ["ground truth"] * 2
+    assert (tmp_path / "review" / "cut.csv").exists() and (tmp_path / "review" / "drone_1" / "trajectory.csv").exists()

@@ -70,22 +70,32 @@ def film_crew(motion: Motion | Take, cfg: EpisodeConfig, drones: int, out_dir: s
     frame's live and edit camera with their figures), ``crew_topview.png``, ``program.mp4``,
     ``edit.mp4``, ``multiview.mp4``, ``metrics.json`` and ``report.html``; returns the crew's
     figures (spec v4 section 10)."""
+    from dronecine.episode import run_crew
+
+    recs = run_crew(motion, cfg, drones, progress)
+    return write_crew_outputs(recs, motion, cfg, out_dir, instant, video, video_size)
+
+
+def write_crew_outputs(recs: list[Recording], motion: Motion | Take, cfg: EpisodeConfig, out_dir: str | Path,
+                       instant: float | None = None, video: bool = True, video_size: tuple[int, int] = (640, 360),
+                       extras: list[dict] | None = None, source: str | None = None) -> dict:
+    """A crew's outputs (see :func:`film_crew`) from its drones' recordings, every one measured at
+    the same frames against ``motion``; ``extras[k]`` join drone k's summary."""
     import csv
 
     from dronecine.editing import crew_summary, read
-    from dronecine.episode import run_crew
     from dronecine.files import atomic_output
     from dronecine.render.crew import crew_top_view, write_crew_films
     from dronecine.render.html_report import write_crew_report
 
-    recs = run_crew(motion, cfg, drones, progress)
     crew = crew_summary(recs, motion)
     programme = crew.pop("programme")
     sheet, cut, edit, fms = programme["sheet"], programme["cut"], programme["edit"], programme["frame_metrics"]
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     per_drone = [write_outputs(rec, motion, cfg, out / f"drone_{k}", instant, video=False,
-                               extra={"drone": k}) for k, rec in enumerate(recs)]
+                               extra={"drone": k, **((extras or [{}] * len(recs))[k])}, source=source)
+                 for k, rec in enumerate(recs)]
     with atomic_output(out / "cut.csv") as fh:
         w = csv.writer(fh, lineterminator="\n")
         w.writerow(CUT_COLUMNS)
@@ -98,6 +108,6 @@ def film_crew(motion: Motion | Take, cfg: EpisodeConfig, drones: int, out_dir: s
     if video:
         write_crew_films(recs, sheet, cut, edit, motion, out, video_size)
     summary = {"clip": motion.name, "method": recs[0].method, **crew, "per_drone": per_drone}
-    write_json({"summary": summary, "config": cfg.to_dict(), "source": motion.source}, out / "metrics.json")
-    write_crew_report(out, summary, cfg.to_dict(), drones, videos=video)
+    write_json({"summary": summary, "config": cfg.to_dict(), "source": source or motion.source}, out / "metrics.json")
+    write_crew_report(out, summary, cfg.to_dict(), len(recs), videos=video)
     return summary

@@ -22,6 +22,7 @@ Beside the film keys, ``metrics.json``'s summary carries what only a live flight
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -29,7 +30,7 @@ import numpy as np
 from dronecine.cast import Cast, everyone
 from dronecine.config import EpisodeConfig
 from dronecine.errors import InputError
-from dronecine.film import write_outputs
+from dronecine.film import write_crew_outputs, write_outputs
 from dronecine.live.flightlog import FlightLog, live_figures, read_flight_log
 from dronecine.records import GroundTruth, Observation, Recorder, Recording
 from dronecine.skeleton import JOINT_NAMES, Motion, Take, centroid
@@ -94,3 +95,60 @@ def review(path: str | Path, out_dir: str | Path, video: bool = True,
     rec, motion, extra = replay(log)
     return write_outputs(rec, motion, rec.config, Path(out_dir), video=video, video_size=video_size, extra=extra,
                          source=str(log.path))
+
+
+def crew_logs(path: str | Path) -> list[Path]:
+    """A crew's flight logs (``fly --mavlink A --mavlink B --log DIR``: ``DIR/drone_K``), drone 0
+    first; empty when ``path`` is one drone's log."""
+    folder = Path(path)
+    if not folder.is_dir():
+        return []
+    logs: list[Path] = []
+    while (folder / f"drone_{len(logs)}").is_dir():
+        logs.append(folder / f"drone_{len(logs)}")
+    return logs
+
+
+def _in_crew_frame(rec: Recording, t: np.ndarray, shift: float, offset: np.ndarray, frames: np.ndarray) -> Recording:
+    """``rec`` (its times ``shift`` s after drone 0's, its positions in its own local frame) at
+    drone 0's frame times ``t``, moved into the crew frame by ``offset``."""
+    rt = rec.t + shift
+
+    def at(values: np.ndarray) -> np.ndarray:
+        return np.stack([np.interp(t, rt, values[:, i]) for i in range(values.shape[1])], axis=1)
+
+    yaw = np.interp(t, rt, np.unwrap(rec.yaw))
+    moved = replace(rec, t=t, position=at(rec.position) + offset, position_est=at(rec.position_est) + offset,
+                    velocity=at(rec.velocity), yaw=yaw, yaw_cmd=np.interp(t, rt, np.unwrap(rec.yaw_cmd)),
+                    pitch=np.interp(t, rt, rec.pitch), frame_index=frames, centroid=at(rec.centroid) + offset,
+                    detected=np.interp(t, rt, rec.detected.astype(float)) > 0.5,
+                    fused=np.interp(t, rt, rec.fused.astype(float)) > 0.5, subject_offset=at(rec.subject_offset))
+    return moved
+
+
+def review_crew(path: str | Path, out_dir: str | Path, video: bool = True,
+                video_size: tuple[int, int] = (640, 360)) -> dict:
+    """A crew's flight (the logs under ``path``): each drone replayed, placed in the crew frame (drone
+    0's local frame: its log header's origin offset) at drone 0's camera frames (the drones' times
+    related by the one wall clock they were flown on), and the crew's outputs written as
+    ``film --drones`` writes them: the programme's cut and edit, each camera, the separation by the
+    logs' ground truth."""
+    logs = [read_flight_log(p) for p in crew_logs(path)]
+    if len(logs) < 2:
+        raise InputError(Path(path), "a crew's review needs the logs drone_0, drone_1, ... of one flight")
+    replays = [replay(log) for log in logs]
+    starts = [log.film_steps[0]["wall"] for log in logs]
+    rec0, motion, _ = replays[0]
+    t = rec0.t
+    recs = []
+    for k, ((rec, _, _), log) in enumerate(zip(replays, logs, strict=True)):
+        crew = log.header.get("crew")
+        if not crew or crew.get("drone") != k:
+            raise InputError(log.path, f"header: not drone {k} of a crew's flight")
+        recs.append(_in_crew_frame(rec, t, starts[k] - starts[0], np.asarray(crew["origin_offset_m"], dtype=float),
+                                   rec0.frame_index))
+    for k, rec in enumerate(recs):  # the separation by truth at the camera frames
+        others = [r.position for j, r in enumerate(recs) if j != k]
+        rec.separation_min = float(min(np.linalg.norm(rec.position - p, axis=1).min() for p in others))
+    return write_crew_outputs(recs, motion, rec0.config, out_dir, video=video, video_size=video_size,
+                              extras=[extra for _, _, extra in replays], source=str(path))
