@@ -14,14 +14,15 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from dronecine.config import EpisodeConfig, FlightConfig
+from dronecine.config import AirframeLimits, EpisodeConfig, FlightConfig
 from dronecine.errors import OptionError
-from dronecine.live.crew import FRESH_S, CrewBoard, origin_offsets, tell_from_links
+from dronecine.live.crew import FRESH_S, CrewBoard, lost_reach, origin_offsets, tell_from_links
 from dronecine.live.devices import FlightAborted
 from dronecine.records import VehicleState
 from tests.test_mavlink import FakeAutopilots, StandIn, _send_frame, free_udp_port
 
 NORTH_PER_1E4_DEG = 6_371_000.0 * math.radians(1e-4)  # 11.119 m
+AIRFRAME = AirframeLimits()  # 4 m/s, 3 m/s^2
 
 
 def _with_origin(origin, url="stand-in", system_id=1):
@@ -54,7 +55,7 @@ def _state(p, v=(0.0, 0.0, 0.0)) -> VehicleState:
 
 def test_each_drone_is_told_of_the_others_in_its_own_frame_and_a_silent_one_grows():
     clock = Clock()
-    board = CrewBoard([np.zeros(3), np.array([10.0, -3.0, 2.0])], max_speed=5.0, clock=clock)
+    board = CrewBoard([np.zeros(3), np.array([10.0, -3.0, 2.0])], airframe=AIRFRAME, hold_after_s=1.5, clock=clock)
     board.say(1, _state([0.0, 0.0, 2.0], [1.0, 0.0, 0.0]), _state([0.1, 0.0, 2.0]), 0.3)
     board.say(0, _state([4.0, 1.0, 2.5]), None, 0.2)
     (p,) = board.peers(0)
@@ -65,22 +66,27 @@ def test_each_drone_is_told_of_the_others_in_its_own_frame_and_a_silent_one_grow
     np.testing.assert_allclose(q.position, [-6.0, 4.0, 0.5])  # drone 0 in drone 1's frame
     assert board.true_positions(1) is None  # drone 0 has no truth to tell (no SIH)
     np.testing.assert_allclose(board.true_positions(0), [[10.1, -3.0, 4.0]])
-    # drone 1 goes silent: after FRESH_S it is kept still where it was, uncertain by how far it could fly
+    # drone 1 goes silent: after FRESH_S it is kept still where it was, uncertain by how far it could
+    # fly: from 1 m/s at 3 m/s^2 to the top speed of 4 m/s in 1 s (2.5 m), 0.5 s on at 4 m/s until
+    # its autopilot holds it at 1.5 s (2 m), then 4^2 / (2 * 3) = 2.667 m to stop: 7.167 m
     clock.t += 2.0
     (p,) = board.peers(0)
     np.testing.assert_allclose(p.position, [10.0, -3.0, 4.0])
     np.testing.assert_allclose(p.velocity, 0.0)
-    assert p.tracking_error_m == pytest.approx(0.3 + 5.0 * 2.0)
+    assert p.tracking_error_m == pytest.approx(0.3 + 2.5 + 2.0 + 16.0 / 6.0)
     assert 2.0 > FRESH_S
     # a drone nearest a point: its distance less its uncertainty
-    assert board.nearest_drone(0, np.array([10.0, 0.0, 0.0])) == (1, pytest.approx(3.0 - 10.3))
+    assert board.nearest_drone(0, np.array([10.0, 0.0, 0.0])) == (1, pytest.approx(3.0 - (0.3 + 7.0 + 1.0 / 6.0)))
+    # the reach stops growing once the autopilot holds it (still, then braked)
+    assert lost_reach(30.0, 1.0, AIRFRAME, 1.5) == pytest.approx(lost_reach(2.0, 1.0, AIRFRAME, 1.5))
+    assert lost_reach(1.0, 0.0, AIRFRAME, 1.5) == pytest.approx(1.5)  # from rest: a t^2 / 2
 
 
 def test_the_links_tell_the_board_between_ticks_and_a_silent_link_ages():
     """A drone taking off (no world ticking) is told of from its link, the tracking error it last
     said kept; one whose link has no heartbeat is not, so its word ages."""
     clock = Clock()
-    board = CrewBoard([np.zeros(3), np.array([0.0, 6.0, 0.0])], max_speed=5.0, clock=clock)
+    board = CrewBoard([np.zeros(3), np.array([0.0, 6.0, 0.0])], airframe=AIRFRAME, hold_after_s=1.5, clock=clock)
     climbing, silent = StandIn(np.array([0.0, 0.0, 1.2])), StandIn(np.array([1.0, 1.0, 2.0]))
     silent.heartbeat_age = lambda: 9.0  # type: ignore[method-assign]
     board.say(1, _state([1.0, 1.0, 2.0]), None, 0.4)  # drone 1's last tick, before its link went quiet
@@ -92,11 +98,11 @@ def test_the_links_tell_the_board_between_ticks_and_a_silent_link_ages():
     np.testing.assert_allclose(d0.position, [0.0, -6.0, 1.2])  # told now, from the link, in drone 1's frame
     assert d0.tracking_error_m == 0.3  # as drone 0 last said
     (d1,) = board.peers(0)
-    assert d1.tracking_error_m == pytest.approx(0.4 + 5.0 * 1.0)  # not told: one second old
+    assert d1.tracking_error_m == pytest.approx(0.4 + 1.5)  # not told: one second old, from rest: 3 * 1^2 / 2
 
 
 def test_take_off_is_staggered_and_filming_waits_for_every_drone_still_flying():
-    board = CrewBoard([np.zeros(3)] * 3, max_speed=5.0, clock=Clock())
+    board = CrewBoard([np.zeros(3)] * 3, airframe=AIRFRAME, hold_after_s=1.5, clock=Clock())
     assert board.may_take_off(0) and not board.may_take_off(1)
     board.airborne(0)
     assert board.may_take_off(1) and not board.may_take_off(2)
@@ -119,7 +125,7 @@ def test_a_crew_member_reads_the_stream_and_its_peers_in_its_own_frame():
     offset = np.array([10.0, -3.0, 2.0])
     rx = SkeletonReceiver(f"udp://127.0.0.1:{free_udp_port()}")
     try:
-        board = CrewBoard([np.zeros(3), offset], max_speed=5.0, clock=rx.clock)
+        board = CrewBoard([np.zeros(3), offset], airframe=AIRFRAME, hold_after_s=1.5, clock=rx.clock)
         flight = FlightConfig()
         worlds = [LiveWorld(StandIn(np.array(p)), rx, EpisodeConfig(), flight,  # type: ignore[arg-type]
                             crew=board.member(k)) for k, p in enumerate([[3.0, 0.0, 2.0], [0.0, 5.0, 2.0]])]

@@ -459,6 +459,9 @@ class FlightConfig:
     geofence_m: float | None = None  # horizontal radius around where filming began
     max_alt_m: float | None = None
     heartbeat_timeout_s: float = 3.0
+    # a crew's drone whose link went silent is held by its autopilot after this long (PX4's
+    # offboard-loss timeout COM_OF_LOSS_T, 1 s, and its reaction): how long it may fly on unseen
+    peer_hold_after_s: float = 1.5
     first_frame_timeout_s: float = 10.0
     warmup_s: float = 1.5  # setpoints streamed before asking for external control
     approach_tolerance_m: float = 0.4
@@ -470,10 +473,8 @@ class FlightConfig:
     # camera centred, and an autopilot still turning when it first faces the subject swings on past
     # it (PX4 SIH: 30 deg into the first second of filming, docs/method.md section 21)
     settle_s: float = 0.5
-    # the reference's acceleration as feed-forward too (SET_POSITION_TARGET_LOCAL_NED type mask 0).
-    # Off until issue 20 (05_02 on SITL framed worse with it: screen error 0.178 vs 0.098, when the
-    # reference was a lagging chase of waypoints); with planned trajectories it takes predictive's
-    # flown-vs-commanded lag on SITL from 0.38 s to 0.08 s (`python tools/live_checks.py tracking`)
+    # the reference's acceleration fed forward too (type mask 0): predictive's flown-vs-commanded lag
+    # on SITL 0.38 s -> 0.08 s (`python tools/live_checks.py tracking`; docs/method.md section 15)
     acceleration_ff: bool = True
     clock: ClockName = "wall"
     # the skeleton sensor's own latency, from the pose to the datagram (s): a calibration like the
@@ -492,7 +493,7 @@ class FlightConfig:
             "lost_action_after_s": (0.0, 600.0), "geofence_m": (1e-3, 1e4), "max_alt_m": (1e-3, 1e4),
             "heartbeat_timeout_s": (0.1, 60.0), "first_frame_timeout_s": (0.1, 600.0), "warmup_s": (0.0, 60.0),
             "approach_tolerance_m": (0.01, 10.0), "approach_timeout_s": (1.0, 3600.0), "approach_speed": (0.05, 20.0),
-            "settle_s": (0.0, 60.0),
+            "settle_s": (0.0, 60.0), "peer_hold_after_s": (0.0, 60.0),
             "sensor_latency_s": (0.0, 5.0)})
         for name, allowed in (("at_end", SAFE_ACTIONS), ("on_lost", SAFE_ACTIONS), ("clock", CLOCKS)):
             if getattr(self, name) not in allowed:

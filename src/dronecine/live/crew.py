@@ -17,8 +17,10 @@ sensor's calibrated pose is given in the crew frame; each drone reads the skelet
 local frame (the pose moved by the drone's offset) and is told of the others in it.
 
 **A drone that is lost** (its link silent) stops being told of. The others keep it as an obstacle
-at its last position, no longer moving, its uncertainty growing at the airframe's top speed with
-the age of what it was last told (it may be anywhere it could have flown since). A drone's
+at its last position, no longer moving, its uncertainty growing with the age of what it was last
+told: as far as it could have flown, from its last speed accelerating at the airframe's limit up
+to its top speed, until its autopilot holds it (``flight.peer_hold_after_s``: PX4's offboard-loss
+timeout and its reaction), and then its stopping distance from there (:func:`lost_reach`). A drone's
 take-off waits for the drones before it to be in the air and is refused within the separation of
 anyone (a performer, or a drone); filming begins when every drone still flying has settled at its
 start pose.
@@ -33,6 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dronecine.config import AirframeLimits
 from dronecine.geometry import geodetic_to_ned
 from dronecine.live.devices import FlightAborted
 from dronecine.live.mavlink import MavlinkAutopilot
@@ -59,6 +62,19 @@ def origin_offsets(autopilots: Sequence[MavlinkAutopilot]) -> list[np.ndarray]:
     return offsets
 
 
+def lost_reach(age: float, speed: float, airframe: AirframeLimits, hold_after_s: float) -> float:
+    """How far (m) a drone last told of ``age`` s ago, flying at ``speed``, may be from where it was:
+    speeding up at the airframe's acceleration to its top speed until its autopilot holds it
+    (``hold_after_s``), then braking to a stop."""
+    a, top = airframe.max_accel_xy, airframe.max_speed_xy
+    t = min(age, hold_after_s)
+    v0 = min(speed, top)
+    ramp = min(t, (top - v0) / a)  # the time it can still speed up
+    v1 = v0 + a * ramp
+    flown = v0 * ramp + 0.5 * a * ramp * ramp + v1 * (t - ramp)
+    return flown + (v1 * v1 / (2.0 * a) if age > hold_after_s else 0.0)
+
+
 @dataclass
 class _Said:
     """What a drone last said of itself, in the crew frame, on the loop clock."""
@@ -72,11 +88,14 @@ class _Said:
 
 class CrewBoard:
     """Each drone's last word of itself, in the crew frame; thread-safe. ``offsets[k]`` is drone
-    k's local origin in the crew frame; ``max_speed`` bounds how far a silent drone can have flown."""
+    k's local origin in the crew frame; ``airframe`` and ``hold_after_s`` bound how far a silent drone can
+    have flown (:func:`lost_reach`)."""
 
-    def __init__(self, offsets: Sequence[np.ndarray], max_speed: float, clock: Callable[[], float]) -> None:
+    def __init__(self, offsets: Sequence[np.ndarray], airframe: AirframeLimits, hold_after_s: float,
+                 clock: Callable[[], float]) -> None:
         self.offsets = [np.asarray(o, dtype=float) for o in offsets]
-        self.max_speed = max_speed
+        self.airframe = airframe
+        self.hold_after_s = hold_after_s
         self.clock = clock
         self.interrupted = False  # Ctrl-C or SIGTERM: every drone ends with its --at-end action
         self._said: dict[int, _Said] = {}
@@ -116,7 +135,8 @@ class CrewBoard:
             age = max(now - s.t, 0.0)
             lost = age > FRESH_S  # its link is silent (one out of the flight is told of from its link)
             velocity = np.zeros(3) if lost else s.velocity
-            grown = s.tracking_error_m + (self.max_speed * age if lost else 0.0)
+            reach = lost_reach(age, float(np.hypot(*s.velocity[:2])), self.airframe, self.hold_after_s)
+            grown = s.tracking_error_m + (reach if lost else 0.0)
             peers.append(PeerState(k, s.position - o, velocity, grown))
         return tuple(peers)
 
@@ -200,4 +220,4 @@ class CrewMember:
         return start_turn(self.drone, self.board.size)
 
 
-__all__ = ["FRESH_S", "CrewBoard", "CrewMember", "origin_offsets", "tell_from_links"]
+__all__ = ["FRESH_S", "CrewBoard", "CrewMember", "lost_reach", "origin_offsets", "tell_from_links"]

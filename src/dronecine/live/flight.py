@@ -218,7 +218,7 @@ def run_crew_flight(autopilots: Sequence[MavlinkAutopilot], receiver: SkeletonRe
     check_crew(len(autopilots))
     if len(planners) != len(autopilots):
         raise ValueError("one planner per drone")
-    board = CrewBoard(origin_offsets(autopilots), cfg.airframe.max_speed_xy, receiver.clock)
+    board = CrewBoard(origin_offsets(autopilots), cfg.airframe, flight.peer_hold_after_s, receiver.clock)
     results: list[FlightResult | BaseException] = [RuntimeError("not flown")] * len(autopilots)
     filming = threading.Event()
 
