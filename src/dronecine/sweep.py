@@ -22,6 +22,7 @@ import json
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -130,6 +131,32 @@ def _summary_to(s: Summary) -> dict:
     return d
 
 
+def _cached(cache: Path, keys: list[str], load: Callable[[dict], Any], dump: Callable[[Any], dict],
+            on_done: Callable[[bool], None] | None) -> tuple[list, list[int], Callable[[int, Any], None]]:
+    """Every cell's result read from ``cache`` where it is there (``load``), the cells still to run,
+    and what stores the ``j``-th of those when it arrives (``dump``: atomic, so an interrupted run
+    leaves no half file)."""
+    results: list = [None] * len(keys)
+    todo = []
+    for i, key in enumerate(keys):
+        path = cache / f"{key}.json"
+        if path.exists():
+            results[i] = load(json.loads(path.read_text()))
+            if on_done:
+                on_done(True)
+        else:
+            todo.append(i)
+
+    def finished(j: int, result: Any) -> None:
+        i = todo[j]
+        results[i] = result
+        write_json(dump(result), cache / f"{keys[i]}.json")
+        if on_done:
+            on_done(False)
+
+    return results, todo, finished
+
+
 def _crew_sweep(motions: Sequence[Motion], methods: Sequence[str], grid: dict[str, list], seeds: Sequence[int],
                 out: str | Path, base: EpisodeConfig, workers: int, on_done: Callable[[bool], None] | None,
                 drones: int, combos: list[dict], cells: list, configs: list[EpisodeConfig], keys: list[str]) -> dict:
@@ -137,25 +164,7 @@ def _crew_sweep(motions: Sequence[Motion], methods: Sequence[str], grid: dict[st
     from dronecine.editing import pool_crew
     from dronecine.evaluate import run_crews
 
-    cache = Path(out) / "cache"
-    crews: list[dict | None] = [None] * len(cells)
-    todo = []
-    for i, key in enumerate(keys):
-        path = cache / f"{key}.json"
-        if path.exists():
-            crews[i] = json.loads(path.read_text())
-            if on_done:
-                on_done(True)
-        else:
-            todo.append(i)
-
-    def finished(j: int, crew: dict) -> None:
-        i = todo[j]
-        crews[i] = crew
-        write_json(crew, cache / f"{keys[i]}.json")
-        if on_done:
-            on_done(False)
-
+    crews, todo, finished = _cached(Path(out) / "cache", keys, lambda d: d, lambda c: c, on_done)
     run_crews([(motions[cells[i][3]], configs[i], drones) for i in todo], workers, finished)
     rows = []
     for method in methods:
@@ -202,23 +211,7 @@ def sweep(motions: Sequence[Motion], methods: Sequence[str], grid: dict[str, lis
     if drones > 1:
         return _crew_sweep(motions, methods, grid, seeds, out, base, workers, on_done, drones, combos, cells, configs,
                            keys)
-    summaries: list[Summary | None] = [None] * len(cells)
-    todo = []
-    for i, key in enumerate(keys):
-        path = cache / f"{key}.json"
-        if path.exists():
-            summaries[i] = _summary_from(json.loads(path.read_text()))
-            if on_done:
-                on_done(True)
-        else:
-            todo.append(i)
-
-    def finished(j: int, summary: Summary) -> None:
-        i = todo[j]
-        summaries[i] = summary
-        write_json(_summary_to(summary), cache / f"{keys[i]}.json")  # atomic: an interrupted run leaves no half file
-        if on_done:
-            on_done(False)
+    summaries, todo, finished = _cached(cache, keys, _summary_from, _summary_to, on_done)
 
     run_episodes([(motions[cells[i][3]], configs[i]) for i in todo], workers, scheduler, finished)
     rows = []

@@ -129,35 +129,16 @@ def write_report(out_dir: str | Path, summary: dict, config: dict, videos: bool)
     figures = "".join(
         f"<figure><img class='figure' src='{name}' alt='{html.escape(caption)}'><figcaption>{html.escape(caption)}"
         "</figcaption></figure>" for name, caption in FIGURES if (out / name).exists())
-    films = ""
-    if videos:
-        films = "".join(
-            f"<figure><video controls muted preload='auto' width='{w}'><source src='{name}' type='video/mp4'>"
-            f"</video><figcaption>{html.escape(caption)}</figcaption></figure>"
-            for name, caption, w in (("footage.mp4", "What the drone's camera sees", 640),
-                                     ("overview.mp4", "Top view beside the camera view (paper Fig. 10)", 1000)))
+    films = _videos((("footage.mp4", "What the drone's camera sees", 640),
+                     ("overview.mp4", "Top view beside the camera view (paper Fig. 10)", 1000))) if videos else ""
     title = f"dronecine — {summary.get('clip', '')}, method {summary.get('method', '')}"
-    page = f"""<!doctype html>
-<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>
-<style>
-body {{ font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1100px; color: #222; }}
-figure {{ margin: 1.5em 0; }} img.figure, video {{ max-width: 100%; border: 1px solid #ddd; }}
-table.metrics {{ border-collapse: collapse; }} table.metrics th, table.metrics td {{ padding: 2px 10px;
- border-bottom: 1px solid #eee; text-align: left; }} pre {{ background: #f6f6f6; padding: 1em; overflow: auto; }}
-#selfcheck {{ color: #777; font-size: 0.9em; }}
-</style></head>
-<body>
-<h1>{html.escape(title)}</h1>
-<p id="selfcheck">self-check: running…</p>
-<h2>Footage</h2>{films or "<p>(videos skipped: --no-video)</p>"}
+    body = f"""<h2>Footage</h2>{films or "<p>(videos skipped: --no-video)</p>"}
 <h2>Figures</h2>{figures}
 <h2>Metrics</h2>{_table(summary)}
 <p>Per-frame values: <a href="trajectory.csv">trajectory.csv</a>; everything as JSON:
 <a href="metrics.json">metrics.json</a>.</p>
-<h2>Configuration</h2><pre>{html.escape(json.dumps(config, indent=2))}</pre>
-{_CHECK}
-</body></html>
-"""
+<h2>Configuration</h2><pre>{html.escape(json.dumps(config, indent=2))}</pre>"""
+    page = _page(title, body)
     path = out / "report.html"
     with atomic_output(path) as fh:
         fh.write(page)
