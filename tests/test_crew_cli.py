@@ -120,3 +120,29 @@ def test_bench_times_a_crew_against_one_drone_in_the_same_run(embedded_motion):
     for n in ("2", "3"):
         assert row[n]["x_one_drone"] == pytest.approx(row[n]["us_per_step"] / row["1"]["us_per_step"])
         assert row[n]["us_per_step"] > 0.0
+
+
+def test_the_loops_parts_add_up_to_its_step(embedded_motion):
+    """``bench``'s loop cost (issue 31): each part exclusive of the others, so that, the metrics
+    aside, they add up to the timed step; every part is measured for one drone and for two, and
+    the wrappers are gone after it (the same episode flown again is the same, value for value)."""
+    from dataclasses import replace as with_
+
+    from dronecine.config import EpisodeConfig
+    from dronecine.director import Director
+    from dronecine.episode import run_episode
+    from dronecine.loop_cost import PARTS, loop_cost
+    from dronecine.skeleton import Motion
+
+    m = embedded_motion
+    short = Motion(t=m.t[:360], joints=m.joints[:360], fps=m.fps, name=m.name)
+    step = Director.step
+    for drones in (1, 2):
+        r = loop_cost(short, "point-mass", drones)
+        parts = [r[f"{p}_us_per_step"] for p in PARTS]
+        assert min(parts) > 0.0
+        assert sum(parts[:-1]) == pytest.approx(r["timed_step_us"], rel=1e-9)  # metrics: after the episode
+    assert Director.step is step
+    cfg = with_(EpisodeConfig(), vehicle="point-mass")
+    a, b = run_episode(short, cfg), run_episode(short, cfg)
+    np.testing.assert_array_equal(a.position, b.position)

@@ -34,6 +34,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("compose",),
     ("episode", "live"),
     ("sitl_episode",),
+    ("loop_cost",),
     ("cluster",),
     ("evaluate", "output", "render", "report", "tracking", "identify"),
     ("film", "bench", "stress", "sweep", "stream", "rehearsal_check"),

@@ -235,6 +235,18 @@ def crew_step_times(motion: Motion, vehicles: tuple[str, ...] = ("point-mass", "
     return out
 
 
+def loop_figures(motion: Motion) -> dict:
+    """The loop's cost per part per step (:mod:`dronecine.loop_cost`): the point-mass episode's at
+    the top (``loop.<part>_us_per_step``), a crew of two's under ``crew_of_two``, and the same for
+    the fast quadrotor under ``quadrotor``."""
+    from dronecine.loop_cost import loop_cost
+
+    def both(vehicle: str) -> dict:
+        return {**loop_cost(motion, vehicle, 1), "crew_of_two": loop_cost(motion, vehicle, 2)}
+
+    return {**both("point-mass"), "quadrotor": both("quadrotor")}
+
+
 def run_benchmark(motion: Motion) -> dict:
     result: dict = {"clip": motion.name, "duration_s": motion.duration, "planning_cycle_ms": {}, "episode": {}}
     for method in PLANNERS:
@@ -253,6 +265,7 @@ def run_benchmark(motion: Motion) -> dict:
         result["episode"][vehicle] = {"wall_s": wall, "x_real_time": motion.duration / wall,
                                       "sim_steps": rec.sim_steps, "us_per_step": wall / rec.sim_steps * 1e6}
     result["crew"] = crew_step_times(motion)
+    result["loop"] = loop_figures(motion)
     result["agreement"] = agreement(motion)
     result["tracking"] = tracking_figures(motion)
     _print(result)
@@ -299,6 +312,17 @@ def _print(result: dict) -> None:
     for v, r in result["crew"].items():
         t.add_row(v, f"{r['1']['us_per_step']:.0f}", f"{r['2']['us_per_step']:.0f} ({r['2']['x_one_drone']:.2f}×)",
                   f"{r['3']['us_per_step']:.0f} ({r['3']['x_one_drone']:.2f}×)")
+    console.print(t)
+    from dronecine.loop_cost import PARTS
+
+    t = Table(title=f"The loop's cost per part — {result['clip']}, method paper (µs per 120 Hz step)")
+    for col in ("part", "point mass", "point mass, 2 drones", "quadrotor", "quadrotor, 2 drones"):
+        t.add_column(col, justify="right" if col != "part" else "left")
+    lp = result["loop"]
+    runs = (lp, lp["crew_of_two"], lp["quadrotor"], lp["quadrotor"]["crew_of_two"])
+    for part in PARTS:
+        t.add_row(part, *(f"{r[f'{part}_us_per_step']:.0f}" for r in runs))
+    t.add_row("the step, untimed", *(f"{r['step_us']:.0f}" for r in runs))
     console.print(t)
     a = result["agreement"]
     console.print(f"fast quadrotor vs RotorPy's integration (closed loop, no wind): position RMS "

@@ -13,6 +13,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     sp.add_argument("motion", nargs="?", metavar="MOTION", help="default: the embedded clip")
     sp.add_argument("--json", metavar="FILE", help="write the measurements as JSON")
     sp.add_argument("--figure", metavar="FILE.png", help="also draw the fast-vs-RotorPy agreement on the clip")
+    sp.add_argument("--loop-figure", metavar="FILE.png", help="also draw the loop's cost per part per step")
     sp.add_argument("--live", type=rate_type, metavar="SECONDS",
                     help="also fly SECONDS of the clip on PX4 SITL in real time and measure the stream-to-setpoint "
                          "latency (needs --px4 DIR, DRONECINE_PX4 or ../shared/px4)")
@@ -40,5 +41,10 @@ def run(args: argparse.Namespace) -> int:
 
         agreement(motion, args.figure)
         print(f"wrote {args.figure}")
+    if args.loop_figure:
+        from dronecine.render.figures import loop_cost_figure
+
+        loop_cost_figure(result["loop"], args.loop_figure)
+        print(f"wrote {args.loop_figure}")
     write_result(result, args.json)
     return 0

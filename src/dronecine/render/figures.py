@@ -268,3 +268,24 @@ def identified_figure(t: np.ndarray, sp_position: np.ndarray, position: np.ndarr
     axes[0].legend(loc="upper right", fontsize=8)
     axes[0].set_title(f"identified closed loop{': ' + title if title else ''}")
     save_figure(fig, path)
+
+
+def loop_cost_figure(loop: dict, path: str | Path) -> None:
+    """``dronecine bench --loop-figure``: each part's µs per step, stacked, for one drone and a crew
+    of two, on the point mass and the quadrotor (``bench``'s ``loop``)."""
+    runs = (("point mass", loop), ("point mass, 2 drones", loop["crew_of_two"]),
+            ("quadrotor", loop["quadrotor"]), ("quadrotor, 2 drones", loop["quadrotor"]["crew_of_two"]))
+    fig, ax = plt.subplots(figsize=(8, 4.6))
+    bottom = np.zeros(len(runs))
+    parts = [k[:-len("_us_per_step")] for k in loop if k.endswith("_us_per_step")]  # in the loop's order
+    for part in parts:
+        values = np.array([r[f"{part}_us_per_step"] for _, r in runs])
+        ax.bar([name for name, _ in runs], values, bottom=bottom, label=part)
+        bottom += values
+    ax.scatter([name for name, _ in runs], [r["step_us"] for _, r in runs], color="black", zorder=3, marker="_",
+               s=400, label="the step, untimed")
+    ax.set_ylabel("µs per 120 Hz step")
+    ax.set_title("Where a step of the loop goes (method paper)")
+    ax.legend(fontsize=8, ncol=2)
+    ax.grid(axis="y", alpha=0.3)
+    save_figure(fig, path)
