@@ -83,7 +83,7 @@ def test_stress_with_a_crew_checks_the_separation(tmp_path, capsys):
 @pytest.mark.parametrize("args, fragment", [
     (["film", "--drones", "4"], "a crew has 1 to 3 drones, got 4"),
     (["evaluate", str(EMBEDDED / "05_02.amc"), "--drones", "2", "--vehicle", "px4"], "a crew flies simulated"),
-    (["stress", "--drones", "0"], "--drones"),
+    (["stress", "--drones", "0"], "--drones: must be at least 1, got 0"),
 ])
 def test_a_bad_crew_is_one_line(args, fragment, capsys):
     try:

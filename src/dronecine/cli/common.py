@@ -72,6 +72,30 @@ positive_int = whole_number(1, "must be at least 1")
 seed_type = whole_number(0, "must not be negative")
 
 
+def crew_size(text: str) -> int:
+    """``--drones N``: a crew of 1 to :data:`~dronecine.stage.MAX_DRONES`."""
+    from dronecine.stage import MAX_DRONES
+
+    v = positive_int(text)
+    if v > MAX_DRONES:
+        raise argparse.ArgumentTypeError(f"a crew has 1 to {MAX_DRONES} drones, got {v}")
+    return v
+
+
+def crew_option(sp: argparse.ArgumentParser, what: str) -> None:
+    """``--drones N`` of a command that flies crews in simulation; ``what`` says what it does."""
+    sp.add_argument("--drones", type=crew_size, default=1, metavar="N", help=f"{what} (1 to 3; default 1)")
+
+
+def check_crew_vehicle(drones: int, vehicle: str) -> None:
+    """A crew flies simulated vehicles (on autopilots: ``fly --mavlink URL --mavlink URL``)."""
+    from dronecine.compose import vehicle_kind
+
+    if drones > 1 and not vehicle_kind(vehicle).simulated:
+        raise OptionError(f"--drones {drones}: a crew flies simulated vehicles, not --vehicle {vehicle} "
+                          "(fly --mavlink URL --mavlink URL flies one on autopilots)")
+
+
 def time_type(text: str) -> float:
     try:
         v = float(text)

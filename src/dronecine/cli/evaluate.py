@@ -6,7 +6,9 @@ import argparse
 from dataclasses import replace
 
 from dronecine.cli.common import (
+    check_crew_vehicle,
     check_methods,
+    crew_option,
     episode_config,
     load_options,
     motion_options,
@@ -30,9 +32,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     sp.add_argument("--compare", type=vehicle_type(False), metavar="VEHICLE",
                     help="also fly the same clips, methods and seed on VEHICLE and print both tables with the "
                          "differences per metric (e.g. --vehicle px4 --compare quadrotor: SITL against the simulation)")
-    sp.add_argument("--drones", type=positive_int, default=1, metavar="N",
-                    help="also fly every take with a crew of N drones (1-3) and an editor, and print the crew's "
-                         "table beside the single drone's (spec v4 section 10; JSON: crew)")
+    crew_option(sp, "also fly every take with a crew of N drones and an editor, and print the crew's table "
+                    "beside the single drone's (spec v4 section 10; JSON: crew)")
     sp.add_argument("--workers", type=positive_int, default=1, help="parallel worker processes (default 1)")
     sp.add_argument("--scheduler", metavar="local[:N]|tcp://HOST:PORT",
                     help="run the episodes on Dask: a local cluster of N processes (default 2) or an existing "
@@ -46,10 +47,7 @@ def run(args: argparse.Namespace) -> int:
     from dronecine.motion import find_takes, load_performance
     from dronecine.planners import DEFAULT_METHODS
     from dronecine.report import print_couples, print_table, progress_bar
-    from dronecine.stage import check_crew
-
     methods = list(dict.fromkeys(args.method or DEFAULT_METHODS))
-    check_crew(args.drones)
     if args.drones > 1 and (args.compare is not None or args.feedback == "vision" or args.scheduler is not None):
         raise OptionError("--drones: a crew is flown in simulation with geometric feedback on worker processes "
                           "(not with --compare, --feedback vision or --scheduler)")
@@ -59,12 +57,7 @@ def run(args: argparse.Namespace) -> int:
         parse_scheduler(args.scheduler)  # a bad address fails before any file is read
     takes = find_takes(args.paths)  # a folder's scenes.json groups the files of one take (spec v3 section 9)
     base = episode_config(args)
-    if args.drones > 1:
-        from dronecine.compose import vehicle_kind
-
-        if not vehicle_kind(base.vehicle).simulated:
-            raise OptionError(f"--drones {args.drones}: a crew flies simulated vehicles, not --vehicle {base.vehicle} "
-                              "(fly --mavlink URL --mavlink URL flies one on autopilots)")
+    check_crew_vehicle(args.drones, base.vehicle)
     options = load_options(args)
     runs = [base] + ([replace(base, feedback="vision")] if args.feedback == "vision" else [])
     # every take parsed once, bad input fails first; a take of several is one row: its lead filmed,

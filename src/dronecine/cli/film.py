@@ -6,16 +6,16 @@ import argparse
 from dataclasses import replace
 
 from dronecine.cli.common import (
+    check_crew_vehicle,
     check_methods,
+    crew_option,
     episode_config,
     load_take,
     motion_options,
-    positive_int,
     sim_options,
     size_type,
     time_type,
 )
-from dronecine.errors import OptionError
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -28,9 +28,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     sp.add_argument("--method", choices=PLANNERS.names, default="paper", help="default paper")
     sp.add_argument("--out", metavar="DIR", default="out/film", help="output folder (default out/film)")
     sp.add_argument("--instant", type=time_type, help="time (s) of the Fig. 5 quality curves (default: mid-clip)")
-    sp.add_argument("--drones", type=positive_int, default=1, metavar="N",
-                    help="film with a crew of N drones (1-3) and an editor: each drone's outputs in drone_K/, "
-                         "the live cut (program.mp4), the offline edit (edit.mp4), multiview.mp4 and cut.csv")
+    crew_option(sp, "film with a crew of N drones and an editor: each drone's outputs in drone_K/, the live cut "
+                    "(program.mp4), the offline edit (edit.mp4), multiview.mp4 and cut.csv")
     sp.add_argument("--no-video", action="store_true", help="skip footage.mp4 and overview.mp4")
     sp.add_argument("--video-size", type=size_type, default=(640, 360), metavar="WxH",
                     help="size of the rendered camera view (default 640x360)")
@@ -40,15 +39,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from dronecine.film import film, film_crew
-    from dronecine.stage import check_crew
 
-    check_crew(args.drones)
     cfg = replace(episode_config(args), method=args.method, feedback=args.feedback, render_size=args.video_size)
-    if args.drones > 1:
-        from dronecine.compose import vehicle_kind
-
-        if not vehicle_kind(cfg.vehicle).simulated:
-            raise OptionError(f"--drones {args.drones}: a crew flies simulated vehicles, not --vehicle {cfg.vehicle}")
+    check_crew_vehicle(args.drones, cfg.vehicle)
     motion = load_take(args.motion, args)
     check_methods(cfg, [args.method], motion)
     from dronecine.report import progress_fraction

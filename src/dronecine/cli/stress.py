@@ -7,6 +7,7 @@ import argparse
 
 from dronecine.cli.common import (
     configured,
+    crew_option,
     load_options,
     motion_options,
     positive_int,
@@ -35,9 +36,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     sp.add_argument("--couples", action="store_true",
                     help="takes of two performers, filmed as a couple: the folders' recorded couples (scenes.json), "
                          "solo clips danced side by side, and a dancer crossing between the drone and the other")
-    sp.add_argument("--drones", type=positive_int, default=1, metavar="N",
-                    help="fly every episode with a crew of N drones (1-3), the drones' separation by truth "
-                         "checked beside the other invariants (default 1)")
+    crew_option(sp, "fly every episode with a crew of N drones, the drones' separation by truth checked beside "
+                    "the other invariants")
     sp.add_argument("--safety", action="append", default=[], metavar="NAME=V",
                     help="a safety guard setting, e.g. approach_offset_weight=0: the same as --set safety.NAME=V "
                          "(repeatable; default: the spec's)")
@@ -48,10 +48,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from dronecine.motion import default_motion_path, find_motion_files, load_motion
     from dronecine.report import print_stress, progress_bar
-    from dronecine.stage import check_crew
     from dronecine.stress import stress
 
-    check_crew(args.drones)
     # --safety NAME=V is --set safety.NAME=V, through the same parser
     base, settings = configured(args)
     options = load_options(args)

@@ -6,7 +6,15 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from dronecine.cli.common import configured, load_options, motion_options, positive_int, settings_options, vehicle_type
+from dronecine.cli.common import (
+    configured,
+    crew_option,
+    load_options,
+    motion_options,
+    positive_int,
+    settings_options,
+    vehicle_type,
+)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -28,8 +36,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     help=f"{' | '.join(VEHICLES.names)} | identified:FILE (default quadrotor)")
     sp.add_argument("--feedback", choices=FEEDBACKS.names, default="geometric",
                     help="camera adjustment from geometry or from vision on rendered frames (default geometric)")
-    sp.add_argument("--drones", type=positive_int, default=1, metavar="N",
-                    help="every cell a crew of N drones (1-3): the cut's and the edit's figures (default 1)")
+    crew_option(sp, "every cell a crew of N drones: the cut's and the edit's figures")
     settings_options(sp)
     motion_options(sp)
 
