@@ -83,3 +83,17 @@ def test_the_crews_view_leaves_the_viewpoints_out_of_each_others_shot():
     # a map steered clear: allowed azimuths keep their quality, the rest point to the nearest allowed
     q = within_view(np.full(360, 0.5), w, az)
     assert q[60] == 0.5 and q[0] == pytest.approx(-39.0 / 360.0) and q[180] == pytest.approx(-(180.0 - 93.0) / 360.0)
+
+
+def test_who_gives_way_every_earlier_or_to_the_better_placed():
+    """Drone 1 of three, its own viewpoint 0.6 by its map; drone 0 told 0.6 (a tie: the earlier
+    drone films free) and drone 2 told 0.9 (better placed)."""
+    from dronecine.planners.crew_view import yielded_to
+    from dronecine.records import Observation, PeerState, VehicleState
+
+    peers = (PeerState(0, np.zeros(3), np.zeros(3), 0.0, 0.6), PeerState(2, np.zeros(3), np.zeros(3), 0.0, 0.9))
+    obs = Observation(0.0, np.zeros((13, 3)), VehicleState(0.0, np.zeros(3), np.zeros(3), 0.0), peers=peers, drone=1)
+    assert [p.drone for p in yielded_to(obs, "every")] == [0, 2]
+    assert [p.drone for p in yielded_to(obs, "earlier")] == [0]
+    assert [p.drone for p in yielded_to(obs, "better", 0.6)] == [0, 2]
+    assert [p.drone for p in yielded_to(obs, "better", 0.95)] == []  # the best placed gives way to no one

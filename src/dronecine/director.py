@@ -193,4 +193,4 @@ class Director:
         return Command(t, sp, pitch_cmd, yaw_cmd, plan, subject_offset=self.relative.offset.copy(),
                        fused=self.relative.fused, setpoint_clearance=clearance,
                        guard_active=self.guard.active or bool(obs.peers and self.crew_guard.active),
-                       projected_m=projected)
+                       projected_m=projected, view_quality=float(self.waypoint.info.get("view_quality", 0.0)))

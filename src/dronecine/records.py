@@ -78,6 +78,8 @@ class PeerState:
     position: np.ndarray  # (3,) m
     velocity: np.ndarray  # (3,) m/s
     tracking_error_m: float = 0.0
+    # how good its viewpoint is by its own map (its quality there over the map's best, 0..1; 0: not told)
+    view_quality: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -175,6 +177,7 @@ class Command:
     setpoint_clearance: float = math.inf  # m, horizontal, setpoint to the nearest joint, by the relative estimate
     guard_active: bool = False  # the safety guard bounded the reference at this step
     projected_m: float = 0.0  # how far the guard's last resort moved the setpoint out (m)
+    view_quality: float = 0.0  # the planner's last word on its viewpoint (0..1, its own map; 0: none)
 
 
 @dataclass(frozen=True)

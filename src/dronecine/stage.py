@@ -89,7 +89,8 @@ class SimulatedDrone:
         assert self.estimate is not None
         est = self.estimate
         lag = 0.0 if self.command is None else float(np.linalg.norm(self.command.setpoint.position - est.position))
-        return PeerState(self.index, est.position, est.velocity, lag)
+        quality = 0.0 if self.command is None else self.command.view_quality
+        return PeerState(self.index, est.position, est.velocity, lag, quality)
 
 
 class SimulatedStage:

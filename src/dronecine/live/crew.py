@@ -84,6 +84,7 @@ class _Said:
     velocity: np.ndarray
     tracking_error_m: float
     truth: np.ndarray | None  # its true position where the autopilot reports one (SIH)
+    view_quality: float = 0.0  # its viewpoint by its own map (0..1)
 
 
 class CrewBoard:
@@ -112,16 +113,19 @@ class CrewBoard:
         return CrewMember(self, drone)
 
     def say(self, drone: int, own: VehicleState, truth: VehicleState | None,
-            tracking_error_m: float | None = None) -> None:
+            tracking_error_m: float | None = None, view_quality: float | None = None) -> None:
         """Where drone ``drone`` is now (its estimate, and its truth where known), in its own local
-        frame; how far it trails its setpoint (None: as it last said)."""
+        frame; how far it trails its setpoint and how good its viewpoint is by its own map (None:
+        as it last said)."""
         o = self.offsets[drone]
         with self._lock:
+            last = self._said.get(drone)
             if tracking_error_m is None:
-                last = self._said.get(drone)
                 tracking_error_m = 0.0 if last is None else last.tracking_error_m
+            if view_quality is None:
+                view_quality = 0.0 if last is None else last.view_quality
             self._said[drone] = _Said(self.clock(), own.position + o, own.velocity.copy(), tracking_error_m,
-                                      None if truth is None else truth.position + o)
+                                      None if truth is None else truth.position + o, view_quality)
 
     def peers(self, drone: int) -> tuple[PeerState, ...]:
         """The other drones in drone ``drone``'s local frame; a silent one still, its uncertainty grown."""
@@ -137,7 +141,7 @@ class CrewBoard:
             velocity = np.zeros(3) if lost else s.velocity
             reach = lost_reach(age, float(np.hypot(*s.velocity[:2])), self.airframe, self.hold_after_s)
             grown = s.tracking_error_m + (reach if lost else 0.0)
-            peers.append(PeerState(k, s.position - o, velocity, grown))
+            peers.append(PeerState(k, s.position - o, velocity, grown, 0.0 if lost else s.view_quality))
         return tuple(peers)
 
     def true_positions(self, drone: int) -> np.ndarray | None:

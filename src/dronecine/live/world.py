@@ -254,11 +254,12 @@ class LiveWorld:
             self.sleep_until(self.clock() + self.period)
             self.go_on()
 
-    def say(self, own: VehicleState, tracking_error_m: float) -> None:
-        """Tell the crew where this drone is at this tick and how far it trails its setpoint
-        (nothing, alone; between ticks, from take-off to landing, its link tells the crew)."""
+    def say(self, own: VehicleState, tracking_error_m: float, view_quality: float | None = None) -> None:
+        """Tell the crew where this drone is at this tick, how far it trails its setpoint and how good
+        its viewpoint is (nothing, alone; between ticks, from take-off to landing, its link tells
+        the crew)."""
         if self.crew is not None:
-            self.crew.board.say(self.crew.drone, own, self.ap.truth(), tracking_error_m)
+            self.crew.board.say(self.crew.drone, own, self.ap.truth(), tracking_error_m, view_quality)
 
     def approach(self, director: Director) -> None:
         """Fly to the start pose with ``director`` (the guard routes round the subject) until it has
@@ -423,7 +424,8 @@ class LiveWorld:
             others=reading.others, body_ids=reading.ids)
         if self.log is not None:
             self.log.step(step)
-        self.say(obs.own, 0.0 if sent is None else float(np.linalg.norm(sent[0].position - obs.own.position)))
+        self.say(obs.own, 0.0 if sent is None else float(np.linalg.norm(sent[0].position - obs.own.position)),
+                 None if cmd is None else cmd.view_quality)
         wall = time.monotonic()
         if self.status_sink is not None and wall - self._status_at >= 0.5:  # the status line, twice a second
             self._status_at = wall

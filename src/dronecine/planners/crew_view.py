@@ -54,13 +54,19 @@ def crew_view(azimuths_deg: np.ndarray, center_xy: np.ndarray, radius: float, pe
     return ok
 
 
-GIVES_WAY = ("every", "earlier")
+GIVES_WAY = ("every", "earlier", "better")
 
 
-def yielded_to(obs: Observation, gives_way: str = "every") -> tuple[PeerState, ...]:
-    """The drones ``obs``'s drone keeps out of the shots of: every other ("every"), or those before
-    it in the crew ("earlier")."""
-    return obs.peers if gives_way == "every" else tuple(p for p in obs.peers if p.drone < obs.drone)
+def yielded_to(obs: Observation, gives_way: str = "every", quality: float = 0.0) -> tuple[PeerState, ...]:
+    """The drones ``obs``'s drone keeps out of the shots of: every other ("every"), those before it
+    in the crew ("earlier"), or those whose viewpoint is better than its own ``quality`` by their
+    own maps, the earlier drone on a tie ("better": the best-placed drone films free)."""
+    if gives_way == "every":
+        return obs.peers
+    if gives_way == "earlier":
+        return tuple(p for p in obs.peers if p.drone < obs.drone)
+    return tuple(p for p in obs.peers
+                 if p.view_quality > quality or (p.view_quality == quality and p.drone < obs.drone))
 
 
 def within_view(q: np.ndarray, allowed: np.ndarray, azimuths_deg: np.ndarray) -> np.ndarray:

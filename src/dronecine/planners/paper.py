@@ -34,7 +34,7 @@ from dronecine.config import AirframeLimits, SafetyConfig, ViewingCircle, check_
 from dronecine.geometry import wrap180
 from dronecine.planners.base import CentroidHistory, Observation, OrbitWaypoint
 from dronecine.planners.crew_view import GIVES_WAY, crew_view, within_view, yielded_to
-from dronecine.viewpoint import couple_visibility, subject_projection, velocity_perpendicular
+from dronecine.viewpoint import couple_visibility, read_map, subject_projection, velocity_perpendicular
 
 SUBJECT_VELOCITY_WINDOW_S = 0.25  # s, for the direction the drone already orbits in
 MIN_RAMP_S = 0.05  # s
@@ -156,6 +156,7 @@ class PaperPlanner:
             raise ValueError("Eq. 1 needs 0 <= s_dec <= s_acc <= v_max T")
         self.history = CentroidHistory()
         self.previous_deg: float | None = None
+        self.view_quality = 0.0  # this drone's viewpoint by its own map, at the last plan (0..1)
 
     def reset(self, obs: Observation) -> None:
         self.history = CentroidHistory()
@@ -179,10 +180,14 @@ class PaperPlanner:
             q = q * couple_visibility(obs.performers, self.circle)
         if self.cfg.fold_180:
             q = fold_180(q)
+        top = float(q.max())
+        # how good this drone's viewpoint is by its map (told to the crew: the better-placed films free)
+        self.view_quality = float(read_map(q[None], np.array([self._azimuth_deg(obs) % 360.0]),
+                                           self.circle.azimuths_deg)[0]) / top if top > 0.0 else 0.0
         if obs.peers and self.cfg.crew_half_view_deg > 0.0:  # a crew: the viewpoints the others leave
             # at the radius flown (the routing circle may be larger than the viewing circle)
             radius = max(self.circle.radius, float(np.hypot(*(obs.own.position[:2] - obs.centroid[:2]))))
-            others = yielded_to(obs, self.cfg.crew_gives_way)
+            others = yielded_to(obs, self.cfg.crew_gives_way, self.view_quality)
             allowed = crew_view(self.circle.azimuths_deg, obs.centroid[:2], radius, others,
                                 self.cfg.crew_half_view_deg, self.safety.drone_keep_out)
             q = within_view(q, allowed, self.circle.azimuths_deg)
@@ -211,5 +216,5 @@ class PaperPlanner:
         duration = min(self.period, max(arc / pace, MIN_RAMP_S)) if pace > 0 else self.period
         return OrbitWaypoint(obs.t, prev, chosen, duration, radius, self.circle.height, info={
             "theta0_deg": theta0, "region_lo_deg": lo, "region_hi_deg": hi,
-            "local_opt_deg": best, "waypoint_deg": chosen, "moving": moving,
+            "local_opt_deg": best, "waypoint_deg": chosen, "moving": moving, "view_quality": self.view_quality,
         })
