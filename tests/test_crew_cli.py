@@ -44,12 +44,14 @@ def test_film_with_two_drones_writes_the_programme_and_every_camera(tmp_path, ca
         summary["cut_viewpoint_error_deg"], abs=1e-3)
     assert summary["separation_min_m"] >= 2.0 and summary["clearance_min_m"] >= 1.0
     assert summary["crew_breaches"] == 0 and summary["safety_breaches"] == 0
-    # every shot a cut ended lasted 2 s (60 frames), or its camera had stopped being eligible
+    # every shot a cut ended lasted 2 s (60 frames), or its camera was no longer eligible; every
+    # cut went to an eligible camera
     edges = np.flatnonzero(np.diff(live)) + 1
     starts = np.concatenate([[0], edges])
     for s, e in zip(starts[:-1], edges, strict=True):
-        ineligible = int(rows[e]["live_drone_in_view"]) == 1 or int(rows[e]["live_framed"]) == 0
-        assert e - s >= 60 or ineligible or int(rows[e - 1]["live_framed"]) == 0
+        left = int(rows[e][f"camera_{live[e - 1]}_eligible"]) == 0
+        assert e - s >= 60 or left
+        assert int(rows[e][f"camera_{live[e]}_eligible"]) == 1
 
 
 def test_evaluate_with_a_crew_prints_both_tables_and_writes_the_crew(tmp_path, capsys):

@@ -97,3 +97,19 @@ def test_who_gives_way_every_earlier_or_to_the_better_placed():
     assert [p.drone for p in yielded_to(obs, "earlier")] == [0]
     assert [p.drone for p in yielded_to(obs, "better", 0.6)] == [0, 2]
     assert [p.drone for p in yielded_to(obs, "better", 0.95)] == []  # the best placed gives way to no one
+
+
+def test_the_drone_margin_grows_with_the_accuracy_the_estimators_report():
+    """``safety.drone_margin`` (1.0 m) is for estimates of the spec's 0.7 m; with a peer reporting
+    1.4 m it doubles, and the barrier's disc with it; an estimator that tells nothing counts as
+    the spec's."""
+    from dronecine.separation import drone_margin
+
+    assert drone_margin(SAFETY, 0.0, 0.0) == 1.0 and drone_margin(SAFETY, 0.35, 0.7) == 1.0
+    assert drone_margin(SAFETY, 0.7, 1.4) == pytest.approx(2.0)
+    guard = SafetyGuard(AIRFRAME, SAFETY)
+    guard.update(np.zeros((1, 3)), np.zeros(3), np.array([20.0, 0.0]), np.array([20.0, 0.0]))
+    crew = CrewGuard(guard, AIRFRAME, SAFETY)
+    far = PeerState(1, np.array([14.0, 0.0, 2.0]), np.zeros(3), 0.0, 0.0, 1.4)
+    crew.update((far,), np.array([20.0, 0.0]), np.array([20.0, 0.0]), 0.7)
+    assert crew.peers[0][2] == pytest.approx(2.0 + 2.0)  # separation + the doubled margin

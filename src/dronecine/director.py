@@ -120,7 +120,7 @@ class Director:
         offset = self.relative.offset.copy()
         others = None if obs.others is None else obs.others + offset
         return Observation(obs.t, obs.joints + offset, obs.own, obs.camera, offset, obs.joints_age, others, obs.couple,
-                           obs.fresh, obs.peers, obs.drone)
+                           obs.fresh, obs.peers, obs.drone, obs.accuracy_m)
 
     def step(self, obs: Observation) -> Command:
         """One control step at ``obs.t`` (one ``period`` after the previous one)."""
@@ -164,7 +164,7 @@ class Director:
         yaw_rate = CameraAim.bearing_rate(self.shaper.p, self.shaper.v, c_xy, c_vel) if ff else 0.0
         guard: SafetyGuard | CrewGuard = self.guard
         if obs.peers:  # a crew: the other drones' barriers too
-            self.crew_guard.update(obs.peers, obs.own.position[:2], self.shaper.p[:2])
+            self.crew_guard.update(obs.peers, obs.own.position[:2], self.shaper.p[:2], obs.accuracy_m)
             guard = self.crew_guard
         sp = self.shaper.step(goal, goal_vel, yaw_cmd, dt, guard=guard, goal_acceleration=goal_acc,
                               yaw_goal_rate=yaw_rate)

@@ -60,6 +60,7 @@ def write_outputs(rec: Recording, motion: Motion | Take, cfg: EpisodeConfig, out
 
 CUT_COLUMNS = ("t", "live_camera", "edit_camera", "live_viewpoint_error_deg", "edit_viewpoint_error_deg",
                "live_drone_in_view", "edit_drone_in_view", "live_framed", "edit_framed")
+# and per camera K: camera_K_viewpoint_error_deg, camera_K_eligible (its subject framed, no drone in view)
 
 
 def film_crew(motion: Motion | Take, cfg: EpisodeConfig, drones: int, out_dir: str | Path,
@@ -98,12 +99,15 @@ def write_crew_outputs(recs: list[Recording], motion: Motion | Take, cfg: Episod
                  for k, rec in enumerate(recs)]
     with atomic_output(out / "cut.csv") as fh:
         w = csv.writer(fh, lineterminator="\n")
-        w.writerow(CUT_COLUMNS)
+        cams = range(sheet.cameras)
+        w.writerow([*CUT_COLUMNS, *(f"camera_{k}_{c}" for k in cams for c in ("viewpoint_error_deg", "eligible"))])
         columns = (read(sheet.error_deg, cut), read(sheet.error_deg, edit), read(sheet.in_view, cut),
                    read(sheet.in_view, edit), read(sheet.framed, cut), read(sheet.framed, edit))
+        eligible = sheet.eligible
         for i in range(len(sheet.t)):
             w.writerow([f"{sheet.t[i]:.4f}", int(cut[i]), int(edit[i]), f"{columns[0][i]:.3f}", f"{columns[1][i]:.3f}",
-                        *(int(c[i]) for c in columns[2:])])
+                        *(int(c[i]) for c in columns[2:]),
+                        *(v for k in cams for v in (f"{sheet.error_deg[k, i]:.3f}", int(eligible[k, i])))])
     crew_top_view(recs, sheet, cut, edit, fms[0].subject_centroid[:, :2], out / "crew_topview.png")
     if video:
         write_crew_films(recs, sheet, cut, edit, motion, out, video_size)

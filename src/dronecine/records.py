@@ -80,6 +80,8 @@ class PeerState:
     tracking_error_m: float = 0.0
     # how good its viewpoint is by its own map (its quality there over the map's best, 0..1; 0: not told)
     view_quality: float = 0.0
+    # the horizontal accuracy its estimator reports (1 sigma, m; 0: not told)
+    accuracy_m: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -113,6 +115,7 @@ class Observation:
     # the crew's other drones (a solo drone: none), and which drone of the crew observes
     peers: tuple[PeerState, ...] = ()
     drone: int = 0
+    accuracy_m: float = 0.0  # the horizontal accuracy the drone's estimator reports (1 sigma, m; 0: not told)
 
     @property
     def everyone(self) -> np.ndarray:

@@ -7,6 +7,8 @@ of radius
 
     rho = drone_separation + drone_margin + the peer's tracking error + this drone's tracking margin
 
+(``drone_margin``: ``safety.drone_margin`` for estimates of the spec's 0.7 m, scaled with the worse
+accuracy the two drones' estimators report: :func:`drone_margin`)
 (this drone's tracking margin: how much nearer the peer the vehicle is than its reference, as the
 performers' guard counts it), and bounds the reference's velocity *relative to the peer* towards it
 by the speed from which a jerk-limited stop ends on the disc, the barrier of
@@ -39,13 +41,16 @@ class CrewGuard:
         self.peers: list[tuple[np.ndarray, np.ndarray, float]] = []  # (position xy, velocity xy, disc radius)
         self.active = False
 
-    def update(self, peers: tuple[PeerState, ...], vehicle_xy: np.ndarray, reference_xy: np.ndarray) -> None:
-        """The other drones as told now, and where this vehicle and its reference are."""
+    def update(self, peers: tuple[PeerState, ...], vehicle_xy: np.ndarray, reference_xy: np.ndarray,
+               accuracy_m: float = 0.0) -> None:
+        """The other drones as told now, where this vehicle and its reference are, and the accuracy
+        this drone's estimator reports (with the peers': the drone margin scales with the worse)."""
         self.peers = []
         for peer in peers:
             p = np.asarray(peer.position, dtype=float)[:2]
             tracking = tracking_margin(vehicle_xy, reference_xy, p)
-            rho = self.cfg.drone_keep_out + peer.tracking_error_m + tracking
+            rho = drone_margin(self.cfg, accuracy_m, peer.accuracy_m) + self.cfg.drone_separation \
+                + peer.tracking_error_m + tracking
             self.peers.append((p, np.asarray(peer.velocity, dtype=float)[:2], rho))
         self.active = False
 
@@ -77,6 +82,16 @@ class CrewGuard:
         return v
 
 
+NOMINAL_ACCURACY_M = 0.7  # m: the spec's estimate (section 5), for which safety.drone_margin is stated
+
+
+def drone_margin(cfg: SafetyConfig, own_accuracy_m: float, peer_accuracy_m: float) -> float:
+    """The margin kept round a peer for the error of the two drones' relative position:
+    ``safety.drone_margin`` for estimates of the spec's accuracy, scaled up with the worse of the
+    accuracies the two estimators report (not told: the spec's)."""
+    return cfg.drone_margin * max(1.0, max(own_accuracy_m, peer_accuracy_m) / NOMINAL_ACCURACY_M)
+
+
 def peer_last_resort(position_xy: np.ndarray, velocity_xy: np.ndarray, acceleration_xy: np.ndarray,
                      peers: tuple[PeerState, ...], separation: float) -> tuple[np.ndarray, float]:
     """``position_xy`` moved out to ``separation`` plus each peer's tracking error from it, the
@@ -98,4 +113,4 @@ def peer_last_resort(position_xy: np.ndarray, velocity_xy: np.ndarray, accelerat
     return position_xy, moved
 
 
-__all__ = ["CrewGuard", "peer_last_resort"]
+__all__ = ["NOMINAL_ACCURACY_M", "CrewGuard", "drone_margin", "peer_last_resort"]

@@ -90,7 +90,7 @@ class SimulatedDrone:
         est = self.estimate
         lag = 0.0 if self.command is None else float(np.linalg.norm(self.command.setpoint.position - est.position))
         quality = 0.0 if self.command is None else self.command.view_quality
-        return PeerState(self.index, est.position, est.velocity, lag, quality)
+        return PeerState(self.index, est.position, est.velocity, lag, quality, self.vehicle.error.accuracy_m)
 
 
 class SimulatedStage:
@@ -182,7 +182,8 @@ class SimulatedStage:
                                           framed=True)
             first = Observation(0.0, self.subject.joints(0.0, 0), drone.estimate, camera,
                                 joints_age=self.subject.age(0.0), others=self._partners(0.0, 0),
-                                couple=self.cast.couple, peers=self._peers(drone), drone=drone.index)
+                                couple=self.cast.couple, peers=self._peers(drone), drone=drone.index,
+                                accuracy_m=drone.vehicle.error.accuracy_m)
             drone.director.reset(first, yaw0, pitch0)
 
     def tick(self) -> bool:
@@ -206,7 +207,8 @@ class SimulatedStage:
                 camera = drone.camera.measure(t, drone.true, drone.gimbal.pitch, filmed, self._interval)
             assert drone.estimate is not None
             obs = Observation(t, joints, drone.estimate, camera, joints_age=age, others=partners,
-                              couple=self.cast.couple, peers=self._peers(drone), drone=drone.index)
+                              couple=self.cast.couple, peers=self._peers(drone), drone=drone.index,
+                              accuracy_m=drone.vehicle.error.accuracy_m)
             steps.append((drone, obs, drone.director.step(obs)))
         for drone, obs, cmd in steps:
             drone.recorder.record(obs, cmd, self._truth(drone, everyone, filmed))

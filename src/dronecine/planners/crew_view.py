@@ -10,10 +10,11 @@ angle ``D`` between them (the inscribed-angle theorem), so with the default lens
 a 10 degree margin they must stay within ``180 - 2 * 43 = 94`` degrees of each other. A candidate
 nearer a drone than ``apart`` (its separation, its uncertainty and a margin) is out too.
 
-Who gives way (:func:`yielded_to`, ``planner.crew_gives_way``): "every" drone to every other (the
-default: on the shared takes another drone was in 0.5 % of the camera frames), or each drone only
-to the "earlier" drones of the crew, drone 0 filming as one drone would (better viewpoints, but the
-drones after it cannot always keep up: 5.8 % of the frames; docs/method.md section 8).
+Who gives way (:func:`yielded_to`, ``planner.crew_gives_way``): each drone to the drones whose
+viewpoint is "better" than its own by their own maps (the default: the best-placed drone films
+free, the others take the best viewpoints it leaves them), to "every" other (another drone in
+fewer frames, every camera worse), or to the "earlier" drones of the crew (drone 0 free); the
+three measured in docs/results.md ("Two cameras and a cut").
 
 :func:`crew_view` tells the allowed candidates; :func:`within_view` makes a planner's quality map
 seek the best viewpoint the others leave it: an allowed azimuth keeps its quality (>= 0), one

@@ -63,7 +63,9 @@ class PaperPlannerConfig:
     # camera's axis, nor this drone within it of the other's (the default lens's 33 degrees half
     # field of view and a 10 degree margin; planners/crew_view.py); 0: the crew is not looked at
     crew_half_view_deg: float = 43.0
-    crew_gives_way: str = "every"  # "every" drone to every other, or to the "earlier" drones only
+    # who gives way (planners/crew_view.py): to the "better" placed drones by their own maps, to
+    # "every" other, or to the "earlier" drones of the crew
+    crew_gives_way: str = "better"
 
     def __post_init__(self) -> None:
         check_ranges(self, "planner", {"crew_half_view_deg": (0.0, 90.0),

@@ -149,6 +149,8 @@ class PositionEstimateError:
 
     def __init__(self, cfg: EstimateErrorConfig, duration: float, dt: float, rng: np.random.Generator) -> None:
         self.dt = dt
+        # what the estimator would report of its horizontal accuracy (1 sigma, m; an EKF's eph)
+        self.accuracy_m = cfg.sigma_horizontal if cfg.enabled else 0.0
         n = int(math.ceil(duration / dt)) + 2
         # the slow drift and the fast error apart (a crew shares part of the drift: shared_with)
         self._drift_pos = np.zeros((n, 3))
