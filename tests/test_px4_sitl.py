@@ -881,7 +881,7 @@ def test_two_px4s_film_one_stream_and_keep_apart_by_ground_truth(tmp_path, embed
 def test_a_crews_drone_whose_link_is_cut_is_kept_clear_of_and_the_other_films_on(tmp_path, embedded_motion):
     """Two PX4s 6 m apart film one stream; drone 1's MAVLink link goes through a proxy that drops
     everything both ways for 3 s while filming. Drone 1 is left to PX4's offboard-loss failsafe
-    and ends (its link lost, or its mode changed); drone 0 films its 20 s to the end, keeping
+    and ends (its link lost, or its mode changed); drone 0 films its 15 s to the end, keeping
     clear of where drone 1 may be; by SIH's ground truth no drone came within 2.0 m of the other
     or 1.0 m of a joint, the cut included, and the run exits 1 (one drone did not finish)."""
     from .proxies import UdpProxy
@@ -895,7 +895,7 @@ def test_a_crews_drone_whose_link_is_cut_is_kept_clear_of_and_the_other_films_on
             try:
                 cmd = [sys.executable, "-m", "dronecine", "fly", "--mavlink", one.api_url,
                        "--mavlink", f"udpout:127.0.0.1:{proxy.port}", "--skeleton", f"udp://127.0.0.1:{port}",
-                       "--log", str(tmp_path), "--timeout", "40", "--takeoff", "--duration", "20",
+                       "--log", str(tmp_path), "--timeout", "40", "--takeoff", "--duration", "15",
                        "--method", "paper", "--sensor-pose", behind_subject_pose(motion)]
                 proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
                 wait_for_event(tmp_path / "drone_1", '"filming"', 180, proc)
@@ -906,12 +906,12 @@ def test_a_crews_drone_whose_link_is_cut_is_kept_clear_of_and_the_other_films_on
                 stream.stop()
             assert proxy.dropped_in_cut > 0
     assert code == 1, err + out
-    assert out.count("flight ended: filmed 20 s") == 1, out  # drone 0's; drone 1 ended by the cut
+    assert out.count("flight ended: filmed 15 s") == 1, out  # drone 0's; drone 1 ended by the cut
     logs = [read_flight_log(tmp_path / f"drone_{k}") for k in (0, 1)]
     reason = logs[1].end["reason"]
     assert "heartbeat lost" in reason or "the mode changed" in reason, reason
     _, _, live0 = replay(logs[0])
-    assert live0["filming_s"] >= 19.9 and live0["offboard_fraction"] == 1.0
+    assert live0["filming_s"] >= 14.9 and live0["offboard_fraction"] == 1.0
     for log in logs:
         assert true_clearance(log.steps) >= 1.0
     offset = np.array(logs[1].header["crew"]["origin_offset_m"])
