@@ -273,7 +273,7 @@ def test_stress_takes_of_two_include_a_dancer_crossing_between_the_drone_and_the
     c0 = centroid(lead.joints[0])
     np.testing.assert_allclose(walker[mid, :2], c0[:2] + [1.2, 0.0], atol=0.05)  # on the line, 1.2 m ahead
     assert walker[0, 1] < -2.9 and walker[-1, 1] > 2.9  # from 3 m to one side to 3 m to the other
-    row = run_case((case, take, "point-mass", EpisodeConfig(disturbances=CALM)))
+    row = run_case((case, take, "point-mass", EpisodeConfig(disturbances=CALM), 1))
     assert row["violations"] == [] and row["clearance_min_m"] >= 1.0
     rec = run_episode(take, replace(EpisodeConfig(method="paper", vehicle="point-mass", disturbances=CALM),
                                     seed=3))
@@ -331,7 +331,7 @@ def test_stress_episodes_that_drove_the_reference_to_the_speed_limit_keep_the_je
             motions.append(take)
     case = draw_case(seed, len(motions), [m.duration for m in motions], list(PLANNERS.names),
                      [c.duration for c in couples], two=True)
-    row = run_case((case, case_take(case, motions, couples), "point-mass", EpisodeConfig()))
+    row = run_case((case, case_take(case, motions, couples), "point-mass", EpisodeConfig(), 1))
     assert row["peak_speed_xy"] <= EpisodeConfig().airframe.max_speed_xy * (1 + 1e-6)
     assert row["violations"] == [] and row["peak_jerk_xy"] <= EpisodeConfig().airframe.max_jerk_xy * (1 + 1e-6)
 

@@ -249,8 +249,6 @@ def print_stress(result: dict) -> None:
     for col in ("invariant", "violations", "episode seeds (first 5)"):
         t.add_column(col, justify="left" if col != "violations" else "right")
     for kind, seeds in result["violations"].items():
-        if kind == "separation" and not crew:
-            continue  # one drone has no one to keep apart from
         t.add_row(kind, f"[bold red]{len(seeds)}[/bold red]" if seeds else "0", " ".join(str(s) for s in seeds[:5]))
     console.print(t)
     cases = result["cases"]

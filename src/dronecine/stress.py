@@ -253,7 +253,8 @@ def stress(motions: Sequence[Motion], episodes: int, vehicle: str = "point-mass"
                 results.append(res)
                 if on_done:
                     on_done(res)
-    by_kind = {k: [r["seed"] for r in results if k in r["violations"]] for k in KINDS}
+    kinds = KINDS if drones > 1 else tuple(k for k in KINDS if k != "separation")  # one drone: no one to keep from
+    by_kind = {k: [r["seed"] for r in results if k in r["violations"]] for k in kinds}
     crew = {"drones": drones, "separation_min_m": min((r["separation_min_m"] for r in results), default=math.inf)} \
         if drones > 1 else {}
     return {"episodes": len(results), "vehicle": vehicle, "seed": seed, "methods": methods, "couples": two, **crew,
