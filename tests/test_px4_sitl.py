@@ -780,7 +780,7 @@ def test_only_the_signed_stream_steers_an_injected_and_a_replayed_one_are_droppe
             stop_replay.set()
             replayer.join()
             injector.send_signal(signal.SIGINT)
-            out_i, _ = injector.communicate(timeout=20)
+            out_i, _ = injector.communicate(timeout=60)  # a loaded CI machine once took over 20 s to end it
             code, out, err = finish(proc, 90)
         finally:
             stop_replay.set()
