@@ -217,3 +217,29 @@ def test_bodies_by_id_and_a_vanished_one_kept_2s_by_the_guard_half_a_second_by_t
                 assert bool(r.fresh[0]) == framing, dt
             obs = Observation(0.0, r.joints, own, others=r.others, couple=True, fresh=r.fresh)
             assert len(obs.everyone) == (26 if guard else 13) and len(obs.filmed) == (26 if framing else 13)
+
+
+@pytest.mark.parametrize("how", ["SIGINT", "SIGTERM"])
+def test_the_stream_command_stops_on_ctrl_c_or_sigterm_even_if_its_parent_ignored_ctrl_c(how, tmp_path):
+    """``dronecine stream --loop`` started with Ctrl-C ignored (as a test runner's worker may pass
+    it on) still ends on SIGINT, and on SIGTERM, and reports what it sent."""
+    import signal
+    import subprocess
+    import sys
+
+    from .conftest import EMBEDDED
+
+    with SkeletonReceiver("udp://127.0.0.1:0") as rx:
+        proc = subprocess.Popen([sys.executable, "-m", "dronecine", "stream", str(EMBEDDED / "05_02.amc"), "--to",
+                                 f"udp://127.0.0.1:{rx.address[1]}", "--loop"], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True,
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+        try:
+            assert _wait(lambda: rx.counts["accepted"] > 5, 30.0)
+            proc.send_signal(getattr(signal, how))
+            out, _ = proc.communicate(timeout=20)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    assert proc.returncode == 0 and out.startswith("sent ") and "stopped by Ctrl-C" in out

@@ -53,7 +53,22 @@ def run(args: argparse.Namespace) -> int:
     err_console.print(f"streaming {motion.name} ({motion.duration:.1f} s{bodies}) to {args.to} at "
                       f"{profile.rate_hz if profile and profile.rate_hz else args.rate:g} Hz" +
                       (", looping" if args.loop else "") + " — Ctrl-C stops")
-    r = stream(motion, args.to, args.rate, args.speed, args.loop, args.stop_after, profile, signer=signer)
+    # Ctrl-C or SIGTERM end the stream, and what was sent is still reported: handlers of its own (in
+    # the main thread), so that a Ctrl-C its parent passed on as ignored (a test runner's worker)
+    # still stops it; the ones before are put back after
+    import signal
+    import threading
+
+    def stop(signum, frame) -> None:
+        raise KeyboardInterrupt
+
+    main = threading.current_thread() is threading.main_thread()
+    before = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)} if main else {}
+    try:
+        r = stream(motion, args.to, args.rate, args.speed, args.loop, args.stop_after, profile, signer=signer)
+    finally:
+        for sig, handler in before.items():
+            signal.signal(sig, handler)
     print(f"sent {r.sent} frames in {r.seconds:.1f} s" + (f", {r.skipped} dropped by the profile" if r.skipped else "")
           + (f", {r.loops} loops" if r.loops else "") + (", stopped by Ctrl-C" if r.interrupted else ""), flush=True)
     return 0
