@@ -11,6 +11,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -64,15 +65,22 @@ def _crew_job(args: tuple[Motion | Take, EpisodeConfig, int]) -> dict:
 def run_crews(jobs: Sequence[tuple[Motion | Take, EpisodeConfig, int]], workers: int = 1,
               on_done: Callable[[int, dict], None] | None = None) -> list[dict]:
     """Every ``(take, config, drones)`` crew's figures, in job order, serially or on ``workers`` processes."""
-    results: list[dict] = []
+    return _in_order(_crew_job, jobs, workers, on_done)
+
+
+def _in_order(fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int,
+              on_done: Callable[[int, Any], None] | None) -> list:
+    """``fn`` of every job, in job order, serially or on ``workers`` processes; ``on_done(k, result)``
+    in job order too."""
+    results: list = []
     if workers <= 1:
         for k, job in enumerate(jobs):
-            results.append(_crew_job(job))
+            results.append(fn(job))
             if on_done:
                 on_done(k, results[-1])
         return results
     with ProcessPoolExecutor(max_workers=workers) as ex:
-        for k, res in enumerate(ex.map(_crew_job, jobs)):
+        for k, res in enumerate(ex.map(fn, jobs)):
             results.append(res)
             if on_done:
                 on_done(k, res)
@@ -155,18 +163,7 @@ def run_episodes(jobs: Sequence[tuple[Motion | Take, EpisodeConfig]], workers: i
         with dask_client(scheduler) as client:
             _, report = run_tasks(client, _task, motions, [(index[id(m)], c) for m, c in jobs], arrived)
         return results, report
-    if workers <= 1:
-        for k, job in enumerate(jobs):
-            results.append(_job(job))
-            if on_done:
-                on_done(k, results[-1])
-        return results, None
-    with ProcessPoolExecutor(max_workers=workers) as ex:
-        for k, res in enumerate(ex.map(_job, jobs)):
-            results.append(res)
-            if on_done:
-                on_done(k, res)
-    return results, None
+    return _in_order(_job, jobs, workers, on_done), None
 
 
 def offline_limit(motions: Sequence[Motion | Take], cfg: EpisodeConfig, couple: bool = False) -> dict:

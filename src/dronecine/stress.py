@@ -44,7 +44,7 @@ from dronecine.config import (
     EpisodeConfig,
     SubjectSensorConfig,
 )
-from dronecine.episode import run_crew, run_episode
+from dronecine.episode import run_crew
 from dronecine.guidance import facing_azimuth
 from dronecine.metrics import frame_metrics
 from dronecine.planners import PLANNERS
@@ -182,7 +182,7 @@ def run_case(args: tuple[StressCase, Motion | Take, str, EpisodeConfig, int]) ->
     ``drones``; its parameters, its worst figures over every drone and the invariants broken."""
     case, clip, vehicle, base, drones = args
     cfg = case_config(case, vehicle, base)
-    recs = [run_episode(clip, cfg)] if drones == 1 else run_crew(clip, cfg, drones)
+    recs = run_crew(clip, cfg, drones)  # one drone: run_episode, value for value
     env = cfg.airframe
     violations: list[str] = []
     worst: dict[str, float] = {"clearance_min_m": math.inf, "setpoint_clearance_min_m": math.inf,

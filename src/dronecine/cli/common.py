@@ -96,21 +96,23 @@ def check_crew_vehicle(drones: int, vehicle: str) -> None:
                           "(fly --mavlink URL --mavlink URL flies one on autopilots)")
 
 
-def time_type(text: str) -> float:
+def parse_number(text: str, expected: str = "a number") -> float:
+    """``text`` as a float, or the argparse error "expected <expected>, got 'text'"."""
     try:
-        v = float(text)
+        return float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}") from None
+
+
+def time_type(text: str) -> float:
+    v = parse_number(text, "seconds")
     if not math.isfinite(v) or v < 0:
         raise argparse.ArgumentTypeError(f"must be a time >= 0, got {text!r}") from None
     return v
 
 
 def rate_type(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    v = parse_number(text)
     if not math.isfinite(v) or v <= 0 or v > 1000:
         raise argparse.ArgumentTypeError(f"must be > 0 and at most 1000, got {text!r}")
     return v

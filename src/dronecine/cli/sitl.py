@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-from dronecine.cli.common import rate_type
+from dronecine.cli.common import parse_number, rate_type
 from dronecine.errors import DronecineError
 
 
@@ -20,10 +20,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def east_type(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected metres, got {text!r}") from None
+    v = parse_number(text, "metres")
     if not -1000.0 <= v <= 1000.0:
         raise argparse.ArgumentTypeError(f"must be within 1000 m of the home, got {text!r}")
     return v

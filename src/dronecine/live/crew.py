@@ -139,8 +139,8 @@ class CrewBoard:
             age = max(now - s.t, 0.0)
             lost = age > FRESH_S  # its link is silent (one out of the flight is told of from its link)
             velocity = np.zeros(3) if lost else s.velocity
-            reach = lost_reach(age, float(np.hypot(*s.velocity[:2])), self.airframe, self.hold_after_s)
-            grown = s.tracking_error_m + (reach if lost else 0.0)
+            grown = s.tracking_error_m + (lost_reach(age, float(np.hypot(*s.velocity[:2])), self.airframe,
+                                                     self.hold_after_s) if lost else 0.0)
             peers.append(PeerState(k, s.position - o, velocity, grown, 0.0 if lost else s.view_quality))
         return tuple(peers)
 
