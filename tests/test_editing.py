@@ -122,3 +122,111 @@ def test_a_drone_opposite_on_the_circle_is_in_view_and_one_a_quarter_round_is_no
         (p0, y0), (p1, y1) = at(0.0), at(az1)
         seen = drones_in_view([_rec([p0], [y0]), _rec([p1], [y1])], intr)
         assert seen[0, 0] == expected and seen[1, 0] == expected, az1
+
+
+# -- the monitor: each camera by what its drone knows (dronecine.monitor) ------------------------
+def _walker(t: float) -> np.ndarray:
+    """A still body of 13 joints 0.2-1.7 m high walking along +x at 1 m/s."""
+    from dronecine.motion import default_motion_path, load_motion
+
+    pose = load_motion(default_motion_path()).joints[0]
+    pose = pose - np.array([*pose[:, :2].mean(axis=0), 0.0])
+    return pose + np.array([t, 0.0, 0.0])
+
+
+def _obs(t, own_xy, yaw, peers=()):
+    from dronecine.records import Observation, PeerState, VehicleState
+
+    own = VehicleState(t, np.array([*own_xy, 2.0]), np.zeros(3), yaw)
+    told = tuple(PeerState(1, np.array(p, dtype=float), np.zeros(3), 0.0) for p in peers)
+    return Observation(t, _walker(t), own, peers=told)
+
+
+def _cmd(t, pitch=-0.28):
+    from dronecine.records import Command, Setpoint
+
+    return Command(t, Setpoint(np.zeros(3), np.zeros(3), np.zeros(3), 0.0), pitch, 0.0)
+
+
+def _monitor(margin=10.0):
+    from dataclasses import replace
+
+    from dronecine.monitor import Monitor
+
+    cfg = EpisodeConfig()
+    return Monitor(replace(cfg, edit=replace(cfg.edit, in_view_margin_deg=margin)))
+
+
+def test_a_monitor_reads_the_viewpoint_error_from_the_stream_and_its_own_estimate():
+    """A subject walking along +x: the optimal viewpoints are perpendicular to the walk (azimuth
+    90 and 270, section 3). After 1 s of frames a camera 3.8 m to its side (azimuth 90, facing it)
+    is at 0 deg; one 3.8 m ahead of it (azimuth 0) at 90 deg, and its subject framed."""
+    for az, expected in ((90.0, 0.0), (0.0, 90.0)):
+        mon = _monitor()
+        for k in range(31):
+            t = k / 30.0
+            a = np.radians(az)
+            own = (t + 3.8 * np.cos(a), 3.8 * np.sin(a))
+            r = mon.read(_obs(t, own, a + np.pi), _cmd(t))
+        assert r.error_deg == pytest.approx(expected, abs=1.5), az
+        assert r.framed and not r.drone_in_view and r.eligible
+
+
+def test_a_monitor_counts_a_drone_near_the_image_in_view_by_its_margin():
+    """A camera 3.8 m from the subject facing it (+x), a peer 10 m ahead 38 deg off the axis: 5
+    deg outside the 33 deg half field of view. With a margin of 10 deg it is in view (not eligible),
+    without a margin it is not; turned away from the subject, the subject is not framed."""
+    a = np.radians(38.0)
+    peer = [3.8 + 10 * np.cos(np.pi - a), 10 * np.sin(np.pi - a), 2.0]  # 38 deg left of the camera's axis
+    for margin, expected in ((10.0, True), (0.0, False)):
+        r = _monitor(margin).read(_obs(0.0, (3.8, 0.0), np.pi, [peer]), _cmd(0.0))
+        assert r.drone_in_view == expected and r.eligible == (not expected) and r.framed, margin
+    r = _monitor().read(_obs(0.0, (3.8, 0.0), 0.0), _cmd(0.0))
+    assert not r.framed and not r.eligible
+
+
+def test_the_cutter_cuts_on_monitors_and_a_silent_camera_is_never_cut_to():
+    from dronecine.editing import Cutter
+    from dronecine.monitor import MonitorReading
+
+    cutter = Cutter(1)
+    assert cutter.cut([MonitorReading(0, 30.0, True, False), None]) == 0
+    assert cutter.cut([MonitorReading(0, 30.0, True, True), None]) == 0  # nowhere to go: it stays
+    assert cutter.cut([MonitorReading(0, 30.0, True, True), MonitorReading(0, 50.0, True, False)]) == 1
+
+
+def test_a_crews_programme_is_cut_in_flight_on_the_monitors_and_measured_by_truth():
+    """A crew of two on the embedded clip: the programme (the editor's cut in flight) has a camera
+    for every frame, its shots last the minimum unless one ended on an ineligible camera (by its
+    monitor), and the crew's figures read it; the oracle cut (the rule told the truth) beside it."""
+    from dronecine import editing
+    from dronecine.editing import crew_summary
+    from dronecine.episode import run_crew
+    from dronecine.motion import default_motion_path, load_motion
+
+    told: list = []
+    cut = editing.Cutter.cut
+
+    def spy(self, readings):
+        told.append(readings)
+        return cut(self, readings)
+
+    m = load_motion(default_motion_path())
+    editing.Cutter.cut = spy
+    try:
+        recs = run_crew(m, EpisodeConfig(), 2)
+    finally:
+        editing.Cutter.cut = cut
+    programme = recs[0].programme
+    assert programme is not None and len(programme) == len(recs[0].t) == len(told)
+    assert all(r.programme is programme for r in recs)
+    L = min_shot_frames(EpisodeConfig().edit.min_shot_s, EpisodeConfig().camera_rate)
+    edges = np.flatnonzero(np.diff(programme)) + 1
+    starts = np.concatenate([[0], edges])
+    for s0, s1 in zip(starts[:-1], edges, strict=True):  # every cut: the shot lasted, or its camera was left
+        assert s1 - s0 >= L or not told[s1][programme[s1 - 1]].eligible
+        assert told[s1][programme[s1]].eligible  # never a cut to a camera its monitor calls ineligible
+    s = crew_summary(recs, m)
+    np.testing.assert_array_equal(s["programme"]["cut"], programme)
+    assert s["oracle_cut_viewpoint_error_deg"] >= s["edit_viewpoint_error_deg"] - 1e-9
+    assert s["best_camera_viewpoint_error_deg"] <= s["cut_viewpoint_error_deg"]

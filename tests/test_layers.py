@@ -25,7 +25,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("records",),
     ("live.flightlog", "plans", "motion", "viewpoint", "camera"),
     ("guidance",),
-    ("metrics", "planners", "vehicles", "safety", "relative", "live.mavlink", "live.mavlink_connection",
+    ("metrics", "monitor", "planners", "vehicles", "safety", "relative", "live.mavlink", "live.mavlink_connection",
      "live.flavours", "live.signing", "live.px4_sitl", "live.supervisor",
      "subject_sensor"),
     ("separation", "editing"),

@@ -874,6 +874,14 @@ def test_two_px4s_film_one_stream_and_keep_apart_by_ground_truth(tmp_path, embed
 
     crew = review_crew(tmp_path, tmp_path / "review", video=False)
     assert crew["drones"] == 2 and crew["separation_min_m"] >= 2.0 and crew["clearance_min_m"] >= 1.0
+    # the live editor cut in flight, at the camera's frames, on the cameras' monitors: never to a
+    # camera its monitor called ineligible, and it filmed the 15 s
+    cuts = programme_cuts(tmp_path)
+    assert len(cuts) >= 14 * 10 and cuts[-1]["t"] - cuts[0]["t"] >= 14.5
+    for before, now in zip(cuts, cuts[1:], strict=False):
+        if now["live"] != before["live"]:
+            error, framed, in_view = now["cameras"][now["live"]]
+            assert framed and not in_view, now
     assert [d["truth_source"] for d in crew["per_drone"]] == ["ground truth"] * 2
     assert (tmp_path / "review" / "cut.csv").exists() and (tmp_path / "review" / "drone_1" / "trajectory.csv").exists()
 
@@ -921,3 +929,15 @@ def test_a_crews_drone_whose_link_is_cut_is_kept_clear_of_and_the_other_films_on
     both = (wall0 >= wall1[0]) & (wall0 <= wall1[-1])
     p1_at = np.stack([np.interp(wall0[both], wall1, p1[:, i]) for i in range(3)], axis=1)
     assert np.linalg.norm(p0[both] - p1_at, axis=1).min() >= 2.0
+    # the live editor cut on: once drone 1's camera fell silent, the programme was camera 0's
+    cuts = programme_cuts(tmp_path)
+    silent = [c for c in cuts if c["cameras"][1] is None and c["wall"] > logs[1].steps[-1]["wall"]]
+    assert silent and all(c["live"] == 0 for c in silent)
+    assert cuts[-1]["wall"] >= logs[0].film_steps[-1]["wall"] - 1.0
+
+
+def programme_cuts(folder) -> list[dict]:
+    """The cut records of a crew's programme log (``DIR/programme.jsonl``)."""
+    lines = (folder / "programme.jsonl").read_text().splitlines()
+    assert json.loads(lines[0])["kind"] == "header"
+    return [json.loads(line) for line in lines[1:]]

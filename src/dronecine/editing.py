@@ -4,12 +4,17 @@ Every camera of a crew is measured per frame as one drone is (:func:`~dronecine.
 a camera is *eligible* at a frame when its subject is framed and no other drone is in its view
 (:func:`drones_in_view`: another drone's true position projects inside the image, at any range).
 
-**The cut** (:func:`live_cut`, causal): the programme starts on the eligible camera with the least
+**The cut** (:class:`Cutter`, causal): the programme starts on the eligible camera with the least
 viewpoint error; at each frame it stays on its camera unless the shot has lasted ``min_shot``
 frames or the camera is no longer eligible; it may then cut, only to an eligible camera, the one
 with the least viewpoint error now, and only if that is less than the live camera's (a camera that
-is no longer eligible is left for any eligible one). It reads each camera's error at the frame
-itself, never after it.
+is no longer eligible is left for any eligible one). It reads each camera's figures at the frame
+itself, never after it. **The programme** is that rule run in flight on what the editor knows:
+the cameras' monitors (:mod:`dronecine.monitor`: each drone's error, framing and drones in view by
+its own estimates), as :class:`~dronecine.stage.SimulatedStage` and a live crew's editor run it
+(:attr:`~dronecine.records.Recording.programme`); it is measured by truth. The same rule told the
+truth (:func:`live_cut` on the true sheet) is the *oracle cut*: what a live editor who knew every
+camera's true error would have cut.
 
 **The edit** (:func:`offline_edit`): the same rules with the whole recording known. Dynamic
 programming over (camera, the shot's length so far, capped at ``min_shot``) minimises the summed
@@ -24,6 +29,7 @@ The best camera at every frame (what the footage holds) is the least of the came
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,6 +37,7 @@ import numpy as np
 from dronecine.camera.pinhole import project
 from dronecine.config import Intrinsics
 from dronecine.metrics import FrameMetrics, frame_metrics
+from dronecine.monitor import MonitorReading
 from dronecine.records import Recording
 from dronecine.skeleton import Motion, Take
 
@@ -91,32 +98,50 @@ def min_shot_frames(min_shot_s: float, camera_rate: float) -> int:
     return max(1, math.ceil(min_shot_s * camera_rate - 1e-9))
 
 
-def live_cut(sheet: CameraSheet, min_shot: int) -> np.ndarray:
-    """The live camera at every frame (``(N,)`` camera index), causal; see the module docstring."""
-    err, ok = sheet.error_deg, sheet.eligible
-    n = err.shape[1]
-    live = np.zeros(n, dtype=int)
-    if n == 0:
-        return live
+class Cutter:
+    """The live editor's rule, one frame at a time (causal): told every camera's viewpoint error
+    and whether it is eligible at a frame, it names the live camera; see the module docstring.
+    :func:`live_cut` runs it over a recorded sheet, a live crew over what its drones know."""
 
-    def best(i: int, exclude: int) -> int | None:
-        masked = np.where(ok[:, i], err[:, i], np.inf)
+    def __init__(self, min_shot: int) -> None:
+        self.min_shot = min_shot
+        self.camera = -1  # the live camera (-1 before the first frame)
+        self.run = 0  # frames of the present shot so far
+
+    @staticmethod
+    def _best(err: np.ndarray, ok: np.ndarray, exclude: int) -> int | None:
+        masked = np.where(ok, err, np.inf)
         if exclude >= 0:
             masked[exclude] = np.inf
         c = int(np.argmin(masked))
         return c if np.isfinite(masked[c]) else None
 
-    cam = best(0, -1)
-    cam = 0 if cam is None else cam
-    run = 0
-    for i in range(n):
-        if run >= min_shot or not ok[cam, i]:
-            other = best(i, cam)
-            if other is not None and (not ok[cam, i] or err[other, i] < err[cam, i]):
-                cam, run = other, 0
-        live[i] = cam
-        run += 1
-    return live
+    def cut(self, readings: Sequence[MonitorReading | None]) -> int:
+        """The live camera from each camera's monitor now (None: a camera that told nothing, not
+        eligible)."""
+        err = np.array([math.inf if r is None else r.error_deg for r in readings])
+        ok = np.array([r is not None and r.eligible for r in readings])
+        return self.step(err, ok)
+
+    def step(self, err: np.ndarray, ok: np.ndarray) -> int:
+        """The live camera at this frame, from each camera's error ``(cameras,)`` and eligibility."""
+        if self.camera < 0:
+            first = self._best(err, ok, -1)
+            self.camera = 0 if first is None else first
+        cam = self.camera
+        if self.run >= self.min_shot or not ok[cam]:
+            other = self._best(err, ok, cam)
+            if other is not None and (not ok[cam] or err[other] < err[cam]):
+                self.camera, self.run = other, 0
+        self.run += 1
+        return self.camera
+
+
+def live_cut(sheet: CameraSheet, min_shot: int) -> np.ndarray:
+    """The live camera at every frame (``(N,)`` camera index), causal: :class:`Cutter` frame by frame."""
+    err, ok = sheet.error_deg, sheet.eligible
+    cutter = Cutter(min_shot)
+    return np.array([cutter.step(err[:, i], ok[:, i]) for i in range(err.shape[1])], dtype=int)
 
 
 def offline_edit(sheet: CameraSheet, min_shot: int) -> np.ndarray:
@@ -193,7 +218,11 @@ def crew_summary(recs: list[Recording], motion: Motion | Take, min_shot_s: float
     cfg = recs[0].config
     sheet, fms = camera_sheet(recs, motion)
     L = min_shot_frames(cfg.edit.min_shot_s if min_shot_s is None else min_shot_s, cfg.camera_rate)
-    cut, edit = live_cut(sheet, L), offline_edit(sheet, L)
+    oracle, edit = live_cut(sheet, L), offline_edit(sheet, L)
+    flown = recs[0].programme
+    cut = oracle if flown is None else np.asarray(flown, dtype=int)
+    if len(cut) != len(sheet.t):
+        raise ValueError(f"a crew's programme has {len(cut)} frames, its cameras {len(sheet.t)}")
     cut_shots = shots(cut, sheet.t)
     lengths = np.array([s[2] for s in cut_shots])
     cut_away = lengths[:-1] if len(lengths) > 1 else lengths  # the last shot is ended by the take, not a cut
@@ -201,6 +230,7 @@ def crew_summary(recs: list[Recording], motion: Motion | Take, min_shot_s: float
     out = {
         "drones": len(recs), "frames": int(len(sheet.t)),
         "cut_viewpoint_error_deg": float(read(sheet.error_deg, cut).mean()),
+        "oracle_cut_viewpoint_error_deg": float(read(sheet.error_deg, oracle).mean()),
         "edit_viewpoint_error_deg": float(read(sheet.error_deg, edit).mean()),
         "best_camera_viewpoint_error_deg": float(sheet.error_deg.min(axis=0).mean()),
         "camera_viewpoint_error_deg": [float(e.mean()) for e in sheet.error_deg],
@@ -221,7 +251,7 @@ def crew_summary(recs: list[Recording], motion: Motion | Take, min_shot_s: float
                    both_framed_fraction=float(read(sheet.both_framed, edit).mean()),
                    cut_occluded_fraction=float(read(sheet.occluded, cut).mean()),
                    cut_both_framed_fraction=float(read(sheet.both_framed, cut).mean()))
-    out["programme"] = {"t": sheet.t, "cut": cut, "edit": edit, "sheet": sheet, "frame_metrics": fms}
+    out["programme"] = {"t": sheet.t, "cut": cut, "edit": edit, "oracle": oracle, "sheet": sheet, "frame_metrics": fms}
     return out
 
 
@@ -251,5 +281,5 @@ def pool_crew(takes: list[dict]) -> dict:
     return out
 
 
-__all__ = ["CREW_BREACH_M", "INELIGIBLE_DEG", "CameraSheet", "camera_sheet", "crew_summary", "drones_in_view",
+__all__ = ["CREW_BREACH_M", "INELIGIBLE_DEG", "CameraSheet", "Cutter", "camera_sheet", "crew_summary", "drones_in_view",
            "live_cut", "min_shot_frames", "offline_edit", "pool_crew", "read", "shots"]

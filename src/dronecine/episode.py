@@ -16,6 +16,8 @@ from dronecine.camera.base import Detector
 from dronecine.cast import Cast
 from dronecine.compose import compose
 from dronecine.config import EpisodeConfig
+from dronecine.editing import Cutter, min_shot_frames
+from dronecine.monitor import Monitor
 from dronecine.planners import Planner
 from dronecine.records import Recording
 from dronecine.skeleton import Motion, Take
@@ -54,9 +56,11 @@ def run_crew(motion: Motion | Take, cfg: EpisodeConfig = EpisodeConfig(), drones
         error = crew[0].vehicle.error if crew else None
         parts = compose(cfg, filmed, cfg.sim_dt, seed=drone_seed(seed, k), wind=wind, crew_error=error)
         assert parts.vehicle is not None
-        crew.append(SimulatedDrone(parts.vehicle, parts.director, parts.detector))
+        crew.append(SimulatedDrone(parts.vehicle, parts.director, parts.detector,
+                                   monitor=Monitor(cfg) if drones > 1 else None))
         method = getattr(parts.planner, "name", cfg.method)
-    return _fly(SimulatedStage(lead, cfg, crew, seed, others), lead.name, method, progress)
+    editor = Cutter(min_shot_frames(cfg.edit.min_shot_s, cfg.camera_rate)) if drones > 1 else None
+    return _fly(SimulatedStage(lead, cfg, crew, seed, others, editor), lead.name, method, progress)
 
 
 def _fly(stage: SimulatedStage, clip: str, method: str, progress: Callable[[float], None] | None) -> list[Recording]:

@@ -255,6 +255,9 @@ class Recording:
     retried: tuple[str, ...] = ()  # why each earlier attempt failed (an SITL episode flown again)
     drone: int = 0  # which drone of the crew flew it
     separation_min: float = math.inf  # m, min over every step of the true 3D distance to another drone
+    # a crew's programme: the live camera at each frame, as the crew's editor cut it in flight from
+    # the cameras' monitors (dronecine.monitor); every drone's recording holds the crew's. None: one drone
+    programme: np.ndarray | None = None
 
 
 class Recorder:

@@ -31,7 +31,7 @@ from dronecine.cast import Cast, everyone
 from dronecine.config import EpisodeConfig
 from dronecine.errors import InputError
 from dronecine.film import write_crew_outputs, write_outputs
-from dronecine.live.flightlog import FlightLog, live_figures, read_flight_log
+from dronecine.live.flightlog import FlightLog, live_figures, read_flight_log, read_programme
 from dronecine.records import GroundTruth, Observation, Recorder, Recording
 from dronecine.skeleton import JOINT_NAMES, Motion, Take, centroid
 
@@ -131,8 +131,9 @@ def review_crew(path: str | Path, out_dir: str | Path, video: bool = True,
     """A crew's flight (the logs under ``path``): each drone replayed, placed in the crew frame (drone
     0's local frame: its log header's origin offset) at drone 0's camera frames (the drones' times
     related by the one wall clock they were flown on), and the crew's outputs written as
-    ``film --drones`` writes them: the programme's cut and edit, each camera, the separation by the
-    logs' ground truth."""
+    ``film --drones`` writes them: the programme as the live editor cut it in flight
+    (``programme.jsonl``; a flight without one: the cut rule on the true sheet) and the edit, each
+    camera, the separation, all by the logs' ground truth."""
     logs = [read_flight_log(p) for p in crew_logs(path)]
     if len(logs) < 2:
         raise InputError(Path(path), "a crew's review needs the logs drone_0, drone_1, ... of one flight")
@@ -150,5 +151,13 @@ def review_crew(path: str | Path, out_dir: str | Path, video: bool = True,
     for k, rec in enumerate(recs):  # the separation by truth at the camera frames
         others = [r.position for j, r in enumerate(recs) if j != k]
         rec.separation_min = float(min(np.linalg.norm(rec.position - p, axis=1).min() for p in others))
+    cuts = read_programme(path)  # the programme the live editor cut in flight, at drone 0's frames
+    if cuts is not None and len(cuts[0]):
+        frame_wall = starts[0] + (t - logs[0].film_steps[0]["t"])
+        at = np.clip(np.searchsorted(cuts[0], frame_wall, side="right") - 1, 0, len(cuts[0]) - 1)
+        programme = cuts[1][at]
+        if programme.max() >= len(recs):
+            raise InputError(Path(path) / "programme.jsonl", f"a cut to camera {programme.max()} of {len(recs)}")
+        recs = [replace(rec, programme=programme) for rec in recs]
     return write_crew_outputs(recs, motion, rec0.config, out_dir, video=video, video_size=video_size,
                               extras=[extra for _, _, extra in replays], source=str(path))

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -34,7 +34,9 @@ from dronecine.camera.sensor import ModelledCamera
 from dronecine.cast import Cast
 from dronecine.config import EpisodeConfig
 from dronecine.director import Director
+from dronecine.editing import Cutter
 from dronecine.errors import OptionError
+from dronecine.monitor import Monitor, MonitorReading
 from dronecine.records import (
     Command,
     DetectionRecord,
@@ -80,6 +82,7 @@ class SimulatedDrone:
     camera: ModelledCamera | None = None
     gimbal: Gimbal | None = None
     recorder: Recorder = field(default_factory=Recorder)
+    monitor: Monitor | None = None  # what its camera tells a crew's editor (None: no editor)
     command: Command | None = None  # the last one (its setpoint: the drone's tracking error)
     true: VehicleState | None = None  # this step's
     estimate: VehicleState | None = None
@@ -97,8 +100,11 @@ class SimulatedStage:
     """The mocap clock, the performers and their subject sensor, the wind; the drones over them."""
 
     def __init__(self, motion: Motion, cfg: EpisodeConfig, drones: Sequence[SimulatedDrone], seed: int = 0,
-                 others: list[Motion] | None = None) -> None:
+                 others: list[Motion] | None = None, editor: Cutter | None = None) -> None:
         check_crew(len(drones))
+        # a crew's live editor: at every camera frame it cuts on the drones' monitors
+        self.editor = editor
+        self.programme: list[int] = []
         self.motion = motion
         self.cfg = cfg
         self.drones = list(drones)
@@ -160,6 +166,7 @@ class SimulatedStage:
         """Every drone at its start pose, its director reset on the framed first view."""
         others = np.stack([m.joints[0] for m in self.others]) if self.others else None
         self.i, self._k = 0, 0
+        self.programme = []
         poses = []
         safety = self.cfg.safety
         placed: list[np.ndarray] = []  # the crew's start positions so far: none nearer than the separation
@@ -212,6 +219,10 @@ class SimulatedStage:
             steps.append((drone, obs, drone.director.step(obs)))
         for drone, obs, cmd in steps:
             drone.recorder.record(obs, cmd, self._truth(drone, everyone, filmed))
+        if camera_frame and self.editor is not None:
+            readings: list[MonitorReading | None] = [None if d.monitor is None else d.monitor.read(obs, cmd)
+                                                     for d, obs, cmd in steps]
+            self.programme.append(self.editor.cut(readings))
         for drone, _, cmd in steps:
             assert drone.gimbal is not None
             drone.gimbal.step(cmd.gimbal_pitch, self.dt)
@@ -238,9 +249,10 @@ class SimulatedStage:
         return None if camera is None else camera.detection_record()
 
     def recordings(self, clip: str, method: str) -> list[Recording]:
-        """Every drone's recording of the performance flown."""
-        return [d.recorder.finish(clip, self.cfg, method=method, detection=self.detection_record(d.index),
-                                  drone=d.index) for d in self.drones]
+        """Every drone's recording of the performance flown (a crew's with its editor's programme)."""
+        programme = np.array(self.programme, dtype=int) if self.editor is not None else None
+        return [replace(d.recorder.finish(clip, self.cfg, method=method, detection=self.detection_record(d.index),
+                                          drone=d.index), programme=programme) for d in self.drones]
 
 
 __all__ = ["MAX_DRONES", "SimulatedDrone", "SimulatedStage", "check_crew", "drone_seed"]

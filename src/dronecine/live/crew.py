@@ -36,9 +36,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from dronecine.config import AirframeLimits
+from dronecine.editing import Cutter
 from dronecine.geometry import geodetic_to_ned
 from dronecine.live.devices import FlightAborted
 from dronecine.live.mavlink import MavlinkAutopilot
+from dronecine.monitor import MonitorReading
 from dronecine.records import PeerState, VehicleState
 from dronecine.start_pose import start_turn
 
@@ -100,6 +102,7 @@ class CrewBoard:
         self.clock = clock
         self.interrupted = False  # Ctrl-C or SIGTERM: every drone ends with its --at-end action
         self._said: dict[int, _Said] = {}
+        self._monitors: dict[int, tuple[float, MonitorReading]] = {}  # (the clock when told, the reading)
         self._airborne: set[int] = set()
         self._ready: set[int] = set()
         self._out: set[int] = set()
@@ -143,6 +146,20 @@ class CrewBoard:
                                                      self.hold_after_s) if lost else 0.0)
             peers.append(PeerState(k, s.position - o, velocity, grown, 0.0 if lost else s.view_quality))
         return tuple(peers)
+
+    def monitor(self, drone: int, reading: MonitorReading) -> None:
+        """What drone ``drone``'s camera shows now, by its own knowledge (:mod:`dronecine.monitor`)."""
+        with self._lock:
+            self._monitors[drone] = (self.clock(), reading)
+
+    def monitors(self) -> list[MonitorReading | None]:
+        """Every camera's latest monitor reading; None for one out of the flight or silent for
+        ``FRESH_S`` (never cut to)."""
+        now = self.clock()
+        with self._lock:
+            told, out = dict(self._monitors), set(self._out)
+        return [None if k in out or k not in told or now - told[k][0] > FRESH_S else told[k][1]
+                for k in range(self.size)]
 
     def true_positions(self, drone: int) -> np.ndarray | None:
         """The other drones' true positions in drone ``drone``'s local frame (None: no truth known)."""
@@ -207,6 +224,27 @@ def tell_from_links(board: CrewBoard, autopilots: Sequence[MavlinkAutopilot], pe
         time.sleep(period)
 
 
+def edit_from_monitors(board: CrewBoard, cutter: Cutter, period: float, until: Callable[[], bool],
+                       log: Callable[[dict], None] | None = None, status: Callable[[dict], None] | None = None) -> None:
+    """The crew's live editor: every ``period`` seconds (a camera frame) until ``until()``, once a
+    camera has told its monitor, the live camera cut by ``cutter`` on every camera's monitor; each
+    frame to ``log`` (``wall``: the monotonic clock the flight logs keep, ``live``, every camera's
+    ``[error_deg, framed, drone_in_view]`` or None), and each cut to ``status`` as an event."""
+    live = -1
+    while not until():
+        readings = board.monitors()
+        if any(r is not None for r in readings):
+            camera = cutter.cut(readings)
+            if log is not None:
+                log({"kind": "cut", "wall": time.monotonic(), "t": board.clock(), "live": camera,
+                     "cameras": [None if r is None else [round(r.error_deg, 3), r.framed, r.drone_in_view]
+                                 for r in readings]})
+            if camera != live and status is not None:
+                status({"event": f"programme: camera {camera} live", "t": board.clock()})
+            live = camera
+        time.sleep(period)
+
+
 @dataclass(frozen=True)
 class CrewMember:
     """Drone ``drone``'s place on the board (what its LiveWorld is given)."""
@@ -224,4 +262,5 @@ class CrewMember:
         return start_turn(self.drone, self.board.size)
 
 
-__all__ = ["FRESH_S", "CrewBoard", "CrewMember", "lost_reach", "origin_offsets", "tell_from_links"]
+__all__ = ["FRESH_S", "CrewBoard", "CrewMember", "edit_from_monitors", "lost_reach", "origin_offsets",
+           "tell_from_links"]

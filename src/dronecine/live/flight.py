@@ -24,12 +24,13 @@ import numpy as np
 
 from dronecine.compose import build_director
 from dronecine.config import EpisodeConfig, FlightConfig
+from dronecine.editing import Cutter, min_shot_frames
 from dronecine.errors import OptionError
 from dronecine.live.approach import ApproachPlanner
 from dronecine.live.autopilot_params import AppliedProfile
-from dronecine.live.crew import CrewBoard, CrewMember, origin_offsets, tell_from_links
+from dronecine.live.crew import CrewBoard, CrewMember, edit_from_monitors, origin_offsets, tell_from_links
 from dronecine.live.devices import SensorPose
-from dronecine.live.flightlog import FlightLogWriter
+from dronecine.live.flightlog import FlightLogWriter, ProgrammeLog
 from dronecine.live.loop import fly
 from dronecine.live.mavlink import MavlinkAutopilot
 from dronecine.live.mavlink_connection import MavlinkConnection
@@ -246,8 +247,16 @@ def run_crew_flight(autopilots: Sequence[MavlinkAutopilot], receiver: SkeletonRe
     ended = threading.Event()
     told = (board, autopilots, 1.0 / flight.control_hz, flight.heartbeat_timeout_s, ended.is_set)
     teller = threading.Thread(target=tell_from_links, name="crew-board", daemon=True, args=told)
+    frame_s = flight.camera_every / flight.control_hz  # the crew's editor cuts at the camera's frames
+    programme = ProgrammeLog(log_dir, len(autopilots), cfg.edit.min_shot_s, 1.0 / frame_s) \
+        if log_dir is not None else None
+    cutter = Cutter(min_shot_frames(cfg.edit.min_shot_s, 1.0 / frame_s))
+    told_cut = None if programme is None else programme.write
+    editor = threading.Thread(target=edit_from_monitors, name="crew-editor", daemon=True,
+                              args=(board, cutter, frame_s, ended.is_set, told_cut, status))
     with Interrupts(board):
         teller.start()
+        editor.start()
         try:
             for t in threads:
                 t.start()
@@ -257,6 +266,9 @@ def run_crew_flight(autopilots: Sequence[MavlinkAutopilot], receiver: SkeletonRe
         finally:
             ended.set()
             teller.join()
+            editor.join()
+            if programme is not None:
+                programme.close()
     return results
 
 

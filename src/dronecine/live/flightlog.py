@@ -21,6 +21,12 @@ One object per line, each with a ``kind``:
 * ``end`` (last line): ``t``, ``reason``.
 
 World frame throughout (Z up, x north, y west), metres, radians.
+
+A crew's flight (``fly --mavlink A --mavlink B --log DIR``) logs each drone in ``DIR/drone_K`` and
+its live editor's programme in ``DIR/programme.jsonl`` (:class:`ProgrammeLog`): a ``header`` (the
+``drones``, ``min_shot_s``, ``camera_rate``), then one ``cut`` per camera frame: ``wall`` (the
+monotonic clock the drones' logs keep), ``t`` (the crew's loop clock), ``live`` (the live camera)
+and ``cameras`` (each camera's monitor ``[error_deg, framed, drone_in_view]``, null when silent).
 """
 
 from __future__ import annotations
@@ -215,6 +221,56 @@ class FlightLogWriter:
         if self._fh is not None:
             self._fh.close()
             self._fh = None
+
+
+class ProgrammeLog:
+    """A crew's programme as its live editor cut it: ``DIR/programme.jsonl`` (the module docstring)."""
+
+    NAME = "programme.jsonl"
+
+    def __init__(self, folder: str | Path, drones: int, min_shot_s: float, camera_rate: float) -> None:
+        Path(folder).mkdir(parents=True, exist_ok=True)
+        self.path = Path(folder) / self.NAME
+        self._fh: IO[str] | None = open(self.path, "w", encoding="utf-8")
+        self.write({"kind": "header", "version": VERSION, "drones": drones, "min_shot_s": min_shot_s,
+                    "camera_rate": camera_rate})
+
+    def write(self, record: dict) -> None:
+        if self._fh is not None:
+            self._fh.write(json.dumps(_r(record, 6), separators=(",", ":")) + "\n")
+            self._fh.flush()
+
+    def close(self) -> None:
+        if self._fh is not None:
+            self._fh.close()
+            self._fh = None
+
+
+def read_programme(folder: str | Path) -> tuple[np.ndarray, np.ndarray] | None:
+    """A crew's programme log in ``folder``: each cut's ``wall`` time and ``live`` camera, in order;
+    None where the flight has none (one drone, or a log from before the live editor)."""
+    p = Path(folder) / ProgrammeLog.NAME
+    if not p.is_file():
+        return None
+    wall, live = [], []
+    with open(p, encoding="utf-8") as fh:
+        lines = fh.readlines()
+    for n, line in enumerate(lines, start=1):
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError as exc:
+            if n == len(lines) and not line.endswith("\n"):
+                break  # the last line of a flight cut short
+            raise InputError(p, f"not a JSON record ({exc.msg})", line=n) from None
+        if n == 1:
+            if not isinstance(rec, dict) or rec.get("kind") != "header":
+                raise InputError(p, "the first record is not the programme's header", line=n)
+            continue
+        if not isinstance(rec, dict) or rec.get("kind") != "cut" or "wall" not in rec or "live" not in rec:
+            raise InputError(p, "not a cut record (kind 'cut' with 'wall' and 'live')", line=n)
+        wall.append(float(rec["wall"]))
+        live.append(int(rec["live"]))
+    return np.array(wall), np.array(live, dtype=int)
 
 
 @dataclass

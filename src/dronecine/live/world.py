@@ -50,6 +50,7 @@ from dronecine.live.devices import AutopilotLink, FlightAborted, Reading, Sensor
 from dronecine.live.flightlog import FlightLogWriter, Sent, StepRecord
 from dronecine.live.mavlink import MavlinkAutopilot, hand_over
 from dronecine.live.supervisor import Status, Supervisor
+from dronecine.monitor import Monitor
 from dronecine.motion.live import SkeletonReceiver
 from dronecine.records import Command, GroundTruth, Observation, VehicleState
 from dronecine.safety import nearest_joint_distance
@@ -94,6 +95,7 @@ class LiveWorld:
         self.ap, self.cfg, self.flight, self.log = autopilot, cfg, flight, log
         self.clock = receiver.clock  # the loop's clock is the receiver's: one for every drone of a crew
         self.crew = crew  # the other drones of a crew, and this drone's place among them (None: alone)
+        self.monitor = Monitor(cfg) if crew is not None else None  # what its camera tells the crew's editor
         # the sensor's pose is calibrated in the crew's frame; this drone reads it in its own local frame
         pose = sensor_pose if crew is None else sensor_pose.moved(-crew.offset)
         self.skeleton = SkeletonSensor(receiver, pose, self.clock)
@@ -426,6 +428,8 @@ class LiveWorld:
             self.log.step(step)
         self.say(obs.own, 0.0 if sent is None else float(np.linalg.norm(sent[0].position - obs.own.position)),
                  None if cmd is None else cmd.view_quality)
+        if self.monitor is not None and self.crew is not None and cmd is not None and self.phase == "film":
+            self.crew.board.monitor(self.crew.drone, self.monitor.read(obs, cmd))
         wall = time.monotonic()
         if self.status_sink is not None and wall - self._status_at >= 0.5:  # the status line, twice a second
             self._status_at = wall
