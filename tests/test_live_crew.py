@@ -165,3 +165,41 @@ def test_one_link_given_twice_is_two_autopilots_in_ascending_system_id():
             connect_crew([url] * 3, 1.0)
     finally:
         fakes.close()
+
+
+def test_the_live_editor_cuts_on_the_monitors_and_leaves_a_silent_or_lost_camera(tmp_path):
+    """The crew's editor at its camera frames: camera 1 better and eligible goes live at once; camera
+    1's monitor silent for longer than FRESH_S, the programme is camera 0's (a silent camera is
+    never live); a drone out of the flight likewise. Every frame is logged and read back."""
+    from dronecine.editing import Cutter
+    from dronecine.live.crew import edit_from_monitors
+    from dronecine.live.flightlog import ProgrammeLog, read_programme
+    from dronecine.monitor import MonitorReading
+
+    clock = Clock()
+    board = CrewBoard([np.zeros(3), np.zeros(3)], airframe=AIRFRAME, hold_after_s=1.5, clock=clock)
+    log = ProgrammeLog(tmp_path, 2, 2.0, 25.0)
+    events: list[dict] = []
+    cutter = Cutter(1)
+    frame = [0]
+
+    def script() -> bool:  # before each camera frame: what the cameras tell, and when the flight ends
+        k = frame[0]
+        frame[0] += 1
+        if k == 3:
+            assert read_programme(tmp_path) == (pytest.approx([]), pytest.approx([]))  # nothing told: no frame
+            board.monitor(0, MonitorReading(0.0, 30.0, True, False))
+            board.monitor(1, MonitorReading(0.0, 10.0, True, False))
+        elif k == 6:
+            clock.t += FRESH_S + 0.1  # camera 1 falls silent, camera 0 tells on
+            board.monitor(0, MonitorReading(0.6, 30.0, True, False))
+        elif k == 9:
+            board.monitor(1, MonitorReading(0.7, 5.0, True, False))
+            board.out(1)  # told, but out of the flight
+        return k >= 12
+
+    edit_from_monitors(board, cutter, 0.0, script, log.write, events.append)
+    log.close()
+    wall, live = read_programme(tmp_path)
+    assert list(live) == [1, 1, 1, 0, 0, 0, 0, 0, 0] and np.all(np.diff(wall) >= 0)
+    assert [e["event"] for e in events] == ["programme: camera 1 live", "programme: camera 0 live"]
