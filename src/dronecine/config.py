@@ -174,11 +174,8 @@ class SafetyConfig:
     # nearest any drone came, over four methods x three seeds, 1.20 / 1.35 / 1.66 / 1.92 m)
     route_clearance: float = 1.3
     drone_separation: float = 2.0  # m: no drone nearer another of the crew by truth (spec v4 section 10)
-    # m: what the crew's guard adds round another drone for the error of the drones' relative
-    # position (their estimates' drifts, a GNSS origin's fix) beside its tracking error
-    # (1.5 m at the spec's 0.7 m: the largest relative error of two drones in a take of 9 s, in the
-    # error model, p99.9 1.31 m and at most 1.53 m over 3000 takes, `python tools/crew_margin.py
-    # --draws 3000`; 1.0 m, p85, had 5 separation violations in `dronecine stress --drones 2`)
+    # m: the crew guard's allowance for the drones' relative position error (at 0.7 m: p99.9 1.31 m,
+    # max 1.53 m per 9 s take, `python tools/crew_margin.py --draws 3000`)
     drone_margin: float = 1.5
 
     def __post_init__(self) -> None:
@@ -241,9 +238,7 @@ class EditConfig:
     long, unless its camera loses the subject or another drone comes into its view."""
 
     min_shot_s: float = 2.0  # s
-    # deg: a camera's monitor counts another drone in view this far outside the image too (its
-    # position is known only by the crew's estimates; the crew's view rule keeps the same 10 deg)
-    in_view_margin_deg: float = 10.0
+    in_view_margin_deg: float = 10.0  # a monitor counts a drone this far outside the image in view
 
     def __post_init__(self) -> None:
         check_ranges(self, "edit", {"min_shot_s": (0.0, 3600.0), "in_view_margin_deg": (0.0, 90.0)})
