@@ -164,8 +164,7 @@ class SafetyConfig:
     # how much of the fused offset's rate counts in that approach speed: 1, all of it (the subject's
     # velocity in the navigation frame); 0, none (the skeleton's own motion, which the relative
     # estimate's noise does not shake: `python tools/tracking_study.py --probe 15,0.25`,
-    # docs/method.md 8c). 0 since issue 20 (a guard that does not breathe); the tables before it
-    # were measured with 1.
+    # docs/method.md 8c). 0 since issue 20 (a guard that does not breathe; the tables before: 1).
     approach_offset_weight: float = 0.0
     breach_clearance: float = 1.0  # m
     # the routing circle, this factor outside the disc; the planners' goals are kept out onto it,
