@@ -39,11 +39,12 @@ def test_without_peers_it_is_the_performers_guard():
 
 def test_the_speed_towards_a_peer_is_its_stopping_speed():
     """A drone at (20, 0) heading at 4 m/s to a still peer at (14, 0), 0.3 m uncertain: the disc
-    is 2.0 + 1.0 + 0.3 = 3.3 m (separation, drone margin, uncertainty), the gap 2.7 m; the speed
+    is 2.0 + 1.5 + 0.3 = 3.8 m (separation, drone margin, uncertainty), the gap 2.2 m; the speed
     towards it is cut to the barrier's."""
+    assert SAFETY.drone_separation == 2.0 and SAFETY.drone_margin == 1.5
     crew = crew_guard([20.0, 0.0], (peer([14.0, 0.0], 0.3),))
     v = crew.constrain(np.array([20.0, 0.0]), np.array([-4.0, 0.0]))
-    assert v[0] == pytest.approx(barrier_speed(6.0 - 3.3, AIRFRAME))
+    assert v[0] == pytest.approx(barrier_speed(6.0 - 3.8, AIRFRAME))
     assert -4.0 < v[0] < 0.0 and crew.active
 
 
@@ -100,16 +101,17 @@ def test_who_gives_way_every_earlier_or_to_the_better_placed():
 
 
 def test_the_drone_margin_grows_with_the_accuracy_the_estimators_report():
-    """``safety.drone_margin`` (1.0 m) is for estimates of the spec's 0.7 m; with a peer reporting
+    """``safety.drone_margin`` (1.5 m) is for estimates of the spec's 0.7 m; with a peer reporting
     1.4 m it doubles, and the barrier's disc with it; an estimator that tells nothing counts as
     the spec's."""
     from dronecine.separation import drone_margin
 
-    assert drone_margin(SAFETY, 0.0, 0.0) == 1.0 and drone_margin(SAFETY, 0.35, 0.7) == 1.0
-    assert drone_margin(SAFETY, 0.7, 1.4) == pytest.approx(2.0)
+    m = SAFETY.drone_margin
+    assert drone_margin(SAFETY, 0.0, 0.0) == m and drone_margin(SAFETY, 0.35, 0.7) == m
+    assert drone_margin(SAFETY, 0.7, 1.4) == pytest.approx(2.0 * m)
     guard = SafetyGuard(AIRFRAME, SAFETY)
     guard.update(np.zeros((1, 3)), np.zeros(3), np.array([20.0, 0.0]), np.array([20.0, 0.0]))
     crew = CrewGuard(guard, AIRFRAME, SAFETY)
     far = PeerState(1, np.array([14.0, 0.0, 2.0]), np.zeros(3), 0.0, 0.0, 1.4)
     crew.update((far,), np.array([20.0, 0.0]), np.array([20.0, 0.0]), 0.7)
-    assert crew.peers[0][2] == pytest.approx(2.0 + 2.0)  # separation + the doubled margin
+    assert crew.peers[0][2] == pytest.approx(2.0 + 2.0 * m)  # separation + the doubled margin
