@@ -24,6 +24,12 @@ timeout and its reaction), and then its stopping distance from there (:func:`los
 take-off waits for the drones before it to be in the air and is refused within the separation of
 anyone (a performer, or a drone); filming begins when every drone still flying has settled at its
 start pose.
+
+**The live editor** (:func:`edit_from_monitors`): each drone puts its camera's monitor on the board
+at every filming tick (:mod:`dronecine.monitor`: its viewpoint error, framing and drones in view by
+its own knowledge), and the crew's editor cuts on them at the camera's frames
+(:class:`~dronecine.editing.Cutter`); a camera silent for ``FRESH_S`` or out of the flight is never
+live, so the others go on filming and cutting when one is lost.
 """
 
 from __future__ import annotations
@@ -229,18 +235,20 @@ def edit_from_monitors(board: CrewBoard, cutter: Cutter, period: float, until: C
     """The crew's live editor: every ``period`` seconds (a camera frame) until ``until()``, once a
     camera has told its monitor, the live camera cut by ``cutter`` on every camera's monitor; each
     frame to ``log`` (``wall``: the monotonic clock the flight logs keep, ``live``, every camera's
-    ``[error_deg, framed, drone_in_view]`` or None), and each cut to ``status`` as an event."""
+    ``[error_deg, framed, drone_in_view]`` or None; ``t``: the newest monitor's time, s from the
+    start of filming), and each cut to ``status`` as an event."""
     live = -1
     while not until():
         readings = board.monitors()
         if any(r is not None for r in readings):
             camera = cutter.cut(readings)
+            t = max(r.t for r in readings if r is not None)  # the newest monitor's filming time
             if log is not None:
-                log({"kind": "cut", "wall": time.monotonic(), "t": board.clock(), "live": camera,
+                log({"kind": "cut", "wall": time.monotonic(), "t": t, "live": camera,
                      "cameras": [None if r is None else [round(r.error_deg, 3), r.framed, r.drone_in_view]
                                  for r in readings]})
             if camera != live and status is not None:
-                status({"event": f"programme: camera {camera} live", "t": board.clock()})
+                status({"event": f"programme: camera {camera} live", "t": t})
             live = camera
         time.sleep(period)
 

@@ -25,7 +25,7 @@ World frame throughout (Z up, x north, y west), metres, radians.
 A crew's flight (``fly --mavlink A --mavlink B --log DIR``) logs each drone in ``DIR/drone_K`` and
 its live editor's programme in ``DIR/programme.jsonl`` (:class:`ProgrammeLog`): a ``header`` (the
 ``drones``, ``min_shot_s``, ``camera_rate``), then one ``cut`` per camera frame: ``wall`` (the
-monotonic clock the drones' logs keep), ``t`` (the crew's loop clock), ``live`` (the live camera)
+monotonic clock the drones' logs keep), ``t`` (the newest monitor's filming time), ``live`` (the live camera)
 and ``cameras`` (each camera's monitor ``[error_deg, framed, drone_in_view]``, null when silent).
 """
 
