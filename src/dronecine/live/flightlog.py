@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -246,6 +247,25 @@ class ProgrammeLog:
             self._fh = None
 
 
+def _records(p: Path) -> Iterator[tuple[int, dict]]:
+    """The JSON-lines records of ``p`` with their line numbers, each an object with a ``kind``
+    (blank lines skipped; a last line cut short by the end of a flight ends it)."""
+    with open(p, encoding="utf-8") as fh:
+        lines = fh.readlines()
+    for n, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError as exc:
+            if n == len(lines) and not line.endswith("\n"):
+                return  # the last line of a flight cut short
+            raise InputError(p, f"not a JSON record ({exc.msg})", line=n) from None
+        if not isinstance(rec, dict) or "kind" not in rec:
+            raise InputError(p, "record without a 'kind'", line=n)
+        yield n, rec
+
+
 def read_programme(folder: str | Path) -> tuple[np.ndarray, np.ndarray] | None:
     """A crew's programme log in ``folder``: each cut's ``wall`` time and ``live`` camera, in order;
     None where the flight has none (one drone, or a log from before the live editor)."""
@@ -253,20 +273,12 @@ def read_programme(folder: str | Path) -> tuple[np.ndarray, np.ndarray] | None:
     if not p.is_file():
         return None
     wall, live = [], []
-    with open(p, encoding="utf-8") as fh:
-        lines = fh.readlines()
-    for n, line in enumerate(lines, start=1):
-        try:
-            rec = json.loads(line)
-        except json.JSONDecodeError as exc:
-            if n == len(lines) and not line.endswith("\n"):
-                break  # the last line of a flight cut short
-            raise InputError(p, f"not a JSON record ({exc.msg})", line=n) from None
+    for n, rec in _records(p):
         if n == 1:
-            if not isinstance(rec, dict) or rec.get("kind") != "header":
+            if rec["kind"] != "header":
                 raise InputError(p, "the first record is not the programme's header", line=n)
             continue
-        if not isinstance(rec, dict) or rec.get("kind") != "cut" or "wall" not in rec or "live" not in rec:
+        if rec["kind"] != "cut" or "wall" not in rec or "live" not in rec:
             raise InputError(p, "not a cut record (kind 'cut' with 'wall' and 'live')", line=n)
         wall.append(float(rec["wall"]))
         live.append(int(rec["live"]))
@@ -304,19 +316,7 @@ def read_flight_log(path: str | Path) -> FlightLog:
     if not p.is_file():
         raise InputError(p, "no such flight log")
     log: FlightLog | None = None
-    with open(p, encoding="utf-8") as fh:
-        lines = fh.readlines()
-    for n, line in enumerate(lines, start=1):
-        if not line.strip():
-            continue
-        try:
-            rec = json.loads(line)
-        except json.JSONDecodeError as exc:
-            if n == len(lines) and not line.endswith("\n"):
-                break  # the last line of a flight cut short
-            raise InputError(p, f"not a JSON record ({exc.msg})", line=n) from None
-        if not isinstance(rec, dict) or "kind" not in rec:
-            raise InputError(p, "record without a 'kind'", line=n)
+    for n, rec in _records(p):
         kind = rec["kind"]
         if log is None:
             if kind != "header":
