@@ -237,7 +237,7 @@ class EditConfig:
     long, unless its camera loses the subject or another drone comes into its view."""
 
     min_shot_s: float = 2.0  # s
-    in_view_margin_deg: float = 10.0  # a monitor counts a drone this far outside the image in view
+    in_view_margin_deg: float = 5.0  # a monitor counts a drone this far outside the image in view
 
     def __post_init__(self) -> None:
         check_ranges(self, "edit", {"min_shot_s": (0.0, 3600.0), "in_view_margin_deg": (0.0, 90.0)})
