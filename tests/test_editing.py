@@ -193,6 +193,10 @@ def test_the_cutter_cuts_on_monitors_and_a_silent_camera_is_never_cut_to():
     assert cutter.cut([MonitorReading(0, 30.0, True, False), None]) == 0
     assert cutter.cut([MonitorReading(0, 30.0, True, True), None]) == 0  # nowhere to go: it stays
     assert cutter.cut([MonitorReading(0, 30.0, True, True), MonitorReading(0, 50.0, True, False)]) == 1
+    # the live camera falls silent while the other has a drone in view: no camera is eligible, but a
+    # silent camera has no picture, so the programme goes to the one that told (the SITL link cut)
+    assert cutter.cut([MonitorReading(0, 30.0, True, True), None]) == 0
+    assert cutter.cut([MonitorReading(0, 30.0, True, True), MonitorReading(0, 50.0, True, True)]) == 0
 
 
 def test_a_crews_programme_is_cut_in_flight_on_the_monitors_and_measured_by_truth():

@@ -118,10 +118,16 @@ class Cutter:
 
     def cut(self, readings: Sequence[MonitorReading | None]) -> int:
         """The live camera from each camera's monitor now (None: a camera that told nothing, not
-        eligible)."""
+        eligible). A camera that told nothing has no picture either: where the rule would stay on
+        one because no camera is eligible, the programme goes to the told camera with the least
+        error (a shot with another drone in view, or the subject lost, rather than none)."""
         err = np.array([math.inf if r is None else r.error_deg for r in readings])
         ok = np.array([r is not None and r.eligible for r in readings])
-        return self.step(err, ok)
+        camera = self.step(err, ok)
+        told = [k for k, r in enumerate(readings) if r is not None]
+        if readings[camera] is None and told:
+            self.camera, self.run = min(told, key=lambda k: err[k]), 1
+        return self.camera
 
     def step(self, err: np.ndarray, ok: np.ndarray) -> int:
         """The live camera at this frame, from each camera's error ``(cameras,)`` and eligibility."""
