@@ -60,19 +60,31 @@ class SubjectFilter:
 
     def __init__(self, natural_frequency: float, position: np.ndarray) -> None:
         self.w = natural_frequency
-        self.p = np.array(position, dtype=float)[:2]
-        self.v = np.zeros(2)
+        self._p = (float(position[0]), float(position[1]))  # the state as floats (one step is ~10 flops)
+        self._v = (0.0, 0.0)
+
+    @property
+    def p(self) -> np.ndarray:
+        return np.array(self._p)
+
+    @property
+    def v(self) -> np.ndarray:
+        return np.array(self._v)
 
     def update(self, z: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        z = np.asarray(z, dtype=float)[:2]
-        if not math.isfinite(self.w):
-            self.v = (z - self.p) / dt
-            self.p = z.copy()
+        """The filtered position and velocity after ``dt`` with the measurement ``z`` (its x, y)."""
+        zx, zy = float(z[0]), float(z[1])
+        (px, py), (vx, vy) = self._p, self._v
+        w = self.w
+        if not math.isfinite(w):
+            vx, vy = (zx - px) / dt, (zy - py) / dt
+            px, py = zx, zy
         else:
-            r = z - self.p
-            self.v = self.v + self.w * self.w * r * dt
-            self.p = self.p + (self.v + 2.0 * self.w * r) * dt
-        return self.p.copy(), self.v.copy()
+            rx, ry = zx - px, zy - py
+            vx, vy = vx + w * w * rx * dt, vy + w * w * ry * dt
+            px, py = px + (vx + 2.0 * w * rx) * dt, py + (vy + 2.0 * w * ry) * dt
+        self._p, self._v = (px, py), (vx, vy)
+        return np.array(self._p), np.array(self._v)
 
 
 def clamp(x: float, lo: float, hi: float) -> float:

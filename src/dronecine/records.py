@@ -24,6 +24,24 @@ from dronecine.config import EpisodeConfig, Intrinsics
 from dronecine.skeleton import centroid
 
 
+class once:  # noqa: N801 (a decorator, named as ``property`` is)
+    """A property computed on first use and kept in the instance (``functools.cached_property``
+    without its lock, which costs a frozen observation's every read a microsecond)."""
+
+    def __init__(self, fn) -> None:
+        self.fn = fn
+        self.__doc__ = fn.__doc__
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return self
+        value = obj.__dict__[self.name] = self.fn(obj)
+        return value
+
+
 @dataclass
 class VehicleState:
     t: float
@@ -117,7 +135,8 @@ class Observation:
     drone: int = 0
     accuracy_m: float = 0.0  # the horizontal accuracy the drone's estimator reports (1 sigma, m; 0: not told)
 
-    @property
+    # the derived views below are computed once per observation (it is frozen; a world makes a new one)
+    @once
     def everyone(self) -> np.ndarray:
         """Every performer's joints, ``(13 (M + 1), 3)``: the subject's first."""
         return everyone(self.joints, self.others)
@@ -126,7 +145,7 @@ class Observation:
     def cast(self) -> Cast:
         return Cast(1 if self.others is None else 1 + len(self.others), self.couple)
 
-    @property
+    @once
     def filmed(self) -> np.ndarray:
         """The filmed subject's joints, ``(13 K, 3)``: every (fresh) performer's in the couple protocol."""
         return self.cast.filmed(self.everyone, self.fresh)
@@ -141,7 +160,7 @@ class Observation:
         """When the joints were captured, on the observation's clock."""
         return self.t - self.joints_age
 
-    @property
+    @once
     def centroid(self) -> np.ndarray:
         """The filmed subject's centroid: the couple centroid (the mean of the performers'
         centroids, every performer having 13 joints) in the couple protocol."""
@@ -206,12 +225,6 @@ class ReferencePeaks:
     yaw_rate_deg: float = 0.0
     jerk_xy: float = 0.0
 
-    def update(self, sp: Setpoint) -> None:
-        self.speed_xy = max(self.speed_xy, float(np.hypot(*sp.velocity[:2])))
-        self.accel_xy = max(self.accel_xy, float(np.hypot(*sp.acceleration[:2])))
-        self.speed_z = max(self.speed_z, abs(float(sp.velocity[2])))
-        self.yaw_rate_deg = max(self.yaw_rate_deg, abs(math.degrees(sp.yaw_rate)))
-
 
 @dataclass(frozen=True)
 class DetectionRecord:
@@ -262,7 +275,9 @@ class Recording:
 
 class Recorder:
     """Keeps both sides of the loop: truth and estimate at every camera frame, the commands'
-    extremes at every step, every plan."""
+    extremes at every step, every plan. What is measured over every step (the true clearance and
+    separation, the reference's peaks and jerk, finiteness) is kept per step and computed once, in
+    :meth:`finish`, with the arithmetic a step at a time would have used."""
 
     _ROWS = ("t", "position", "position_est", "velocity", "yaw", "pitch", "frame_index", "centroid", "detected",
              "yaw_cmd", "fused", "subject_offset")
@@ -270,16 +285,12 @@ class Recorder:
     def __init__(self) -> None:
         self.rows: dict[str, list] = {k: [] for k in self._ROWS}
         self.plans: list[PlanRecord] = []
-        self.clearance_min = math.inf
         self.setpoint_clearance_min = math.inf
-        self.peaks = ReferencePeaks()
         self.steps = 0
-        self.finite = True
         self.guard_steps = 0
         self.projected_max = 0.0
-        self.separation_min = math.inf
-        self._prev: tuple[float, np.ndarray] | None = None
-        self.reference_jerk_sq_sum = 0.0
+        # per step: the command's time and setpoint, the true position, the true joints and peers
+        self._steps: list[tuple[float, Setpoint, np.ndarray, np.ndarray | None, np.ndarray | None]] = []
 
     def record(self, obs: Observation, cmd: Command, truth: GroundTruth) -> None:
         if obs.camera is not None:
@@ -292,40 +303,68 @@ class Recorder:
                 self.rows[key].append(val)
         if cmd.plan is not None:
             self.plans.append(cmd.plan)
-        sp = cmd.setpoint
-        if truth.joints is not None:
-            self.clearance_min = min(self.clearance_min,
-                                     float(np.min(np.linalg.norm(truth.joints - truth.vehicle.position, axis=1))))
-        if truth.peers is not None and len(truth.peers):
-            self.separation_min = min(self.separation_min,
-                                      float(np.min(np.linalg.norm(truth.peers - truth.vehicle.position, axis=1))))
+        peers = truth.peers if truth.peers is not None and len(truth.peers) else None
+        self._steps.append((cmd.t, cmd.setpoint, truth.vehicle.position, truth.joints, peers))
         self.setpoint_clearance_min = min(self.setpoint_clearance_min, cmd.setpoint_clearance)
         self.guard_steps += cmd.guard_active
         self.projected_max = max(self.projected_max, cmd.projected_m)
-        self.finite = self.finite and bool(np.all(np.isfinite(sp.position)) and np.all(np.isfinite(sp.velocity))
-                                           and np.all(np.isfinite(truth.vehicle.position)))
-        self.peaks.update(sp)
-        if self._prev is not None and cmd.t > self._prev[0]:
-            j = (sp.acceleration - self._prev[1]) / (cmd.t - self._prev[0])
-            self.reference_jerk_sq_sum += float(j @ j)
-            self.peaks.jerk_xy = max(self.peaks.jerk_xy, float(np.hypot(j[0], j[1])))
-        self._prev = (cmd.t, sp.acceleration.copy())
         self.steps += 1
+
+    @staticmethod
+    def _nearest(points: list[np.ndarray | None], position: np.ndarray) -> float:
+        """The least true 3D distance over the steps from each step's ``position`` to its ``points``
+        (``(M, 3)`` or None: none that step)."""
+        rows = [k for k, p in enumerate(points) if p is not None]
+        if not rows:
+            return math.inf
+        try:
+            d = np.stack([points[k] for k in rows]) - position[rows][:, None, :]  # type: ignore[misc]
+            return float(np.min(np.linalg.norm(d, axis=2)))
+        except ValueError:  # not the same number every step (a live body come and gone)
+            return min(float(np.min(np.linalg.norm(points[k] - position[k], axis=1))) for k in rows)  # type: ignore[operator]
+
+    def _measured(self) -> tuple[float, float, bool, ReferencePeaks, float]:
+        """Over every step: (clearance, separation, finite, the reference's peaks, its summed squared jerk)."""
+        peaks = ReferencePeaks()
+        if not self._steps:
+            return math.inf, math.inf, True, peaks, 0.0
+        t = np.array([s[0] for s in self._steps])
+        pos = np.array([s[1].position for s in self._steps])
+        vel = np.array([s[1].velocity for s in self._steps])
+        acc = np.array([s[1].acceleration for s in self._steps])
+        true = np.array([s[2] for s in self._steps])
+        clearance = self._nearest([s[3] for s in self._steps], true)
+        separation = self._nearest([s[4] for s in self._steps], true)
+        finite = bool(np.all(np.isfinite(pos)) and np.all(np.isfinite(vel)) and np.all(np.isfinite(true)))
+
+        def peak(values: np.ndarray) -> float:  # max(0, ...) as a running max would keep it (NaN skipped)
+            return max(0.0, float(np.fmax.reduce(values))) if len(values) else 0.0
+
+        peaks.speed_xy = peak(np.hypot(vel[:, 0], vel[:, 1]))
+        peaks.accel_xy = peak(np.hypot(acc[:, 0], acc[:, 1]))
+        peaks.speed_z = peak(np.abs(vel[:, 2]))
+        peaks.yaw_rate_deg = peak(np.abs(np.degrees(np.array([s[1].yaw_rate for s in self._steps]))))
+        later = np.diff(t) > 0  # a step's jerk from the step before, when time went on
+        j = (acc[1:] - acc[:-1])[later] / np.diff(t)[later][:, None]
+        jerk_sq = float(np.cumsum(np.add.reduce(j * j, axis=1))[-1]) if len(j) else 0.0  # summed in step order
+        peaks.jerk_xy = peak(np.hypot(j[:, 0], j[:, 1]))
+        return clearance, separation, finite, peaks, jerk_sq
 
     def finish(self, clip: str, config: EpisodeConfig, method: str | None = None,
                detection: DetectionRecord | None = None, drone: int = 0) -> Recording:
         a = {k: np.asarray(v) for k, v in self.rows.items()}
+        clearance, separation, finite, peaks, jerk_sq = self._measured()
         return Recording(clip=clip, method=config.method if method is None else method, config=config, t=a["t"],
                          position=a["position"], position_est=a["position_est"], velocity=a["velocity"],
                          yaw=a["yaw"], yaw_cmd=a["yaw_cmd"], pitch=a["pitch"],
                          frame_index=a["frame_index"].astype(int), centroid=a["centroid"],
                          detected=a["detected"].astype(bool), fused=a["fused"].astype(bool),
-                         subject_offset=a["subject_offset"].reshape(-1, 3), clearance_min=self.clearance_min,
-                         setpoint_clearance_min=self.setpoint_clearance_min, reference_peaks=self.peaks,
-                         plans=self.plans, sim_steps=self.steps, detection=detection, finite=self.finite,
+                         subject_offset=a["subject_offset"].reshape(-1, 3), clearance_min=clearance,
+                         setpoint_clearance_min=self.setpoint_clearance_min, reference_peaks=peaks,
+                         plans=self.plans, sim_steps=self.steps, detection=detection, finite=finite,
                          guard_steps=self.guard_steps, projected_max=self.projected_max,
-                         reference_jerk_sq=self.reference_jerk_sq_sum / max(self.steps - 1, 1), drone=drone,
-                         separation_min=self.separation_min)
+                         reference_jerk_sq=jerk_sq / max(self.steps - 1, 1), drone=drone,
+                         separation_min=separation)
 
 
 # -- summaries (spec section 4), filled by dronecine.metrics ------------------------------------

@@ -35,6 +35,8 @@ class RelativeSubjectEstimator:
     def __init__(self, cfg: RelativeSensingConfig) -> None:
         self.cfg = cfg
         self.prior = np.array([cfg.prior_sigma_horizontal, cfg.prior_sigma_horizontal, cfg.prior_sigma_vertical]) ** 2
+        self._prior = self.prior.tolist()
+        self._step: tuple[float, float, np.ndarray] | None = None
         self.offset = np.zeros(3)
         self.P = np.diag(self.prior)
         self.last_update = -math.inf
@@ -53,11 +55,14 @@ class RelativeSubjectEstimator:
         """Decay towards zero (the navigation estimate alone) with the prior's correlation time;
         the uncertainty grows by the offset's rate, up to the prior's."""
         self.t = t
-        phi = math.exp(-dt / self.cfg.prior_tau)
+        if self._step is None or self._step[0] != dt:  # the step's decay and process noise, once per step size
+            self._step = (dt, math.exp(-dt / self.cfg.prior_tau), np.eye(3) * (self.cfg.rate_sigma**2 * dt))
+        _, phi, Q = self._step
         self.offset = self.offset * phi
-        P = self.P * phi * phi + np.eye(3) * (self.cfg.rate_sigma**2 * dt)
-        d = np.sqrt(np.minimum(np.diag(P), self.prior) / np.maximum(np.diag(P), 1e-18))
-        self.P = P * np.outer(d, d)  # the variance never exceeds the prior's
+        P = self.P * phi * phi + Q
+        d = [math.sqrt(min(p, q) / max(p, 1e-18)) for p, q in zip(P.diagonal().tolist(), self._prior, strict=True)]
+        # the variance never exceeds the prior's (P * outer(d, d); where d is 1 that is P itself)
+        self.P = P if d == [1.0, 1.0, 1.0] else P * np.outer(d, d)
 
     def relative_vector(self, cam: CameraMeasurement, own: VehicleState) -> tuple[np.ndarray, np.ndarray] | None:
         """The measured vector from the drone to the subject's centroid in the navigation frame,

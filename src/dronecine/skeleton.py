@@ -6,6 +6,7 @@ with frame times ``t (T,)`` in seconds from the first frame. Nothing here knows 
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 
@@ -75,6 +76,7 @@ class Motion:
             raise ValueError(f"t must have shape ({j.shape[0]},), got {t.shape}")
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "joints", j)
+        object.__setattr__(self, "_times", t.tolist())  # for frame_at's bisection
 
     @property
     def n_frames(self) -> int:
@@ -89,8 +91,11 @@ class Motion:
         return self.joints[:, JOINT_INDEX[name]]
 
     def frame_at(self, time: float) -> int:
-        """Index of the latest frame at or before ``time`` (zero-order hold, causal)."""
-        return int(frame_index_at(self.t, time))
+        """Index of the latest frame at or before ``time`` (zero-order hold, causal): as
+        :func:`frame_index_at`, by bisection of the frame times (the same comparisons)."""
+        times: list[float] = self.__dict__["_times"]
+        k = bisect.bisect_right(times, float(time) + 1e-9) - 1
+        return min(max(k, 0), len(times) - 1)
 
 
 def there_and_back(motion: Motion, duration: float) -> Motion:
@@ -117,7 +122,10 @@ def frame_index_at(t: np.ndarray, time: float | np.ndarray) -> np.ndarray | int:
 
 def centroid(joints: np.ndarray) -> np.ndarray:
     """Subject centroid ``c_t``: the mean of the 13 joints, ``(..., 13, 3) -> (..., 3)``."""
-    return np.asarray(joints).mean(axis=-2)
+    j = np.asarray(joints)
+    if j.dtype != np.float64:
+        return j.mean(axis=-2)
+    return np.add.reduce(j, axis=-2) / j.shape[-2]  # what ``mean`` computes, without its dispatch
 
 
 def facing(joints: np.ndarray) -> np.ndarray:

@@ -11,6 +11,8 @@ at the top-left corner; the principal point is the image centre. No distortion.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from dronecine.config import Intrinsics
@@ -18,6 +20,9 @@ from dronecine.config import Intrinsics
 
 def camera_axes(yaw: np.ndarray | float, pitch: np.ndarray | float) -> np.ndarray:
     """World-to-camera rotation rows ``[right, down, forward]``, shape ``(..., 3, 3)``."""
+    if isinstance(yaw, float | int) and isinstance(pitch, float | int):  # one pose: the same values, by math
+        cy, sy, cp, sp = math.cos(yaw), math.sin(yaw), math.cos(pitch), math.sin(pitch)
+        return np.array([[sy + 0.0, -cy + 0.0, 0.0], [sp * cy, sp * sy, -cp + 0.0], [cp * cy, cp * sy, sp + 0.0]])
     yaw = np.asarray(yaw, dtype=float)
     pitch = np.asarray(pitch, dtype=float)
     cy, sy = np.cos(yaw), np.sin(yaw)
