@@ -51,18 +51,19 @@ def digest(value, h) -> None:
 
 def cases() -> dict[str, tuple]:
     base = EpisodeConfig()
+    pm = replace(base, vehicle="point-mass")
     motion = load_motion(default_motion_path())
     out: dict[str, tuple] = {}
     for m in METHODS:
         out[f"point-mass/{m}"] = (motion, replace(base, method=m, vehicle="point-mass"), 1)
     for m in ("paper", "predictive"):
         out[f"quadrotor/{m}"] = (motion, replace(base, method=m), 1)
-    out["kinect/paper"] = (motion, replace(base, method="paper", vehicle="point-mass", subject_sensor=SUBJECT_PROFILES["kinect"]), 1)
-    out["vision/paper"] = (motion, replace(base, method="paper", vehicle="point-mass", feedback="vision"), 1)
+    out["kinect/paper"] = (motion, replace(pm, method="paper", subject_sensor=SUBJECT_PROFILES["kinect"]), 1)
+    out["vision/paper"] = (motion, replace(pm, method="paper", feedback="vision"), 1)
     out["crew2/paper"] = (motion, replace(base, method="paper"), 2)
     partner = replace(motion, joints=motion.joints * np.array([1.0, -1.0, 1.0]) + np.array([0.0, 2.5, 0.0]),
                       name="mirror")
-    out["couple/paper"] = (make_take([motion, partner], "couple"), replace(base, method="paper", vehicle="point-mass"), 1)
+    out["couple/paper"] = (make_take([motion, partner], "couple"), replace(pm, method="paper"), 1)
     return out
 
 

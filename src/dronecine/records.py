@@ -317,11 +317,12 @@ class Recorder:
         rows = [k for k, p in enumerate(points) if p is not None]
         if not rows:
             return math.inf
+        each = [np.asarray(points[k]) for k in rows]
         try:
-            d = np.stack([points[k] for k in rows]) - position[rows][:, None, :]  # type: ignore[misc]
+            d = np.stack(each) - position[rows][:, None, :]
             return float(np.min(np.linalg.norm(d, axis=2)))
         except ValueError:  # not the same number every step (a live body come and gone)
-            return min(float(np.min(np.linalg.norm(points[k] - position[k], axis=1))) for k in rows)  # type: ignore[operator]
+            return min(float(np.min(np.linalg.norm(p - position[k], axis=1))) for p, k in zip(each, rows, strict=True))
 
     def _measured(self) -> tuple[float, float, bool, ReferencePeaks, float]:
         """Over every step: (clearance, separation, finite, the reference's peaks, its summed squared jerk)."""
