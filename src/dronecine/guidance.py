@@ -18,7 +18,7 @@ import numpy as np
 
 from dronecine.config import AirframeLimits, ViewingCircle
 from dronecine.geometry import wrap_pi
-from dronecine.jerk_limited import Limits, accelerate, approach_velocity, norm
+from dronecine.jerk_limited import Limits, accelerate, approach_velocity, norm, vec
 from dronecine.records import Setpoint
 from dronecine.skeleton import facing
 
@@ -122,9 +122,9 @@ class ReferenceShaper:
                          goal_acceleration_xy: np.ndarray | None = None) -> np.ndarray:
         """Horizontal velocity towards ``goal``: stopping-aware, plus the goal's own velocity."""
         head_for, dist = (goal[:2], norm(goal[:2] - self.p[:2])) if guard is None else guard.route(self.p[:2], goal[:2])
-        v_des = approach_velocity(head_for - self.p[:2], dist, self.v[:2], self.a[:2],
-                                  np.asarray(goal_velocity, dtype=float)[:2], self.limits, goal_acceleration_xy)
-        return v_des if guard is None else guard.constrain(self.p[:2], v_des)
+        v_des = approach_velocity(vec(head_for - self.p[:2]), dist, vec(self.v), vec(self.a), vec(goal_velocity),
+                                  self.limits, None if goal_acceleration_xy is None else vec(goal_acceleration_xy))
+        return np.array(v_des) if guard is None else guard.constrain(self.p[:2], np.array(v_des))
 
     def step(self, goal: np.ndarray, goal_velocity: np.ndarray, yaw_goal: float, dt: float,
              guard: VelocityGuard | None = None, goal_acceleration: np.ndarray | None = None,
@@ -132,7 +132,8 @@ class ReferenceShaper:
         env = self.env
         ff = None if goal_acceleration is None else np.asarray(goal_acceleration, dtype=float)[:2]
         v_des = self.desired_velocity(goal, goal_velocity, guard, ff)
-        v_new, a_new = accelerate(self.v[:2], self.a[:2], v_des, np.zeros(2) if ff is None else ff, self.limits, dt)
+        v_new, a_new = accelerate(vec(self.v), vec(self.a), vec(v_des), (0.0, 0.0) if ff is None else vec(ff),
+                                  self.limits, dt)
         # vertical: same idea, one axis, no jerk limit
         ez = goal[2] - self.p[2]
         vz_des = math.copysign(min(env.max_speed_z, math.sqrt(2 * 0.7 * env.max_accel_z * abs(ez)),

@@ -66,80 +66,104 @@ def ramp_distance(speed: float, accel: float, jerk: float) -> float:
     return speed * t + accel * t * t / 2.0 - math.copysign(jerk * t**3 / 6.0, accel)
 
 
-def norm(v: np.ndarray) -> float:
+# Vectors are the horizontal plane's, as plain floats ``(x, y)``: a step is some forty flops, which
+# NumPy's per-call cost on two-element arrays would multiply tenfold (issue 31). One axis (an orbit
+# angle) is ``(x, 0.0)``.
+Vec = tuple[float, float]
+
+
+def norm(v: np.ndarray | Vec) -> float:
     """The Euclidean norm of a short vector (``np.linalg.norm`` costs microseconds a call)."""
     return math.hypot(*(float(x) for x in v))
 
 
-def limit(v: np.ndarray, m: float) -> np.ndarray:
+def vec(v: np.ndarray | Vec) -> Vec:
+    """The first two components of ``v`` as floats (one axis: ``(v[0], 0.0)``)."""
+    return (float(v[0]), float(v[1])) if len(v) > 1 else (float(v[0]), 0.0)
+
+
+def limit(v: Vec, m: float) -> Vec:
     """``v`` scaled down to norm ``m`` if longer."""
-    n = norm(v)
-    return v if n <= m or n == 0.0 else v * (m / n)
+    n = math.hypot(v[0], v[1])
+    if n <= m or n == 0.0:
+        return v
+    k = m / n
+    return v[0] * k, v[1] * k
 
 
-def approach_velocity(error: np.ndarray, distance: float, velocity: np.ndarray, acceleration: np.ndarray,
-                      target_velocity: np.ndarray, lim: Limits,
-                      target_acceleration: np.ndarray | None = None) -> np.ndarray:
+def approach_velocity(error: Vec, distance: float, velocity: Vec, acceleration: Vec, target_velocity: Vec,
+                      lim: Limits, target_acceleration: Vec | None = None) -> Vec:
     """Step 1 (module docstring): the target's velocity plus the closing velocity along ``error``
     (the way to head now) for a stop within ``distance`` (the path length left, which a route
     round an obstacle makes longer than ``|error|``)."""
-    n = norm(error)
+    n = math.hypot(error[0], error[1])
     if n <= 1e-9:
-        return limit(np.array(target_velocity, dtype=float), lim.speed)
-    u = error / n
-    relative_v = float((velocity - target_velocity) @ u)
-    relative_a = acceleration if target_acceleration is None else acceleration - target_acceleration
-    ahead = distance - ramp_distance(max(relative_v, 0.0), float(relative_a @ u), lim.jerk)
+        return limit(target_velocity, lim.speed)
+    ux, uy = error[0] / n, error[1] / n
+    relative_v = (velocity[0] - target_velocity[0]) * ux + (velocity[1] - target_velocity[1]) * uy
+    ax, ay = acceleration if target_acceleration is None else \
+        (acceleration[0] - target_acceleration[0], acceleration[1] - target_acceleration[1])
+    ahead = distance - ramp_distance(max(relative_v, 0.0), ax * ux + ay * uy, lim.jerk)
     speed = min(lim.speed, stopping_speed(ahead, BRAKE_FRACTION * lim.accel, lim.jerk), POSITION_GAIN * max(ahead, 0.0))
-    return limit(u * speed + target_velocity, lim.speed)
+    return limit((ux * speed + target_velocity[0], uy * speed + target_velocity[1]), lim.speed)
 
 
-def accelerate(velocity: np.ndarray, acceleration: np.ndarray, desired_velocity: np.ndarray,
-               feed_forward: np.ndarray, lim: Limits, dt: float) -> tuple[np.ndarray, np.ndarray]:
+def accelerate(velocity: Vec, acceleration: Vec, desired_velocity: Vec, feed_forward: Vec, lim: Limits,
+               dt: float) -> tuple[Vec, Vec]:
     """Steps 2 and 3 (module docstring): the new velocity and acceleration after ``dt``."""
-    a_now = acceleration
-    da = a_now - feed_forward
-    v_pred = velocity + da * (norm(da) / (2.0 * lim.jerk))
-    a_des = limit(feed_forward + VELOCITY_GAIN * (desired_velocity - v_pred), lim.accel)
+    (vx, vy), (ax, ay), (fx, fy) = velocity, acceleration, feed_forward
+    dx, dy = ax - fx, ay - fy
+    k = math.hypot(dx, dy) / (2.0 * lim.jerk)
+    px, py = vx + dx * k, vy + dy * k  # v_pred
+    a_des = limit((fx + VELOCITY_GAIN * (desired_velocity[0] - px), fy + VELOCITY_GAIN * (desired_velocity[1] - py)),
+                  lim.accel)
     budget = lim.jerk * dt
-    a_new = a_now + limit(a_des - a_now, budget)
-    speed = norm(velocity)
+    step = limit((a_des[0] - ax, a_des[1] - ay), budget)
+    nx, ny = ax + step[0], ay + step[1]
+    speed = math.hypot(vx, vy)
     if speed > 1e-9:
-        u = velocity / speed
-        ahead = speed + max(float(a_now @ u), 0.0) * dt  # the speed this step reaches
+        ux, uy = vx / speed, vy / speed
+        a_along = ax * ux + ay * uy
+        ahead = speed + max(a_along, 0.0) * dt  # the speed this step reaches
         cap = math.sqrt(2.0 * SPEED_JERK_FRACTION * lim.jerk * max(lim.speed - ahead, 0.0))
-        if float(a_new @ u) > cap:
-            d = a_des - a_now
-            d_along = max(min(float(d @ u), cap - float(a_now @ u)), -budget)
-            perp = d - float(d @ u) * u
-            a_new = a_now + d_along * u + limit(perp, math.sqrt(max(budget**2 - d_along**2, 0.0)))
-    a_new = limit(a_new, lim.accel)
-    v_new = limit(velocity + a_new * dt, lim.speed)
-    return v_new, (v_new - velocity) / dt
+        if nx * ux + ny * uy > cap:
+            ddx, ddy = a_des[0] - ax, a_des[1] - ay
+            d_u = ddx * ux + ddy * uy
+            d_along = max(min(d_u, cap - a_along), -budget)
+            perp = limit((ddx - d_u * ux, ddy - d_u * uy), math.sqrt(max(budget**2 - d_along**2, 0.0)))
+            nx, ny = ax + d_along * ux + perp[0], ay + d_along * uy + perp[1]
+    nx, ny = limit((nx, ny), lim.accel)
+    wx, wy = limit((vx + nx * dt, vy + ny * dt), lim.speed)
+    return (wx, wy), ((wx - vx) / dt, (wy - vy) / dt)
 
 
 class JerkLimited:
-    """A state ``(p, v, a)`` tracking a target within :class:`Limits` (module docstring)."""
+    """A state ``(p, v, a)`` tracking a target within :class:`Limits` (module docstring), on one
+    axis or two (arrays of that length)."""
 
     def __init__(self, position: np.ndarray, velocity: np.ndarray | None = None) -> None:
         self.p = np.array(position, dtype=float)
         self.v = np.zeros_like(self.p) if velocity is None else np.array(velocity, dtype=float)
         self.a = np.zeros_like(self.p)
+        if self.p.shape not in ((1,), (2,)):
+            raise ValueError(f"a jerk-limited state has one axis or two, got shape {self.p.shape}")
 
     def step(self, target: np.ndarray, target_velocity: np.ndarray, target_acceleration: np.ndarray | None,
              lim: Limits, dt: float) -> None:
         """Track ``target`` directly (no route round anything)."""
         error = np.asarray(target, dtype=float) - self.p
-        v_des = approach_velocity(error, norm(error), self.v, self.a, np.asarray(target_velocity, dtype=float), lim,
-                                  target_acceleration)
+        v_des = approach_velocity(vec(error), norm(error), vec(self.v), vec(self.a), vec(target_velocity), lim,
+                                  None if target_acceleration is None else vec(target_acceleration))
         self.follow(v_des, target_acceleration, lim, dt)
 
-    def follow(self, desired_velocity: np.ndarray, feed_forward: np.ndarray | None, lim: Limits, dt: float) -> None:
+    def follow(self, desired_velocity: Vec, feed_forward: np.ndarray | None, lim: Limits, dt: float) -> None:
         """Steps 2 and 3 towards ``desired_velocity``, then move."""
-        ff = np.zeros_like(self.p) if feed_forward is None else np.asarray(feed_forward, dtype=float)
-        self.v, self.a = accelerate(self.v, self.a, desired_velocity, ff, lim, dt)
+        ff = (0.0, 0.0) if feed_forward is None else vec(feed_forward)
+        v, a = accelerate(vec(self.v), vec(self.a), desired_velocity, ff, lim, dt)
+        n = len(self.p)
+        self.v, self.a = np.array(v[:n]), np.array(a[:n])
         self.p = self.p + self.v * dt
 
 
 __all__ = ["BRAKE_FRACTION", "POSITION_GAIN", "SPEED_JERK_FRACTION", "VELOCITY_GAIN", "JerkLimited", "Limits",
-           "accelerate", "approach_velocity", "limit", "norm", "ramp_distance", "stopping_speed"]
+           "Vec", "accelerate", "approach_velocity", "limit", "norm", "ramp_distance", "stopping_speed", "vec"]

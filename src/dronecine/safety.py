@@ -207,73 +207,83 @@ class SafetyGuard:
 
     def route(self, position_xy: np.ndarray, goal_xy: np.ndarray) -> tuple[np.ndarray, float]:
         """Head for ``goal`` directly if the straight path stays out of the routing circle, else for
-        the tangent point on the side of the shorter way round; and the path length."""
-        c, r = self.center, self.routing_radius
-        rel_p, rel_g = position_xy - c, goal_xy - c
-        direct = float(np.hypot(*(goal_xy - position_xy)))
-        if not _segment_enters(rel_p, rel_g, r):
+        the tangent point on the side of the shorter way round; and the path length. (Plain floats
+        inside, as every per-step rule of the guard: two-element arrays would cost ten times.)"""
+        (cx, cy), r = self.center.tolist(), self.routing_radius
+        px, py, gx, gy = float(position_xy[0]), float(position_xy[1]), float(goal_xy[0]), float(goal_xy[1])
+        rpx, rpy, rgx, rgy = px - cx, py - cy, gx - cx, gy - cy
+        direct = float(np.hypot(gx - px, gy - py))
+        if not _segment_enters(rpx, rpy, rgx, rgy, r):
             return goal_xy, direct
-        d = float(np.hypot(*rel_p))
-        az_p = math.atan2(rel_p[1], rel_p[0])
-        az_g = math.atan2(rel_g[1], rel_g[0])
+        d = float(np.hypot(rpx, rpy))
+        az_p = math.atan2(rpy, rpx)
+        az_g = math.atan2(rgy, rgx)
         turn = wrap_pi(az_g - az_p)  # the shorter way round
         side = 1.0 if turn >= 0 else -1.0
+        beyond = max(float(np.hypot(rgx, rgy)) - r, 0.0)  # the goal's way out from the circle
         if d <= r * ARC_BAND:  # on, near or inside the routing circle: follow its arc
             ahead = az_p + side * min(abs(turn), ARC_LOOKAHEAD)
-            head_for = c + r * np.array([math.cos(ahead), math.sin(ahead)])
-            rest = r * abs(turn) + abs(d - r) + max(float(np.hypot(*rel_g)) - r, 0.0)
+            head_for = np.array([cx + r * math.cos(ahead), cy + r * math.sin(ahead)])
+            rest = r * abs(turn) + abs(d - r) + beyond
             return head_for, rest
         alpha = math.acos(r / d)  # tangent point azimuth offset from the drone's azimuth
         az_t = az_p + side * alpha
-        tangent_point = c + r * np.array([math.cos(az_t), math.sin(az_t)])
+        tx, ty = cx + r * math.cos(az_t), cy + r * math.sin(az_t)
         arc = r * abs(wrap_pi(az_g - az_t))
-        rest = float(np.hypot(*(tangent_point - position_xy))) + arc + max(float(np.hypot(*rel_g)) - r, 0.0)
-        return tangent_point, rest
+        rest = float(np.hypot(tx - px, ty - py)) + arc + beyond
+        return np.array([tx, ty]), rest
 
     def constrain(self, position_xy: np.ndarray, velocity_xy: np.ndarray) -> np.ndarray:
         """Bound the inward speed relative to the subject by the stopping distance to the disc,
         and, near the routing circle, the speed round it by what the airframe can turn."""
-        rel = position_xy - self.center
-        d = float(np.hypot(*rel))
-        out = rel / d if d > 1e-9 else np.array([1.0, 0.0])
+        (cx, cy), (sx, sy) = self.center.tolist(), self.velocity.tolist()
+        rx, ry = float(position_xy[0]) - cx, float(position_xy[1]) - cy
+        d = float(np.hypot(rx, ry))
+        ox, oy = (rx / d, ry / d) if d > 1e-9 else (1.0, 0.0)
         env = self.airframe
         v_min = barrier_speed(d - self.radius, env)
-        v = np.asarray(velocity_xy, dtype=float)
+        vx, vy = float(velocity_xy[0]), float(velocity_xy[1])
         if d <= self.routing_radius * ARC_BAND:  # round the routing circle: no faster than
             # the airframe can turn on it (centripetal v^2 / d within the braking acceleration)
-            tangent = np.array([-out[1], out[0]])
-            v_t = float((v - self.velocity) @ tangent)
+            tx, ty = -oy, ox
+            v_t = (vx - sx) * tx + (vy - sy) * ty
             v_turn = math.sqrt(BRAKE_FRACTION * env.max_accel_xy * d)
             if abs(v_t) > v_turn:
-                v = v - (v_t - math.copysign(v_turn, v_t)) * tangent
+                k = v_t - math.copysign(v_turn, v_t)
+                vx, vy = vx - k * tx, vy - k * ty
                 self.active = True
-        radial = float((v - self.velocity) @ out)
+        radial = (vx - sx) * ox + (vy - sy) * oy
         if radial >= v_min:
-            return v
+            return np.array([vx, vy])
         self.active = True
-        v = v + (v_min - radial) * out
-        speed = float(np.hypot(*v))
+        k = v_min - radial
+        vx, vy = vx + k * ox, vy + k * oy
+        speed = float(np.hypot(vx, vy))
         if speed > env.max_speed_xy:  # keep the radial part, give up tangential speed
-            r_part = float(v @ out)
-            t_vec = v - r_part * out
+            r_part = vx * ox + vy * oy
+            tvx, tvy = vx - r_part * ox, vy - r_part * oy
             r_part = max(min(r_part, env.max_speed_xy), -env.max_speed_xy)
             t_room = math.sqrt(max(env.max_speed_xy**2 - r_part**2, 0.0))
-            t_norm = float(np.hypot(*t_vec))
-            v = r_part * out + (t_vec / t_norm * min(t_norm, t_room) if t_norm > 1e-12 else 0.0)
-        return v
+            t_norm = float(np.hypot(tvx, tvy))
+            if t_norm > 1e-12:
+                keep = min(t_norm, t_room)
+                vx, vy = r_part * ox + tvx / t_norm * keep, r_part * oy + tvy / t_norm * keep
+            else:
+                vx, vy = r_part * ox + 0.0, r_part * oy + 0.0
+        return np.array([vx, vy])
 
 
-def _segment_enters(a: np.ndarray, b: np.ndarray, r: float) -> bool:
+def _segment_enters(ax: float, ay: float, bx: float, by: float, r: float) -> bool:
     """Does the segment a -> b (relative to the centre) pass within ``r`` of the centre, other
     than by starting inside and heading out?"""
     r_in = r * (1.0 - ON_CIRCLE)  # a goal *on* the circle (where keep_out puts it) is not inside it
-    ab = b - a
-    L2 = float(ab @ ab)
+    abx, aby = bx - ax, by - ay
+    L2 = abx * abx + aby * aby
     if L2 < 1e-12:
-        return float(np.hypot(*a)) < r_in
-    s = min(max(-float(a @ ab) / L2, 0.0), 1.0)
-    closest = a + s * ab
-    if float(np.hypot(*closest)) >= r_in:
+        return float(np.hypot(ax, ay)) < r_in
+    a_ab = ax * abx + ay * aby
+    s = min(max(-a_ab / L2, 0.0), 1.0)
+    if float(np.hypot(ax + s * abx, ay + s * aby)) >= r_in:
         return False
     # starting inside and heading straight out is not "entering"
-    return not (float(np.hypot(*a)) < r and float(a @ ab) >= 0 and float(np.hypot(*b)) >= r)
+    return not (float(np.hypot(ax, ay)) < r and a_ab >= 0 and float(np.hypot(bx, by)) >= r)
