@@ -122,7 +122,9 @@ def without_inward(vector_xy: np.ndarray, outward: np.ndarray) -> np.ndarray:
 
 def tracking_margin(vehicle_xy: np.ndarray, reference_xy: np.ndarray, center: np.ndarray) -> float:
     """How much nearer ``center`` the vehicle is than its reference (m, 0 to ``MAX_TRACKING_MARGIN``)."""
-    lag = float(np.hypot(*(reference_xy - center)) - np.hypot(*(vehicle_xy - center)))
+    cx, cy = float(center[0]), float(center[1])
+    lag = float(np.hypot(float(reference_xy[0]) - cx, float(reference_xy[1]) - cy)
+                - np.hypot(float(vehicle_xy[0]) - cx, float(vehicle_xy[1]) - cy))
     return min(max(lag, 0.0), MAX_TRACKING_MARGIN)
 
 
@@ -157,7 +159,7 @@ class SafetyGuard:
         plus the fused offset's rate. With ``skeleton_velocity`` (the motion alone) the disc grows
         with ``skeleton + approach_offset_weight * (subject - skeleton)``; without it, with the
         navigation frame's."""
-        c = joints[:, :2].mean(axis=0)
+        c = np.add.reduce(joints[:, :2], axis=0) / len(joints)  # the mean, without its dispatch
         now = float(np.max(np.hypot(joints[:, 0] - c[0], joints[:, 1] - c[1])))
         memory = self.reach_memory  # a monotonic queue: the running maximum over the window
         while memory and memory[-1][1] <= now:

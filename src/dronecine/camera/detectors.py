@@ -46,7 +46,7 @@ def screen_position(joints: np.ndarray, position: np.ndarray, yaw: float, pitch:
     uv = project(joints, position, yaw, pitch, intr)
     if not np.all(np.isfinite(uv)):
         return None
-    m = uv.mean(axis=0)
+    m = np.add.reduce(uv, axis=0) / len(uv)  # the mean, without its dispatch
     if not (0 <= m[0] <= intr.width and 0 <= m[1] <= intr.height):
         return None
     return m

@@ -57,8 +57,8 @@ def normalized_coords(cam: np.ndarray) -> np.ndarray:
     Points at or behind the camera plane give NaN.
     """
     z = cam[..., 2:3]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(z > 1e-9, cam[..., :2] / np.where(z > 1e-9, z, 1.0), np.nan)
+    front = z > 1e-9
+    return np.where(front, cam[..., :2] / np.where(front, z, 1.0), np.nan)  # never a division by 0
 
 
 def project(points: np.ndarray, position: np.ndarray, yaw: np.ndarray | float,

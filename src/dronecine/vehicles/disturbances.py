@@ -90,8 +90,13 @@ def gauss_markov(n: int, dt: float, sigma: float, tau: float, rng: np.random.Gen
     x = np.empty((n, dims))
     x[0] = rng.normal(0.0, sigma, dims)
     noise = rng.normal(0.0, q, (n - 1, dims))
-    for k in range(1, n):
-        x[k] = phi * x[k - 1] + noise[k - 1]
+    for j in range(dims):  # x[k] = phi x[k - 1] + noise[k - 1], each axis by plain floats (a row at a time costs 10x)
+        v = float(x[0, j])
+        col = [v]
+        for e in noise[:, j].tolist():
+            v = phi * v + e
+            col.append(v)
+        x[:, j] = col
     return x
 
 

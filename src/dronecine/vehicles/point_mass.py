@@ -17,8 +17,8 @@ from dronecine.records import Setpoint, VehicleState
 from dronecine.vehicles.base import SimulatedVehicle
 from dronecine.vehicles.disturbances import WindField
 
-KP = np.array([6.5, 6.5, 15.0])  # same position gains as RotorPy's SE3Control
-KD = np.array([4.0, 4.0, 9.0])
+KP = (6.5, 6.5, 15.0)  # same position gains as RotorPy's SE3Control
+KD = (4.0, 4.0, 9.0)
 KI = 1.0  # 1/s, outer-loop integral as in RotorPyQuadrotor
 DRAG = 0.35  # 1/s, linear drag per unit mass against the air
 YAW_TAU = 0.08  # s
@@ -44,14 +44,23 @@ class PointMassVehicle(SimulatedVehicle):
         return VehicleState(self.t, self.x.copy(), self.v.copy(), self.yaw)
 
     def _advance(self, setpoint: Setpoint, dt: float) -> None:
-        sp = self._setpoint_to_truth_frame(setpoint)
-        self.integral = np.clip(self.integral + (sp.position - self.x) * dt, -2.0, 2.0)
-        a_cmd = KP * (sp.position + KI * self.integral - self.x) + KD * (sp.velocity - self.v) + sp.acceleration
-        h = np.hypot(a_cmd[0], a_cmd[1])
+        # per axis, on plain floats (three-element arrays cost ten times the arithmetic); the
+        # setpoint in the true frame is the estimated one less the estimate's error
+        e, ev = self.error.position(self.t).tolist(), self.error.velocity(self.t).tolist()
+        x, v, integral = self.x.tolist(), self.v.tolist(), self.integral.tolist()
+        wind = self.wind.update(self.t, self.x).tolist()
+        a_cmd = []
+        for i, (p_sp, v_sp, a_sp) in enumerate(zip(setpoint.position.tolist(), setpoint.velocity.tolist(),
+                                                   setpoint.acceleration.tolist(), strict=True)):
+            p_sp, v_sp = p_sp - e[i], v_sp - ev[i]
+            integral[i] = min(max(integral[i] + (p_sp - x[i]) * dt, -2.0), 2.0)
+            a_cmd.append(KP[i] * (p_sp + KI * integral[i] - x[i]) + KD[i] * (v_sp - v[i]) + a_sp)
+        h = float(np.hypot(a_cmd[0], a_cmd[1]))
         if h > MAX_TILT_ACCEL:
-            a_cmd[:2] *= MAX_TILT_ACCEL / h
-        wind = self.wind.update(self.t, self.x)
-        a = a_cmd + DRAG * (wind - self.v)
-        self.v = self.v + a * dt
-        self.x = self.x + self.v * dt
-        self.yaw = wrap_pi(self.yaw + (1 - math.exp(-dt / YAW_TAU)) * wrap_pi(sp.yaw - self.yaw))
+            a_cmd[0], a_cmd[1] = a_cmd[0] * (MAX_TILT_ACCEL / h), a_cmd[1] * (MAX_TILT_ACCEL / h)
+        for i in range(3):
+            v[i] = v[i] + (a_cmd[i] + DRAG * (wind[i] - v[i])) * dt
+            x[i] = x[i] + v[i] * dt
+        self.integral, self.v, self.x = np.array(integral), np.array(v), np.array(x)
+        yaw_sp = setpoint.yaw - self.error.heading(self.t)
+        self.yaw = wrap_pi(self.yaw + (1 - math.exp(-dt / YAW_TAU)) * wrap_pi(yaw_sp - self.yaw))
