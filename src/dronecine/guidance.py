@@ -18,7 +18,7 @@ import numpy as np
 
 from dronecine.config import AirframeLimits, ViewingCircle
 from dronecine.geometry import wrap_pi
-from dronecine.jerk_limited import Limits, accelerate, approach_velocity, norm, vec
+from dronecine.jerk_limited import Limits, Vec, accelerate, approach_velocity, vec
 from dronecine.records import Setpoint
 from dronecine.skeleton import facing
 
@@ -93,13 +93,14 @@ def clamp(x: float, lo: float, hi: float) -> float:
 
 
 class VelocityGuard(Protocol):
-    """Bounds the reference's desired horizontal velocity (a safety guard)."""
+    """Bounds the reference's desired horizontal velocity (a safety guard); points and velocities
+    as plain floats ``(x, y)`` (:data:`~dronecine.jerk_limited.Vec`)."""
 
-    def route(self, position_xy: np.ndarray, goal_xy: np.ndarray) -> tuple[np.ndarray, float]:
+    def route(self, position_xy: Vec, goal_xy: Vec) -> tuple[Vec, float]:
         """The point to head for now and the path length to the goal (around what it guards)."""
         ...
 
-    def constrain(self, position_xy: np.ndarray, velocity_xy: np.ndarray) -> np.ndarray:
+    def constrain(self, position_xy: Vec, velocity_xy: Vec) -> Vec:
         """The desired velocity, bounded."""
         ...
 
@@ -119,12 +120,18 @@ class ReferenceShaper:
         self.yaw_rate = 0.0
 
     def desired_velocity(self, goal: np.ndarray, goal_velocity: np.ndarray, guard: VelocityGuard | None = None,
-                         goal_acceleration_xy: np.ndarray | None = None) -> np.ndarray:
+                         goal_acceleration_xy: np.ndarray | None = None) -> Vec:
         """Horizontal velocity towards ``goal``: stopping-aware, plus the goal's own velocity."""
-        head_for, dist = (goal[:2], norm(goal[:2] - self.p[:2])) if guard is None else guard.route(self.p[:2], goal[:2])
-        v_des = approach_velocity(vec(head_for - self.p[:2]), dist, vec(self.v), vec(self.a), vec(goal_velocity),
-                                  self.limits, None if goal_acceleration_xy is None else vec(goal_acceleration_xy))
-        return np.array(v_des) if guard is None else guard.constrain(self.p[:2], np.array(v_des))
+        here = vec(self.p)
+        if guard is None:
+            head_for = vec(goal)
+            dist = math.hypot(head_for[0] - here[0], head_for[1] - here[1])
+        else:
+            head_for, dist = guard.route(here, vec(goal))
+        v_des = approach_velocity((head_for[0] - here[0], head_for[1] - here[1]), dist, vec(self.v), vec(self.a),
+                                  vec(goal_velocity), self.limits,
+                                  None if goal_acceleration_xy is None else vec(goal_acceleration_xy))
+        return v_des if guard is None else guard.constrain(here, v_des)
 
     def step(self, goal: np.ndarray, goal_velocity: np.ndarray, yaw_goal: float, dt: float,
              guard: VelocityGuard | None = None, goal_acceleration: np.ndarray | None = None,
@@ -132,7 +139,7 @@ class ReferenceShaper:
         env = self.env
         ff = None if goal_acceleration is None else np.asarray(goal_acceleration, dtype=float)[:2]
         v_des = self.desired_velocity(goal, goal_velocity, guard, ff)
-        v_new, a_new = accelerate(vec(self.v), vec(self.a), vec(v_des), (0.0, 0.0) if ff is None else vec(ff),
+        v_new, a_new = accelerate(vec(self.v), vec(self.a), v_des, (0.0, 0.0) if ff is None else vec(ff),
                                   self.limits, dt)
         # vertical: same idea, one axis, no jerk limit
         ez = goal[2] - self.p[2]

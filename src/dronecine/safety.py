@@ -52,7 +52,7 @@ import numpy as np
 from dronecine.config import AirframeLimits, SafetyConfig
 from dronecine.geometry import wrap_pi
 from dronecine.guidance import circle_point, keep_out
-from dronecine.jerk_limited import BRAKE_FRACTION, stopping_speed
+from dronecine.jerk_limited import BRAKE_FRACTION, Vec, stopping_speed
 
 ARC_BAND = 1.1  # nearer the centre than this factor of the routing circle, the route follows its arc
 ARC_LOOKAHEAD = math.radians(20.0)  # how far ahead along the arc the route heads (a chord of 20 deg
@@ -207,7 +207,7 @@ class SafetyGuard:
         """``point`` pushed radially out onto the routing circle (for the planners' targets)."""
         return keep_out(point, self.center, self.routing_radius)
 
-    def route(self, position_xy: np.ndarray, goal_xy: np.ndarray) -> tuple[np.ndarray, float]:
+    def route(self, position_xy: Vec | np.ndarray, goal_xy: Vec | np.ndarray) -> tuple[Vec, float]:
         """Head for ``goal`` directly if the straight path stays out of the routing circle, else for
         the tangent point on the side of the shorter way round; and the path length. (Plain floats
         inside, as every per-step rule of the guard: two-element arrays would cost ten times.)"""
@@ -216,7 +216,7 @@ class SafetyGuard:
         rpx, rpy, rgx, rgy = px - cx, py - cy, gx - cx, gy - cy
         direct = float(np.hypot(gx - px, gy - py))
         if not _segment_enters(rpx, rpy, rgx, rgy, r):
-            return goal_xy, direct
+            return (gx, gy), direct
         d = float(np.hypot(rpx, rpy))
         az_p = math.atan2(rpy, rpx)
         az_g = math.atan2(rgy, rgx)
@@ -225,7 +225,7 @@ class SafetyGuard:
         beyond = max(float(np.hypot(rgx, rgy)) - r, 0.0)  # the goal's way out from the circle
         if d <= r * ARC_BAND:  # on, near or inside the routing circle: follow its arc
             ahead = az_p + side * min(abs(turn), ARC_LOOKAHEAD)
-            head_for = np.array([cx + r * math.cos(ahead), cy + r * math.sin(ahead)])
+            head_for = (cx + r * math.cos(ahead), cy + r * math.sin(ahead))
             rest = r * abs(turn) + abs(d - r) + beyond
             return head_for, rest
         alpha = math.acos(r / d)  # tangent point azimuth offset from the drone's azimuth
@@ -233,9 +233,9 @@ class SafetyGuard:
         tx, ty = cx + r * math.cos(az_t), cy + r * math.sin(az_t)
         arc = r * abs(wrap_pi(az_g - az_t))
         rest = float(np.hypot(tx - px, ty - py)) + arc + beyond
-        return np.array([tx, ty]), rest
+        return (tx, ty), rest
 
-    def constrain(self, position_xy: np.ndarray, velocity_xy: np.ndarray) -> np.ndarray:
+    def constrain(self, position_xy: Vec | np.ndarray, velocity_xy: Vec | np.ndarray) -> Vec:
         """Bound the inward speed relative to the subject by the stopping distance to the disc,
         and, near the routing circle, the speed round it by what the airframe can turn."""
         (cx, cy), (sx, sy) = self.center.tolist(), self.velocity.tolist()
@@ -256,7 +256,7 @@ class SafetyGuard:
                 self.active = True
         radial = (vx - sx) * ox + (vy - sy) * oy
         if radial >= v_min:
-            return np.array([vx, vy])
+            return vx, vy
         self.active = True
         k = v_min - radial
         vx, vy = vx + k * ox, vy + k * oy
@@ -272,7 +272,7 @@ class SafetyGuard:
                 vx, vy = r_part * ox + tvx / t_norm * keep, r_part * oy + tvy / t_norm * keep
             else:
                 vx, vy = r_part * ox + 0.0, r_part * oy + 0.0
-        return np.array([vx, vy])
+        return vx, vy
 
 
 def _segment_enters(ax: float, ay: float, bx: float, by: float, r: float) -> bool:

@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from dronecine.config import AirframeLimits, SafetyConfig
+from dronecine.jerk_limited import Vec, vec
 from dronecine.records import PeerState
 from dronecine.safety import SafetyGuard, barrier_speed, tracking_margin, without_inward
 
@@ -38,7 +39,7 @@ class CrewGuard:
         self.guard = guard
         self.airframe = airframe
         self.cfg = safety
-        self.peers: list[tuple[np.ndarray, np.ndarray, float]] = []  # (position xy, velocity xy, disc radius)
+        self.peers: list[tuple[Vec, Vec, float]] = []  # (position xy, velocity xy, disc radius)
         self.active = False
 
     def update(self, peers: tuple[PeerState, ...], vehicle_xy: np.ndarray, reference_xy: np.ndarray,
@@ -51,35 +52,38 @@ class CrewGuard:
             tracking = tracking_margin(vehicle_xy, reference_xy, p)
             rho = drone_margin(self.cfg, accuracy_m, peer.accuracy_m) + self.cfg.drone_separation \
                 + peer.tracking_error_m + tracking
-            self.peers.append((p, np.asarray(peer.velocity, dtype=float)[:2], rho))
+            self.peers.append((vec(p), vec(peer.velocity), rho))
         self.active = False
 
-    def route(self, position_xy: np.ndarray, goal_xy: np.ndarray) -> tuple[np.ndarray, float]:
+    def route(self, position_xy: Vec | np.ndarray, goal_xy: Vec | np.ndarray) -> tuple[Vec, float]:
         return self.guard.route(position_xy, goal_xy)
 
-    def constrain(self, position_xy: np.ndarray, velocity_xy: np.ndarray) -> np.ndarray:
+    def constrain(self, position_xy: Vec | np.ndarray, velocity_xy: Vec | np.ndarray) -> Vec:
         """The performers' bound, then each peer's: the inward speed relative to the peer at most
         the stopping speed to its disc (outward at ``EXIT_GAIN`` times the depth inside it); where a
         peer's bound changed it, the performers' bound once more (a person comes first: no drone
-        pushes this one into the dancers)."""
-        v = self.guard.constrain(position_xy, velocity_xy)
+        pushes this one into the dancers). Plain floats, as the performers' guard."""
+        vx, vy = self.guard.constrain(position_xy, velocity_xy)
         env = self.airframe
         pushed = False
-        for p, pv, rho in self.peers:
-            rel = position_xy - p
-            d = float(np.hypot(*rel))
-            out = rel / d if d > 1e-9 else np.array([1.0, 0.0])
+        px, py = float(position_xy[0]), float(position_xy[1])
+        for (qx, qy), (wx, wy), rho in self.peers:
+            rx, ry = px - qx, py - qy
+            d = float(np.hypot(rx, ry))
+            ox, oy = (rx / d, ry / d) if d > 1e-9 else (1.0, 0.0)
             v_min = barrier_speed(d - rho, env)
-            radial = float((v - pv) @ out)
+            radial = (vx - wx) * ox + (vy - wy) * oy
             if radial < v_min:
-                v = v + (v_min - radial) * out
+                k = v_min - radial
+                vx, vy = vx + k * ox, vy + k * oy
                 self.active = pushed = True
         if pushed:
-            v = self.guard.constrain(position_xy, v)
-        speed = float(np.hypot(*v))
+            vx, vy = self.guard.constrain(position_xy, (vx, vy))
+        speed = float(np.hypot(vx, vy))
         if speed > env.max_speed_xy:
-            v = v * (env.max_speed_xy / speed)
-        return v
+            k = env.max_speed_xy / speed
+            vx, vy = vx * k, vy * k
+        return vx, vy
 
 
 NOMINAL_ACCURACY_M = 0.7  # m: the spec's estimate (section 5), for which safety.drone_margin is stated

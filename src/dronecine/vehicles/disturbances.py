@@ -130,9 +130,10 @@ def lowpass_series(u: np.ndarray, ad: np.ndarray, bd: np.ndarray) -> tuple[np.nd
     s[0] = u[0]
     if ad.shape[0] > 2:
         s[2] = u[0]
+    drive = bd[None, :, :] * u[:, None, :]  # bd @ u[k][None] for every k at once (each a single product)
     for k in range(n):
         x[k], xdot[k] = s[0], s[1]
-        s = ad @ s + bd @ u[k][None]
+        s = ad @ s + drive[k]  # (the matrix product stays NumPy's: its rounding is the series')
     return x, xdot
 
 
