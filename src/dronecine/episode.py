@@ -17,7 +17,7 @@ from dronecine.cast import Cast
 from dronecine.compose import compose
 from dronecine.config import EpisodeConfig
 from dronecine.editing import Cutter, min_shot_frames
-from dronecine.monitor import Monitor
+from dronecine.monitor import Monitor, StreamQuality
 from dronecine.planners import Planner
 from dronecine.records import Recording
 from dronecine.skeleton import Motion, Take
@@ -50,6 +50,7 @@ def run_crew(motion: Motion | Take, cfg: EpisodeConfig = EpisodeConfig(), drones
     seed = episode_seed(cfg.seed, lead.name)  # the lead names the episode's seed
     crew: list[SimulatedDrone] = []
     method = cfg.method
+    stream = StreamQuality(cfg)  # one skeleton stream: the monitors share its quality maps
     for k in range(drones):
         # without a plan file a rehearsed method's rehearsal is the performance itself (the couple's)
         wind = crew[0].vehicle.wind if crew else None  # the stage's wind and, in part, its GNSS error
@@ -57,7 +58,7 @@ def run_crew(motion: Motion | Take, cfg: EpisodeConfig = EpisodeConfig(), drones
         parts = compose(cfg, filmed, cfg.sim_dt, seed=drone_seed(seed, k), wind=wind, crew_error=error)
         assert parts.vehicle is not None
         crew.append(SimulatedDrone(parts.vehicle, parts.director, parts.detector,
-                                   monitor=Monitor(cfg) if drones > 1 else None))
+                                   monitor=Monitor(cfg, stream) if drones > 1 else None))
         method = getattr(parts.planner, "name", cfg.method)
     editor = Cutter(min_shot_frames(cfg.edit.min_shot_s, cfg.camera_rate)) if drones > 1 else None
     return _fly(SimulatedStage(lead, cfg, crew, seed, others, editor), lead.name, method, progress)

@@ -30,7 +30,7 @@ from dronecine.camera.pinhole import project
 from dronecine.config import EpisodeConfig
 from dronecine.records import Command, Observation
 from dronecine.skeleton import centroid
-from dronecine.viewpoint import quality_maps, viewpoint_error
+from dronecine.viewpoint import QualityMaps, quality_maps, viewpoint_error
 
 HISTORY_SLACK_S = 0.2  # s kept beyond the descriptor's window (a late frame still finds its start)
 
@@ -50,17 +50,44 @@ class MonitorReading:
         return self.framed and not self.drone_in_view
 
 
-class Monitor:
-    """One drone's monitor (see the module docstring); :meth:`read` at each of its camera frames."""
+class StreamQuality:
+    """The section-3 quality maps of one skeleton stream as it arrived, at its newest frame: its
+    history over the descriptor's window, sampled as :func:`~dronecine.viewpoint.quality_maps`
+    samples a recording. The maps are the stream's, not a camera's: the monitors of a crew that
+    shares a stream share one (each reads it at its own azimuth), and it is computed once a frame."""
 
     def __init__(self, cfg: EpisodeConfig) -> None:
-        self.circle, self.quality, self.intr = cfg.circle, cfg.quality, cfg.intrinsics
+        self.circle, self.quality = cfg.circle, cfg.quality
         self._keep = cfg.quality.window_s + HISTORY_SLACK_S
+        self._history: deque[tuple[float, np.ndarray]] = deque()  # (the frame's time, the filmed joints)
+        self._last: tuple[float, QualityMaps] | None = None  # the newest frame's time and maps
+
+    def maps(self, frame_t: float, joints: np.ndarray) -> QualityMaps:
+        """The maps at the frame captured at ``frame_t`` (the filmed subject's ``joints``, a couple's
+        ``(K, 13, 3)``), the history kept up to it."""
+        h = self._history
+        if not h or frame_t > h[-1][0] + 1e-9:
+            h.append((frame_t, joints))
+        while len(h) > 1 and h[1][0] <= frame_t - self._keep:
+            h.popleft()
+        if self._last is None or self._last[0] != frame_t:
+            times = np.array([x[0] for x in h])
+            self._last = (frame_t, quality_maps(np.array([frame_t]), times, np.stack([x[1] for x in h]), self.circle,
+                                                self.quality))
+        return self._last[1]
+
+
+class Monitor:
+    """One drone's monitor (see the module docstring); :meth:`read` at each of its camera frames.
+    ``stream``: the stream's quality maps (a crew's monitors share one); its own by default."""
+
+    def __init__(self, cfg: EpisodeConfig, stream: StreamQuality | None = None) -> None:
+        self.intr = cfg.intrinsics
+        self.stream = StreamQuality(cfg) if stream is None else stream
         # the image's half fields of view grown by the margin, as tangents (in view: inside both)
         m = math.radians(cfg.edit.in_view_margin_deg)
         self._tan_h = math.tan(min(math.radians(self.intr.hfov_deg) / 2 + m, math.pi / 2 - 1e-6))
         self._tan_v = math.tan(min(math.radians(self.intr.vfov_deg) / 2 + m, math.pi / 2 - 1e-6))
-        self._history: deque[tuple[float, np.ndarray]] = deque()  # (the frame's time, the filmed joints)
 
     def _subject(self, obs: Observation) -> np.ndarray:
         """The filmed subject's joints as the stream gave them: ``(13, 3)``, a couple's ``(K, 13, 3)``."""
@@ -72,25 +99,19 @@ class Monitor:
         """The camera at ``obs.t`` (``cmd``: the director's command of that step)."""
         frame_t = obs.t - obs.joints_age  # when the newest frame was captured
         joints = self._subject(obs)
-        h = self._history
-        if not h or frame_t > h[-1][0] + 1e-9:
-            h.append((frame_t, joints))
-        while len(h) > 1 and h[1][0] <= frame_t - self._keep:
-            h.popleft()
-        times = np.array([x[0] for x in h])
-        maps = quality_maps(np.array([frame_t]), times, np.stack([x[1] for x in h]), self.circle, self.quality)
+        maps = self.stream.maps(frame_t, joints)
         seen = joints.reshape(-1, 3) + cmd.subject_offset  # the subject in this drone's navigation frame
         own = obs.own
         rel = own.position[:2] - centroid(seen)[:2]
         theta = math.degrees(math.atan2(rel[1], rel[0])) % 360.0
         error = float(viewpoint_error(np.array([theta]), maps.optimal_mask(), maps.azimuths_deg)[0])
-        pos, yaw, pitch = own.position[None], np.array([own.yaw]), np.array([cmd.gimbal_pitch])
-        uv = project(seen[None], pos, yaw, pitch, self.intr)[0]
+        pos, yaw, pitch = own.position, float(own.yaw), float(cmd.gimbal_pitch)
+        uv = project(seen, pos, yaw, pitch, self.intr)
         framed = bool(self._inside(uv).all())
         in_view = False
         if obs.peers:
             peers = np.array([p.position for p in obs.peers])
-            uv = project(peers[None], pos, yaw, pitch, self.intr)[0]
+            uv = project(peers, pos, yaw, pitch, self.intr)
             (cx, cy), f = self.intr.center, self.intr.focal_px
             in_view = bool((np.isfinite(uv).all(axis=1) & (np.abs(uv[:, 0] - cx) <= f * self._tan_h)
                             & (np.abs(uv[:, 1] - cy) <= f * self._tan_v)).any())
@@ -101,4 +122,4 @@ class Monitor:
                 & (uv[:, 1] >= 0) & (uv[:, 1] <= self.intr.height))
 
 
-__all__ = ["Monitor", "MonitorReading"]
+__all__ = ["Monitor", "MonitorReading", "StreamQuality"]
