@@ -66,7 +66,7 @@ STANDOFF_RELEASE = 0.25  # m/s: a trajectory's standoff comes back in no faster 
 
 def nearest_joint_distance(point_xy: np.ndarray, joints: np.ndarray) -> float:
     """Horizontal distance from a point to the nearest of the joints ``(13, 3)``."""
-    return float(np.min(np.hypot(joints[:, 0] - point_xy[0], joints[:, 1] - point_xy[1])))
+    return float(np.hypot(joints[:, 0] - float(point_xy[0]), joints[:, 1] - float(point_xy[1])).min())
 
 
 def clear_azimuth(center: np.ndarray, azimuth: float, circle, others: np.ndarray | None, clearance: float,
@@ -160,7 +160,8 @@ class SafetyGuard:
         with ``skeleton + approach_offset_weight * (subject - skeleton)``; without it, with the
         navigation frame's."""
         c = np.add.reduce(joints[:, :2], axis=0) / len(joints)  # the mean, without its dispatch
-        now = float(np.max(np.hypot(joints[:, 0] - c[0], joints[:, 1] - c[1])))
+        cx, cy = c.tolist()
+        now = float(np.hypot(joints[:, 0] - cx, joints[:, 1] - cy).max())
         memory = self.reach_memory  # a monotonic queue: the running maximum over the window
         while memory and memory[-1][1] <= now:
             memory.pop()
@@ -171,15 +172,16 @@ class SafetyGuard:
         tracking = tracking_margin(vehicle_xy, reference_xy, c)
         self.center = c
         self.velocity = np.asarray(subject_velocity, dtype=float)[:2]
-        toward = vehicle_xy - c
-        n = float(np.hypot(*toward))
+        tx, ty = float(vehicle_xy[0]) - cx, float(vehicle_xy[1]) - cy  # towards the vehicle
+        n = float(np.hypot(tx, ty))
         w = self.cfg.approach_offset_weight
+        sx, sy = self.velocity.tolist()
         if skeleton_velocity is None or w == 1.0:  # exactly the navigation frame's (the tables' arithmetic)
-            v_approach = self.velocity
+            ax, ay = sx, sy
         else:
-            own = np.asarray(skeleton_velocity, dtype=float)[:2]
-            v_approach = own + w * (self.velocity - own)
-        approach = max(float(v_approach @ toward) / n, 0.0) if n > 1e-9 else 0.0
+            ox, oy = float(skeleton_velocity[0]), float(skeleton_velocity[1])
+            ax, ay = ox + w * (sx - ox), oy + w * (sy - oy)
+        approach = max((ax * tx + ay * ty) / n, 0.0) if n > 1e-9 else 0.0
         self.radius = self.cfg.safe_distance + reach + tracking + self.cfg.margin + approach * self.cfg.reaction_s
         self.active = False
         self.t = t

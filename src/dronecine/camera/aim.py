@@ -20,7 +20,6 @@ import math
 
 import numpy as np
 
-from dronecine.camera.pinhole import look_at_angles
 from dronecine.config import FramingConfig, Intrinsics
 
 
@@ -74,8 +73,10 @@ class CameraAim:
 
     @staticmethod
     def feed_forward(est_position: np.ndarray, target: np.ndarray) -> tuple[float, float]:
-        yaw, pitch = look_at_angles(est_position, target)
-        return float(yaw), float(pitch)
+        """The yaw and pitch looking from ``est_position`` at ``target``
+        (:func:`~dronecine.camera.pinhole.look_at_angles` for one pair, by floats)."""
+        dx, dy, dz = (float(b) - float(a) for a, b in zip(est_position, target, strict=True))
+        return math.atan2(dy, dx), math.atan2(dz, float(np.hypot(dx, dy)))
 
     def frame(self, est_position: np.ndarray, target: np.ndarray, yaw: float, pitch: float) -> None:
         """The subject is centred now with the camera at ``yaw`` and ``pitch``: preset the
@@ -88,10 +89,10 @@ class CameraAim:
                      target_velocity: np.ndarray) -> float:
         """The rate (rad/s) of the horizontal bearing from ``position`` to ``target`` as both move
         (0 within 0.5 m, where the bearing is ill-defined)."""
-        d = np.asarray(target, dtype=float)[:2] - np.asarray(position, dtype=float)[:2]
-        w = np.asarray(target_velocity, dtype=float)[:2] - np.asarray(velocity, dtype=float)[:2]
-        r2 = float(d @ d)
-        return float(d[0] * w[1] - d[1] * w[0]) / r2 if r2 > 0.25 else 0.0
+        dx, dy = float(target[0]) - float(position[0]), float(target[1]) - float(position[1])
+        wx, wy = float(target_velocity[0]) - float(velocity[0]), float(target_velocity[1]) - float(velocity[1])
+        r2 = dx * dx + dy * dy
+        return (dx * wy - dy * wx) / r2 if r2 > 0.25 else 0.0
 
     def command(self, est_position: np.ndarray, target: np.ndarray) -> tuple[float, float]:
         yaw, pitch = self.feed_forward(est_position, target)
