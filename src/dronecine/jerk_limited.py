@@ -79,7 +79,8 @@ def norm(v: np.ndarray | Vec) -> float:
 
 def vec(v: np.ndarray | Vec) -> Vec:
     """The first two components of ``v`` as floats (one axis: ``(v[0], 0.0)``)."""
-    return (float(v[0]), float(v[1])) if len(v) > 1 else (float(v[0]), 0.0)
+    x = v.tolist() if isinstance(v, np.ndarray) else v  # (an array's items read one by one cost more)
+    return (float(x[0]), float(x[1])) if len(x) > 1 else (float(x[0]), 0.0)
 
 
 def limit(v: Vec, m: float) -> Vec:

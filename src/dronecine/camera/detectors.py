@@ -40,12 +40,10 @@ class GeometricDetector:
 def screen_position(joints: np.ndarray, position: np.ndarray, yaw: float, pitch: float,
                     intr: Intrinsics) -> np.ndarray | None:
     """Mean projected joint ``m_t`` in pixels; None if the centroid is behind or out of the image."""
-    c_px = project(centroid(joints)[None], position, yaw, pitch, intr)[0]
-    if not np.all(np.isfinite(c_px)):
+    both = project(np.concatenate([centroid(joints)[None], joints]), position, yaw, pitch, intr)  # one projection
+    if not np.isfinite(both).all():  # the centroid or a joint behind the camera
         return None
-    uv = project(joints, position, yaw, pitch, intr)
-    if not np.all(np.isfinite(uv)):
-        return None
+    uv = both[1:]
     m = np.add.reduce(uv, axis=0) / len(uv)  # the mean, without its dispatch
     if not (0 <= m[0] <= intr.width and 0 <= m[1] <= intr.height):
         return None

@@ -67,7 +67,7 @@ class ModelledCamera:
         el = math.atan2(r[1], math.hypot(r[0], r[2])) + math.radians(rel.bearing_sigma_deg) * self.rng.standard_normal()
         bearing = np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
         measured_range = rng_true * (1.0 + rel.range_sigma_frac * self.rng.standard_normal())
-        return replace(base, bearing=bearing, range=measured_range)
+        return CameraMeasurement(t, uv, self.intrinsics, interval, pitch, bearing, measured_range)
 
     def _detect(self, t: float, true: VehicleState, pitch: float, joints: np.ndarray,
                 framed: bool = False) -> np.ndarray | None:
