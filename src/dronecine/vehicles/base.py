@@ -8,6 +8,7 @@ the world's camera model, the recorder and the metrics may read.
 
 from __future__ import annotations
 
+import functools
 from abc import ABC, abstractmethod
 
 import numpy as np
@@ -16,6 +17,21 @@ from dronecine.config import DisturbanceConfig
 from dronecine.geometry import wrap_pi
 from dronecine.records import Setpoint, VehicleState
 from dronecine.vehicles.disturbances import DrydenWind, PositionEstimateError, WindField
+
+
+@functools.lru_cache(maxsize=8)
+def disturbance_draws(disturbances: DisturbanceConfig, duration: float, dt: float,
+                      seed: int) -> tuple[DrydenWind, PositionEstimateError]:
+    """A vehicle's wind field and estimate error, drawn from ``seed``: the field first either way,
+    so the estimate error's draws that follow it are the seed's whether or not the vehicle flies in
+    a stage's shared wind. Every method flown on a take meets the same draws (the episode's seed),
+    so the last few are kept rather than drawn again (their arrays are read-only: shared)."""
+    rng = np.random.default_rng(seed)
+    wind = DrydenWind(disturbances.wind, duration, dt, rng)
+    error = PositionEstimateError(disturbances.estimate, duration, dt, rng)
+    for array in (wind.series, *error.arrays()):
+        array.setflags(write=False)
+    return wind, error
 
 
 class SimulatedVehicle(ABC):
@@ -28,13 +44,9 @@ class SimulatedVehicle(ABC):
 
     def __init__(self, disturbances: DisturbanceConfig, duration: float, dt: float, seed: int,
                  wind: WindField | None = None) -> None:
-        rng = np.random.default_rng(seed)
         self.dt = dt
-        # the vehicle's own field is drawn first either way, so the estimate error's draws that
-        # follow it are the seed's whether or not the vehicle flies in a stage's shared ``wind``
-        own = DrydenWind(disturbances.wind, duration + 1.0, dt, rng)
+        own, self.error = disturbance_draws(disturbances, duration + 1.0, dt, seed)
         self.wind: WindField = own if wind is None else wind
-        self.error = PositionEstimateError(disturbances.estimate, duration + 1.0, dt, rng)
         self.t = 0.0
 
     def reset(self, position: np.ndarray, yaw: float) -> None:

@@ -187,6 +187,10 @@ class PositionEstimateError:
                                          cfg.heading_correlation_time, rng)[:, 0]
         self._combine()
 
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """Every pre-drawn series (to freeze them when the error is shared)."""
+        return (self._drift_pos, self._drift_vel, self._fast_pos, self._fast_vel, self._heading, self._pos, self._vel)
+
     def _combine(self) -> None:
         self._pos = self._drift_pos + self._fast_pos
         self._vel = self._drift_vel + self._fast_vel
