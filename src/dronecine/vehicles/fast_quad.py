@@ -23,15 +23,19 @@ keeps RotorPy's own integration selectable.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
 G = 9.81
 
 
+Floats = Sequence[float]  # a short vector as plain floats (a tuple or a list)
+
+
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     """Rotation matrix of a quaternion ``[i, j, k, w]`` (normalized first, as SciPy does)."""
-    x, y, z, w = q / math.sqrt(float(q @ q))
+    x, y, z, w = (q / math.sqrt(float(q @ q))).tolist()  # floats: NumPy scalars' arithmetic costs 3x
     return np.array([
         [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
         [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
@@ -67,7 +71,7 @@ class RotorPyModel:
         self._I = tuple(tuple(map(float, row)) for row in self.inertia)
         self._Iinv = tuple(tuple(map(float, row)) for row in self.inv_inertia)
 
-    def _wrench(self, w: tuple, speeds: tuple, vb: tuple) -> tuple[tuple, tuple]:
+    def _wrench(self, w: Floats, speeds: Floats, vb: Floats) -> tuple[tuple, tuple]:
         # scalar arithmetic: for 3-vectors and 4 rotors NumPy's per-call overhead is most of the cost
         w0, w1, w2 = w
         b0, b1, b2 = vb
@@ -97,7 +101,7 @@ class RotorPyModel:
                                       tuple(map(float, wind)), tuple(map(float, speeds)))
         return np.array(vd), np.array(qd), np.array(wd)
 
-    def _derivative(self, v: tuple, q: tuple, w: tuple, wind: tuple, speeds: tuple) -> tuple[tuple, tuple, tuple]:
+    def _derivative(self, v: Floats, q: Floats, w: Floats, wind: Floats, speeds: Floats) -> tuple[tuple, tuple, tuple]:
         n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
         x, y, z, s = q[0] / n, q[1] / n, q[2] / n, q[3] / n  # the rotation of the normalized quaternion
         r00, r01, r02 = 1 - 2 * (y * y + z * z), 2 * (x * y - z * s), 2 * (x * z + y * s)
@@ -126,12 +130,12 @@ class RotorPyModel:
         cmd = tuple(min(max(float(c), lo), hi) for c in cmd_speeds)
         s0 = tuple(map(float, state["rotor_speeds"]))
 
-        def speeds(t: float) -> tuple:
+        def speeds(t: float) -> list:
             e = math.exp(-t / self.tau_m)
-            return tuple(c + (a - c) * e for c, a in zip(cmd, s0, strict=True))
+            return [c + (a - c) * e for c, a in zip(cmd, s0, strict=True)]
 
-        def add(a: tuple, b: tuple, k: float) -> tuple:
-            return tuple(ai + k * bi for ai, bi in zip(a, b, strict=True))
+        def add(a: Floats, b: Floats, k: float) -> list:  # (lists: a comprehension's is the cheapest)
+            return [ai + k * bi for ai, bi in zip(a, b, strict=True)]
 
         h = dt
         x, v, q, w = (tuple(map(float, state[k])) for k in ("x", "v", "q", "w"))
@@ -145,7 +149,7 @@ class RotorPyModel:
         v4, q4, w4 = add(v, k3v, h), add(q, k3q, h), add(w, k3w, h)
         k4v, k4q, k4w = self._derivative(v4, q4, w4, wind, end)
 
-        def rk(y: tuple, a: tuple, b: tuple, c: tuple, d: tuple) -> np.ndarray:
+        def rk(y: Floats, a: Floats, b: Floats, c: Floats, d: Floats) -> np.ndarray:
             return np.array([yi + h / 6.0 * (ai + 2 * bi + 2 * ci + di) for yi, ai, bi, ci, di in zip(y, a, b, c, d,
                                                                                                      strict=True)])
 

@@ -115,8 +115,8 @@ class RotorPyQuadrotor(SimulatedVehicle):
 
 def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product of ``[i, j, k, w]`` quaternions (``a * b``: b first, then a)."""
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
+    ax, ay, az, aw = a.tolist()  # floats: NumPy scalars' arithmetic costs 3x
+    bx, by, bz, bw = b.tolist()
     return np.array([aw * bx + ax * bw + ay * bz - az * by,
                      aw * by - ax * bz + ay * bw + az * bx,
                      aw * bz + ax * by - ay * bx + az * bw,
