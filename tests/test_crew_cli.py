@@ -142,7 +142,8 @@ def test_the_loops_parts_add_up_to_its_step(embedded_motion):
     for drones in (1, 2):
         r = loop_cost(short, "point-mass", drones)
         parts = [r[f"{p}_us_per_step"] for p in PARTS]
-        assert min(parts) > 0.0
+        assert min(p for name, p in zip(PARTS, parts, strict=True) if name != "monitor") > 0.0
+        assert (r["monitor_us_per_step"] > 0.0) == (drones > 1)  # an editor's monitors: a crew's only
         assert sum(parts[:-1]) == pytest.approx(r["timed_step_us"], rel=1e-9)  # metrics: after the episode
     assert Director.step is step
     cfg = with_(EpisodeConfig(), vehicle="point-mass")

@@ -1,6 +1,7 @@
 """A bit-for-bit fingerprint of closed-loop episodes on the embedded clip: every array and number of
-each recording hashed (SHA-256 of the bytes), for checking a change that must alter no value (issue
-31) in seconds rather than the minutes of a whole ``evaluate``.
+each recording, its metrics and a crew's figures hashed (SHA-256 of the bytes), for checking a
+change that must alter no value (issue 31) in seconds rather than the minutes of a whole
+``evaluate``.
 
     python tools/fingerprint.py                 # print one line per case
     python tools/fingerprint.py --save F.json   # keep them
@@ -22,7 +23,9 @@ from dataclasses import fields, is_dataclass, replace
 import numpy as np
 
 from dronecine.config import SUBJECT_PROFILES, EpisodeConfig
+from dronecine.editing import crew_summary
 from dronecine.episode import run_crew
+from dronecine.metrics import frame_metrics, summarize
 from dronecine.motion import default_motion_path, load_motion
 from dronecine.skeleton import make_take
 
@@ -78,8 +81,14 @@ def main() -> int:
         if args.only and args.only not in name:
             continue
         h = hashlib.sha256()
-        for rec in run_crew(motion, cfg, drones):
+        recs = run_crew(motion, cfg, drones)
+        for rec in recs:
             digest(rec, h)
+            digest(summarize(rec, frame_metrics(rec, motion)).to_dict(), h)  # the metrics too
+        if drones > 1:
+            crew = crew_summary(recs, motion)
+            crew.pop("programme")
+            digest(crew, h)
         got[name] = h.hexdigest()[:16]
         print(f"{name:<24} {got[name]}", flush=True)
     if args.save:

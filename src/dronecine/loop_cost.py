@@ -14,8 +14,9 @@ nothing else changes). The parts, exclusive of one another:
 ``aim``        the camera aim (``CameraAim``) and its PID
 ``estimate``   the relative estimate (``RelativeSubjectEstimator``) and the vehicle's estimate
 ``recorder``   ``Recorder.record``
-``world``      the stage's tick less the directors and the recorders: the vehicles, the subject
-               sensor, the cameras, the observations
+``monitor``    a crew's camera monitors and their stream's quality maps, and the editor's cut
+``world``      the stage's tick less the directors, the recorders and the monitors: the
+               vehicles, the subject sensor, the cameras, the observations
 ``metrics``    the episode's frame metrics and summary after it, per step
 =============  ==================================================================================
 
@@ -36,9 +37,11 @@ from typing import Any
 from dronecine.camera.aim import CameraAim, ScreenPID
 from dronecine.config import EpisodeConfig
 from dronecine.director import Director
+from dronecine.editing import Cutter
 from dronecine.episode import run_crew
 from dronecine.guidance import ReferenceShaper
 from dronecine.metrics import frame_metrics, summarize
+from dronecine.monitor import Monitor
 from dronecine.planners.paper import PaperPlanner
 from dronecine.records import Recorder
 from dronecine.relative import RelativeSubjectEstimator
@@ -48,7 +51,7 @@ from dronecine.skeleton import Motion
 from dronecine.stage import SimulatedStage
 from dronecine.vehicles.base import SimulatedVehicle
 
-PARTS = ("director", "planner", "guard", "shaper", "aim", "estimate", "recorder", "world", "metrics")
+PARTS = ("director", "planner", "guard", "shaper", "aim", "estimate", "recorder", "monitor", "world", "metrics")
 
 # (class, method, the timer it counts towards)
 TIMED: tuple[tuple[type, str, str], ...] = (
@@ -64,6 +67,7 @@ TIMED: tuple[tuple[type, str, str], ...] = (
     (RelativeSubjectEstimator, "predict", "estimate"), (RelativeSubjectEstimator, "update", "estimate"),
     (SimulatedVehicle, "estimate", "estimate"),
     (Recorder, "record", "recorder"),
+    (Monitor, "read", "monitor"), (Cutter, "cut", "monitor"),
 )
 
 
@@ -124,13 +128,14 @@ def loop_cost(motion: Motion, vehicle: str = "point-mass", drones: int = 1, meth
     # the shaper runs inside the director, and the guard inside both: its time is taken off once
     in_shaper = totals["shaper_total in director_total"] - totals["guard in shaper_total"]
     director = totals["director_total"] - sum(totals[f"{p} in director_total"] for p in inner) - in_shaper
-    world = totals["tick"] - totals["director_total in tick"] - totals["recorder in tick"] \
+    world = totals["tick"] - totals["director_total in tick"] - totals["recorder in tick"] - totals["monitor in tick"] \
         - (totals["estimate in tick"] - totals["estimate in director_total"])
     # the vehicle's estimate is read by the stage (its tick): the estimate part counts it, the world not
     # each part as the ticks spent it (a stage's start reads an estimate too, before any tick)
     parts = {"director": director, "planner": totals["planner in tick"], "guard": totals["guard in tick"],
              "shaper": shaper, "aim": totals["aim in tick"], "estimate": totals["estimate in tick"],
-             "recorder": totals["recorder in tick"], "world": world, "metrics": metrics}
+             "recorder": totals["recorder in tick"], "monitor": totals["monitor in tick"], "world": world,
+             "metrics": metrics}
     out: dict = {"vehicle": vehicle, "drones": drones, "method": method, "steps": steps,
                  "step_us": untimed / steps * 1e6, "timed_step_us": totals["tick"] / steps * 1e6}
     out.update({f"{p}_us_per_step": parts[p] / steps * 1e6 for p in PARTS})

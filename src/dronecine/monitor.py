@@ -29,7 +29,7 @@ import numpy as np
 from dronecine.camera.pinhole import project
 from dronecine.config import EpisodeConfig
 from dronecine.records import Command, Observation
-from dronecine.skeleton import centroid
+from dronecine.skeleton import centroid, frame_index_at
 from dronecine.viewpoint import QualityMaps, quality_maps, viewpoint_error
 
 HISTORY_SLACK_S = 0.2  # s kept beyond the descriptor's window (a late frame still finds its start)
@@ -71,9 +71,15 @@ class StreamQuality:
         while len(h) > 1 and h[1][0] <= frame_t - self._keep:
             h.popleft()
         if self._last is None or self._last[0] != frame_t:
+            # the maps sample two frames of the history: the newest at frame_t and the one the
+            # descriptor's window reaches back to (quality_maps' own sampling, the history's first
+            # time its clamp); given only those two, it samples the same two
             times = np.array([x[0] for x in h])
-            self._last = (frame_t, quality_maps(np.array([frame_t]), times, np.stack([x[1] for x in h]), self.circle,
-                                                self.quality))
+            now = int(frame_index_at(times, frame_t))
+            before = int(frame_index_at(times, max(frame_t - self.quality.window_s, float(times[0]))))
+            pick = [before, now]
+            self._last = (frame_t, quality_maps(np.array([frame_t]), times[pick], np.stack([h[k][1] for k in pick]),
+                                                self.circle, self.quality, still_only=True))
         return self._last[1]
 
 

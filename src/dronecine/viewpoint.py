@@ -15,6 +15,7 @@ optimal set is where it reaches its maximum.
 
 from __future__ import annotations
 
+import functools
 import warnings
 from dataclasses import dataclass
 
@@ -24,6 +25,16 @@ from dronecine.config import QualityConfig, ViewingCircle
 from dronecine.geometry import delta180, wrap180
 from dronecine.occlusion import CAPSULE_RADIUS, visible_fraction
 from dronecine.skeleton import centroid, frame_index_at
+
+
+@functools.lru_cache(maxsize=16)
+def azimuth_trig(circle: ViewingCircle) -> tuple[np.ndarray, np.ndarray]:
+    """The cosines and sines of the circle's azimuths (computed once a circle; read-only)."""
+    th = np.radians(circle.azimuths_deg)
+    cos, sin = np.cos(th), np.sin(th)
+    cos.setflags(write=False)
+    sin.setflags(write=False)
+    return cos, sin
 
 
 def minmax(q: np.ndarray, axis: int = -1) -> np.ndarray:
@@ -64,8 +75,7 @@ def projection_spread(joints: np.ndarray, center: np.ndarray, circle: ViewingCir
     j = np.asarray(joints, dtype=float)
     c = np.asarray(center, dtype=float)
     a = j - c[:, None, :]  # (T, N, 3)
-    th = np.radians(circle.azimuths_deg)
-    cos, sin = np.cos(th), np.sin(th)
+    cos, sin = azimuth_trig(circle)
     h = circle.height - c[:, 2]  # (T,)
     pitch = np.arctan2(-h, circle.radius)  # the look-down angle, the same at every azimuth
     cp, sp = np.cos(pitch)[:, None, None], np.sin(pitch)[:, None, None]
@@ -172,22 +182,29 @@ class QualityMaps:
 
 def quality_maps(times: np.ndarray, t: np.ndarray, joints: np.ndarray,
                  circle: ViewingCircle = ViewingCircle(),
-                 cfg: QualityConfig = QualityConfig()) -> QualityMaps:
+                 cfg: QualityConfig = QualityConfig(), still_only: bool = False) -> QualityMaps:
     """Quality maps at ``times`` for the motion ``(t, joints)`` (sampled causally): one performer's
     ``joints (T, 13, 3)`` (section 3), or a take's ``(T, K, 13, 3)``, whose maps are the couple's
-    (section 9: ``q_P``, and the motion of the couple centroid)."""
+    (section 9: ``q_P``, and the motion of the couple centroid). ``still_only``: the projection
+    descriptor only at the frames whose active map it is (the subject still; NaN where it moves),
+    for a reader of the active map alone (it is most of the cost)."""
     times = np.asarray(times, dtype=float)
-    idx = frame_index_at(t, times)
+    idx = np.asarray(frame_index_at(t, times))
     j = np.asarray(joints)
-    if j.ndim == 4:  # a take: the couple's descriptor, and the couple centroid's displacement
-        q_p = projection_area(j[idx, 0], circle) if j.shape[1] == 1 else couple_projection(j[idx], circle)
-        j = j.reshape(len(t), -1, 3)  # every performer's 13 joints: their mean is the couple centroid
-    else:
-        q_p = projection_area(j[idx], circle)
-    d = displacement(times, t, j, cfg.window_s)
+    couple = j.ndim == 4  # a take: the couple's descriptor, and the couple centroid's displacement
+    flat = j.reshape(len(t), -1, 3) if couple else j  # every performer's 13 joints: their mean is the couple centroid
+    d = displacement(times, t, flat, cfg.window_s)
     q_v = velocity_perpendicular(d, circle)
     speed = np.linalg.norm(d, axis=-1) / cfg.window_s
     moving = speed >= cfg.speed_threshold
+    need = np.flatnonzero(~moving) if still_only else np.arange(len(times))
+    q_p = np.full(q_v.shape, np.nan)
+    if len(need):
+        if not couple:
+            q_p[need] = projection_area(j[idx[need]], circle)
+        else:
+            q_p[need] = projection_area(j[idx[need], 0], circle) if j.shape[1] == 1 else \
+                couple_projection(j[idx[need]], circle)
     active = np.where(moving[:, None], q_v, q_p)
     return QualityMaps(times, q_p, q_v, speed, moving, active, circle.azimuths_deg)
 
