@@ -266,3 +266,20 @@ def test_predictive_hands_over_its_plan_as_a_trajectory_a_lead_early():
     assert math.degrees(wp.orbit(-lead, c[:2], np.zeros(2)).azimuth) == pytest.approx(wp.info["theta0_deg"])
     assert math.degrees(wp.orbit(planner.period, c[:2], np.zeros(2)).azimuth) == pytest.approx(
         wp.info["waypoint_deg"], abs=0.5)
+
+
+def test_a_trajectorys_cubic_is_scipys_value_for_value():
+    """The planned azimuth's piecewise cubic evaluated by plain floats (planners.base.cubic_at) is
+    SciPy's CubicSpline at every point, its value, rate and acceleration, bit for bit: inside the
+    pieces, on their breakpoints, at the end and before the start."""
+    from scipy.interpolate import CubicSpline
+
+    from dronecine.planners.base import cubic_at
+
+    rng = np.random.default_rng(7)
+    for _ in range(40):
+        taus = np.concatenate([[0.0], np.cumsum(rng.uniform(0.05, 0.5, int(rng.integers(2, 10))))])
+        spline = CubicSpline(taus, np.cumsum(rng.normal(0.0, 0.4, len(taus))), bc_type=((1, rng.normal()), (2, 0.0)))
+        pieces = (spline.x.tolist(), spline.c.T.tolist())
+        for x in [*rng.uniform(0.0, taus[-1], 50), *taus, -0.01]:
+            assert cubic_at(*pieces, float(x)) == (float(spline(x)), float(spline(x, 1)), float(spline(x, 2)))

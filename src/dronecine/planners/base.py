@@ -156,6 +156,28 @@ class OrbitWaypoint(OrbitGoal):
                           math.radians(self.azimuth_deg(t)), omega, 0.0, self.radius, self.height)
 
 
+def cubic_at(breaks: list[float], pieces: list[list[float]], x: float) -> tuple[float, float, float]:
+    """A piecewise cubic's value and first two derivatives at ``x``: SciPy's ``PPoly`` evaluation
+    (the piece whose start is the last at or before ``x``, the last piece from its end on; each
+    power of ``x - start`` summed lowest first, its coefficient times the power times the
+    derivative's factor), in plain floats, the three at once (``spline(x, nu)`` costs 15 us a
+    call; ``tests/test_planners.py`` checks it value for value against SciPy's)."""
+    i = min(max(bisect.bisect_right(breaks, x) - 1, 0), len(breaks) - 2)
+    s = x - breaks[i]
+    c3, c2, c1, c0 = pieces[i]  # the coefficients of s^3, s^2, s, 1
+    ss = s * s
+    value = 0.0 + c0 * 1.0 * 1.0
+    value = value + c1 * s * 1.0
+    value = value + c2 * ss * 1.0
+    value = value + c3 * (ss * s) * 1.0
+    rate = 0.0 + c1 * 1.0 * 1.0
+    rate = rate + c2 * s * 2.0
+    rate = rate + c3 * ss * 3.0
+    accel = 0.0 + c2 * 1.0 * 2.0
+    accel = accel + c3 * s * 6.0
+    return value, rate, accel
+
+
 @dataclass
 class AzimuthTrajectory(OrbitGoal):
     """A planned azimuth path round the subject as observed: ``azimuth_deg`` (unwrapped) at
@@ -175,14 +197,14 @@ class AzimuthTrajectory(OrbitGoal):
         self.spline = CubicSpline(self.taus, np.radians(self.azimuth_deg),
                                   bc_type=((1, math.radians(self.start_rate_deg)), (2, 0.0)))
         self.horizon = float(self.taus[-1])
+        self._pieces = (self.spline.x.tolist(), self.spline.c.T.tolist())  # breakpoints; each piece's coefficients
 
     def azimuth_at(self, t: float) -> tuple[float, float, float]:
         """Azimuth (rad), rate and acceleration at ``t``."""
         tau = t - self.t0
         if tau >= self.horizon:
-            return float(self.spline(self.horizon)), 0.0, 0.0
-        tau = max(tau, 0.0)
-        return float(self.spline(tau)), float(self.spline(tau, 1)), float(self.spline(tau, 2))
+            return cubic_at(*self._pieces, self.horizon)[0], 0.0, 0.0
+        return cubic_at(*self._pieces, max(tau, 0.0))
 
     def orbit(self, t: float, c_xy: np.ndarray, c_vel_xy: np.ndarray) -> OrbitState:
         a, w, dw = self.azimuth_at(t)
@@ -255,5 +277,5 @@ class CentroidHistory:
         return self.c[-1] - self.at(max(now - window, self.t[0]))
 
 
-__all__ = ["AzimuthTrajectory", "CentroidHistory", "Observation", "OffsetWaypoint", "OrbitGoal", "OrbitState",
+__all__ = ["AzimuthTrajectory", "CentroidHistory", "cubic_at", "Observation", "OffsetWaypoint", "OrbitGoal", "OrbitState",
            "OrbitWaypoint", "Planner", "Rehearsal", "Trajectory", "Waypoint", "WorldWaypoint"]
