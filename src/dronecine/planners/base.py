@@ -277,5 +277,5 @@ class CentroidHistory:
         return self.c[-1] - self.at(max(now - window, self.t[0]))
 
 
-__all__ = ["AzimuthTrajectory", "CentroidHistory", "cubic_at", "Observation", "OffsetWaypoint", "OrbitGoal", "OrbitState",
-           "OrbitWaypoint", "Planner", "Rehearsal", "Trajectory", "Waypoint", "WorldWaypoint"]
+__all__ = ["AzimuthTrajectory", "CentroidHistory", "Observation", "OffsetWaypoint", "OrbitGoal", "OrbitState",
+           "OrbitWaypoint", "cubic_at", "Planner", "Rehearsal", "Trajectory", "Waypoint", "WorldWaypoint"]
