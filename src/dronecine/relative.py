@@ -29,6 +29,10 @@ from dronecine.config import RelativeSensingConfig
 from dronecine.records import CameraMeasurement, VehicleState
 
 
+EYE3 = np.eye(3)
+EYE3.setflags(write=False)
+
+
 class RelativeSubjectEstimator:
     """Kalman filter on the skeleton-to-navigation-frame offset; see the module docstring."""
 
@@ -77,8 +81,8 @@ class RelativeSubjectEstimator:
         r = rng * direction
         s_perp = rng * math.hypot(math.radians(cfg.bearing_sigma_deg), math.radians(cfg.heading_sigma_deg))
         s_along = rng * range_frac
-        u = direction / np.linalg.norm(direction)
-        cov = np.eye(3) * s_perp**2 + np.outer(u, u) * (s_along**2 - s_perp**2)
+        u = direction / math.sqrt(float(direction @ direction))  # np.linalg.norm's own arithmetic
+        cov = EYE3 * s_perp**2 + np.outer(u, u) * (s_along**2 - s_perp**2)
         return r, cov
 
     def update(self, cam: CameraMeasurement, own: VehicleState, centroid: np.ndarray, gate: bool = True) -> bool:
@@ -113,7 +117,7 @@ class RelativeSubjectEstimator:
         self._outliers = []
         K = self.P @ Sinv
         self.offset = self.offset + K @ y
-        self.P = (np.eye(3) - K) @ self.P
+        self.P = (EYE3 - K) @ self.P
         self.last_update = self.t
         self.accepted += 1
         return True

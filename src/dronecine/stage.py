@@ -154,11 +154,11 @@ class SimulatedStage:
     def _peers(self, drone: SimulatedDrone) -> tuple[PeerState, ...]:
         return tuple(d.peer_state() for d in self.drones if d is not drone)
 
-    def _truth(self, drone: SimulatedDrone, everyone: np.ndarray, filmed: np.ndarray) -> GroundTruth:
+    def _truth(self, drone: SimulatedDrone, everyone: np.ndarray, filmed_centroid: np.ndarray) -> GroundTruth:
         assert drone.true is not None and drone.gimbal is not None
         peers = None if len(self.drones) == 1 else \
             np.array([d.true.position for d in self.drones if d is not drone and d.true is not None])
-        return GroundTruth(self.i * self.dt, drone.true, drone.gimbal.pitch, self._k, centroid(filmed), everyone,
+        return GroundTruth(self.i * self.dt, drone.true, drone.gimbal.pitch, self._k, filmed_centroid, everyone,
                            peers)
 
     # -- the loop
@@ -206,6 +206,9 @@ class SimulatedStage:
         camera_frame = self.i % self.cam_every == 0
         everyone = self.everyone(self._k)  # the performers' true joints, once for every drone
         filmed = self.cast.filmed(everyone)
+        filmed_c = centroid(filmed)
+        # what each drone tells the others this step (its estimate, its last command): once for all
+        told = [d.peer_state() for d in self.drones] if len(self.drones) > 1 else []
         steps = []
         for drone in self.drones:
             assert drone.camera is not None and drone.gimbal is not None and drone.true is not None
@@ -214,11 +217,11 @@ class SimulatedStage:
                 camera = drone.camera.measure(t, drone.true, drone.gimbal.pitch, filmed, self._interval)
             assert drone.estimate is not None
             obs = Observation(t, joints, drone.estimate, camera, joints_age=age, others=partners,
-                              couple=self.cast.couple, peers=self._peers(drone), drone=drone.index,
-                              accuracy_m=drone.vehicle.error.accuracy_m)
+                              couple=self.cast.couple, peers=tuple(p for p in told if p.drone != drone.index),
+                              drone=drone.index, accuracy_m=drone.vehicle.error.accuracy_m)
             steps.append((drone, obs, drone.director.step(obs)))
         for drone, obs, cmd in steps:
-            drone.recorder.record(obs, cmd, self._truth(drone, everyone, filmed))
+            drone.recorder.record(obs, cmd, self._truth(drone, everyone, filmed_c))
         if camera_frame and self.editor is not None:
             readings: list[MonitorReading | None] = [None if d.monitor is None else d.monitor.read(obs, cmd)
                                                      for d, obs, cmd in steps]
