@@ -28,7 +28,6 @@ from dronecine.camera.pinhole import camera_axes
 from dronecine.config import RelativeSensingConfig
 from dronecine.records import CameraMeasurement, VehicleState
 
-
 EYE3 = np.eye(3)
 EYE3.setflags(write=False)
 
