@@ -8,7 +8,7 @@ parallel worker processes when asked and the result is identical to a serial run
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -134,6 +134,60 @@ def evaluate(paths: Sequence[str | Path], methods: Sequence[str], base: EpisodeC
     return evaluate_motions(motions, methods, base, workers, on_done)
 
 
+def _take_work(task: tuple[str, Motion | Take, Any]) -> Any:
+    """One task of :func:`run_takes`: a take's episodes (its summaries) or its offline plan."""
+    kind, motion, payload = task
+    if kind == "episodes":
+        return [evaluate_motion(motion, cfg) for cfg in payload]
+    cfg, couple = payload
+    return _offline_plan((motion, cfg, couple))
+
+
+def run_takes(jobs: Sequence[tuple[Motion | Take, EpisodeConfig]], offline: Sequence[tuple[Motion | Take,
+              EpisodeConfig, bool]], workers: int,
+              on_done: Callable[[int, Summary], None] | None = None) -> tuple[list[Summary], list]:
+    """Every episode of ``jobs`` and every offline plan of ``offline`` on ``workers`` processes:
+    the episodes of one take (its consecutive jobs) as one task, so that its methods share the
+    take's disturbance draws and true quality maps (``metrics.true_maps``; a couple's cost seconds),
+    the largest tasks first (a couple's before a solo take's, longer takes first), so that no
+    worker is left with a long one at the end. ``on_done(k, summary)`` as each take's episodes come
+    back (in the order they finish); both lists are returned in the order given."""
+    tasks: list[tuple[tuple[str, Motion | Take, Any], list[int]]] = []  # (the task, the indices it answers)
+    for k, (motion, cfg) in enumerate(jobs):
+        if tasks and tasks[-1][0][0] == "episodes" and tasks[-1][0][1] is motion:
+            tasks[-1][0][2].append(cfg)
+            tasks[-1][1].append(k)
+        else:
+            tasks.append((("episodes", motion, [cfg]), [k]))
+    for k, (motion, cfg, couple) in enumerate(offline):
+        tasks.append((("offline", motion, (cfg, couple)), [k]))
+
+    def cost(task: tuple[str, Motion | Take, Any]) -> float:  # rough seconds, for the order only
+        kind, motion, payload = task
+        frames = len(motion.t)
+        couple = isinstance(motion, Take) and motion.performers > 1
+        if kind == "episodes":
+            return frames * len(payload) * (2.0 if couple else 1.0) + (frames * 6.0 if couple else 0.0)
+        return frames * (3.0 if payload[1] else 1.0)
+
+    order = sorted(range(len(tasks)), key=lambda i: -cost(tasks[i][0]))
+    summaries: list[Summary | None] = [None] * len(jobs)
+    plans: list = [None] * len(offline)
+    with ProcessPoolExecutor(max_workers=workers) as ex:
+        futures = {ex.submit(_take_work, tasks[i][0]): i for i in order}
+        for fut in as_completed(futures):
+            (kind, _, _), ks = tasks[futures[fut]]
+            if kind == "offline":
+                plans[ks[0]] = fut.result()
+                continue
+            for k, summary in zip(ks, fut.result(), strict=True):
+                summaries[k] = summary
+                if on_done:
+                    on_done(k, summary)
+    assert all(s is not None for s in summaries)
+    return summaries, plans  # type: ignore[return-value]
+
+
 def run_episodes(jobs: Sequence[tuple[Motion | Take, EpisodeConfig]], workers: int = 1, scheduler: str | None = None,
                  on_done: Callable[[int, Summary], None] | None = None) -> tuple[list[Summary], dict | None]:
     """Every ``(motion, config)`` episode's summary, in job order: serially, on ``workers``
@@ -166,29 +220,36 @@ def run_episodes(jobs: Sequence[tuple[Motion | Take, EpisodeConfig]], workers: i
     return _in_order(_job, jobs, workers, on_done), None
 
 
-def offline_limit(motions: Sequence[Motion | Take], cfg: EpisodeConfig, couple: bool = False) -> dict:
+def _offline_plan(args: tuple[Motion | Take, EpisodeConfig, bool]) -> tuple[str, float, int]:
+    """One take's offline plan from the episode's start pose: (its name, its cost, its frames)."""
+    from dronecine.planners.offline import ERROR_SAMPLE_HZ, plan_offline
+    from dronecine.start_pose import start_azimuth_deg, start_pose
+
+    take, cfg, couple = args
+    m: Motion | Take = take.lead if isinstance(take, Take) and not couple else take
+    lead = take.lead if isinstance(take, Take) else take
+    others = take.joints[0, 1:] if isinstance(take, Take) and take.performers > 1 else None
+    # where the episode starts (a take's start turns clear of the partners: episode.start_pose)
+    pos, _, _ = start_pose(lead, cfg.circle, others, cfg.safety.keep_out_radius, couple)
+    plan = plan_offline(m, start_azimuth_deg(pos, take, couple), cfg.circle, cfg.airframe, cfg.quality)
+    return m.name, plan.cost_deg, int(m.duration * ERROR_SAMPLE_HZ) + 1
+
+
+def _pooled_limit(plans: Sequence[tuple[str, float, int]]) -> dict:
+    w = np.asarray([f for _, _, f in plans], dtype=float)
+    errors = [c for _, c, _ in plans]
+    return {"viewpoint_error_deg": float(np.dot(errors, w) / w.sum()) if w.size else float("nan"),
+            "clips": {name: cost for name, cost, _ in plans}}
+
+
+def offline_limit(motions: Sequence[Motion | Take], cfg: EpisodeConfig, couple: bool = False,
+                  workers: int = 1) -> dict:
     """The offline limit of every clip: the viewpoint error of the best azimuth path within the
     orbit envelope when the whole clip is known (``planners/offline.py``; the path itself, no
     dynamics), from the episode's start pose, pooled over the clips' camera frames like a Table I
     row. The solo table's limit is its lead's; ``couple`` gives a take's couple limit (spec v3
-    section 9), round the couple centroid."""
-    from dronecine.planners.offline import ERROR_SAMPLE_HZ, plan_offline
-    from dronecine.start_pose import start_azimuth_deg, start_pose
-
-    clips, errors, frames = {}, [], []
-    safety = cfg.safety
-    for take in motions:
-        m: Motion | Take = take.lead if isinstance(take, Take) and not couple else take
-        lead = take.lead if isinstance(take, Take) else take
-        others = take.joints[0, 1:] if isinstance(take, Take) and take.performers > 1 else None
-        # where the episode starts (a take's start turns clear of the partners: episode.start_pose)
-        pos, _, _ = start_pose(lead, cfg.circle, others, safety.keep_out_radius, couple)
-        plan = plan_offline(m, start_azimuth_deg(pos, take, couple), cfg.circle, cfg.airframe, cfg.quality)
-        clips[m.name] = plan.cost_deg
-        errors.append(plan.cost_deg)
-        frames.append(int(m.duration * ERROR_SAMPLE_HZ) + 1)
-    w = np.asarray(frames, dtype=float)
-    return {"viewpoint_error_deg": float(np.dot(errors, w) / w.sum()) if w.size else float("nan"), "clips": clips}
+    section 9), round the couple centroid. ``workers``: the takes planned on that many processes."""
+    return _pooled_limit(_in_order(_offline_plan, [(m, cfg, couple) for m in motions], workers, None))
 
 
 COMPARED = ("screen_error_ratio", "viewpoint_error_deg", "quality_ratio", "lost_fraction", "framed_fraction",
@@ -250,20 +311,30 @@ def evaluate_motions(motions: Sequence[Motion | Take], methods: Sequence[str], b
     pairs = couples_of(motions) if couples else []
     pair_methods = couple_methods(methods)
     jobs += [(take, replace(base, method=m, subject="couple")) for take in pairs for m in pair_methods]
-    rows: list[dict] = []
-    pair_rows: list[dict] = []
+    # the offline limits of the solo table and of the couples
+    offline = [(m, base, False) for m in motions] + [(p, base, True) for p in pairs]
 
-    def done(k: int, summary: Summary) -> None:
+    def row_of(k: int, summary: Summary) -> dict:
         motion, cfg = jobs[k]
         performers = motion.performers if isinstance(motion, Take) else 1
-        row = {"clip": motion.name, "source": motion.source, "method": cfg.method, **summary.to_dict(),
-               **({"performers": performers} if performers > 1 else {})}
-        (rows if cfg.subject == "lead" else pair_rows).append(row)
-        if on_done:
-            on_done(row if cfg.subject == "lead" else {**row, "couple": True})
+        return {"clip": motion.name, "source": motion.source, "method": cfg.method, **summary.to_dict(),
+                **({"performers": performers} if performers > 1 else {})}
 
-    summaries, cluster_report = run_episodes(jobs, workers, scheduler, done)
-    solo_summaries, pair_summaries = summaries[:len(motions) * len(methods)], summaries[len(motions) * len(methods):]
+    def done(k: int, summary: Summary) -> None:
+        if on_done:
+            row = row_of(k, summary)
+            on_done(row if jobs[k][1].subject == "lead" else {**row, "couple": True})
+
+    cluster_report = None
+    if workers > 1 and scheduler is None:
+        summaries, plans = run_takes(jobs, offline, workers, done)
+    else:
+        summaries, cluster_report = run_episodes(jobs, workers, scheduler, done)
+        plans = _in_order(_offline_plan, offline, 1, None)
+    every = [row_of(k, s) for k, s in enumerate(summaries)]
+    n_solo = len(motions) * len(methods)
+    rows, pair_rows = every[:n_solo], every[n_solo:]
+    solo_summaries, pair_summaries = summaries[:n_solo], summaries[n_solo:]
 
     def pooled(ss: list[Summary], rs: list[dict], names: Sequence[str]) -> dict:
         return {m: pool([s for s, r in zip(ss, rs, strict=True) if r["method"] == m]).to_dict(with_clips=True)
@@ -273,10 +344,10 @@ def evaluate_motions(motions: Sequence[Motion | Take], methods: Sequence[str], b
     config.pop("method")
     config.pop("subject")
     result = {"methods": pooled(solo_summaries, rows, methods), "clips": rows, "config": config,
-              "paper_table_i": PAPER_TABLE_I, "offline_limit": offline_limit(motions, base)}
+              "paper_table_i": PAPER_TABLE_I, "offline_limit": _pooled_limit(plans[:len(motions)])}
     if pairs:
         result["couples"] = {"methods": pooled(pair_summaries, pair_rows, pair_methods), "takes": pair_rows,
-                             "offline_limit": offline_limit(pairs, base, couple=True)}
+                             "offline_limit": _pooled_limit(plans[len(motions):])}
     if cluster_report is not None:
         result["cluster"] = cluster_report
     return result

@@ -17,6 +17,7 @@ distal end per frame; :func:`load_acclaim` turns both into the 13-joint :class:`
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -311,7 +312,7 @@ def read_amc(path: str | Path, skeleton: Skeleton) -> dict[str, np.ndarray]:
         if len(vals) != n_dof[bone]:
             raise InputError(p, f"bone {bone!r} has {len(vals)} values, its skeleton has {n_dof[bone]} "
                                 "degrees of freedom", line=lineno)
-        if not all(np.isfinite(vals)):
+        if not all(map(math.isfinite, vals)):
             raise InputError(p, f"non-finite value for bone {bone!r}", line=lineno)
         current[bone] = vals
 
