@@ -4,6 +4,7 @@ hand-computed geometry; the offline edit against every programme a brute force c
 from __future__ import annotations
 
 import itertools
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -170,6 +171,33 @@ def test_a_monitor_reads_the_viewpoint_error_from_the_stream_and_its_own_estimat
             r = mon.read(_obs(t, own, a + np.pi), _cmd(t))
         assert r.error_deg == pytest.approx(expected, abs=1.5), az
         assert r.framed and not r.drone_in_view and r.eligible
+
+
+def test_monitors_sharing_the_streams_maps_read_the_maps_of_every_frame_so_far():
+    """A crew's monitors share one StreamQuality (its maps computed once a frame, from the two
+    frames the window reads): two cameras at azimuths 90 and 200 round a walker who stops after
+    1 s, read at every frame, give the viewpoint error that the section-3 maps of every frame so
+    far give at their azimuths, value for value."""
+    from dronecine.monitor import Monitor, StreamQuality
+    from dronecine.viewpoint import quality_maps, viewpoint_error
+
+    cfg = EpisodeConfig()
+    shared = StreamQuality(cfg)
+    monitors = [Monitor(cfg, shared), Monitor(cfg, shared)]
+    times, frames = [], []
+    for k in range(60):
+        t = k / 30.0
+        walker = _walker(min(t, 1.0))  # walks, then stands
+        times.append(t)
+        frames.append(walker)
+        maps = quality_maps(np.array([t]), np.array(times), np.stack(frames), cfg.circle, cfg.quality)
+        for mon, az_deg in zip(monitors, (90.0, 200.0), strict=True):
+            az = np.radians(az_deg)
+            c = walker.mean(axis=0)
+            obs = replace(_obs(t, (c[0] + 3.8 * np.cos(az), c[1] + 3.8 * np.sin(az)), az + np.pi), joints=walker)
+            theta = np.degrees(np.arctan2(3.8 * np.sin(az), 3.8 * np.cos(az))) % 360.0
+            want = viewpoint_error(np.array([theta]), maps.optimal_mask(), maps.azimuths_deg)[0]
+            assert mon.read(obs, _cmd(t)).error_deg == pytest.approx(want, abs=1e-9), (k, az_deg)
 
 
 def test_a_monitor_counts_a_drone_near_the_image_in_view_by_its_margin():
