@@ -135,6 +135,7 @@ class SimulatedStage:
                                           cfg.render_size)
         self.i = 0
         self._k = 0
+        self._told: list[PeerState] | None = None  # this tick's peer states, once told
 
     # -- the performers
     def everyone(self, k: int) -> np.ndarray:
@@ -152,7 +153,9 @@ class SimulatedStage:
         return np.stack([p.joints(t, k) for p in self.partners])
 
     def _peers(self, drone: SimulatedDrone) -> tuple[PeerState, ...]:
-        return tuple(d.peer_state() for d in self.drones if d is not drone)
+        """What the other drones tell ``drone`` (within a tick, each told once for all)."""
+        told = self._told if self._told is not None else [d.peer_state() for d in self.drones]
+        return tuple(p for p in told if p.drone != drone.index)
 
     def _truth(self, drone: SimulatedDrone, everyone: np.ndarray, filmed_centroid: np.ndarray) -> GroundTruth:
         assert drone.true is not None and drone.gimbal is not None
@@ -208,7 +211,7 @@ class SimulatedStage:
         filmed = self.cast.filmed(everyone)
         filmed_c = centroid(filmed)
         # what each drone tells the others this step (its estimate, its last command): once for all
-        told = [d.peer_state() for d in self.drones] if len(self.drones) > 1 else []
+        self._told = [d.peer_state() for d in self.drones] if len(self.drones) > 1 else []
         steps = []
         for drone in self.drones:
             assert drone.camera is not None and drone.gimbal is not None and drone.true is not None
@@ -217,8 +220,8 @@ class SimulatedStage:
                 camera = drone.camera.measure(t, drone.true, drone.gimbal.pitch, filmed, self._interval)
             assert drone.estimate is not None
             obs = Observation(t, joints, drone.estimate, camera, joints_age=age, others=partners,
-                              couple=self.cast.couple, peers=tuple(p for p in told if p.drone != drone.index),
-                              drone=drone.index, accuracy_m=drone.vehicle.error.accuracy_m)
+                              couple=self.cast.couple, peers=self._peers(drone), drone=drone.index,
+                              accuracy_m=drone.vehicle.error.accuracy_m)
             steps.append((drone, obs, drone.director.step(obs)))
         for drone, obs, cmd in steps:
             drone.recorder.record(obs, cmd, self._truth(drone, everyone, filmed_c))
@@ -231,6 +234,7 @@ class SimulatedStage:
             drone.gimbal.step(cmd.gimbal_pitch, self.dt)
             drone.vehicle.step(cmd.setpoint, self.dt)
             drone.command = cmd
+        self._told = None
         self.i += 1
         return True
 
