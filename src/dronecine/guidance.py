@@ -63,14 +63,6 @@ class SubjectFilter:
         self._p = (float(position[0]), float(position[1]))  # the state as floats (one step is ~10 flops)
         self._v = (0.0, 0.0)
 
-    @property
-    def p(self) -> np.ndarray:
-        return np.array(self._p)
-
-    @property
-    def v(self) -> np.ndarray:
-        return np.array(self._v)
-
     def update(self, z: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """The filtered position and velocity after ``dt`` with the measurement ``z`` (its x, y)."""
         zx, zy = float(z[0]), float(z[1])
