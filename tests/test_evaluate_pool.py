@@ -11,8 +11,8 @@ import pytest
 
 from dronecine.config import EpisodeConfig
 from dronecine.evaluate import evaluate_motions
-from dronecine.metrics import true_maps
 from dronecine.skeleton import Motion, make_take
+from dronecine.viewpoint import kept_quality_maps
 
 
 @pytest.fixture(scope="module")
@@ -42,9 +42,9 @@ def test_the_true_maps_are_kept_for_the_same_values_only(takes):
     a = takes[0]
     times = np.arange(0.0, 2.9, 1.0 / 30.0)
     cfg = EpisodeConfig()
-    first = true_maps(times, a.t, a.joints, cfg.circle, cfg.quality)
-    assert true_maps(times, a.t, a.joints.copy(), cfg.circle, cfg.quality) is first  # the same values: kept
+    first = kept_quality_maps(times, a.t, a.joints, cfg.circle, cfg.quality)
+    assert kept_quality_maps(times, a.t, a.joints.copy(), cfg.circle, cfg.quality) is first  # the same values: kept
     assert not first.active.flags.writeable  # shared, so read-only
     moved = a.joints + np.array([0.0, 0.0, 1e-9])
-    assert true_maps(times, a.t, moved, cfg.circle, cfg.quality) is not first  # another take's
-    assert true_maps(times[:-1], a.t, a.joints, cfg.circle, cfg.quality) is not first  # other frames
+    assert kept_quality_maps(times, a.t, moved, cfg.circle, cfg.quality) is not first  # another take's
+    assert kept_quality_maps(times[:-1], a.t, a.joints, cfg.circle, cfg.quality) is not first  # other frames

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -134,53 +134,63 @@ def evaluate(paths: Sequence[str | Path], methods: Sequence[str], base: EpisodeC
     return evaluate_motions(motions, methods, base, workers, on_done)
 
 
-def _take_work(task: tuple[str, Motion | Take, Any]) -> Any:
-    """One task of :func:`run_takes`: a take's episodes (its summaries) or its offline plan."""
-    kind, motion, payload = task
-    if kind == "episodes":
-        return [evaluate_motion(motion, cfg) for cfg in payload]
-    cfg, couple = payload
-    return _offline_plan((motion, cfg, couple))
+@dataclass
+class _TakeTask:
+    """One task of :func:`run_takes`: episodes of one take (``jobs``: their indices and configs)
+    and its offline plans (``plans``: their indices, configs and couple flags)."""
+
+    motion: Motion | Take
+    jobs: list[tuple[int, EpisodeConfig]] = field(default_factory=list)
+    plans: list[tuple[int, EpisodeConfig, bool]] = field(default_factory=list)
+
+    @property
+    def cost(self) -> float:
+        """Rough work, for the order only: a couple's episodes and maps weigh more."""
+        frames = len(self.motion.t)
+        couple = isinstance(self.motion, Take) and self.motion.performers > 1
+        return frames * (len(self.jobs) * (2.0 if couple else 1.0) + (6.0 if couple else 0.0) + len(self.plans))
+
+
+def _take_work(task: _TakeTask) -> tuple[list[Summary], list[tuple[str, float, int]]]:
+    """A take's episodes (their summaries), then its offline plans: in one process, where they
+    share its disturbance draws and its kept true maps (the offline plan samples the frames the
+    episodes were measured at)."""
+    summaries = [evaluate_motion(task.motion, cfg) for _, cfg in task.jobs]
+    return summaries, [_offline_plan((task.motion, cfg, couple)) for _, cfg, couple in task.plans]
 
 
 def run_takes(jobs: Sequence[tuple[Motion | Take, EpisodeConfig]], offline: Sequence[tuple[Motion | Take,
               EpisodeConfig, bool]], workers: int,
               on_done: Callable[[int, Summary], None] | None = None) -> tuple[list[Summary], list]:
     """Every episode of ``jobs`` and every offline plan of ``offline`` on ``workers`` processes:
-    the episodes of one take (its consecutive jobs) as one task, so that its methods share the
-    take's disturbance draws and true quality maps (``metrics.true_maps``; a couple's cost seconds),
-    the largest tasks first (a couple's before a solo take's, longer takes first), so that no
-    worker is left with a long one at the end. ``on_done(k, summary)`` as each take's episodes come
-    back (in the order they finish); both lists are returned in the order given."""
-    tasks: list[tuple[tuple[str, Motion | Take, Any], list[int]]] = []  # (the task, the indices it answers)
+    the episodes of one take (its consecutive jobs) as one task with the take's offline plan of the
+    same subject, so that its methods and its plan share the take's disturbance draws and true
+    quality maps (``viewpoint.kept_quality_maps``; a couple's cost seconds); the largest tasks first
+    (a couple's before a solo take's, longer takes first), so that no worker is left with a long
+    one at the end. ``on_done(k, summary)`` as each take's episodes come back (in the order they
+    finish); both lists are returned in the order given."""
+    tasks: list[_TakeTask] = []
     for k, (motion, cfg) in enumerate(jobs):
-        if tasks and tasks[-1][0][0] == "episodes" and tasks[-1][0][1] is motion:
-            tasks[-1][0][2].append(cfg)
-            tasks[-1][1].append(k)
-        else:
-            tasks.append((("episodes", motion, [cfg]), [k]))
+        if not tasks or tasks[-1].motion is not motion or tasks[-1].jobs[-1][1].subject != cfg.subject:
+            tasks.append(_TakeTask(motion))
+        tasks[-1].jobs.append((k, cfg))
     for k, (motion, cfg, couple) in enumerate(offline):
-        tasks.append((("offline", motion, (cfg, couple)), [k]))
-
-    def cost(task: tuple[str, Motion | Take, Any]) -> float:  # rough seconds, for the order only
-        kind, motion, payload = task
-        frames = len(motion.t)
-        couple = isinstance(motion, Take) and motion.performers > 1
-        if kind == "episodes":
-            return frames * len(payload) * (2.0 if couple else 1.0) + (frames * 6.0 if couple else 0.0)
-        return frames * (3.0 if payload[1] else 1.0)
-
-    order = sorted(range(len(tasks)), key=lambda i: -cost(tasks[i][0]))
+        subject = "couple" if couple else "lead"
+        home = next((t for t in tasks if t.motion is motion and t.jobs and t.jobs[0][1].subject == subject), None)
+        if home is None:
+            home = _TakeTask(motion)
+            tasks.append(home)
+        home.plans.append((k, cfg, couple))
     summaries: list[Summary | None] = [None] * len(jobs)
     plans: list = [None] * len(offline)
     with ProcessPoolExecutor(max_workers=workers) as ex:
-        futures = {ex.submit(_take_work, tasks[i][0]): i for i in order}
+        futures = {ex.submit(_take_work, task): task for task in sorted(tasks, key=lambda t: -t.cost)}
         for fut in as_completed(futures):
-            (kind, _, _), ks = tasks[futures[fut]]
-            if kind == "offline":
-                plans[ks[0]] = fut.result()
-                continue
-            for k, summary in zip(ks, fut.result(), strict=True):
+            task = futures[fut]
+            done, planned = fut.result()
+            for (k, _, _), plan in zip(task.plans, planned, strict=True):
+                plans[k] = plan
+            for (k, _), summary in zip(task.jobs, done, strict=True):
                 summaries[k] = summary
                 if on_done:
                     on_done(k, summary)

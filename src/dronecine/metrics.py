@@ -9,9 +9,7 @@ distance to the subject and mean absolute yaw rate.
 
 from __future__ import annotations
 
-import hashlib
-from collections import OrderedDict
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -20,7 +18,7 @@ from dronecine.config import Intrinsics, QualityConfig, ViewingCircle
 from dronecine.occlusion import occluded_fraction
 from dronecine.records import DetectionSummary, Recording, Summary
 from dronecine.skeleton import Motion, Take, centroid
-from dronecine.viewpoint import QualityMaps, quality_maps, read_map, viewpoint_error
+from dronecine.viewpoint import QualityMaps, kept_quality_maps, read_map, viewpoint_error
 
 
 @dataclass(frozen=True)
@@ -42,38 +40,6 @@ class FrameMetrics:
     couple_centroid: np.ndarray  # (N, 3) the mean of every performer's centroid (a solo take: the subject's)
     performer_centroids: np.ndarray  # (N, K, 3) each performer's centroid, the lead first
     couple: bool = False  # whether the metrics are the couple's (spec v3 section 9)
-
-
-_KEPT_MAPS: OrderedDict[tuple, QualityMaps] = OrderedDict()
-KEPT_MAPS = 4  # the last takes' maps a process keeps
-
-
-def true_maps(times: np.ndarray, t: np.ndarray, joints: np.ndarray, circle: ViewingCircle,
-              quality: QualityConfig) -> QualityMaps:
-    """:func:`~dronecine.viewpoint.quality_maps` of the true motion at a recording's frame times,
-    kept for the next recording of the same take (every method of a take is measured at the same
-    frames against the same motion, and a couple's maps cost seconds: the occlusion of every
-    azimuth). Keyed by the arrays' bytes, so only the same values share; the kept arrays are
-    read-only."""
-    digest = hashlib.blake2b(digest_size=16)
-    for a in (times, t, joints):
-        a = np.ascontiguousarray(a)
-        digest.update(str((a.dtype, a.shape)).encode())
-        digest.update(a.data)
-    key = (digest.digest(), circle, quality)
-    maps = _KEPT_MAPS.get(key)
-    if maps is None:
-        maps = quality_maps(times, t, joints, circle, quality)
-        for f in fields(maps):
-            value = getattr(maps, f.name)
-            if isinstance(value, np.ndarray):
-                value.setflags(write=False)
-        _KEPT_MAPS[key] = maps
-        while len(_KEPT_MAPS) > KEPT_MAPS:
-            _KEPT_MAPS.popitem(last=False)
-    else:
-        _KEPT_MAPS.move_to_end(key)
-    return maps
 
 
 def screen_error(joints: np.ndarray, position: np.ndarray, yaw: np.ndarray, pitch: np.ndarray,
@@ -112,11 +78,11 @@ def frame_metrics(rec: Recording, motion: Motion | Take, circle: ViewingCircle |
         everyone = take.fused[rec.frame_index]  # (N, 13 K, 3)
         lead = take.lead
         joints = everyone if couple else lead.joints[rec.frame_index]
-        maps = true_maps(rec.t, take.t, take.joints if couple else lead.joints, circle, quality)
+        maps = kept_quality_maps(rec.t, take.t, take.joints if couple else lead.joints, circle, quality)
     else:
         assert isinstance(motion, Motion)
         joints = everyone = motion.joints[rec.frame_index]
-        maps = true_maps(rec.t, motion.t, motion.joints, circle, quality)
+        maps = kept_quality_maps(rec.t, motion.t, motion.joints, circle, quality)
     c = centroid(joints)
     rel = rec.position[:, :2] - c[:, :2]
     theta = np.degrees(np.arctan2(rel[:, 1], rel[:, 0])) % 360.0

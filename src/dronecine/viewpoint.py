@@ -16,8 +16,10 @@ optimal set is where it reaches its maximum.
 from __future__ import annotations
 
 import functools
+import hashlib
 import warnings
-from dataclasses import dataclass
+from collections import OrderedDict
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -209,6 +211,37 @@ def quality_maps(times: np.ndarray, t: np.ndarray, joints: np.ndarray,
     return QualityMaps(times, q_p, q_v, speed, moving, active, circle.azimuths_deg)
 
 
+_KEPT_MAPS: OrderedDict[tuple, QualityMaps] = OrderedDict()
+KEPT_MAPS = 4  # the last takes' maps a process keeps
+
+
+def kept_quality_maps(times: np.ndarray, t: np.ndarray, joints: np.ndarray, circle: ViewingCircle,
+              quality: QualityConfig) -> QualityMaps:
+    """:func:`quality_maps`, kept for the next call with the same values (every method of a take is
+    measured at the same frames against the same motion, and its offline plan samples those frames
+    too; a couple's maps cost seconds: the occlusion of every azimuth). Keyed by the arrays' bytes,
+    so only the same values share; the kept arrays are read-only (shared)."""
+    digest = hashlib.blake2b(digest_size=16)
+    for a in (times, t, joints):
+        a = np.ascontiguousarray(a)
+        digest.update(str((a.dtype, a.shape)).encode())
+        digest.update(a.data)
+    key = (digest.digest(), circle, quality)
+    maps = _KEPT_MAPS.get(key)
+    if maps is None:
+        maps = quality_maps(times, t, joints, circle, quality)
+        for f in fields(maps):
+            value = getattr(maps, f.name)
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
+        _KEPT_MAPS[key] = maps
+        while len(_KEPT_MAPS) > KEPT_MAPS:
+            _KEPT_MAPS.popitem(last=False)
+    else:
+        _KEPT_MAPS.move_to_end(key)
+    return maps
+
+
 def viewpoint_error(theta_deg: np.ndarray, optimal: np.ndarray, azimuths_deg: np.ndarray) -> np.ndarray:
     """``e_t = min over o in O_t of delta180(theta_t, o)`` in degrees, ``(N,)``."""
     d = delta180(np.asarray(theta_deg)[:, None], azimuths_deg[None, :])
@@ -227,5 +260,5 @@ def read_map(active: np.ndarray, theta_deg: np.ndarray, azimuths_deg: np.ndarray
 
 
 __all__ = ["QualityConfig", "QualityMaps", "ViewingCircle", "couple_projection", "couple_visibility", "delta180",
-           "displacement", "minmax", "projection_area", "quality_maps", "read_map", "subject_projection",
-           "velocity_perpendicular", "viewpoint_error", "wrap180"]
+           "displacement", "kept_quality_maps", "minmax", "projection_area", "quality_maps", "read_map",
+           "subject_projection", "velocity_perpendicular", "viewpoint_error", "wrap180"]

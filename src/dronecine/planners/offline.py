@@ -49,7 +49,7 @@ from dronecine.geometry import delta180
 from dronecine.guidance import facing_azimuth
 from dronecine.plans import AzimuthPlan
 from dronecine.skeleton import Motion, Take, centroid, frame_index_at
-from dronecine.viewpoint import quality_maps
+from dronecine.viewpoint import kept_quality_maps
 
 ERROR_SAMPLE_HZ = 30.0  # the camera rate of the evaluation (spec section 4)
 
@@ -68,7 +68,7 @@ def error_table(motion: Motion | Take, times: np.ndarray, circle: ViewingCircle,
                 step_deg: float) -> np.ndarray:
     """``(len(times), A)`` viewpoint error (deg) of every grid azimuth at every time."""
     grid = np.arange(0.0, 360.0, step_deg)
-    maps = quality_maps(times, motion.t, motion.joints, circle, quality)
+    maps = kept_quality_maps(times, motion.t, motion.joints, circle, quality)  # an evaluation's metrics' maps
     optimal = maps.optimal_mask()
     opt_az = maps.azimuths_deg
     out = np.empty((len(times), grid.size))
