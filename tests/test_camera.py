@@ -41,3 +41,16 @@ def test_axes_are_a_rotation_and_look_at_centres_the_target():
         y, p = look_at_angles(pos, target)
         np.testing.assert_allclose(project(target[None], pos, y, p, Intrinsics())[0], Intrinsics().center,
                                    atol=1e-6)
+
+
+def test_a_pixel_is_in_the_image_on_its_edges_and_not_beyond_or_behind():
+    """camera.pinhole.in_image, the one home of the rule (framing, the screen error, drones in
+    view, the monitors): a 640 x 360 image holds (0, 0) and (640, 360), not (-0.001, 10) or
+    (10, 360.001), and nothing behind the camera (NaN)."""
+    from dronecine.camera.pinhole import in_image
+    from dronecine.config import Intrinsics
+
+    intr = Intrinsics(width=640, height=360)
+    uv = np.array([[0.0, 0.0], [640.0, 360.0], [320.0, 180.0], [-0.001, 10.0], [10.0, 360.001], [np.nan, 5.0]])
+    assert in_image(uv, intr).tolist() == [True, True, True, False, False, False]
+    assert in_image(uv.reshape(2, 3, 2), intr).shape == (2, 3)

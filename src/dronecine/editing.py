@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dronecine.camera.pinhole import project
+from dronecine.camera.pinhole import in_image, project
 from dronecine.config import Intrinsics
 from dronecine.metrics import FrameMetrics, frame_metrics
 from dronecine.monitor import MonitorReading
@@ -75,8 +75,7 @@ def drones_in_view(recs: list[Recording], intr: Intrinsics) -> np.ndarray:
             if j == k:
                 continue
             uv = project(recs[j].position[:, None, :], rec.position, rec.yaw, rec.pitch, intr)[:, 0]
-            out[k] |= (np.isfinite(uv).all(axis=1) & (uv[:, 0] >= 0) & (uv[:, 0] <= intr.width)
-                       & (uv[:, 1] >= 0) & (uv[:, 1] <= intr.height))
+            out[k] |= in_image(uv, intr)
     return out
 
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dronecine.camera.pinhole import project
+from dronecine.camera.pinhole import in_image, project
 from dronecine.config import Intrinsics, QualityConfig, ViewingCircle
 from dronecine.occlusion import occluded_fraction
 from dronecine.records import DetectionSummary, Recording, Summary
@@ -48,8 +48,7 @@ def screen_error(joints: np.ndarray, position: np.ndarray, yaw: np.ndarray, pitc
     c_px = project(centroid(joints)[:, None], position, yaw, pitch, intr)[:, 0]
     uv = project(joints, position, yaw, pitch, intr).mean(axis=1)
     cx, cy = intr.center
-    inside = (np.isfinite(c_px).all(axis=1) & np.isfinite(uv).all(axis=1)
-              & (uv[:, 0] >= 0) & (uv[:, 0] <= intr.width) & (uv[:, 1] >= 0) & (uv[:, 1] <= intr.height))
+    inside = np.isfinite(c_px).all(axis=1) & in_image(uv, intr)
     r = np.where(inside, np.hypot(uv[:, 0] - cx, uv[:, 1] - cy) / intr.width, 1.0)
     uv = np.where(inside[:, None], uv, np.nan)
     return r, ~inside, uv
@@ -106,10 +105,7 @@ def frame_metrics(rec: Recording, motion: Motion | Take, circle: ViewingCircle |
 def framed(joints: np.ndarray, position: np.ndarray, yaw: np.ndarray, pitch: np.ndarray,
            intr: Intrinsics) -> np.ndarray:
     """``(N,)`` True where all 13 joints are in front of the camera and inside the image."""
-    uv = project(joints, position, yaw, pitch, intr)
-    inside = np.isfinite(uv).all(axis=2) & (uv[..., 0] >= 0) & (uv[..., 0] <= intr.width) \
-        & (uv[..., 1] >= 0) & (uv[..., 1] <= intr.height)
-    return inside.all(axis=1)
+    return np.asarray(in_image(project(joints, position, yaw, pitch, intr), intr).all(axis=1))
 
 
 def motion_derivatives(t: np.ndarray, velocity: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dronecine.camera.pinhole import project
+from dronecine.camera.pinhole import in_image, project
 from dronecine.config import EpisodeConfig
 from dronecine.records import Command, Observation
 from dronecine.skeleton import centroid, frame_index_at
@@ -113,7 +113,7 @@ class Monitor:
         error = float(viewpoint_error(np.array([theta]), maps.optimal_mask(), maps.azimuths_deg)[0])
         pos, yaw, pitch = own.position, float(own.yaw), float(cmd.gimbal_pitch)
         uv = project(seen, pos, yaw, pitch, self.intr)
-        framed = bool(self._inside(uv).all())
+        framed = bool(in_image(uv, self.intr).all())
         in_view = False
         if obs.peers:
             peers = np.array([p.position for p in obs.peers])
@@ -122,10 +122,6 @@ class Monitor:
             in_view = bool((np.isfinite(uv).all(axis=1) & (np.abs(uv[:, 0] - cx) <= f * self._tan_h)
                             & (np.abs(uv[:, 1] - cy) <= f * self._tan_v)).any())
         return MonitorReading(obs.t, error, framed, in_view)
-
-    def _inside(self, uv: np.ndarray) -> np.ndarray:
-        return (np.isfinite(uv).all(axis=1) & (uv[:, 0] >= 0) & (uv[:, 0] <= self.intr.width)
-                & (uv[:, 1] >= 0) & (uv[:, 1] <= self.intr.height))
 
 
 __all__ = ["Monitor", "MonitorReading", "StreamQuality"]

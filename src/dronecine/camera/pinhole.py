@@ -70,6 +70,12 @@ def project(points: np.ndarray, position: np.ndarray, yaw: np.ndarray | float,
     return xy * intr.focal_px + np.array([cx, cy])
 
 
+def in_image(uv: np.ndarray, intr: Intrinsics) -> np.ndarray:
+    """``(...)``: pixel ``uv (..., 2)`` inside the image, edges included (NaN, behind the camera: not)."""
+    return np.isfinite(uv).all(axis=-1) & (uv[..., 0] >= 0) & (uv[..., 0] <= intr.width) \
+        & (uv[..., 1] >= 0) & (uv[..., 1] <= intr.height)
+
+
 def pixel_ray(uv: np.ndarray, intr: Intrinsics) -> np.ndarray:
     """Unit ray (camera frame: x right, y down, z forward) through pixel ``uv``."""
     cx, cy = intr.center
