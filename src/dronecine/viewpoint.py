@@ -39,6 +39,13 @@ def azimuth_trig(circle: ViewingCircle) -> tuple[np.ndarray, np.ndarray]:
     return cos, sin
 
 
+def circle_cameras(center: np.ndarray, circle: ViewingCircle) -> np.ndarray:
+    """``(A, 3)``: the camera of every azimuth of the viewing circle round ``center``, at its height."""
+    cos, sin = azimuth_trig(circle)
+    return np.stack([center[0] + circle.radius * cos, center[1] + circle.radius * sin,
+                     np.full(cos.shape, circle.height)], axis=1)
+
+
 def minmax(q: np.ndarray, axis: int = -1) -> np.ndarray:
     """Min-max normalize to ``[0, 1]`` along ``axis``; a flat row becomes all ones."""
     lo = q.min(axis=axis, keepdims=True)
@@ -116,12 +123,9 @@ def couple_projection(joints: np.ndarray, circle: ViewingCircle = ViewingCircle(
     T, K = j.shape[:2]
     c = centroid(j).mean(axis=1)  # (T, 3) the couple centroid
     spread = np.stack([projection_spread(j[:, k], c, circle) for k in range(K)], axis=1)  # (T, K, A)
-    th = np.radians(circle.azimuths_deg)
-    q = np.empty((T, len(th)))
+    q = np.empty((T, circle.n_azimuths))
     for i in range(T):
-        cams = np.stack([c[i, 0] + circle.radius * np.cos(th), c[i, 1] + circle.radius * np.sin(th),
-                         np.full(th.shape, circle.height)], axis=1)
-        v = visible_fraction(cams, j[i], radius)  # (A, K)
+        v = visible_fraction(circle_cameras(c[i], circle), j[i], radius)  # (A, K)
         q[i] = (spread[i] * v.T).min(axis=0)
     q = minmax(q)
     return q[0] if single else q
@@ -133,10 +137,7 @@ def couple_visibility(performers: np.ndarray, circle: ViewingCircle = ViewingCir
     azimuth of the circle round the couple centroid, for one frame ``(K, 13, 3)`` -> ``(A,)``."""
     p = np.asarray(performers, dtype=float)
     c = p.reshape(-1, 3).mean(axis=0)
-    th = np.radians(circle.azimuths_deg)
-    cams = np.stack([c[0] + circle.radius * np.cos(th), c[1] + circle.radius * np.sin(th),
-                     np.full(th.shape, circle.height)], axis=1)
-    return visible_fraction(cams, p, radius).min(axis=1)
+    return visible_fraction(circle_cameras(c, circle), p, radius).min(axis=1)
 
 
 def subject_projection(performers: np.ndarray, circle: ViewingCircle = ViewingCircle()) -> np.ndarray:
