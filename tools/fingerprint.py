@@ -76,6 +76,14 @@ def main() -> int:
     ap.add_argument("--check")
     ap.add_argument("--only", help="cases whose name contains this")
     args = ap.parse_args()
+    want: dict[str, str] = {}
+    if args.check:
+        try:
+            with open(args.check) as f:
+                want = json.load(f)
+        except (OSError, ValueError) as exc:
+            print(f"fingerprint: --check {args.check}: {exc}", file=sys.stderr)
+            return 2
     got: dict[str, str] = {}
     for name, (motion, cfg, drones) in cases().items():
         if args.only and args.only not in name:
@@ -95,8 +103,6 @@ def main() -> int:
         with open(args.save, "w") as f:
             json.dump(got, f, indent=1)
     if args.check:
-        with open(args.check) as f:
-            want = json.load(f)
         bad = [k for k in got if want.get(k) != got[k]]
         print("identical" if not bad else f"DIFFER: {', '.join(bad)}")
         return 1 if bad else 0
